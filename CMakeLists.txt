@@ -1,0 +1,88 @@
+cmake_minimum_required(VERSION 3.25)
+project(okrobot VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(OKROBOT_TESTS "Build tests and benchmarks" ON)
+option(OKROBOT_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+option(OKROBOT_SANITIZE "Build with ASan+UBSan" OFF)
+
+add_compile_options(-Wall -Wextra)
+if(OKROBOT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS system program_options)
+find_package(nlohmann_json REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(libzip REQUIRED)
+find_package(libjpeg-turbo REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(urdfdom REQUIRED)
+find_package(CycloneDDS REQUIRED)
+
+# Each engine stage is one static library made of the .cpp files in its folder, so adding a file
+# needs no edit here. Dependencies between stages are declared below, nowhere else.
+function(okrobot_stage name)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/${name}/*.cpp)
+  add_library(okrobot_${name} STATIC ${srcs})
+  target_include_directories(okrobot_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  add_library(okrobot::${name} ALIAS okrobot_${name})
+endfunction()
+
+okrobot_stage(core)
+target_link_libraries(okrobot_core PUBLIC Threads::Threads nlohmann_json::nlohmann_json spdlog::spdlog
+  PRIVATE yaml-cpp)
+
+okrobot_stage(store)
+target_link_libraries(okrobot_store PUBLIC okrobot_core PRIVATE SQLite::SQLite3)
+
+okrobot_stage(scan)
+target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
+  PRIVATE libzip::zip libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
+
+okrobot_stage(sim)
+target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
+  PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
+
+include(api/dds/dds.cmake)
+okrobot_stage(robot)
+target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen
+  PRIVATE okrobot_dds_types CycloneDDS::ddsc urdfdom::urdfdom_model)
+
+# server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
+file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
+list(FILTER server_srcs EXCLUDE REGEX ".*/main\\.cpp$")
+add_library(okrobot_server STATIC ${server_srcs})
+target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
+  OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_robot
+  Boost::system Boost::program_options
+  PRIVATE libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
+
+add_executable(okrobot server/main.cpp)
+target_link_libraries(okrobot PRIVATE okrobot_server)
+
+if(OKROBOT_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

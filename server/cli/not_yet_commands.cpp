@@ -1,0 +1,23 @@
+// Subcommands whose engine stage does not exist yet. Each says so and exits with status 3, so a
+// script can tell "not implemented" from a failure. A stage's own *_command.cpp replaces its line.
+#include <cstdio>
+
+#include "server/cli/commands.h"
+
+namespace okrobot::cli {
+
+namespace {
+int notImplemented(const char* name) {
+  std::fprintf(stderr, "okrobot %s: not_implemented (arrives with a later issue)\n", name);
+  return 3;
+}
+}  // namespace
+
+int runLzfse(const std::vector<std::string>&) { return notImplemented("lzfse"); }
+int runScan(const std::vector<std::string>&) { return notImplemented("scan"); }
+int runSynth(const std::vector<std::string>&) { return notImplemented("synth"); }
+int runSim(const std::vector<std::string>&) { return notImplemented("sim"); }
+int runMap(const std::vector<std::string>&) { return notImplemented("map"); }
+int runBench(const std::vector<std::string>&) { return notImplemented("bench"); }
+
+}  // namespace okrobot::cli

@@ -1,0 +1,57 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Unit tests mirror the source tree: tests/unit/engine/<stage>/*_test.cpp -> okrobot_unit_<stage>,
+# tests/unit/server/*_test.cpp -> okrobot_unit_server. Adding a test file needs no edit here.
+set(OKROBOT_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared test data folder (optional)")
+file(GLOB stage_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/unit/engine/*)
+foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
+  get_filename_component(stage ${dir} NAME)
+  file(GLOB test_srcs CONFIGURE_DEPENDS ${dir}/*.cpp)
+  if(NOT test_srcs)
+    continue()
+  endif()
+  set(target okrobot_unit_${stage})
+  add_executable(${target} ${test_srcs})
+  if(stage STREQUAL "server")
+    target_link_libraries(${target} PRIVATE okrobot_server GTest::gtest_main GTest::gmock)
+  else()
+    target_link_libraries(${target} PRIVATE okrobot_${stage} GTest::gtest_main GTest::gmock)
+  endif()
+  target_compile_definitions(${target} PRIVATE
+    OKROBOT_SHARED_DIR="${OKROBOT_SHARED_DIR}" OKROBOT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    OKROBOT_BINARY="$<TARGET_FILE:okrobot>")
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endforeach()
+
+# Integration tests: Python scripts (Debian's /usr/bin/python3) that start the real binary.
+file(GLOB integration_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_*.py)
+foreach(script ${integration_tests})
+  get_filename_component(name ${script} NAME_WE)
+  add_test(NAME integration.${name} COMMAND /usr/bin/python3 ${script})
+  set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT 600
+    ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SHARED_DIR=${OKROBOT_SHARED_DIR}")
+endforeach()
+
+# Benchmarks (Google Benchmark): one executable per file in tests/bench.
+find_package(benchmark REQUIRED)
+file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+foreach(src ${bench_srcs})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(okrobot_bench_${name} ${src})
+  target_link_libraries(okrobot_bench_${name} PRIVATE okrobot_server benchmark::benchmark)
+  target_compile_definitions(okrobot_bench_${name} PRIVATE OKROBOT_SHARED_DIR="${OKROBOT_SHARED_DIR}")
+endforeach()
+
+# Fuzz targets (libFuzzer; configure with clang and -DOKROBOT_FUZZ=ON, see scripts/fuzz).
+if(OKROBOT_FUZZ)
+  file(GLOB fuzz_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*.cpp)
+  foreach(src ${fuzz_srcs})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(okrobot_fuzz_${name} ${src})
+    target_compile_options(okrobot_fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_options(okrobot_fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_libraries(okrobot_fuzz_${name} PRIVATE okrobot_scan)
+  endforeach()
+endif()
