@@ -34,7 +34,15 @@ find_package(yaml-cpp REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(libzip REQUIRED)
 find_package(libjpeg-turbo REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+# OpenCV: Debian's split -dev packages (core, imgproc, imgcodecs) ship no CMake config (only the
+# libopencv-dev metapackage does, and it drags in VTK), so import the three libraries directly.
+find_path(OPENCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
+foreach(module core imgproc imgcodecs)
+  find_library(OPENCV_${module}_LIBRARY opencv_${module} REQUIRED)
+  add_library(opencv_${module} UNKNOWN IMPORTED)
+  set_target_properties(opencv_${module} PROPERTIES IMPORTED_LOCATION ${OPENCV_${module}_LIBRARY}
+    INTERFACE_INCLUDE_DIRECTORIES ${OPENCV_INCLUDE_DIR})
+endforeach()
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(urdfdom REQUIRED)
 find_package(CycloneDDS REQUIRED)
@@ -43,6 +51,10 @@ find_package(CycloneDDS REQUIRED)
 # needs no edit here. Dependencies between stages are declared below, nowhere else.
 function(okrobot_stage name)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/${name}/*.cpp)
+  if(NOT srcs)  # a stage not written yet still links
+    set(srcs ${CMAKE_BINARY_DIR}/empty_${name}.cpp)
+    file(WRITE ${srcs} "// stage ${name} has no sources yet\n")
+  endif()
   add_library(okrobot_${name} STATIC ${srcs})
   target_include_directories(okrobot_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   add_library(okrobot::${name} ALIAS okrobot_${name})

@@ -1,0 +1,89 @@
+#pragma once
+/// Typed configuration, one struct per component, loaded once at start-up from YAML
+/// (config/okrobot.yaml documents every key and its default) plus `--set key=value` overrides.
+/// An unknown key or an out-of-range value is an Error(Code::invalid_config) naming the key.
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace okrobot {
+
+struct ServerConfig {
+  std::string listen = "127.0.0.1:8080";     ///< HOST:PORT; port 0 picks a free port
+  int max_connections = 256;                 ///< open connections beyond this are refused
+  std::uint64_t max_body_bytes = 1 << 20;    ///< default JSON body limit (uploads have their own)
+  double header_timeout_s = 10;              ///< time allowed to send a request's header
+  double idle_timeout_s = 60;                ///< keep-alive idle time before closing
+  double body_timeout_s = 300;               ///< time allowed between body bytes of an upload
+  int io_threads = 1;                        ///< Asio threads serving sockets
+  std::string web_root;                      ///< static files for "/"; empty = <source>/web/dist or web/
+  bool debug_routes = false;                 ///< enables /api/v1/debug/* (tests only)
+};
+
+struct AuthConfig {
+  std::vector<std::string> tokens;           ///< accepted bearer tokens; empty = no auth
+  bool required_for_loopback = true;         ///< false: loopback peers need no token
+  bool allow_open = false;                   ///< allow a non-loopback bind with no token
+};
+
+struct StoreConfig {
+  std::string path;                          ///< SQLite file; empty = <data>/okrobot.db
+};
+
+struct EngineConfig {
+  int threads = 0;                           ///< engine worker threads; 0 = one per core
+};
+
+struct LogConfig {
+  std::string level = "info";                ///< trace|debug|info|warn|error|off
+  std::string format = "text";               ///< text|json
+};
+
+struct RobotConfig {
+  std::string link = "none";                 ///< none|dds
+  int dds_domain = 0;                        ///< DDS domain id, 0..232 (ROS_DOMAIN_ID)
+  double link_timeout_s = 1.0;               ///< no joint_states for this long = link lost
+};
+
+struct UploadsConfig {
+  std::uint64_t max_bytes = 8ull << 30;      ///< largest accepted upload (scan file)
+  double expire_hours = 24;                  ///< unfinished uploads older than this are removed
+};
+
+struct EventsConfig {
+  int ring_size = 1024;                      ///< events kept in memory per topic for resume
+  int client_queue = 256;                    ///< queued messages per WebSocket client before it is dropped
+};
+
+/// The whole configuration. `data_dir` comes from `--data`, not from the file.
+struct Config {
+  ServerConfig server;
+  AuthConfig auth;
+  StoreConfig store;
+  EngineConfig engine;
+  LogConfig log;
+  RobotConfig robot;
+  UploadsConfig uploads;
+  EventsConfig events;
+  std::string data_dir = "./data";
+
+  /// Resolved SQLite path (store.path or <data>/okrobot.db).
+  std::string storePath() const;
+};
+
+/// Load `yaml_path` (empty = built-in defaults only), then apply each "dotted.key=yaml_value"
+/// override in order, then validate. Throws Error(Code::invalid_config, ..., key).
+Config loadConfig(const std::string& yaml_path, const std::vector<std::string>& overrides);
+
+/// Same, from YAML text (for tests).
+Config parseConfig(const std::string& yaml_text, const std::vector<std::string>& overrides);
+
+/// Every known key in dotted form, for error messages and docs.
+std::vector<std::string> configKeys();
+
+/// Split "host:port" (IPv6 as "[::1]:8080"); throws Error(invalid_config) naming `key`.
+std::pair<std::string, std::uint16_t> parseHostPort(const std::string& text, const std::string& key);
+
+}  // namespace okrobot

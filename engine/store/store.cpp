@@ -1,0 +1,483 @@
+#include "engine/store/store.h"
+
+#include <sqlite3.h>
+
+#include <chrono>
+#include <cstdio>
+#include <random>
+
+#include "engine/core/error.h"
+
+namespace okrobot::store {
+
+namespace {
+
+// Migrations are append-only: never edit one that has shipped, add the next.
+const char* const kMigrations[] = {
+    // 1: the initial schema.
+    R"sql(
+    CREATE TABLE events (
+      topic TEXT NOT NULL, seq INTEGER NOT NULL, time REAL NOT NULL, data TEXT NOT NULL,
+      PRIMARY KEY (topic, seq)) WITHOUT ROWID;
+    CREATE TABLE uploads (
+      id TEXT PRIMARY KEY, length INTEGER NOT NULL, offset INTEGER NOT NULL, metadata TEXT NOT NULL,
+      filename TEXT NOT NULL, part_path TEXT NOT NULL, created REAL NOT NULL, updated REAL NOT NULL,
+      scan_id TEXT NOT NULL DEFAULT '');
+    CREATE TABLE scans (
+      id TEXT PRIMARY KEY, name TEXT NOT NULL, path TEXT NOT NULL, size_bytes INTEGER NOT NULL,
+      state TEXT NOT NULL, error TEXT NOT NULL, info TEXT NOT NULL, created REAL NOT NULL, updated REAL NOT NULL);
+    CREATE TABLE maps (
+      id TEXT PRIMARY KEY, scan_id TEXT NOT NULL, state TEXT NOT NULL, progress REAL NOT NULL,
+      options TEXT NOT NULL, result TEXT NOT NULL, error TEXT NOT NULL, created REAL NOT NULL, updated REAL NOT NULL);
+    CREATE TABLE jobs (
+      id TEXT PRIMARY KEY, map_id TEXT NOT NULL, pick TEXT NOT NULL, place TEXT NOT NULL, state TEXT NOT NULL,
+      phase TEXT NOT NULL, progress REAL NOT NULL, attempts INTEGER NOT NULL, error_code TEXT NOT NULL,
+      error_msg TEXT NOT NULL, plan TEXT NOT NULL, created REAL NOT NULL, updated REAL NOT NULL);
+    CREATE INDEX jobs_by_created ON jobs (created DESC, id DESC);
+    CREATE TABLE job_events (
+      job_id TEXT NOT NULL, seq INTEGER NOT NULL, time REAL NOT NULL, data TEXT NOT NULL,
+      PRIMARY KEY (job_id, seq)) WITHOUT ROWID;
+    CREATE TABLE idempotency_keys (
+      scope TEXT NOT NULL, key TEXT NOT NULL, request_hash TEXT NOT NULL, status INTEGER NOT NULL,
+      body TEXT NOT NULL, created REAL NOT NULL, PRIMARY KEY (scope, key)) WITHOUT ROWID;
+    )sql",
+};
+
+/// One prepared statement; binds by position (1-based), finalizes on destruction.
+class Stmt {
+ public:
+  Stmt(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK)
+      throw Error(Code::internal, std::string("sqlite prepare: ") + sqlite3_errmsg(db));
+  }
+  ~Stmt() { sqlite3_finalize(stmt_); }
+  Stmt(const Stmt&) = delete;
+  Stmt& operator=(const Stmt&) = delete;
+
+  Stmt& bind(int i, const std::string& v) {
+    sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  Stmt& bind(int i, const char* v) { return bind(i, std::string(v)); }
+  Stmt& bind(int i, double v) {
+    sqlite3_bind_double(stmt_, i, v);
+    return *this;
+  }
+  Stmt& bind(int i, std::int64_t v) {
+    sqlite3_bind_int64(stmt_, i, v);
+    return *this;
+  }
+  Stmt& bind(int i, std::uint64_t v) { return bind(i, static_cast<std::int64_t>(v)); }
+  Stmt& bind(int i, int v) { return bind(i, static_cast<std::int64_t>(v)); }
+
+  /// Advance; true while a row is available.
+  bool step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw Error(Code::io_error, std::string("sqlite: ") + sqlite3_errmsg(db_));
+  }
+  void run() {
+    while (step()) {
+    }
+  }
+  std::string text(int col) const {
+    const auto* p = sqlite3_column_text(stmt_, col);
+    return p ? std::string(reinterpret_cast<const char*>(p), sqlite3_column_bytes(stmt_, col)) : std::string();
+  }
+  double real(int col) const { return sqlite3_column_double(stmt_, col); }
+  std::int64_t integer(int col) const { return sqlite3_column_int64(stmt_, col); }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+UploadRow readUpload(const Stmt& s) {
+  UploadRow u;
+  u.id = s.text(0);
+  u.length = static_cast<std::uint64_t>(s.integer(1));
+  u.offset = static_cast<std::uint64_t>(s.integer(2));
+  u.metadata = s.text(3);
+  u.filename = s.text(4);
+  u.part_path = s.text(5);
+  u.created = s.real(6);
+  u.updated = s.real(7);
+  u.scan_id = s.text(8);
+  return u;
+}
+constexpr const char* kUploadCols = "id, length, offset, metadata, filename, part_path, created, updated, scan_id";
+
+ScanRow readScan(const Stmt& s) {
+  ScanRow r;
+  r.id = s.text(0);
+  r.name = s.text(1);
+  r.path = s.text(2);
+  r.size_bytes = static_cast<std::uint64_t>(s.integer(3));
+  r.state = s.text(4);
+  r.error = s.text(5);
+  r.info_json = s.text(6);
+  r.created = s.real(7);
+  r.updated = s.real(8);
+  return r;
+}
+constexpr const char* kScanCols = "id, name, path, size_bytes, state, error, info, created, updated";
+
+MapRow readMap(const Stmt& s) {
+  MapRow m;
+  m.id = s.text(0);
+  m.scan_id = s.text(1);
+  m.state = s.text(2);
+  m.progress = s.real(3);
+  m.options_json = s.text(4);
+  m.result_json = s.text(5);
+  m.error = s.text(6);
+  m.created = s.real(7);
+  m.updated = s.real(8);
+  return m;
+}
+constexpr const char* kMapCols = "id, scan_id, state, progress, options, result, error, created, updated";
+
+JobRow readJob(const Stmt& s) {
+  JobRow j;
+  j.id = s.text(0);
+  j.map_id = s.text(1);
+  j.pick = s.text(2);
+  j.place = s.text(3);
+  j.state = s.text(4);
+  j.phase = s.text(5);
+  j.progress = s.real(6);
+  j.attempts = static_cast<int>(s.integer(7));
+  j.error_code = s.text(8);
+  j.error_msg = s.text(9);
+  j.plan_json = s.text(10);
+  j.created = s.real(11);
+  j.updated = s.real(12);
+  return j;
+}
+constexpr const char* kJobCols =
+    "id, map_id, pick, place, state, phase, progress, attempts, error_code, error_msg, plan, created, updated";
+
+std::string sql(const std::string& a, const char* cols, const std::string& b) { return a + cols + b; }
+
+}  // namespace
+
+double nowSeconds() {
+  using namespace std::chrono;
+  return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count() / 1e6;
+}
+
+std::string newId(const std::string& prefix) {
+  thread_local std::mt19937_64 rng{std::random_device{}() ^
+                                   static_cast<std::uint64_t>(
+                                       std::chrono::steady_clock::now().time_since_epoch().count())};
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(rng()));
+  return prefix + "_" + hex;
+}
+
+Store::Store(const std::string& path) {
+  if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      nullptr) != SQLITE_OK) {
+    std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw Error(Code::unavailable, "cannot open store '" + path + "': " + why, "store.path");
+  }
+  sqlite3_busy_timeout(db_, 5000);
+  try {
+    exec("PRAGMA journal_mode=WAL");
+    exec("PRAGMA synchronous=FULL");
+    exec("PRAGMA foreign_keys=ON");
+    migrate();
+  } catch (const Error& e) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw Error(Code::unavailable, "cannot prepare store '" + path + "': " + e.what(), "store.path");
+  }
+}
+
+Store::~Store() {
+  if (db_) sqlite3_close(db_);
+}
+
+void Store::exec(const char* text) {
+  char* message = nullptr;
+  if (sqlite3_exec(db_, text, nullptr, nullptr, &message) != SQLITE_OK) {
+    std::string why = message ? message : "unknown";
+    sqlite3_free(message);
+    throw Error(Code::io_error, "sqlite: " + why);
+  }
+}
+
+void Store::migrate() {
+  std::lock_guard lock(mutex_);
+  int version = 0;
+  {
+    Stmt s(db_, "PRAGMA user_version");
+    if (s.step()) version = static_cast<int>(s.integer(0));
+  }
+  const int latest = static_cast<int>(std::size(kMigrations));
+  if (version > latest)
+    throw Error(Code::unavailable, "store schema version " + std::to_string(version) +
+                                       " is newer than this build knows (" + std::to_string(latest) + ")");
+  for (int v = version; v < latest; ++v) {
+    exec("BEGIN IMMEDIATE");
+    try {
+      exec(kMigrations[v]);
+      exec(("PRAGMA user_version=" + std::to_string(v + 1)).c_str());
+      exec("COMMIT");
+    } catch (...) {
+      exec("ROLLBACK");
+      throw;
+    }
+  }
+}
+
+int Store::schemaVersion() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, "PRAGMA user_version");
+  return s.step() ? static_cast<int>(s.integer(0)) : 0;
+}
+
+bool Store::healthy() {
+  std::lock_guard lock(mutex_);
+  try {
+    Stmt s(db_, "SELECT 1");
+    return s.step();
+  } catch (const Error&) {
+    return false;
+  }
+}
+
+void Store::appendEvent(const EventRow& e) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "INSERT OR REPLACE INTO events (topic, seq, time, data) VALUES (?, ?, ?, ?)")
+      .bind(1, e.topic).bind(2, e.seq).bind(3, e.time).bind(4, e.data_json).run();
+}
+
+std::vector<EventRow> Store::eventsAfter(const std::string& topic, std::int64_t after, int limit) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, "SELECT topic, seq, time, data FROM events WHERE topic = ? AND seq > ? ORDER BY seq LIMIT ?");
+  s.bind(1, topic).bind(2, after).bind(3, limit);
+  std::vector<EventRow> rows;
+  while (s.step()) rows.push_back({s.text(0), s.integer(1), s.real(2), s.text(3)});
+  return rows;
+}
+
+std::vector<std::pair<std::string, std::int64_t>> Store::lastSeqs() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, "SELECT topic, MAX(seq) FROM events GROUP BY topic");
+  std::vector<std::pair<std::string, std::int64_t>> rows;
+  while (s.step()) rows.emplace_back(s.text(0), s.integer(1));
+  return rows;
+}
+
+void Store::trimEvents(int keep) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_,
+       "DELETE FROM events WHERE EXISTS (SELECT 1 FROM (SELECT topic t, MAX(seq) m FROM events GROUP BY topic) "
+       "WHERE t = events.topic AND events.seq <= m - ?)")
+      .bind(1, keep).run();
+}
+
+void Store::insertUpload(const UploadRow& u) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, sql("INSERT INTO uploads (", kUploadCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
+      .bind(1, u.id).bind(2, u.length).bind(3, u.offset).bind(4, u.metadata).bind(5, u.filename)
+      .bind(6, u.part_path).bind(7, u.created).bind(8, u.updated).bind(9, u.scan_id).run();
+}
+
+std::optional<UploadRow> Store::upload(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kUploadCols, " FROM uploads WHERE id = ?").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return readUpload(s);
+}
+
+void Store::setUploadOffset(const std::string& id, std::uint64_t offset, double updated) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "UPDATE uploads SET offset = ?, updated = ? WHERE id = ?").bind(1, offset).bind(2, updated)
+      .bind(3, id).run();
+}
+
+void Store::setUploadScan(const std::string& id, const std::string& scan_id) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "UPDATE uploads SET scan_id = ? WHERE id = ?").bind(1, scan_id).bind(2, id).run();
+}
+
+void Store::deleteUpload(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "DELETE FROM uploads WHERE id = ?").bind(1, id).run();
+}
+
+std::vector<UploadRow> Store::staleUploads(double before) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kUploadCols, " FROM uploads WHERE scan_id = '' AND updated < ?").c_str());
+  s.bind(1, before);
+  std::vector<UploadRow> rows;
+  while (s.step()) rows.push_back(readUpload(s));
+  return rows;
+}
+
+void Store::insertScan(const ScanRow& r) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, sql("INSERT INTO scans (", kScanCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
+      .bind(1, r.id).bind(2, r.name).bind(3, r.path).bind(4, r.size_bytes).bind(5, r.state).bind(6, r.error)
+      .bind(7, r.info_json).bind(8, r.created).bind(9, r.updated).run();
+}
+
+void Store::updateScanState(const std::string& id, const std::string& state, const std::string& error,
+                            const std::string& info_json) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "UPDATE scans SET state = ?, error = ?, info = ?, updated = ? WHERE id = ?")
+      .bind(1, state).bind(2, error).bind(3, info_json).bind(4, nowSeconds()).bind(5, id).run();
+}
+
+std::optional<ScanRow> Store::scan(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kScanCols, " FROM scans WHERE id = ?").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return readScan(s);
+}
+
+std::vector<ScanRow> Store::scans() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kScanCols, " FROM scans ORDER BY created DESC, id DESC").c_str());
+  std::vector<ScanRow> rows;
+  while (s.step()) rows.push_back(readScan(s));
+  return rows;
+}
+
+bool Store::deleteScan(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "DELETE FROM scans WHERE id = ?").bind(1, id).run();
+  return sqlite3_changes(db_) > 0;
+}
+
+void Store::insertMap(const MapRow& m) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, sql("INSERT INTO maps (", kMapCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
+      .bind(1, m.id).bind(2, m.scan_id).bind(3, m.state).bind(4, m.progress).bind(5, m.options_json)
+      .bind(6, m.result_json).bind(7, m.error).bind(8, m.created).bind(9, m.updated).run();
+}
+
+void Store::updateMap(const MapRow& m) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "UPDATE maps SET state = ?, progress = ?, result = ?, error = ?, updated = ? WHERE id = ?")
+      .bind(1, m.state).bind(2, m.progress).bind(3, m.result_json).bind(4, m.error).bind(5, m.updated)
+      .bind(6, m.id).run();
+}
+
+std::optional<MapRow> Store::map(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kMapCols, " FROM maps WHERE id = ?").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return readMap(s);
+}
+
+std::vector<MapRow> Store::maps() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kMapCols, " FROM maps ORDER BY created DESC, id DESC").c_str());
+  std::vector<MapRow> rows;
+  while (s.step()) rows.push_back(readMap(s));
+  return rows;
+}
+
+bool Store::deleteMap(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "DELETE FROM maps WHERE id = ?").bind(1, id).run();
+  return sqlite3_changes(db_) > 0;
+}
+
+void Store::insertJob(const JobRow& j) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, sql("INSERT INTO jobs (", kJobCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
+      .bind(1, j.id).bind(2, j.map_id).bind(3, j.pick).bind(4, j.place).bind(5, j.state).bind(6, j.phase)
+      .bind(7, j.progress).bind(8, j.attempts).bind(9, j.error_code).bind(10, j.error_msg).bind(11, j.plan_json)
+      .bind(12, j.created).bind(13, j.updated).run();
+}
+
+void Store::updateJob(const JobRow& j) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_,
+       "UPDATE jobs SET state = ?, phase = ?, progress = ?, attempts = ?, error_code = ?, error_msg = ?, "
+       "plan = ?, updated = ? WHERE id = ?")
+      .bind(1, j.state).bind(2, j.phase).bind(3, j.progress).bind(4, j.attempts).bind(5, j.error_code)
+      .bind(6, j.error_msg).bind(7, j.plan_json).bind(8, j.updated).bind(9, j.id).run();
+}
+
+std::optional<JobRow> Store::job(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kJobCols, " FROM jobs WHERE id = ?").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return readJob(s);
+}
+
+std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state, const std::string& page_token,
+                                                        int page_size) {
+  // The page token is "<created>/<id>" of the last row returned: keyset pagination, stable under inserts.
+  double after_created = 1e300;
+  std::string after_id;
+  if (!page_token.empty()) {
+    const auto slash = page_token.find('/');
+    try {
+      if (slash == std::string::npos) throw std::invalid_argument("no slash");
+      after_created = std::stod(page_token.substr(0, slash));
+      after_id = page_token.substr(slash + 1);
+    } catch (const std::exception&) {
+      throw Error(Code::invalid_argument, "page_token '" + page_token + "' is not a token this server issued",
+                  "page_token");
+    }
+  } else {
+    after_id = "\x7f";
+  }
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kJobCols,
+                  " FROM jobs WHERE (? = '' OR state = ?) AND (created < ? OR (created = ? AND id < ?)) "
+                  "ORDER BY created DESC, id DESC LIMIT ?")
+                  .c_str());
+  s.bind(1, state).bind(2, state).bind(3, after_created).bind(4, after_created).bind(5, after_id)
+      .bind(6, page_size + 1);
+  std::vector<JobRow> rows;
+  while (s.step()) rows.push_back(readJob(s));
+  std::string next;
+  if (static_cast<int>(rows.size()) > page_size) {
+    rows.pop_back();
+    char created[64];
+    std::snprintf(created, sizeof created, "%.17g", rows.back().created);
+    next = std::string(created) + "/" + rows.back().id;
+  }
+  return {rows, next};
+}
+
+std::vector<std::pair<std::string, std::int64_t>> Store::jobCounts() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+  std::vector<std::pair<std::string, std::int64_t>> rows;
+  while (s.step()) rows.emplace_back(s.text(0), s.integer(1));
+  return rows;
+}
+
+std::optional<IdempotencyRow> Store::idempotent(const std::string& scope, const std::string& key) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, "SELECT key, request_hash, status, body, created FROM idempotency_keys WHERE scope = ? AND key = ?");
+  s.bind(1, scope).bind(2, key);
+  if (!s.step()) return std::nullopt;
+  return IdempotencyRow{s.text(0), s.text(1), static_cast<int>(s.integer(2)), s.text(3), s.real(4)};
+}
+
+void Store::putIdempotent(const std::string& scope, const IdempotencyRow& row) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_,
+       "INSERT OR REPLACE INTO idempotency_keys (scope, key, request_hash, status, body, created) "
+       "VALUES (?, ?, ?, ?, ?, ?)")
+      .bind(1, scope).bind(2, row.key).bind(3, row.request_hash).bind(4, row.status).bind(5, row.body)
+      .bind(6, row.created).run();
+}
+
+}  // namespace okrobot::store

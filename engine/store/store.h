@@ -1,0 +1,167 @@
+#pragma once
+/// Durable state: one SQLite file in WAL mode (synchronous=FULL, so a row is on disk before the
+/// call that wrote it returns; a kill -9 at any moment loses nothing acknowledged). Versioned
+/// migrations run at open. Values cross this interface as plain structs and JSON text; no
+/// SQLite types leak out. Thread-safe: one connection behind a mutex (calls are short).
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+struct sqlite3;
+
+namespace okrobot::store {
+
+/// A persisted hub event (`data_json` is the event's JSON payload as text).
+struct EventRow {
+  std::string topic;
+  std::int64_t seq = 0;
+  double time = 0;  ///< unix seconds
+  std::string data_json;
+};
+
+/// A tus upload in progress (or finished: `scan_id` set).
+struct UploadRow {
+  std::string id;
+  std::uint64_t length = 0;   ///< declared Upload-Length in bytes
+  std::uint64_t offset = 0;   ///< bytes durably written to `part_path`
+  std::string metadata;       ///< raw Upload-Metadata header
+  std::string filename;       ///< decoded from metadata, may be empty
+  std::string part_path;      ///< <data>/uploads/<id>.part
+  double created = 0;         ///< unix seconds
+  double updated = 0;
+  std::string scan_id;        ///< set once the upload completed and registered a scan
+};
+
+/// A scan file and what indexing found.
+struct ScanRow {
+  std::string id;
+  std::string name;           ///< user-facing name (upload filename)
+  std::string path;           ///< file on disk under <data>/scans/
+  std::uint64_t size_bytes = 0;
+  std::string state;          ///< indexing|ready|invalid
+  std::string error;          ///< reason when invalid
+  std::string info_json;      ///< summary (frames, fps, sizes, ...) as JSON text
+  double created = 0;
+  double updated = 0;
+};
+
+/// A map build (the mapping issue fills `result_json`).
+struct MapRow {
+  std::string id;
+  std::string scan_id;
+  std::string state;          ///< building|ready|failed|canceled
+  double progress = 0;
+  std::string options_json;
+  std::string result_json;
+  std::string error;
+  double created = 0;
+  double updated = 0;
+};
+
+/// A pick-and-drop job (the jobs issue drives its state machine).
+struct JobRow {
+  std::string id;
+  std::string map_id;
+  std::string pick;
+  std::string place;
+  std::string state;          ///< queued|executing|canceling|succeeded|failed|canceled
+  std::string phase;
+  double progress = 0;
+  int attempts = 0;
+  std::string error_code;
+  std::string error_msg;
+  std::string plan_json;
+  double created = 0;
+  double updated = 0;
+};
+
+/// A stored response for an Idempotency-Key.
+struct IdempotencyRow {
+  std::string key;
+  std::string request_hash;   ///< a retry with a different body is refused
+  int status = 0;
+  std::string body;
+  double created = 0;
+};
+
+/// Current time as unix seconds (double, microsecond resolution).
+double nowSeconds();
+
+/// A new random id with a readable prefix, e.g. newId("scan") -> "scan_3f9a0c1e7b2d4a58".
+std::string newId(const std::string& prefix);
+
+class Store {
+ public:
+  /// Open (creating if needed) the database at `path` and run pending migrations.
+  /// Throws Error(Code::unavailable) if the file cannot be opened or migrated.
+  explicit Store(const std::string& path);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  /// The schema version after migrations (the number of migrations applied).
+  int schemaVersion();
+  /// Cheap liveness check for /readyz.
+  bool healthy();
+
+  // Events (the hub's ring is backed by these rows).
+  void appendEvent(const EventRow& event);
+  /// Events of `topic` with seq > `after`, oldest first, at most `limit`.
+  std::vector<EventRow> eventsAfter(const std::string& topic, std::int64_t after, int limit);
+  /// Highest seq stored for each topic (so seq continues after a restart).
+  std::vector<std::pair<std::string, std::int64_t>> lastSeqs();
+  /// Keep at most `keep` newest events per topic.
+  void trimEvents(int keep);
+
+  // Uploads.
+  void insertUpload(const UploadRow& upload);
+  std::optional<UploadRow> upload(const std::string& id);
+  void setUploadOffset(const std::string& id, std::uint64_t offset, double updated);
+  void setUploadScan(const std::string& id, const std::string& scan_id);
+  void deleteUpload(const std::string& id);
+  /// Unfinished uploads last touched before `before` (unix seconds).
+  std::vector<UploadRow> staleUploads(double before);
+
+  // Scans.
+  void insertScan(const ScanRow& scan);
+  void updateScanState(const std::string& id, const std::string& state, const std::string& error,
+                       const std::string& info_json);
+  std::optional<ScanRow> scan(const std::string& id);
+  std::vector<ScanRow> scans();
+  bool deleteScan(const std::string& id);
+
+  // Maps.
+  void insertMap(const MapRow& map);
+  void updateMap(const MapRow& map);
+  std::optional<MapRow> map(const std::string& id);
+  std::vector<MapRow> maps();
+  bool deleteMap(const std::string& id);
+
+  // Jobs.
+  void insertJob(const JobRow& job);
+  void updateJob(const JobRow& job);
+  std::optional<JobRow> job(const std::string& id);
+  /// Jobs newest first, optionally filtered by state; `page_token` is the opaque token of the
+  /// previous page ("" = first). Returns the page and the next token ("" = no more).
+  std::pair<std::vector<JobRow>, std::string> jobs(const std::string& state, const std::string& page_token,
+                                                   int page_size);
+  /// Number of jobs per state, for /metrics.
+  std::vector<std::pair<std::string, std::int64_t>> jobCounts();
+
+  // Idempotency keys (scope = route, e.g. "POST /api/v1/jobs").
+  std::optional<IdempotencyRow> idempotent(const std::string& scope, const std::string& key);
+  void putIdempotent(const std::string& scope, const IdempotencyRow& row);
+
+ private:
+  void migrate();
+  void exec(const char* sql);
+
+  std::mutex mutex_;
+  sqlite3* db_ = nullptr;
+};
+
+}  // namespace okrobot::store
