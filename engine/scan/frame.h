@@ -1,0 +1,62 @@
+#pragma once
+/// Posed RGB-D frames as read from a phone scan (Record3D .r3d or its EXR + JPG export).
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+namespace okrobot::scan {
+
+/// Which iPhone sensor produced the depth.
+enum class CameraType {
+  lidar,   ///< rear LiDAR (Record3D cameraType 1); depth 192x256-class, has confidence maps
+  faceid,  ///< front TrueDepth (cameraType 0); depth 640x480-class, no confidence
+};
+
+/// One posed RGB-D frame. A plain value: copy or move it freely.
+///
+/// Camera convention is OpenCV's (x right, y down, z forward). Record3D stores OpenGL axes;
+/// readers convert (right-multiply by diag(1,-1,-1)) and the writer converts back.
+struct Frame {
+  std::size_t index = 0;   ///< frame number in the scan (0-based)
+  double timestamp = 0.0;  ///< seconds since the first frame
+
+  int rgb_width = 0;              ///< RGB pixels per row
+  int rgb_height = 0;             ///< RGB rows
+  std::vector<std::uint8_t> rgb;  ///< 8-bit RGB, row-major, rgb_width * rgb_height * 3 (may be empty if not requested)
+
+  int depth_width = 0;        ///< depth pixels per row
+  int depth_height = 0;       ///< depth rows
+  std::vector<float> depth;   ///< metres along the optical axis, row-major; 0 or NaN = no reading
+
+  /// Depth confidence per depth pixel (0 low, 1 medium, 2 high), row-major at depth resolution.
+  /// Empty when the scan has none (FaceID, some exports).
+  std::vector<std::uint8_t> confidence;
+
+  /// Pinhole intrinsics at DEPTH resolution (pixels): [fx 0 cx; 0 fy cy; 0 0 1].
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+
+  /// Camera-to-world transform, OpenCV camera axes, metres. Maps camera points into the scan's
+  /// world frame (the first camera pose in Record3D's convention; gravity is not known).
+  Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+};
+
+/// Which parts of a frame to decode (skipping parts saves time).
+struct FrameParts {
+  bool rgb = true;         ///< decode the JPEG into Frame::rgb
+  bool depth = true;       ///< decode Frame::depth
+  bool confidence = true;  ///< decode Frame::confidence (if the scan has it)
+};
+
+/// Convert a Record3D pose [qx,qy,qz,qw,tx,ty,tz] (OpenGL camera axes, camera-to-world) into
+/// T_world_camera in OpenCV camera axes. The quaternion is normalised; it must be finite and nonzero
+/// (callers validate).
+Eigen::Isometry3d poseFromRecord3d(const double pose[7]);
+
+/// Inverse of poseFromRecord3d: T_world_camera (OpenCV axes) -> [qx,qy,qz,qw,tx,ty,tz] (OpenGL axes).
+void poseToRecord3d(const Eigen::Isometry3d& T_world_camera, double pose[7]);
+
+}  // namespace okrobot::scan
