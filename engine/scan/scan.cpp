@@ -1,0 +1,478 @@
+#include "engine/scan/scan.h"
+
+#include <turbojpeg.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <mutex>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "engine/core/error.h"
+#include "engine/core/thread_pool.h"
+#include "engine/scan/archive.h"
+#include "engine/scan/lzfse.h"
+#include "engine/scan/metadata.h"
+#include "engine/scan/zip_names.h"
+
+namespace okrobot::scan {
+
+namespace {
+
+// Debian's OpenCV 4.6 reads EXR only when this is set (it caches the value on first use).
+void enableOpenExr() {
+  static std::once_flag once;
+  std::call_once(once, [] { ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0); });
+}
+
+struct Layout {
+  ScanFormat format;
+  std::string prefix;  ///< folder inside the archive holding the scan ("" or "name/")
+  const ArchiveEntry* metadata;
+};
+
+struct FrameEntries {
+  const ArchiveEntry* rgb = nullptr;
+  const ArchiveEntry* depth = nullptr;
+  const ArchiveEntry* conf = nullptr;
+};
+
+/// Parses "<dir><N><ext>" with a canonical decimal N; returns false for anything else.
+bool parseFrameName(std::string_view name, std::string_view dir, std::string_view ext,
+                    std::size_t& n) {
+  if (!name.starts_with(dir) || !name.ends_with(ext) || name.size() <= dir.size() + ext.size())
+    return false;
+  const std::string_view digits = name.substr(dir.size(), name.size() - dir.size() - ext.size());
+  if (digits.size() > 1 && digits[0] == '0') return false;
+  const auto result = std::from_chars(digits.data(), digits.data() + digits.size(), n);
+  return result.ec == std::errc() && result.ptr == digits.data() + digits.size();
+}
+
+Layout findLayout(const Archive& archive) {
+  if (const ArchiveEntry* m = archive.find("metadata")) return {ScanFormat::r3d, "", m};
+  if (const ArchiveEntry* m = archive.find("metadata.json")) return {ScanFormat::exr_jpg, "", m};
+  // A zipped export folder: "<folder>/metadata.json" one level down.
+  const ArchiveEntry* found = nullptr;
+  for (const ArchiveEntry& e : archive.entries()) {
+    const std::size_t slash = e.name.find('/');
+    if (slash == std::string::npos || e.name.substr(slash + 1) != "metadata.json") continue;
+    if (found)
+      throw Error(Code::corrupt_input,
+                  archive.origin() + ": several metadata.json files ('" + found->name + "', '" +
+                      e.name + "'): which scan is meant?",
+                  e.name);
+    found = &e;
+  }
+  if (found)
+    return {ScanFormat::exr_jpg, found->name.substr(0, found->name.size() - 13), found};
+  throw Error(Code::corrupt_input,
+              archive.origin() +
+                  ": no metadata: neither 'metadata' (a Record3D .r3d) nor 'metadata.json' (an EXR + "
+                  "JPG export) is in it",
+              "metadata");
+}
+
+/// Depth size from a buffer of `count` floats, choosing the factorisation whose aspect matches
+/// the RGB image's (Record3D depth has the RGB aspect: 192x256 portrait LiDAR for 720x960 RGB).
+bool inferDepthSize(std::size_t count, int w, int h, int& dw, int& dh) {
+  if (count == 0) return false;
+  const double aspect = static_cast<double>(w) / h;
+  const double guess = std::sqrt(static_cast<double>(count) * aspect);
+  for (int delta = 0; delta <= 2; ++delta)
+    for (const int sign : {1, -1}) {
+      const long long cw = std::llround(guess) + sign * delta;
+      if (cw <= 0 || count % static_cast<std::size_t>(cw) != 0) continue;
+      const long long ch = static_cast<long long>(count / static_cast<std::size_t>(cw));
+      if (std::abs(static_cast<double>(cw) / ch - aspect) > 0.02 * aspect) continue;
+      dw = static_cast<int>(cw);
+      dh = static_cast<int>(ch);
+      return true;
+    }
+  return false;
+}
+
+class TjDecoder {
+ public:
+  TjDecoder() : handle_(tjInitDecompress()) {
+    if (!handle_) throw Error(Code::internal, "turbojpeg: cannot create a decompressor");
+  }
+  ~TjDecoder() { tjDestroy(handle_); }
+  TjDecoder(const TjDecoder&) = delete;
+  TjDecoder& operator=(const TjDecoder&) = delete;
+  tjhandle get() const { return handle_; }
+
+ private:
+  tjhandle handle_;
+};
+
+class Record3dScan final : public Scan {
+ public:
+  Record3dScan(std::unique_ptr<Archive> archive, const Layout& layout, const ScanLimits& limits)
+      : archive_(std::move(archive)), prefix_(layout.prefix) {
+    info_.format = layout.format;
+    const std::string meta_name = layout.metadata->name;
+    if (layout.metadata->size > limits.max_metadata_bytes)
+      throw Error(Code::payload_too_large,
+                  archive_->origin() + ": " + meta_name + " declares " +
+                      std::to_string(layout.metadata->size) + " bytes, over the limit of " +
+                      std::to_string(limits.max_metadata_bytes),
+                  meta_name);
+    const Record3dMetadata meta =
+        parseRecord3dMetadata(archive_->read(*layout.metadata), meta_name, limits.max_image_side);
+    findFrames(limits);
+    const std::size_t n = frames_.size();
+    checkCount(meta.poses.size(), n, "poses", meta_name);
+    if (meta.has_per_frame_intrinsics)
+      checkCount(meta.per_frame_intrinsics.size(), n, "perFrameIntrinsicCoeffs", meta_name);
+    if (meta.has_timestamps) checkCount(meta.timestamps.size(), n, "frameTimestamps", meta_name);
+
+    info_.frame_count = n;
+    info_.fps = meta.fps;
+    info_.rgb_width = meta.w;
+    info_.rgb_height = meta.h;
+    info_.camera_type = meta.camera_type == 0 ? CameraType::faceid : CameraType::lidar;
+    info_.has_confidence = frames_[0].conf != nullptr;
+    info_.per_frame_intrinsics = meta.has_per_frame_intrinsics;
+    if (meta.dw) {
+      info_.depth_width = *meta.dw;
+      info_.depth_height = *meta.dh;
+    } else {
+      inferDepthSizeFromFrame0(limits);
+    }
+
+    const double sx = static_cast<double>(info_.depth_width) / info_.rgb_width;
+    const double sy = static_cast<double>(info_.depth_height) / info_.rgb_height;
+    info_.K.reserve(n);
+    info_.T_world_camera.reserve(n);
+    info_.timestamps.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      double fx = meta.K[0], fy = meta.K[4], cx = meta.K[6], cy = meta.K[7];  // column-major
+      if (meta.has_per_frame_intrinsics) {
+        const auto& c = meta.per_frame_intrinsics[i];
+        fx = c[0], fy = c[1], cx = c[2], cy = c[3];
+      }
+      Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+      K(0, 0) = fx * sx;
+      K(1, 1) = fy * sy;
+      K(0, 2) = cx * sx;
+      K(1, 2) = cy * sy;
+      info_.K.push_back(K);
+      info_.T_world_camera.push_back(poseFromRecord3d(meta.poses[i].data()));
+      info_.timestamps.push_back(meta.has_timestamps ? meta.timestamps[i] - meta.timestamps[0]
+                                                     : static_cast<double>(i) / meta.fps);
+      if (i > 0 && info_.timestamps[i] < info_.timestamps[i - 1])
+        throw Error(Code::corrupt_input,
+                    meta_name + ": key 'frameTimestamps' goes backwards at frame " + std::to_string(i),
+                    "frameTimestamps");
+    }
+    info_.duration_s = info_.timestamps.back() - info_.timestamps.front() + 1.0 / meta.fps;
+
+    // Fail at open, not at frame 0, when the images do not match the metadata.
+    checkJpegSize(archive_->read(*frames_[0].rgb), *frames_[0].rgb, nullptr);
+
+    for (const ArchiveEntry& e : archive_->entries())
+      if (e.name.starts_with(prefix_ + std::string(kExtraEntryPrefix)))
+        extras_.push_back(e.name.substr(prefix_.size()));
+    std::sort(extras_.begin(), extras_.end());
+  }
+
+  const ScanInfo& info() const override { return info_; }
+
+  Frame frame(std::size_t n, const FrameParts& parts) const override {
+    checkIndex(n);
+    Frame f;
+    f.index = n;
+    f.timestamp = info_.timestamps[n];
+    f.K = info_.K[n];
+    f.T_world_camera = info_.T_world_camera[n];
+    f.rgb_width = info_.rgb_width;
+    f.rgb_height = info_.rgb_height;
+    f.depth_width = info_.depth_width;
+    f.depth_height = info_.depth_height;
+    const FrameEntries& e = frames_[n];
+    if (parts.rgb) f.rgb = decodeJpeg(*e.rgb);
+    if (parts.depth) f.depth = decodeDepth(*e.depth);
+    if (parts.confidence && e.conf) f.confidence = decodeConfidence(*e.conf);
+    return f;
+  }
+
+  std::vector<std::uint8_t> rgbJpeg(std::size_t n) const override {
+    checkIndex(n);
+    return archive_->read(*frames_[n].rgb);
+  }
+
+  std::vector<std::uint8_t> iconJpeg() const override {
+    if (info_.format == ScanFormat::r3d) {
+      const ArchiveEntry* icon = archive_->find(prefix_ + "icon");
+      return icon ? archive_->read(*icon) : std::vector<std::uint8_t>{};
+    }
+    return archive_->read(*frames_[0].rgb);
+  }
+
+  std::vector<std::string> extraEntries() const override { return extras_; }
+
+  std::vector<std::uint8_t> readExtraEntry(const std::string& name) const override {
+    if (!std::binary_search(extras_.begin(), extras_.end(), name))
+      throw Error(Code::not_found, archive_->origin() + ": no extra entry '" + name + "'", name);
+    return archive_->read(*archive_->find(prefix_ + name));
+  }
+
+ private:
+  void checkIndex(std::size_t n) const {
+    if (n >= frames_.size())
+      throw Error(Code::invalid_argument,
+                  "frame " + std::to_string(n) + " is out of range (the scan has " +
+                      std::to_string(frames_.size()) + " frames)",
+                  "frame");
+  }
+
+  void checkCount(std::size_t have, std::size_t frames, const std::string& key,
+                  const std::string& meta_name) const {
+    if (have != frames)
+      throw Error(Code::corrupt_input,
+                  meta_name + ": key '" + key + "' has " + std::to_string(have) +
+                      " entries but the scan has " + std::to_string(frames) + " frames",
+                  key);
+  }
+
+  void findFrames(const ScanLimits& limits) {
+    const bool r3d = info_.format == ScanFormat::r3d;
+    const std::string rgb_dir = prefix_ + (r3d ? "rgbd/" : "rgb/");
+    const std::string depth_dir = prefix_ + (r3d ? "rgbd/" : "depth/");
+    const char* depth_ext = r3d ? ".depth" : ".exr";
+    std::map<std::size_t, FrameEntries> found;
+    for (const ArchiveEntry& e : archive_->entries()) {
+      std::size_t n = 0;
+      if (parseFrameName(e.name, rgb_dir, ".jpg", n)) found[n].rgb = &e;
+      else if (parseFrameName(e.name, depth_dir, depth_ext, n)) found[n].depth = &e;
+      else if (r3d && parseFrameName(e.name, rgb_dir, ".conf", n)) found[n].conf = &e;
+    }
+    if (found.empty())
+      throw Error(Code::corrupt_input,
+                  archive_->origin() + ": no frames: there are no " + rgb_dir + "N.jpg / " +
+                      depth_dir + "N" + depth_ext +
+                      " entries (a metadata-only file, e.g. one whose frames were removed)",
+                  rgb_dir);
+    const std::size_t count = found.rbegin()->first + 1;
+    if (count > limits.max_frames)
+      throw Error(Code::payload_too_large,
+                  archive_->origin() + ": " + std::to_string(count) + " frames, over the limit of " +
+                      std::to_string(limits.max_frames));
+    const bool any_conf = std::any_of(found.begin(), found.end(),
+                                      [](const auto& kv) { return kv.second.conf != nullptr; });
+    frames_.resize(count);
+    for (std::size_t n = 0; n < count; ++n) {
+      const auto it = found.find(n);
+      const FrameEntries fe = it == found.end() ? FrameEntries{} : it->second;
+      const auto missing = [&](const std::string& name) {
+        throw Error(Code::corrupt_input,
+                    archive_->origin() + ": frame " + std::to_string(n) + " of " +
+                        std::to_string(count) + ": '" + name + "' is missing",
+                    name);
+      };
+      if (!fe.rgb) missing(rgb_dir + std::to_string(n) + ".jpg");
+      if (!fe.depth) missing(depth_dir + std::to_string(n) + depth_ext);
+      if (any_conf && !fe.conf) missing(rgb_dir + std::to_string(n) + ".conf");
+      frames_[n] = fe;
+    }
+  }
+
+  void inferDepthSizeFromFrame0(const ScanLimits& limits) {
+    info_.depth_size_inferred = true;
+    const ArchiveEntry& e = *frames_[0].depth;
+    if (info_.format == ScanFormat::exr_jpg) {
+      const cv::Mat m = decodeExr(e);
+      info_.depth_width = m.cols;
+      info_.depth_height = m.rows;
+      return;
+    }
+    const std::uint64_t side = static_cast<std::uint64_t>(limits.max_image_side);
+    const std::size_t cap =
+        static_cast<std::size_t>(std::min<std::uint64_t>(limits.max_entry_bytes, side * side * 4));
+    std::vector<std::uint8_t> raw;
+    try {
+      raw = lzfseDecodeToVector(archive_->read(e), cap);
+    } catch (const Error& err) {
+      throw Error(Code::corrupt_input, e.name + ": " + err.what(), e.name);
+    }
+    int dw = 0, dh = 0;
+    if (raw.size() % 4 != 0 ||
+        !inferDepthSize(raw.size() / 4, info_.rgb_width, info_.rgb_height, dw, dh))
+      throw Error(Code::corrupt_input,
+                  e.name + ": metadata has no dw/dh and the " + std::to_string(raw.size()) +
+                      "-byte depth buffer is not a float32 image with the RGB aspect " +
+                      std::to_string(info_.rgb_width) + ":" + std::to_string(info_.rgb_height),
+                  e.name);
+    info_.depth_width = dw;
+    info_.depth_height = dh;
+  }
+
+  void checkJpegSize(const std::vector<std::uint8_t>& jpeg, const ArchiveEntry& e,
+                     const TjDecoder* decoder) const {
+    TjDecoder local;
+    const TjDecoder& d = decoder ? *decoder : local;
+    int w = 0, h = 0, subsamp = 0, colorspace = 0;
+    if (tjDecompressHeader3(d.get(), jpeg.data(), static_cast<unsigned long>(jpeg.size()), &w, &h,
+                            &subsamp, &colorspace) != 0)
+      throw Error(Code::corrupt_input,
+                  e.name + " is not a JPEG: " + tjGetErrorStr2(d.get()), e.name);
+    if (w != info_.rgb_width || h != info_.rgb_height)
+      throw Error(Code::corrupt_input,
+                  e.name + " is " + std::to_string(w) + "x" + std::to_string(h) +
+                      " but the metadata says w x h = " + std::to_string(info_.rgb_width) + "x" +
+                      std::to_string(info_.rgb_height),
+                  e.name);
+  }
+
+  std::vector<std::uint8_t> decodeJpeg(const ArchiveEntry& e) const {
+    const std::vector<std::uint8_t> jpeg = archive_->read(e);
+    const TjDecoder d;
+    checkJpegSize(jpeg, e, &d);
+    std::vector<std::uint8_t> rgb(static_cast<std::size_t>(info_.rgb_width) * info_.rgb_height * 3);
+    if (tjDecompress2(d.get(), jpeg.data(), static_cast<unsigned long>(jpeg.size()), rgb.data(),
+                      info_.rgb_width, 0, info_.rgb_height, TJPF_RGB, TJFLAG_FASTDCT) != 0 &&
+        tjGetErrorCode(d.get()) == TJERR_FATAL)
+      throw Error(Code::corrupt_input, e.name + ": JPEG decode failed: " + tjGetErrorStr2(d.get()),
+                  e.name);
+    return rgb;
+  }
+
+  std::size_t depthPixels() const {
+    return static_cast<std::size_t>(info_.depth_width) * info_.depth_height;
+  }
+
+  std::vector<float> decodeDepth(const ArchiveEntry& e) const {
+    if (info_.format == ScanFormat::exr_jpg) {
+      const cv::Mat m = decodeExr(e);
+      if (m.cols != info_.depth_width || m.rows != info_.depth_height)
+        throw Error(Code::corrupt_input,
+                    e.name + " is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                        " but the depth size is " + std::to_string(info_.depth_width) + "x" +
+                        std::to_string(info_.depth_height),
+                    e.name);
+      std::vector<float> depth(depthPixels());
+      for (int r = 0; r < m.rows; ++r)
+        std::memcpy(depth.data() + static_cast<std::size_t>(r) * m.cols, m.ptr<float>(r),
+                    static_cast<std::size_t>(m.cols) * sizeof(float));
+      return depth;
+    }
+    std::vector<float> depth(depthPixels());
+    decodeLzfseExact(e, {reinterpret_cast<std::uint8_t*>(depth.data()), depth.size() * sizeof(float)},
+                     "dw*dh*4 (float32 depth)");
+    return depth;
+  }
+
+  std::vector<std::uint8_t> decodeConfidence(const ArchiveEntry& e) const {
+    std::vector<std::uint8_t> conf(depthPixels());
+    decodeLzfseExact(e, conf, "dw*dh (uint8 confidence)");
+    for (const std::uint8_t c : conf)
+      if (c > 2)
+        throw Error(Code::corrupt_input,
+                    e.name + ": confidence value " + std::to_string(c) + " (expected 0, 1 or 2)",
+                    e.name);
+    return conf;
+  }
+
+  void decodeLzfseExact(const ArchiveEntry& e, std::span<std::uint8_t> out,
+                        const char* what) const {
+    const std::vector<std::uint8_t> compressed = archive_->read(e);
+    std::size_t got = 0;
+    const std::string expected = std::to_string(out.size()) + " = " + what + " for " +
+                                 std::to_string(info_.depth_width) + "x" +
+                                 std::to_string(info_.depth_height);
+    try {
+      got = lzfseDecode(compressed, out);
+    } catch (const Error& err) {
+      if (err.code() == Code::payload_too_large)
+        throw Error(Code::corrupt_input,
+                    e.name + ": decodes to more than the expected " + expected + " bytes", e.name);
+      throw Error(Code::corrupt_input, e.name + ": " + err.what(), e.name);
+    }
+    if (got != out.size())
+      throw Error(Code::corrupt_input,
+                  e.name + ": decodes to " + std::to_string(got) + " bytes, expected " + expected,
+                  e.name);
+  }
+
+  cv::Mat decodeExr(const ArchiveEntry& e) const {
+    const std::vector<std::uint8_t> bytes = archive_->read(e);
+    static constexpr std::uint8_t kMagic[4] = {0x76, 0x2f, 0x31, 0x01};
+    if (bytes.size() < 4 || std::memcmp(bytes.data(), kMagic, 4) != 0)
+      throw Error(Code::corrupt_input, e.name + " is not an OpenEXR file", e.name);
+    cv::Mat m;
+    try {
+      m = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8U,
+                               const_cast<std::uint8_t*>(bytes.data())),
+                       cv::IMREAD_UNCHANGED | cv::IMREAD_ANYDEPTH);
+    } catch (const cv::Exception& ex) {
+      throw Error(Code::corrupt_input, e.name + ": OpenEXR decode failed: " + ex.what(), e.name);
+    }
+    if (m.empty())
+      throw Error(Code::corrupt_input,
+                  e.name + ": OpenCV could not decode this EXR (damaged, or EXR support disabled)",
+                  e.name);
+    if (m.channels() != 1)
+      throw Error(Code::corrupt_input,
+                  e.name + " has " + std::to_string(m.channels()) + " channels, expected one (depth)",
+                  e.name);
+    if (m.depth() != CV_32F) {
+      cv::Mat f;
+      m.convertTo(f, CV_32F);
+      m = f;
+    }
+    return m;
+  }
+
+  std::unique_ptr<Archive> archive_;
+  std::string prefix_;
+  ScanInfo info_;
+  std::vector<FrameEntries> frames_;
+  std::vector<std::string> extras_;
+};
+
+}  // namespace
+
+std::unique_ptr<Scan> openScan(const std::filesystem::path& path, const ScanLimits& limits) {
+  enableOpenExr();
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(status))
+    throw Error(Code::not_found, "no such scan file or folder: " + path.string());
+  std::unique_ptr<Archive> archive;
+  if (std::filesystem::is_directory(status)) {
+    archive = openFolderArchive(path, limits);
+  } else {
+    if (!looksLikeZip(path))
+      throw Error(Code::corrupt_input,
+                  path.filename().string() +
+                      " is not a zip file (neither a Record3D .r3d nor a zipped EXR + JPG export)");
+    archive = openZipArchive(path, limits);
+  }
+  const Layout layout = findLayout(*archive);
+  return std::make_unique<Record3dScan>(std::move(archive), layout, limits);
+}
+
+void forEachFrame(const Scan& scan, std::size_t first, std::size_t count, ThreadPool& pool,
+                  const FrameParts& parts, const std::function<void(Frame&&)>& sink) {
+  const std::size_t total = scan.info().frame_count;
+  if (first > total || count > total - first)
+    throw Error(Code::invalid_argument,
+                "frames " + std::to_string(first) + "+" + std::to_string(count) +
+                    " are out of range (the scan has " + std::to_string(total) + " frames)",
+                "frame");
+  pool.parallelFor(count, [&](std::size_t i) { sink(scan.frame(first + i, parts)); });
+}
+
+std::vector<Frame> decodeFrames(const Scan& scan, std::size_t first, std::size_t count,
+                                ThreadPool& pool, const FrameParts& parts) {
+  std::vector<Frame> frames(count);
+  forEachFrame(scan, first, count, pool, parts,
+               [&](Frame&& f) { frames[f.index - first] = std::move(f); });
+  return frames;
+}
+
+}  // namespace okrobot::scan
