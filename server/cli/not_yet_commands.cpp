@@ -14,7 +14,6 @@ int notImplemented(const char* name) {
 }  // namespace
 
 int runLzfse(const std::vector<std::string>&) { return notImplemented("lzfse"); }
-int runScan(const std::vector<std::string>&) { return notImplemented("scan"); }
 int runSynth(const std::vector<std::string>&) { return notImplemented("synth"); }
 int runSim(const std::vector<std::string>&) { return notImplemented("sim"); }
 int runMap(const std::vector<std::string>&) { return notImplemented("map"); }
