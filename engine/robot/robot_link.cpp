@@ -1,0 +1,88 @@
+#include "engine/robot/robot_link.h"
+
+#include <map>
+#include <mutex>
+
+#include "engine/core/error.h"
+#include "engine/robot/dds_link.h"
+
+namespace okrobot::robot {
+
+std::optional<double> RobotState::joint(const std::string& name) const {
+  for (const auto& j : joints)
+    if (j.name == name) return j.position;
+  return std::nullopt;
+}
+
+JointTrajectory JointTrajectory::to(const std::vector<std::pair<std::string, double>>& targets, double duration_s) {
+  JointTrajectory t;
+  TrajectoryPoint p;
+  p.time_from_start_s = duration_s;
+  for (const auto& [name, value] : targets) {
+    t.joint_names.push_back(name);
+    p.positions.push_back(value);
+  }
+  t.points.push_back(std::move(p));
+  return t;
+}
+
+const char* goalStatusName(GoalStatus status) {
+  switch (status) {
+    case GoalStatus::accepted: return "accepted";
+    case GoalStatus::executing: return "executing";
+    case GoalStatus::canceling: return "canceling";
+    case GoalStatus::succeeded: return "succeeded";
+    case GoalStatus::canceled: return "canceled";
+    case GoalStatus::aborted: return "aborted";
+    case GoalStatus::rejected: return "rejected";
+    case GoalStatus::unknown: break;
+  }
+  return "unknown";
+}
+
+namespace {
+
+/// robot.link: none. Reports a disconnected robot; every command fails with Code::unavailable.
+class NoRobotLink final : public RobotLink {
+ public:
+  RobotState state() const override { return {}; }
+  int subscribe(std::function<void(const RobotState&)> callback) override {
+    std::lock_guard lock(mutex_);
+    callbacks_[next_] = std::move(callback);
+    return next_++;
+  }
+  void unsubscribe(int id) override {
+    std::lock_guard lock(mutex_);
+    callbacks_.erase(id);
+  }
+  void setMode(const std::string&) override { fail(); }
+  void stop() override {}  // nothing moves
+  void home() override { fail(); }
+  void stow() override { fail(); }
+  void setRunstop(bool) override { fail(); }
+  void setBaseVelocity(double, double) override { fail(); }
+  DriveResult driveTo(const Pose2D&, const DriveOptions&, const StopToken&) override { fail(); }
+  TrajectoryResult runTrajectory(const JointTrajectory&, const std::function<void(const TrajectoryFeedback&)>&,
+                                 const StopToken&, double) override {
+    fail();
+  }
+  CameraFrame cameraFrame(double) override { fail(); }
+
+ private:
+  [[noreturn]] static void fail() {
+    throw Error(Code::unavailable, "no robot configured (robot.link: none)", "robot.link");
+  }
+  std::mutex mutex_;
+  std::map<int, std::function<void(const RobotState&)>> callbacks_;
+  int next_ = 1;
+};
+
+}  // namespace
+
+std::unique_ptr<RobotLink> makeRobotLink(const RobotLinkOptions& options) {
+  if (options.link == "none") return std::make_unique<NoRobotLink>();
+  if (options.link == "dds") return std::make_unique<DdsLink>(options);
+  throw Error(Code::invalid_config, "robot.link must be one of: none, dds (got '" + options.link + "')", "robot.link");
+}
+
+}  // namespace okrobot::robot
