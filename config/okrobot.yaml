@@ -1,0 +1,66 @@
+# okrobot configuration. Every key is listed with its default; an unknown key or an out-of-range
+# value stops the server at start-up with a message naming the key. Override any key on the
+# command line with `--set key=value` (the value is YAML: --set auth.tokens=[abc]).
+
+server:
+  # HOST:PORT to bind. Port 0 picks a free port (the real one is printed and written to
+  # <data>/server.json). A non-loopback address requires auth.tokens (or auth.allow_open).
+  listen: 127.0.0.1:8080
+  # Open connections (HTTP and WebSocket) beyond this are answered 503 and closed. 1..100000
+  max_connections: 256
+  # Largest JSON request body, bytes. Uploads have their own limit (uploads.max_bytes). 1024..1e9
+  max_body_bytes: 1048576
+  # Seconds a client may take to send a request header (slowloris guard). 0.1..3600
+  header_timeout_s: 10
+  # Seconds a kept-alive connection may sit idle between requests. 0.1..86400
+  idle_timeout_s: 60
+  # Seconds allowed between body bytes of a request (uploads). 0.1..86400
+  body_timeout_s: 300
+  # Threads serving sockets (engine work never runs on them). 1..64
+  io_threads: 1
+  # Folder served at "/". Empty: web/dist (the built web app) or web/ of the source tree.
+  web_root: ""
+  # Enables /api/v1/debug/* (event publishing for tests). Never on in production.
+  debug_routes: false
+
+auth:
+  # Accepted bearer tokens (Authorization: Bearer <token>); empty list = no auth.
+  tokens: []
+  # With tokens set: false lets clients on the loopback interface in without a token.
+  required_for_loopback: true
+  # Allow binding a non-loopback address without any token (an open robot: think twice).
+  allow_open: false
+
+store:
+  # SQLite database file. Empty: <data>/okrobot.db
+  path: ""
+
+engine:
+  # Engine worker threads (perception, mapping, planning). 0 = one per CPU core. 0..256
+  threads: 0
+
+log:
+  # trace|debug|info|warn|error|off  (debug logs one line per request)
+  level: info
+  # text|json (json: one object per line, for log shippers)
+  format: text
+
+robot:
+  # none: no robot; dds: Cyclone DDS speaking stretch_driver's ROS 2 interface (or `okrobot sim`)
+  link: none
+  # DDS domain id (ROS_DOMAIN_ID of the robot). 0..232
+  dds_domain: 0
+  # Seconds without joint_states before the link counts as lost. 0.05..60
+  link_timeout_s: 1.0
+
+uploads:
+  # Largest accepted scan upload, bytes (default 8 GiB). Refused with 413 before any byte is stored.
+  max_bytes: 8589934592
+  # Unfinished uploads untouched for this many hours are deleted.
+  expire_hours: 24
+
+events:
+  # Events kept in memory per topic for WebSocket resume (older ones come from the store). 16..1e6
+  ring_size: 1024
+  # Messages queued for one WebSocket client before it is dropped with close code 1008. 1..100000
+  client_queue: 256

@@ -1,0 +1,20 @@
+#pragma once
+/// RFC 9457 problem+json responses and the one mapping from engine error codes to HTTP status.
+
+#include <string>
+
+#include "engine/core/error.h"
+#include "server/http/types.h"
+
+namespace okrobot::server {
+
+/// The HTTP status for an engine error code (the only such mapping in the project).
+int httpStatusFor(Code code);
+
+/// A problem+json response: type "https://okrobot.dev/problems/<code>", title, status, detail,
+/// instance (the request path), the offending `field` when known, and `request_id`.
+Response problemResponse(Code code, const std::string& detail, const std::string& field = {},
+                         const std::string& instance = {}, const std::string& request_id = {});
+Response problemResponse(const Error& error, const std::string& instance = {}, const std::string& request_id = {});
+
+}  // namespace okrobot::server

@@ -1,0 +1,39 @@
+#pragma once
+/// Connection handling (Boost.Beast): Listener accepts -> HttpSession reads requests (header
+/// first, then the body as the route wants it: buffered with a limit, or streamed to a BodySink)
+/// -> on an Upgrade to /api/v1/events it hands the socket to a WsSession. One strand per
+/// connection; every read has a timeout; the number of open connections is capped.
+
+#include <memory>
+#include <string>
+
+namespace boost::asio {
+class io_context;
+}
+
+namespace okrobot::server {
+
+class Server;
+
+class Listener {
+ public:
+  /// Bind `host:port` (port 0 = any free port). Throws Error(Code::unavailable) if it cannot.
+  Listener(Server& server, boost::asio::io_context& ioc, const std::string& host, unsigned short port);
+  ~Listener();
+  unsigned short port() const;
+  /// Begin accepting.
+  void start();
+  /// Stop accepting and ask every open session to finish (idle ones close at once, WebSocket
+  /// clients get close code 1001 "going away").
+  void shutdown();
+
+  struct Impl;
+
+ private:
+  std::shared_ptr<Impl> impl_;
+};
+
+/// True when the Authorization header carries one of the configured tokens (constant-time).
+bool tokenAccepted(const Server& server, const std::string& authorization_header);
+
+}  // namespace okrobot::server

@@ -1,0 +1,136 @@
+#include <utility>  // before Asio headers (Boost 1.74 with g++ 12)
+
+#include "server/server.h"
+
+#include <boost/asio.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "engine/core/error.h"
+#include "server/http/session.h"
+
+namespace okrobot::server {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string findWebRoot(const Config& config) {
+  if (!config.server.web_root.empty()) return config.server.web_root;
+  for (const char* candidate : {"web/dist", "web"}) {
+    const fs::path path = fs::path(OKROBOT_SOURCE_DIR) / candidate;
+    if (fs::is_regular_file(path / "index.html")) return path.string();
+  }
+  return (fs::path(OKROBOT_SOURCE_DIR) / "web").string();
+}
+
+void writeFileAtomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    if (!out) throw Error(Code::io_error, "cannot write " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+}  // namespace
+
+Server::Server(Config config) : config_(std::move(config)) {
+  std::error_code ec;
+  fs::create_directories(config_.data_dir, ec);
+  if (ec) throw Error(Code::io_error, "cannot create data dir '" + config_.data_dir + "': " + ec.message(), "--data");
+  for (const char* sub : {"scans", "uploads", "maps"}) fs::create_directories(fs::path(config_.data_dir) / sub, ec);
+  store_ = std::make_unique<store::Store>(config_.storePath());
+  pool_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(config_.engine.threads));
+  hub_ = std::make_unique<EventHub>(store_.get(), config_.events.ring_size);
+  web_root_ = findWebRoot(config_);
+
+  metrics_.addGauge("okrobot_engine_queue_depth", "Engine tasks waiting for a worker.",
+                    [this] { return std::vector<std::pair<std::string, double>>{{"", double(pool_->queueDepth())}}; });
+  metrics_.addGauge("okrobot_engine_busy_workers", "Engine workers running a task.",
+                    [this] { return std::vector<std::pair<std::string, double>>{{"", double(pool_->busy())}}; });
+  metrics_.addGauge("okrobot_jobs", "Jobs by state.", [this] {
+    std::vector<std::pair<std::string, double>> out;
+    for (const char* state : {"queued", "executing", "canceling", "succeeded", "failed", "canceled"})
+      out.emplace_back(std::string("state=\"") + state + "\"", 0.0);
+    try {
+      for (const auto& [state, count] : store_->jobCounts())
+        for (auto& [labels, value] : out)
+          if (labels == "state=\"" + state + "\"") value = double(count);
+    } catch (const Error&) {
+    }
+    return out;
+  });
+
+  addSystemRoutes(*this);
+  addJobRoutes(*this);
+}
+
+Server::~Server() = default;
+
+void Server::stop() {
+  if (stop_fn_) stop_fn_();
+}
+
+void Server::run() {
+  namespace net = boost::asio;
+  net::io_context ioc(config_.server.io_threads);
+  const auto [host, port] = parseHostPort(config_.server.listen, "server.listen");
+  Listener listener(*this, ioc, host, port);
+  port_ = listener.port();
+  listener.start();
+
+  const std::string shown_host = host.find(':') != std::string::npos ? "[" + host + "]" : host;
+  const std::string url = "http://" + shown_host + ":" + std::to_string(port_.load());
+  writeFileAtomically(fs::path(config_.data_dir) / "server.json",
+                      nlohmann::json({{"url", url}, {"host", host}, {"port", port_.load()}, {"pid", ::getpid()}})
+                          .dump(2));
+  std::printf("listening on %s\n", url.c_str());
+  std::fflush(stdout);
+  spdlog::info("okrobot serving {} (data {}, web {}, engine threads {})", url, config_.data_dir, web_root_,
+               pool_->threadCount());
+  hub_->publish("server", {{"event", "started"}, {"url", url}});
+
+  net::signal_set signals(ioc, SIGINT, SIGTERM);
+  auto shutdown = [&] {
+    if (stopping_.exchange(true)) return;
+    spdlog::info("shutting down: no new connections, finishing open requests");
+    hub_->publish("server", {{"event", "stopping"}});
+    listener.shutdown();
+    signals.cancel();
+    // Stop when every connection has ended, or after 5 s whatever is still open.
+    auto timer = std::make_shared<net::steady_timer>(ioc);
+    auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    auto check = std::make_shared<std::function<void()>>();
+    *check = [this, &ioc, timer, deadline, check] {
+      if (metrics_.open_connections.load() == 0 || std::chrono::steady_clock::now() > deadline) {
+        ioc.stop();
+        *check = nullptr;  // break the self-reference
+        return;
+      }
+      timer->expires_after(std::chrono::milliseconds(20));
+      timer->async_wait([check](const boost::system::error_code&) {
+        if (*check) (*check)();
+      });
+    };
+    (*check)();
+  };
+  signals.async_wait([&](const boost::system::error_code& ec, int) {
+    if (!ec) shutdown();
+  });
+  stop_fn_ = [&] { net::post(ioc, shutdown); };
+
+  std::vector<std::thread> threads;
+  for (int i = 1; i < config_.server.io_threads; ++i) threads.emplace_back([&ioc] { ioc.run(); });
+  ioc.run();
+  for (auto& t : threads) t.join();
+  stop_fn_ = nullptr;
+  for (auto& hook : shutdown_hooks_) hook();
+  spdlog::info("stopped");
+}
+
+}  // namespace okrobot::server
