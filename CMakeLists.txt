@@ -72,13 +72,13 @@ target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
 
 okrobot_stage(sim)
-target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
-  PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
+target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen okrobot_robot
+  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
-target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen
-  PRIVATE okrobot_dds_types CycloneDDS::ddsc urdfdom::urdfdom_model)
+target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types CycloneDDS::ddsc
+  PRIVATE urdfdom::urdfdom_model)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
