@@ -78,7 +78,7 @@ Record3dMetadata parseRecord3dMetadata(std::span<const std::uint8_t> bytes,
   json root;
   try {
     root = json::parse(bytes.begin(), bytes.end());
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax errors, and numbers like 1e999 that overflow
     throw Error(Code::corrupt_input, entry_name + " is not valid JSON: " + e.what(), entry_name);
   }
   const Checker c(entry_name);

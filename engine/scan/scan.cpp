@@ -95,6 +95,56 @@ bool inferDepthSize(std::size_t count, int w, int h, int& dw, int& dh) {
   return false;
 }
 
+/// Reads the `channels` attribute of an OpenEXR header and returns the name of its only channel.
+/// Throws corrupt_input when the file is not EXR or holds other than one R/G/B/Y channel.
+std::string exrSingleChannel(const std::vector<std::uint8_t>& bytes, const std::string& entry) {
+  static constexpr std::uint8_t kMagic[4] = {0x76, 0x2f, 0x31, 0x01};
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), kMagic, 4) != 0)
+    throw Error(Code::corrupt_input, entry + " is not an OpenEXR file", entry);
+  const auto bad = [&](const std::string& why) -> Error {
+    return Error(Code::corrupt_input, entry + ": " + why, entry);
+  };
+  std::size_t pos = 8;
+  const auto readString = [&]() {
+    const auto* start = bytes.data() + pos;
+    const auto* end = static_cast<const std::uint8_t*>(std::memchr(start, 0, bytes.size() - pos));
+    if (!end) throw bad("EXR header is truncated");
+    std::string text(reinterpret_cast<const char*>(start), static_cast<std::size_t>(end - start));
+    pos += text.size() + 1;
+    return text;
+  };
+  while (pos < bytes.size()) {
+    const std::string name = readString();
+    if (name.empty()) break;  // end of header
+    const std::string type = readString();
+    if (pos + 4 > bytes.size()) throw bad("EXR header is truncated");
+    std::uint32_t size = 0;
+    std::memcpy(&size, bytes.data() + pos, 4);  // little-endian, as EXR is
+    pos += 4;
+    if (size > bytes.size() - pos) throw bad("EXR header attribute '" + name + "' overruns the file");
+    if (name == "channels" && type == "chlist") {
+      std::vector<std::string> channels;
+      std::size_t p = pos;
+      const std::size_t end = pos + size;
+      while (p < end && bytes[p] != 0) {
+        const auto* z = static_cast<const std::uint8_t*>(std::memchr(bytes.data() + p, 0, end - p));
+        if (!z) throw bad("EXR channel list is malformed");
+        channels.emplace_back(reinterpret_cast<const char*>(bytes.data() + p),
+                              static_cast<std::size_t>(z - (bytes.data() + p)));
+        p += channels.back().size() + 1 + 16;  // pixel type, pLinear + reserved, x/y sampling
+      }
+      if (channels.size() != 1)
+        throw bad("EXR depth must hold one channel, it holds " + std::to_string(channels.size()));
+      const std::string& c = channels[0];
+      if (c != "R" && c != "G" && c != "B" && c != "Y")
+        throw bad("EXR depth channel '" + c + "' is not one OpenCV reads (R, G, B or Y)");
+      return c;
+    }
+    pos += size;
+  }
+  throw bad("EXR header has no channel list");
+}
+
 class TjDecoder {
  public:
   TjDecoder() : handle_(tjInitDecompress()) {
@@ -400,9 +450,7 @@ class Record3dScan final : public Scan {
 
   cv::Mat decodeExr(const ArchiveEntry& e) const {
     const std::vector<std::uint8_t> bytes = archive_->read(e);
-    static constexpr std::uint8_t kMagic[4] = {0x76, 0x2f, 0x31, 0x01};
-    if (bytes.size() < 4 || std::memcmp(bytes.data(), kMagic, 4) != 0)
-      throw Error(Code::corrupt_input, e.name + " is not an OpenEXR file", e.name);
+    const std::string channel = exrSingleChannel(bytes, e.name);
     cv::Mat m;
     try {
       m = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8U,
@@ -415,10 +463,17 @@ class Record3dScan final : public Scan {
       throw Error(Code::corrupt_input,
                   e.name + ": OpenCV could not decode this EXR (damaged, or EXR support disabled)",
                   e.name);
-    if (m.channels() != 1)
+    // OpenCV returns a lone R, G or B channel as a 3-channel BGR image (the others zero).
+    if (m.channels() == 3) {
+      const int index = channel == "R" ? 2 : channel == "G" ? 1 : 0;
+      cv::Mat one;
+      cv::extractChannel(m, one, index);
+      m = one;
+    } else if (m.channels() != 1) {
       throw Error(Code::corrupt_input,
-                  e.name + " has " + std::to_string(m.channels()) + " channels, expected one (depth)",
+                  e.name + ": decoded to " + std::to_string(m.channels()) + " channels, expected one",
                   e.name);
+    }
     if (m.depth() != CV_32F) {
       cv::Mat f;
       m.convertTo(f, CV_32F);
