@@ -360,9 +360,9 @@ std::vector<std::pair<std::string, Bytes>> hardeningCorpus() {
 TEST(LzfseHardening, EveryPrefixTruncationThrowsOrDecodes) {
   for (const auto& [name, stream] : hardeningCorpus()) {
     SCOPED_TRACE(name);
+    Bytes out(1 << 16);
     for (std::size_t n = 0; n < stream.size(); ++n) {
       const Bytes prefix(stream.begin(), stream.begin() + static_cast<std::ptrdiff_t>(n));
-      Bytes out(1 << 16);
       // A prefix always lacks the end-of-stream block, so it must be refused.
       EXPECT_THROW(lzfseDecode(prefix, out), Error) << "prefix " << n;
     }
