@@ -1,0 +1,252 @@
+#include "engine/sim/renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "engine/core/error.h"
+
+namespace okrobot::sim {
+
+namespace {
+
+using Eigen::Vector2f;
+using Eigen::Vector3f;
+
+struct ClipVertex {
+  Vector3f p;   // camera frame (OpenCV axes)
+  Vector3f c;   // colour
+  Vector2f uv;  // texture coordinates
+};
+
+inline float hash01(int i, int j) {
+  std::uint32_t h = static_cast<std::uint32_t>(i) * 73856093u ^ static_cast<std::uint32_t>(j) * 19349663u;
+  h ^= h >> 13;
+  h *= 0x5bd1e995u;
+  h ^= h >> 15;
+  return static_cast<float>(h & 0xffffu) * (1.0f / 65535.0f);
+}
+
+inline int ifloor(float x) { return static_cast<int>(std::floor(x)); }
+
+// Brightness factor of a procedural texture at face coordinates (u, v) in metres.
+inline float textureFactor(Texture t, float u, float v) {
+  switch (t) {
+    case Texture::none: return 1.0f;
+    case Texture::wood: {
+      const float w = 0.14f;  // plank width along u, planks 1.2 m long, staggered
+      const int plank = ifloor(u / w);
+      const float fu = u / w - static_cast<float>(plank);
+      const float vv = v + 0.37f * static_cast<float>(plank);
+      const int seg = ifloor(vv / 1.2f);
+      const float fv = vv / 1.2f - static_cast<float>(seg);
+      float f = 0.86f + 0.2f * hash01(plank, seg);
+      f *= 0.95f + 0.05f * hash01(plank * 7 + 3, ifloor(vv / 0.04f));
+      if (fu < 0.04f || fv < 0.006f) f *= 0.72f;
+      return f;
+    }
+    case Texture::tiles: {
+      const float s = 0.3f;
+      const int i = ifloor(u / s), j = ifloor(v / s);
+      const float fu = u / s - static_cast<float>(i), fv = v / s - static_cast<float>(j);
+      if (fu < 0.025f || fv < 0.025f) return 0.7f;
+      return 0.95f + 0.08f * hash01(i, j);
+    }
+    case Texture::fabric: return 0.93f + 0.12f * hash01(ifloor(u / 0.006f), ifloor(v / 0.006f));
+    case Texture::plaster: return 0.97f + 0.05f * hash01(ifloor(u / 0.03f), ifloor(v / 0.03f));
+    case Texture::carpet: return 0.88f + 0.2f * hash01(ifloor(u / 0.01f), ifloor(v / 0.01f));
+    case Texture::pages: return (ifloor(v / 0.0025f) & 1) ? 0.9f : 1.0f;
+  }
+  return 1.0f;
+}
+
+class Rasterizer {
+ public:
+  Rasterizer(const Camera& cam, const RenderRequest& req, RenderResult& out, std::vector<float>& zbuf)
+      : cam_(cam), req_(req), out_(out), z_(zbuf), W_(cam.width), H_(cam.height) {}
+
+  void triangle(const ClipVertex v[3], const SceneMesh::Triangle& t, const Vector3f& normal) {
+    double x[3], y[3], iz[3];
+    for (int k = 0; k < 3; ++k) {
+      iz[k] = 1.0 / v[k].p.z();
+      x[k] = cam_.fx * v[k].p.x() * iz[k] + cam_.cx;
+      y[k] = cam_.fy * v[k].p.y() * iz[k] + cam_.cy;
+    }
+    const double area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
+    if (std::abs(area) < 1e-12) return;
+    const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({x[0], x[1], x[2]}))));
+    const int x1 = std::min(W_ - 1, static_cast<int>(std::floor(std::max({x[0], x[1], x[2]}))));
+    const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({y[0], y[1], y[2]}))));
+    const int y1 = std::min(H_ - 1, static_cast<int>(std::floor(std::max({y[0], y[1], y[2]}))));
+    if (x0 > x1 || y0 > y1) return;
+    // Barycentric coordinates as planes l_k(px, py) = A_k px + B_k py + C_k.
+    const double inv = 1.0 / area;
+    double A[3], B[3], C[3];
+    for (int k = 0; k < 3; ++k) {
+      const int a = (k + 1) % 3, b = (k + 2) % 3;
+      // edge(a, b, p) = (xb - xa)(py - ya) - (yb - ya)(px - xa)
+      A[k] = -(y[b] - y[a]) * inv;
+      B[k] = (x[b] - x[a]) * inv;
+      C[k] = ((y[b] - y[a]) * x[a] - (x[b] - x[a]) * y[a]) * inv;
+    }
+    auto plane = [&](double q0, double q1, double q2, double& a, double& b, double& c) {
+      a = q0 * A[0] + q1 * A[1] + q2 * A[2];
+      b = q0 * B[0] + q1 * B[1] + q2 * B[2];
+      c = q0 * C[0] + q1 * C[1] + q2 * C[2];
+    };
+    double za, zb, zc;
+    plane(iz[0], iz[1], iz[2], za, zb, zc);
+    const bool rgb = req_.rgb;
+    double ca[5] = {}, cb[5] = {}, cc[5] = {};
+    if (rgb) {
+      for (int ch = 0; ch < 3; ++ch)
+        plane(v[0].c[ch] * iz[0], v[1].c[ch] * iz[1], v[2].c[ch] * iz[2], ca[ch], cb[ch], cc[ch]);
+      for (int ch = 0; ch < 2; ++ch)
+        plane(v[0].uv[ch] * iz[0], v[1].uv[ch] * iz[1], v[2].uv[ch] * iz[2], ca[3 + ch], cb[3 + ch], cc[3 + ch]);
+    }
+    const float far = static_cast<float>(cam_.far_m);
+    const Vector3f n = normal.normalized();
+    for (int py = y0; py <= y1; ++py) {
+      double l0 = A[0] * x0 + B[0] * py + C[0];
+      double l1 = A[1] * x0 + B[1] * py + C[1];
+      double l2 = A[2] * x0 + B[2] * py + C[2];
+      double izv = za * x0 + zb * py + zc;
+      // Skip to the first covered pixel of the row analytically would be faster; the bbox walk is
+      // fine for the small triangles that dominate.
+      std::size_t idx = static_cast<std::size_t>(py) * W_ + x0;
+      for (int px = x0; px <= x1; ++px, ++idx, l0 += A[0], l1 += A[1], l2 += A[2], izv += za) {
+        if (l0 < 0.0 || l1 < 0.0 || l2 < 0.0) continue;
+        const float z = static_cast<float>(1.0 / izv);
+        if (!(z < z_[idx]) || z > far) continue;
+        z_[idx] = z;
+        if (!out_.instance_id.empty()) out_.instance_id[idx] = t.instance_id;
+        if (!out_.material.empty()) out_.material[idx] = static_cast<std::uint8_t>(t.material);
+        if (!out_.cos_incidence.empty()) {
+          const Vector3f ray((px - cam_.cx) / cam_.fx, (py - cam_.cy) / cam_.fy, 1.0f);
+          out_.cos_incidence[idx] = std::abs(n.dot(ray)) / ray.norm();
+        }
+        if (rgb) {
+          const double zd = z;
+          const float tu = static_cast<float>((ca[3] * px + cb[3] * py + cc[3]) * zd);
+          const float tv = static_cast<float>((ca[4] * px + cb[4] * py + cc[4]) * zd);
+          const float f = textureFactor(t.texture, tu, tv) * static_cast<float>(zd);
+          std::uint8_t* dst = &out_.rgb[idx * 3];
+          for (int ch = 0; ch < 3; ++ch) {
+            const float value = static_cast<float>(ca[ch] * px + cb[ch] * py + cc[ch]) * f;
+            dst[ch] = static_cast<std::uint8_t>(std::clamp(value, 0.0f, 255.0f));
+          }
+        }
+      }
+    }
+  }
+
+ private:
+  const Camera& cam_;
+  const RenderRequest& req_;
+  RenderResult& out_;
+  std::vector<float>& z_;
+  int W_, H_;
+};
+
+ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, float t) {
+  return {a.p + t * (b.p - a.p), a.c + t * (b.c - a.c), a.uv + t * (b.uv - a.uv)};
+}
+
+}  // namespace
+
+Camera Camera::scaledTo(int new_width, int new_height) const {
+  Camera c = *this;
+  const double sx = static_cast<double>(new_width) / width, sy = static_cast<double>(new_height) / height;
+  c.width = new_width;
+  c.height = new_height;
+  c.fx *= sx;
+  c.cx *= sx;
+  c.fy *= sy;
+  c.cy *= sy;
+  return c;
+}
+
+RenderResult render(const SceneMesh& mesh, const Camera& camera, const RenderRequest& request) {
+  if (camera.width <= 0 || camera.height <= 0 || camera.width > 16384 || camera.height > 16384)
+    throw Error(Code::invalid_argument, "camera size must be 1..16384 pixels", "camera");
+  if (!(camera.fx > 0.0) || !(camera.fy > 0.0) || !(camera.near_m > 0.0) || !(camera.far_m > camera.near_m))
+    throw Error(Code::invalid_argument, "camera needs fx, fy > 0 and 0 < near < far", "camera");
+  RenderResult out;
+  out.width = camera.width;
+  out.height = camera.height;
+  const std::size_t n = static_cast<std::size_t>(camera.width) * camera.height;
+  if (request.rgb) out.rgb.assign(n * 3, 0);
+  if (request.instance_ids) out.instance_id.assign(n, kNoInstance);
+  if (request.incidence) out.cos_incidence.assign(n, 0.0f);
+  if (request.material) out.material.assign(n, 0);
+  std::vector<float> zbuf(n, std::numeric_limits<float>::infinity());
+
+  const Eigen::Isometry3d T_cw = camera.T_world_camera.inverse();
+  const Eigen::Matrix3f R = T_cw.linear().cast<float>();
+  const Vector3f tr = T_cw.translation().cast<float>();
+  std::vector<Vector3f> cam(mesh.positions.size());
+  for (std::size_t i = 0; i < cam.size(); ++i) cam[i] = R * mesh.positions[i] + tr;
+
+  const float near = static_cast<float>(camera.near_m), far = static_cast<float>(camera.far_m);
+  // Frustum side planes through the camera centre (a small guard band of one pixel).
+  const float kl = static_cast<float>(-(camera.cx + 1.0) / camera.fx);
+  const float kr = static_cast<float>((camera.width - camera.cx + 1.0) / camera.fx);
+  const float kt = static_cast<float>(-(camera.cy + 1.0) / camera.fy);
+  const float kb = static_cast<float>((camera.height - camera.cy + 1.0) / camera.fy);
+  auto outcode = [&](const Vector3f& p) {
+    int c = 0;
+    if (p.z() < near) c |= 1;
+    if (p.z() > far) c |= 2;
+    if (p.x() < kl * p.z()) c |= 4;
+    if (p.x() > kr * p.z()) c |= 8;
+    if (p.y() < kt * p.z()) c |= 16;
+    if (p.y() > kb * p.z()) c |= 32;
+    return c;
+  };
+
+  Rasterizer raster(camera, request, out, zbuf);
+  const Vector3f white(255, 255, 255);
+  for (const auto& t : mesh.triangles) {
+    const Vector3f& a = cam[t.v[0]];
+    const Vector3f& b = cam[t.v[1]];
+    const Vector3f& c = cam[t.v[2]];
+    const Vector3f normal = (b - a).cross(c - a);
+    if (normal.dot(a) >= 0.0f) continue;  // back-facing or edge-on
+    const int ca = outcode(a), cb = outcode(b), cc = outcode(c);
+    if (ca & cb & cc) continue;
+    ClipVertex v[3];
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t vi = t.v[k];
+      v[k] = {cam[vi], request.rgb ? mesh.colors[vi] : white, request.rgb ? mesh.uvs[vi] : Vector2f::Zero()};
+    }
+    if (!((ca | cb | cc) & 1)) {
+      raster.triangle(v, t, normal);
+      continue;
+    }
+    // Clip against the near plane (Sutherland-Hodgman, one plane): up to four vertices.
+    ClipVertex poly[4];
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      const ClipVertex& p = v[k];
+      const ClipVertex& q = v[(k + 1) % 3];
+      const bool p_in = p.p.z() >= near, q_in = q.p.z() >= near;
+      if (p_in) poly[count++] = p;
+      if (p_in != q_in) poly[count++] = lerp(p, q, (near - p.p.z()) / (q.p.z() - p.p.z()));
+    }
+    for (int k = 1; k + 1 < count; ++k) {
+      const ClipVertex tri[3] = {poly[0], poly[k], poly[k + 1]};
+      raster.triangle(tri, t, normal);
+    }
+  }
+  if (request.depth) {
+    out.depth_m.resize(n);
+    for (std::size_t i = 0; i < n; ++i) out.depth_m[i] = std::isinf(zbuf[i]) ? 0.0f : zbuf[i];
+  }
+  return out;
+}
+
+RenderResult render(const Scene& scene, const Camera& camera, const RenderRequest& request) {
+  return render(buildSceneMesh(scene), camera, request);
+}
+
+}  // namespace okrobot::sim

@@ -1,0 +1,272 @@
+#include "engine/sim/trajectory.h"
+
+#include <algorithm>
+#include <cmath>
+#include <queue>
+
+#include "engine/core/error.h"
+#include "engine/sim/ground_truth.h"
+#include "engine/sim/rng.h"
+
+namespace okrobot::sim {
+
+namespace {
+
+using Eigen::Vector2d;
+using Eigen::Vector2i;
+
+struct Walkable {
+  OccupancyGrid grid;
+  std::vector<std::uint8_t> ok;  // 1 where the walker may stand
+  bool at(int i, int j) const { return grid.inside(i, j) && ok[static_cast<std::size_t>(j) * grid.width + i]; }
+};
+
+Walkable walkableGrid(const Scene& scene, double clearance) {
+  GridOptions go;
+  go.resolution = 0.1;
+  go.z_min = 0.02;
+  go.z_max = 2.0;
+  Walkable w{groundTruthGrid(scene, go), {}};
+  const OccupancyGrid& g = w.grid;
+  w.ok.assign(g.cells.size(), 1);
+  const int r = static_cast<int>(std::ceil(clearance / g.resolution));
+  for (int j = 0; j < g.height; ++j)
+    for (int i = 0; i < g.width; ++i) {
+      if (g.at(i, j) == Cell::free) continue;
+      for (int dj = -r; dj <= r; ++dj)
+        for (int di = -r; di <= r; ++di) {
+          if (!g.inside(i + di, j + dj)) continue;
+          if ((di * di + dj * dj) * g.resolution * g.resolution > (clearance + 0.05) * (clearance + 0.05)) continue;
+          w.ok[static_cast<std::size_t>(j + dj) * g.width + i + di] = 0;
+        }
+    }
+  return w;
+}
+
+// Nearest walkable cell to `xy` within `max_cells` (breadth-first), or (-1, -1).
+Vector2i snap(const Walkable& w, const Vector2d& xy, int max_cells) {
+  const Vector2i start = w.grid.cellOf(xy);
+  Vector2i best(-1, -1);
+  double best_d = 1e30;
+  for (int dj = -max_cells; dj <= max_cells; ++dj)
+    for (int di = -max_cells; di <= max_cells; ++di) {
+      const int i = start.x() + di, j = start.y() + dj;
+      if (!w.at(i, j)) continue;
+      const double d = di * di + dj * dj;
+      if (d < best_d) {
+        best_d = d;
+        best = {i, j};
+      }
+    }
+  return best;
+}
+
+// 8-connected A* on the walkable cells; empty when unreachable.
+std::vector<Vector2i> astar(const Walkable& w, Vector2i from, Vector2i to) {
+  const int W = w.grid.width, H = w.grid.height;
+  auto index = [&](const Vector2i& c) { return static_cast<std::size_t>(c.y()) * W + c.x(); };
+  std::vector<double> g(static_cast<std::size_t>(W) * H, 1e30);
+  std::vector<std::int64_t> parent(g.size(), -1);
+  using Item = std::pair<double, std::size_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  auto h = [&](const Vector2i& c) {
+    const double dx = std::abs(c.x() - to.x()), dy = std::abs(c.y() - to.y());
+    return std::max(dx, dy) + (std::sqrt(2.0) - 1.0) * std::min(dx, dy);
+  };
+  g[index(from)] = 0;
+  open.push({h(from), index(from)});
+  while (!open.empty()) {
+    const auto [f, idx] = open.top();
+    open.pop();
+    const Vector2i c(static_cast<int>(idx % W), static_cast<int>(idx / W));
+    if (c == to) break;
+    if (f - h(c) > g[idx] + 1e-9) continue;
+    for (int dj = -1; dj <= 1; ++dj)
+      for (int di = -1; di <= 1; ++di) {
+        if (!di && !dj) continue;
+        const Vector2i n(c.x() + di, c.y() + dj);
+        if (!w.at(n.x(), n.y())) continue;
+        const double cost = g[idx] + ((di && dj) ? std::sqrt(2.0) : 1.0);
+        const std::size_t ni = index(n);
+        if (cost < g[ni]) {
+          g[ni] = cost;
+          parent[ni] = static_cast<std::int64_t>(idx);
+          open.push({cost + h(n), ni});
+        }
+      }
+  }
+  std::vector<Vector2i> path;
+  if (g[index(to)] >= 1e30) return path;
+  for (std::int64_t i = static_cast<std::int64_t>(index(to)); i >= 0; i = parent[static_cast<std::size_t>(i)])
+    path.push_back(Vector2i(static_cast<int>(i % W), static_cast<int>(i / W)));
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+// Points every `step` metres along a polyline.
+std::vector<Vector2d> resample(const std::vector<Vector2d>& pts, double step) {
+  std::vector<Vector2d> out;
+  if (pts.empty()) return out;
+  out.push_back(pts.front());
+  double carry = 0.0;
+  for (std::size_t i = 1; i < pts.size(); ++i) {
+    const Vector2d a = pts[i - 1], b = pts[i];
+    const double len = (b - a).norm();
+    double t = step - carry;
+    while (t <= len) {
+      out.push_back(a + (b - a) * (t / len));
+      t += step;
+    }
+    carry = len - (t - step);
+  }
+  if ((out.back() - pts.back()).norm() > 1e-6) out.push_back(pts.back());
+  return out;
+}
+
+double unwrapNear(double angle, double reference) {
+  while (angle - reference > M_PI) angle -= 2 * M_PI;
+  while (angle - reference < -M_PI) angle += 2 * M_PI;
+  return angle;
+}
+
+}  // namespace
+
+Eigen::Matrix3d cameraRotation(double yaw, double pitch, double roll) {
+  const Eigen::Vector3d f(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+  const Eigen::Vector3d r0(std::sin(yaw), -std::cos(yaw), 0.0);
+  const Eigen::Vector3d d0 = f.cross(r0);
+  // Roll about the optical axis.
+  const Eigen::Vector3d r = std::cos(roll) * r0 + std::sin(roll) * d0;
+  const Eigen::Vector3d d = f.cross(r);
+  Eigen::Matrix3d R;
+  R.col(0) = r;
+  R.col(1) = d;
+  R.col(2) = f;
+  return R;
+}
+
+Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& options) {
+  if (options.frames < 1) throw Error(Code::invalid_argument, "frames must be >= 1", "frames");
+  if (options.fps < 1 || options.fps > 240) throw Error(Code::invalid_argument, "fps must be 1..240", "fps");
+  if (!(options.min_height > 0.2 && options.max_height > options.min_height && options.max_height < 2.4))
+    throw Error(Code::invalid_argument, "height band must satisfy 0.2 < min < max < 2.4", "min_height");
+  Rng rng(mixSeed(options.seed, 0x7a1c));
+  const Walkable w = walkableGrid(scene, options.clearance);
+
+  // Waypoints: a loop around each room, inset from its walls, in room order.
+  std::vector<Vector2i> waypoints;
+  for (const auto& room : scene.rooms) {
+    const Vector2d size = room.max - room.min;
+    const double inset = std::min(1.1, 0.33 * std::min(size.x(), size.y()));
+    const Vector2d lo = room.min + Vector2d(inset, inset), hi = room.max - Vector2d(inset, inset);
+    const Vector2d mid = 0.5 * (lo + hi);
+    std::vector<Vector2d> loop = {{lo.x(), lo.y()}, {mid.x(), lo.y()}, {hi.x(), lo.y()}, {hi.x(), mid.y()},
+                                  {hi.x(), hi.y()}, {mid.x(), hi.y()}, {lo.x(), hi.y()}, {lo.x(), mid.y()}};
+    if (rng.chance(0.5)) std::reverse(loop.begin(), loop.end());
+    // Start at the loop point nearest to where we are.
+    std::size_t first = 0;
+    if (!waypoints.empty()) {
+      const Vector2d here = w.grid.center(waypoints.back().x(), waypoints.back().y());
+      double best = 1e30;
+      for (std::size_t i = 0; i < loop.size(); ++i)
+        if ((loop[i] - here).norm() < best) {
+          best = (loop[i] - here).norm();
+          first = i;
+        }
+    }
+    for (std::size_t k = 0; k <= loop.size(); ++k) {
+      const Vector2i c = snap(w, loop[(first + k) % loop.size()], 8);
+      if (c.x() >= 0 && (waypoints.empty() || waypoints.back() != c)) waypoints.push_back(c);
+    }
+  }
+  if (waypoints.empty()) throw Error(Code::conflict, "the scene has no walkable floor for a scan");
+
+  std::vector<Vector2d> path = {w.grid.center(waypoints.front().x(), waypoints.front().y())};
+  Vector2i at = waypoints.front();
+  for (std::size_t k = 1; k < waypoints.size(); ++k) {
+    const std::vector<Vector2i> leg = astar(w, at, waypoints[k]);
+    if (leg.empty()) continue;  // unreachable (furniture closed it off): skip that waypoint
+    for (std::size_t i = 1; i < leg.size(); ++i) path.push_back(w.grid.center(leg[i].x(), leg[i].y()));
+    at = waypoints[k];
+  }
+  // Smooth: resample, then moving averages (endpoints held).
+  std::vector<Vector2d> pts = resample(path, 0.05);
+  for (int pass = 0; pass < 4 && pts.size() > 3; ++pass) {
+    std::vector<Vector2d> next = pts;
+    const int half = 8;
+    for (std::size_t i = 1; i + 1 < pts.size(); ++i) {
+      Vector2d sum = Vector2d::Zero();
+      int n = 0;
+      for (int d = -half; d <= half; ++d) {
+        const auto j = static_cast<std::ptrdiff_t>(i) + d;
+        if (j < 0 || j >= static_cast<std::ptrdiff_t>(pts.size())) continue;
+        sum += pts[static_cast<std::size_t>(j)];
+        ++n;
+      }
+      next[i] = sum / n;
+    }
+    pts = std::move(next);
+  }
+  std::vector<double> arc(pts.size(), 0.0);
+  for (std::size_t i = 1; i < pts.size(); ++i) arc[i] = arc[i - 1] + (pts[i] - pts[i - 1]).norm();
+  const double duration = static_cast<double>(options.frames) / options.fps;
+  double length = arc.back();
+  const double max_speed = 0.75;  // a person scanning walks slowly; longer homes get a partial walk
+  if (length > max_speed * duration) length = max_speed * duration;
+
+  auto pointAt = [&](double s) -> Vector2d {
+    s = std::clamp(s, 0.0, arc.back());
+    const auto it = std::upper_bound(arc.begin(), arc.end(), s);
+    if (it == arc.end()) return pts.back();
+    const std::size_t i = static_cast<std::size_t>(it - arc.begin());
+    if (i == 0) return pts.front();
+    const double seg = arc[i] - arc[i - 1];
+    return pts[i - 1] + (pts[i] - pts[i - 1]) * (seg > 0 ? (s - arc[i - 1]) / seg : 0.0);
+  };
+
+  const double ph[8] = {rng.uniform(0, 2 * M_PI), rng.uniform(0, 2 * M_PI), rng.uniform(0, 2 * M_PI),
+                        rng.uniform(0, 2 * M_PI), rng.uniform(0, 2 * M_PI), rng.uniform(0, 2 * M_PI),
+                        rng.uniform(0, 2 * M_PI), rng.uniform(0, 2 * M_PI)};
+  const double base_height = rng.uniform(1.25, 1.4);
+  const double cycles = std::max(1.0, std::round(duration / 10.0));  // walk-and-linger rhythm
+
+  Trajectory out;
+  out.path_length_m = length;
+  const std::size_t n = static_cast<std::size_t>(options.frames);
+  std::vector<Vector2d> xy(n);
+  std::vector<double> heading(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const double u = n > 1 ? static_cast<double>(k) / (n - 1) : 0.0;
+    const double s = length * (u - 0.6 * std::sin(2 * M_PI * cycles * u) / (2 * M_PI * cycles));
+    xy[k] = pointAt(s);
+    const Vector2d d = pointAt(s + 0.4) - pointAt(s - 0.4);
+    heading[k] = d.norm() > 1e-6 ? std::atan2(d.y(), d.x()) : (k ? heading[k - 1] : 0.0);
+    if (k) heading[k] = unwrapNear(heading[k], heading[k - 1]);
+  }
+  // Low-pass the heading both ways (about a second) so turns are smooth.
+  const double alpha = 1.0 - std::exp(-1.0 / (0.8 * options.fps));
+  for (int pass = 0; pass < 2; ++pass) {
+    for (std::size_t k = 1; k < n; ++k) heading[k] = heading[k - 1] + alpha * (heading[k] - heading[k - 1]);
+    for (std::size_t k = n - 1; k-- > 0;) heading[k] = heading[k + 1] + alpha * (heading[k] - heading[k + 1]);
+  }
+  const double j = options.jitter;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double t = static_cast<double>(k) / options.fps;
+    const double sweep = 1.05 * std::sin(2 * M_PI * t / 11.0 + ph[0]) + 0.15 * std::sin(2 * M_PI * t / 4.3 + ph[1]);
+    const double yaw = heading[k] + sweep + j * 0.004 * std::sin(2 * M_PI * 1.7 * t + ph[2]);
+    const double pitch = -0.42 + 0.16 * std::sin(2 * M_PI * t / 7.3 + ph[3]) +
+                         j * 0.004 * std::sin(2 * M_PI * 2.9 * t + ph[4]);
+    const double roll = 0.03 * std::sin(2 * M_PI * t / 5.1 + ph[5]) + j * 0.003 * std::sin(2 * M_PI * 2.3 * t + ph[6]);
+    double z = base_height + 0.12 * std::sin(2 * M_PI * t / 13.0 + ph[7]) + j * 0.008 * std::sin(2 * M_PI * 1.8 * t);
+    z = std::clamp(z, options.min_height + 0.01, options.max_height - 0.01);
+    const Vector2d hand = j * 0.003 * Vector2d(std::sin(2 * M_PI * 1.3 * t + ph[1]), std::sin(2 * M_PI * 2.1 * t + ph[2]));
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = cameraRotation(yaw, pitch, roll);
+    T.translation() = Eigen::Vector3d(xy[k].x() + hand.x(), xy[k].y() + hand.y(), z);
+    out.T_world_camera.push_back(T);
+    out.timestamps.push_back(t);
+  }
+  return out;
+}
+
+}  // namespace okrobot::sim

@@ -1,0 +1,42 @@
+#pragma once
+/// A hand-held phone-scan walk through a synthetic home: loops around every room at 1.0-1.6 m,
+/// looking at furniture, floor and objects, smooth with small hand jitter and walking bob.
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "engine/sim/scene.h"
+
+namespace okrobot::sim {
+
+/// Options of planScanTrajectory.
+struct TrajectoryOptions {
+  std::uint64_t seed = 1;
+  int frames = 1800;          ///< number of poses
+  int fps = 30;               ///< poses per second (the scan lasts frames / fps seconds)
+  double min_height = 1.0;    ///< camera height band over the floor
+  double max_height = 1.6;
+  double clearance = 0.3;     ///< the walker keeps this far from obstacles (0.02..2.0 m high)
+  double jitter = 1.0;        ///< scale of the hand jitter (0 = perfectly smooth)
+};
+
+/// Camera poses of the walk in the scene world frame (z up), OpenCV camera axes (x right, y down,
+/// z forward), one per frame, plus their timestamps (seconds from the first frame).
+struct Trajectory {
+  std::vector<Eigen::Isometry3d> T_world_camera;
+  std::vector<double> timestamps;
+  double path_length_m = 0.0;  ///< length of the walked floor path
+};
+
+/// Plan the walk. Deterministic per options. Throws Error(invalid_argument) for frames < 1, fps
+/// outside 1..240 or a bad height band, and Error(conflict) when the scene has no free floor.
+/// Thread-safe.
+Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& options);
+
+/// Rotation of a camera (OpenCV axes) looking along yaw (about world z, 0 = +x) and pitch (up
+/// positive), rolled by roll about its optical axis.
+Eigen::Matrix3d cameraRotation(double yaw, double pitch, double roll);
+
+}  // namespace okrobot::sim

@@ -1,0 +1,98 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "engine/scan/frame.h"
+#include "engine/sim/scene_generator.h"
+#include "engine/sim/synth.h"
+#include "engine/sim/trajectory.h"
+
+namespace okrobot::sim {
+namespace {
+
+Trajectory walk(std::uint64_t seed, int frames = 1800, int fps = 30) {
+  SceneOptions so;
+  so.seed = seed;
+  const Scene scene = generateScene(so);
+  TrajectoryOptions to;
+  to.seed = seed;
+  to.frames = frames;
+  to.fps = fps;
+  return planScanTrajectory(scene, to);
+}
+
+double angleBetween(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle();
+}
+
+TEST(Trajectory, HeightBandSmoothAndDeterministic) {
+  for (std::uint64_t seed : {1, 4}) {
+    const Trajectory t = walk(seed);
+    ASSERT_EQ(t.T_world_camera.size(), 1800u);
+    ASSERT_EQ(t.timestamps.size(), 1800u);
+    EXPECT_NEAR(t.timestamps.back(), 1799.0 / 30, 1e-9);
+    EXPECT_GT(t.path_length_m, 10.0) << "the walk covers the rooms";
+    double max_step = 0, max_turn = 0;
+    for (std::size_t k = 0; k < t.T_world_camera.size(); ++k) {
+      const double z = t.T_world_camera[k].translation().z();
+      EXPECT_GE(z, 1.0);
+      EXPECT_LE(z, 1.6);
+      if (k) {
+        max_step = std::max(max_step, (t.T_world_camera[k].translation() - t.T_world_camera[k - 1].translation()).norm());
+        max_turn = std::max(max_turn, angleBetween(t.T_world_camera[k].linear(), t.T_world_camera[k - 1].linear()));
+      }
+    }
+    EXPECT_LT(max_step, 1.5 / 30) << "faster than 1.5 m/s somewhere";
+    EXPECT_LT(max_turn, 90.0 * M_PI / 180 / 30) << "turns faster than 90 deg/s somewhere";
+    const Trajectory again = walk(seed);
+    for (std::size_t k = 0; k < t.T_world_camera.size(); k += 97)
+      EXPECT_TRUE(t.T_world_camera[k].isApprox(again.T_world_camera[k], 0.0));
+  }
+}
+
+TEST(Trajectory, LooksDownAtTheRoomAndStaysOnFreeFloor) {
+  SceneOptions so;
+  so.seed = 1;
+  const Scene scene = generateScene(so);
+  TrajectoryOptions to;
+  to.frames = 900;
+  const Trajectory t = planScanTrajectory(scene, to);
+  for (std::size_t k = 0; k < t.T_world_camera.size(); k += 10) {
+    const Eigen::Vector3d forward = t.T_world_camera[k].linear().col(2);
+    EXPECT_LT(forward.z(), 0.0) << "camera looks downwards a little";
+    EXPECT_GT(forward.z(), -0.9);
+    const Eigen::Vector3d p = t.T_world_camera[k].translation();
+    EXPECT_TRUE(isDiscFree(scene, p.head<2>(), 0.15)) << "frame " << k << " at " << p.transpose();
+  }
+}
+
+TEST(Trajectory, FilePosesUseRecord3dConvention) {
+  const Trajectory t = walk(1, 300);
+  const Eigen::Isometry3d T_world_file = fileFrame(t);
+  const Eigen::Isometry3d T0 = T_world_file.inverse() * t.T_world_camera[0];
+  double pose[7];
+  scan::poseToRecord3d(T0, pose);
+  EXPECT_NEAR(pose[0], 0.0, 1e-9);
+  EXPECT_NEAR(pose[1], 0.0, 1e-9);
+  EXPECT_NEAR(pose[2], 0.0, 1e-9);
+  EXPECT_NEAR(std::abs(pose[3]), 1.0, 1e-9);
+  EXPECT_NEAR(Eigen::Vector3d(pose[4], pose[5], pose[6]).norm(), 0.0, 1e-9);
+  // Gravity in the file frame is not along any axis: the floor is not level there.
+  const Eigen::Vector3d down_file = T_world_file.linear().transpose() * Eigen::Vector3d(0, 0, -1);
+  EXPECT_LT(std::abs(down_file.y()), 0.99);
+  EXPECT_GT(std::abs(down_file.z()), 0.1);
+}
+
+TEST(Trajectory, RejectsBadOptions) {
+  SceneOptions so;
+  const Scene scene = generateScene(so);
+  TrajectoryOptions to;
+  to.frames = 0;
+  EXPECT_ANY_THROW(planScanTrajectory(scene, to));
+  to.frames = 10;
+  to.fps = 0;
+  EXPECT_ANY_THROW(planScanTrajectory(scene, to));
+}
+
+}  // namespace
+}  // namespace okrobot::sim
