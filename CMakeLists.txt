@@ -76,7 +76,8 @@ target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
 
 okrobot_stage(sim)
 target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen okrobot_robot
-  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
+  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg
+  opencv_core opencv_imgcodecs opencv_imgproc)
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
