@@ -226,6 +226,12 @@ void encodeLzvn(std::span<const std::uint8_t> in, std::vector<std::uint8_t>& out
                     writer.command(lit_pos, l, m, d);
                   });
       writer.endOfStream();
+      if (out.size() - header_at > n + 8) {
+        // Incompressible: a stored block is smaller.
+        out.resize(header_at);
+        encodeStored(std::span<const std::uint8_t>(data + b, n), out);
+        continue;
+      }
       storeU32(out.data() + header_at + 8, static_cast<std::uint32_t>(out.size() - header_at - 12));
     }
   }
@@ -377,13 +383,14 @@ class LzfseWriter {
           (l > 0 && literals_.size() == static_cast<std::size_t>(kLiteralsPerBlock))) {
         flush();
       }
+      if (triples_.empty()) block_start_ = lit_pos;  // lit_pos tracks the raw position
       const std::uint32_t room = static_cast<std::uint32_t>(kLiteralsPerBlock - literals_.size());
       const std::uint32_t lc = std::min({l, kMaxLValue, room});
       const std::uint32_t mc = lc == l ? std::min(m, kMaxMValue) : 0;
       literals_.insert(literals_.end(), data_ + lit_pos, data_ + lit_pos + lc);
       triples_.push_back({lc, mc, d});
       raw_ += lc + mc;
-      lit_pos += lc;
+      lit_pos += lc + mc;  // once mc > 0 no literals are left, so this only tracks the position
       l -= lc;
       m -= mc;
     }
@@ -391,7 +398,13 @@ class LzfseWriter {
 
   void flush() {
     if (triples_.empty()) return;
+    const std::size_t block_at = out_.size();
     encodeBlock();
+    if (out_.size() - block_at > static_cast<std::size_t>(raw_) + 8) {
+      // Incompressible: a stored block is smaller (matches may still refer into it later).
+      out_.resize(block_at);
+      encodeStored(std::span<const std::uint8_t>(data_ + block_start_, raw_), out_);
+    }
     literals_.clear();
     triples_.clear();
     raw_ = 0;
@@ -514,6 +527,7 @@ class LzfseWriter {
   std::vector<std::uint8_t> literals_;
   std::vector<Triple> triples_;
   std::uint32_t raw_ = 0;
+  std::uint32_t block_start_ = 0;  // input position of the block's first byte
 };
 
 void encodeLzfse(std::span<const std::uint8_t> in, std::vector<std::uint8_t>& out) {

@@ -272,6 +272,17 @@ TEST(LzfseRoundTrip, LargeInputsSplitIntoBlocksAndCompress) {
   }
 }
 
+TEST(LzfseRoundTrip, IncompressibleDataFallsBackToStoredBlocks) {
+  std::mt19937 rng(17);
+  Bytes in(200000);
+  for (auto& b : in) b = static_cast<std::uint8_t>(rng());
+  for (auto enc : {LzfseEncoding::lzvn, LzfseEncoding::lzfse}) {
+    const Bytes packed = lzfseEncode(in, enc);
+    EXPECT_LE(packed.size(), in.size() + in.size() / 1000 + 64);
+    EXPECT_EQ(lzfseDecodeToVector(packed, in.size()), in);
+  }
+}
+
 TEST(LzfseDecode, ToVectorHonoursItsCap) {
   const Bytes in(10000, 1);
   const Bytes packed = lzfseEncode(in, LzfseEncoding::lzfse);
