@@ -127,7 +127,7 @@ void BM_DepthOnlyDecode(benchmark::State& state) {
   state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
   state.SetLabel(encoding == LzfseEncoding::lzvn ? "lzvn" : "lzfse");
 }
-BENCHMARK(BM_DepthOnlyDecode)->ArgNames({"encoding"})->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DepthOnlyDecode)->ArgNames({"encoding"})->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 
