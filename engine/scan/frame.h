@@ -36,7 +36,9 @@ struct Frame {
   /// Empty when the scan has none (FaceID, some exports).
   std::vector<std::uint8_t> confidence;
 
-  /// Pinhole intrinsics at DEPTH resolution (pixels): [fx 0 cx; 0 fy cy; 0 0 1].
+  /// Pinhole intrinsics at DEPTH resolution (pixels): [fx 0 cx; 0 fy cy; 0 0 1]. For RGB pixels
+  /// scale row 0 by rgb_width / depth_width and row 1 by rgb_height / depth_height (the same
+  /// plain scaling Record3D's metadata uses in the other direction).
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
 
   /// Camera-to-world transform, OpenCV camera axes, metres. Maps camera points into the scan's

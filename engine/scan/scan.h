@@ -89,6 +89,8 @@ class Scan {
 /// Throws Error: not_found (no such path), corrupt_input (not a zip, no metadata, bad JSON, wrong
 /// key types, missing keys or frames, count mismatches, non-finite K or poses, unsafe entry names,
 /// zip-bomb ratios), payload_too_large (declared sizes over `limits`).
+/// The first call sets OPENCV_IO_ENABLE_OPENEXR=1 (unless already set) so OpenCV reads EXR depth;
+/// call it once before starting threads that read the environment if that matters to you.
 std::unique_ptr<Scan> openScan(const std::filesystem::path& path, const ScanLimits& limits = {});
 
 /// Decode frames [first, first + count) on `pool` (the calling thread helps) and hand each to
