@@ -1,0 +1,1048 @@
+#include "engine/sim/sim_stretch.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <thread>
+
+#include "api/dds/action_msgs.h"
+#include "api/dds/control_msgs.h"
+#include "api/dds/geometry_msgs.h"
+#include "api/dds/nav_msgs.h"
+#include "api/dds/okrobot_sim.h"
+#include "api/dds/sensor_msgs.h"
+#include "api/dds/std_msgs.h"
+#include "api/dds/std_srvs.h"
+#include "engine/core/error.h"
+#include "engine/robot/dds_wire.h"
+#include "engine/robot/stretch_model.h"
+#include "engine/robot/stretch_names.h"
+#include "engine/sim/scene_mesh.h"
+
+namespace okrobot::sim {
+
+namespace rb = okrobot::robot;
+namespace dds = okrobot::robot::dds;
+namespace names = okrobot::robot::names;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Stretch 3 base (REFERENCE.md section 4) and conservative driver limits.
+constexpr double kWheelSeparation = 0.3153;
+constexpr double kWheelRadius = 0.0508;
+constexpr double kFootprintRadius = 0.21;
+constexpr double kMaxLinear = 0.5, kMaxAngular = 1.0;    // m/s, rad/s
+constexpr double kAccLinear = 1.0, kAccAngular = 2.5;    // m/s^2, rad/s^2
+constexpr double kCmdVelTimeout = 0.5;                   // the driver's watchdog
+constexpr double kGoalGap = 0.2;                         // goals this close to an active one are rejected
+constexpr double kTick = 0.01;                           // control period, s
+constexpr double kGripperMin = -0.3, kGripperMax = 0.6;  // gripper_aperture command range
+constexpr double kFingerOpenWidth = 0.17;                // metres between fingertips at kGripperMax
+
+// Joints the trajectory action moves (besides the incremental base joints).
+enum Joint { kLift, kArm, kYaw, kPitch, kRoll, kPan, kTilt, kGrip, kJointCount };
+const char* const kJointNames[kJointCount] = {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch",
+                                              "joint_wrist_roll", "joint_head_pan", "joint_head_tilt",
+                                              "gripper_aperture"};
+// Realistic top speeds (Stretch: lift ~0.3 m/s, arm ~0.3 m/s under trajectory control).
+const double kMaxSpeed[kJointCount] = {0.3, 0.3, 1.5, 1.5, 1.5, 2.0, 2.0, 0.8};
+constexpr int kTranslate = -1, kRotate = -2;
+
+int jointIndex(const std::string& name) {
+  if (name == "wrist_extension") return kArm;
+  if (name == "translate_mobile_base") return kTranslate;
+  if (name == "rotate_mobile_base") return kRotate;
+  for (int i = 0; i < kJointCount; ++i)
+    if (name == kJointNames[i]) return i;
+  return -100;
+}
+
+double wrapAngle(double a) {
+  while (a > M_PI) a -= 2 * M_PI;
+  while (a < -M_PI) a += 2 * M_PI;
+  return a;
+}
+
+double approach(double current, double target, double max_step) {
+  return current + std::clamp(target - current, -max_step, max_step);
+}
+
+double fingerWidth(double aperture) {
+  return std::clamp((aperture - kGripperMin) / (kGripperMax - kGripperMin), 0.0, 1.0) * kFingerOpenWidth;
+}
+
+using Uuid = std::array<std::uint8_t, 16>;
+
+struct Goal {
+  Uuid id{};
+  std::vector<int> joints;
+  std::vector<double> times;
+  std::vector<std::vector<double>> points;
+  std::vector<double> start;   // position of each joint when accepted
+  double t0 = 0;               // sim time at acceptance
+  double accepted_at = 0;
+  std::int8_t status = 1;      // action_msgs GoalStatus
+  std::int32_t error_code = 0;
+  std::string error_string;
+  double base_done = 0;        // translate/rotate progress so far
+  bool internal = false;       // stow: no action client behind it
+};
+
+char kEmpty[] = "";
+
+struct TriggerServer {
+  dds::ServiceServer<std_srvs_srv_dds__Trigger_Request_, std_srvs_srv_dds__Trigger_Response_> server;
+  TriggerServer(const dds::Participant& pp, const char* name)
+      : server(pp, std_srvs_srv_dds__Trigger_Request__desc, std_srvs_srv_dds__Trigger_Response__desc, name) {}
+  void reply(const dds::RequestId& id, bool ok, const std::string& message) {
+    std_srvs_srv_dds__Trigger_Response_ r{};
+    r.success = ok;
+    r.message = dds::cstr(message);
+    server.reply(id, r);
+  }
+};
+
+}  // namespace
+
+SimFaults parseFaults(const std::string& text) {
+  SimFaults f;
+  std::stringstream ss(text);
+  std::string item;
+  auto number = [&](const std::string& s, const std::string& what) {
+    try {
+      std::size_t used = 0;
+      const double v = std::stod(s, &used);
+      if (used != s.size() || !std::isfinite(v) || v < 0) throw std::invalid_argument(s);
+      return v;
+    } catch (const std::exception&) {
+      throw Error(Code::invalid_argument, "bad number '" + s + "' in fault " + what, "faults");
+    }
+  };
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) continue;
+    const auto eq = item.find('=');
+    const std::string key = item.substr(0, eq);
+    const std::string value = eq == std::string::npos ? "" : item.substr(eq + 1);
+    if (key == "drop_link") {
+      const auto colon = value.find(':');
+      if (colon == std::string::npos) throw Error(Code::invalid_argument, "drop_link needs T:D seconds", "faults");
+      f.drop_link_at_s = number(value.substr(0, colon), key);
+      f.drop_link_for_s = number(value.substr(colon + 1), key);
+    } else if (key == "fail_next_grasp") {
+      f.fail_next_grasp = true;
+    } else if (key == "runstop_at") {
+      f.runstop_at_s = number(value, key);
+    } else if (key == "slow_camera") {
+      f.camera_hz = value.empty() ? 1.0 : number(value, key);
+      if (f.camera_hz <= 0) throw Error(Code::invalid_argument, "slow_camera rate must be > 0", "faults");
+    } else {
+      throw Error(Code::invalid_argument,
+                  "unknown fault '" + key + "' (valid: drop_link=T:D, fail_next_grasp, runstop_at=T, slow_camera[=HZ])",
+                  "faults");
+    }
+  }
+  return f;
+}
+
+struct SimStretch::Impl {
+  SimStretchOptions options;
+  rb::StretchModel model;
+  dds::Participant pp;
+
+  // robot-side endpoints
+  dds::Reader<geometry_msgs_msg_dds__Twist_> cmd_vel;
+  dds::Writer<sensor_msgs_msg_dds__JointState_> joint_states;
+  dds::Writer<nav_msgs_msg_dds__Odometry_> odom;
+  dds::Writer<std_msgs_msg_dds__String_> mode_pub;
+  dds::Writer<sensor_msgs_msg_dds__BatteryState_> battery_pub;
+  dds::Writer<std_msgs_msg_dds__Bool_> homed_pub;
+  dds::Writer<std_msgs_msg_dds__Bool_> runstop_pub;
+  dds::Writer<sensor_msgs_msg_dds__Image_> color_pub;
+  dds::Writer<sensor_msgs_msg_dds__Image_> depth_pub;
+  dds::Writer<sensor_msgs_msg_dds__CameraInfo_> color_info_pub;
+  dds::Writer<sensor_msgs_msg_dds__CameraInfo_> depth_info_pub;
+  dds::Writer<okrobot_sim_msg_dds__InstanceImage_> instances_pub;
+  dds::Writer<okrobot_sim_msg_dds__GroundTruth_> truth_pub;
+  dds::Writer<control_msgs_action_dds__FollowJointTrajectory_FeedbackMessage_> feedback_pub;
+  dds::Writer<action_msgs_msg_dds__GoalStatusArray_> status_pub;
+  TriggerServer to_navigation, to_position, to_trajectory, home_srv, stow_srv, stop_srv;
+  dds::ServiceServer<std_srvs_srv_dds__SetBool_Request_, std_srvs_srv_dds__SetBool_Response_> runstop_srv;
+  dds::ServiceServer<control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request_,
+                     control_msgs_action_dds__FollowJointTrajectory_SendGoal_Response_>
+      send_goal;
+  dds::ServiceServer<control_msgs_action_dds__FollowJointTrajectory_GetResult_Request_,
+                     control_msgs_action_dds__FollowJointTrajectory_GetResult_Response_>
+      get_result;
+  dds::ServiceServer<action_msgs_srv_dds__CancelGoal_Request_, action_msgs_srv_dds__CancelGoal_Response_> cancel_goal;
+
+  // ---- simulated state (guarded by mutex; the control thread writes, the camera thread reads) ----
+  mutable std::mutex mutex;
+  Scene scene;
+  std::uint64_t scene_version = 1;
+  std::uint16_t floor_id = kNoInstance;
+  double x = 0, y = 0, yaw = 0;          // base, world frame
+  double start_x = 0, start_y = 0, start_yaw = 0;
+  double v = 0, w = 0;                   // actual base velocity
+  double cmd_v = 0, cmd_w = 0, last_cmd = -1e9;
+  double wheel_left = 0, wheel_right = 0;
+  std::array<double, kJointCount> q{};   // joint positions
+  std::array<double, kJointCount> qd{};  // joint velocities
+  std::string mode = "position";
+  bool homed = true, runstopped = false;
+  double homing_until = -1;
+  std::vector<dds::RequestId> home_waiters;
+  std::optional<dds::RequestId> stow_waiter;
+  double battery_v = 12.6;
+  bool blocked = false;                  // base currently in contact
+  SimStats stats;
+  Camera last_camera;
+
+  // trajectory goals
+  std::optional<Goal> active;
+  std::deque<Goal> finished;             // last results, for get_result after the fact
+  std::map<Uuid, std::vector<dds::RequestId>> result_waiters;
+  double last_goal_time = -1e9;
+  bool status_dirty = true;
+
+  // grasping
+  std::uint16_t held = kNoInstance;
+  Eigen::Isometry3d T_grasp_object = Eigen::Isometry3d::Identity();
+  double held_aperture = 0;
+  std::map<std::uint16_t, bool> approach_collided;
+  bool fail_next_grasp = false;
+  std::uint32_t grasp_failures = 0;
+  bool closing_attempt = false;
+
+  // timing
+  Clock::time_point t_start;
+  double sim_t = 0;
+  std::atomic<bool> running{false};
+  std::thread control_thread, camera_thread;
+
+  Impl(Scene s, const SimStretchOptions& o)
+      : options(o),
+        model(rb::StretchModel::load(o.urdf_path.empty() ? rb::StretchModel::defaultUrdfPath() : o.urdf_path)),
+        pp(o.domain),
+        cmd_vel(pp, geometry_msgs_msg_dds__Twist__desc, names::kCmdVel, dds::QosSpec{false, false, 1}),
+        joint_states(pp, sensor_msgs_msg_dds__JointState__desc, names::kJointStates),
+        odom(pp, nav_msgs_msg_dds__Odometry__desc, names::kOdom),
+        mode_pub(pp, std_msgs_msg_dds__String__desc, names::kMode),
+        battery_pub(pp, sensor_msgs_msg_dds__BatteryState__desc, names::kBattery),
+        homed_pub(pp, std_msgs_msg_dds__Bool__desc, names::kIsHomed),
+        runstop_pub(pp, std_msgs_msg_dds__Bool__desc, names::kIsRunstopped),
+        color_pub(pp, sensor_msgs_msg_dds__Image__desc, names::kColorImage, dds::QosSpec{true, false, 1}),
+        depth_pub(pp, sensor_msgs_msg_dds__Image__desc, names::kDepthImage, dds::QosSpec{true, false, 1}),
+        color_info_pub(pp, sensor_msgs_msg_dds__CameraInfo__desc, names::kColorInfo, dds::QosSpec{true, false, 1}),
+        depth_info_pub(pp, sensor_msgs_msg_dds__CameraInfo__desc, names::kDepthInfo, dds::QosSpec{true, false, 1}),
+        instances_pub(pp, okrobot_sim_msg_dds__InstanceImage__desc, names::kSimInstances, dds::QosSpec{true, false, 1}),
+        truth_pub(pp, okrobot_sim_msg_dds__GroundTruth__desc, names::kSimGroundTruth, dds::QosSpec{true, false, 1}),
+        feedback_pub(pp, control_msgs_action_dds__FollowJointTrajectory_FeedbackMessage__desc, names::kFeedback),
+        status_pub(pp, action_msgs_msg_dds__GoalStatusArray__desc, names::kStatus, dds::latchedQos()),
+        to_navigation(pp, names::kSwitchToNavigation),
+        to_position(pp, names::kSwitchToPosition),
+        to_trajectory(pp, names::kSwitchToTrajectory),
+        home_srv(pp, names::kHome),
+        stow_srv(pp, names::kStow),
+        stop_srv(pp, names::kStop),
+        runstop_srv(pp, std_srvs_srv_dds__SetBool_Request__desc, std_srvs_srv_dds__SetBool_Response__desc,
+                    names::kRunstop),
+        send_goal(pp, control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request__desc,
+                  control_msgs_action_dds__FollowJointTrajectory_SendGoal_Response__desc, names::kSendGoal),
+        get_result(pp, control_msgs_action_dds__FollowJointTrajectory_GetResult_Request__desc,
+                   control_msgs_action_dds__FollowJointTrajectory_GetResult_Response__desc, names::kGetResult),
+        cancel_goal(pp, action_msgs_srv_dds__CancelGoal_Request__desc, action_msgs_srv_dds__CancelGoal_Response__desc,
+                    names::kCancelGoal),
+        scene(std::move(s)) {
+    for (const auto& obj : scene.objects)
+      if (obj.label == "floor") floor_id = obj.id;
+    if (o.has_start) {
+      x = o.start_x, y = o.start_y, yaw = o.start_yaw;
+      if (!baseFree(x, y))
+        throw Error(Code::invalid_argument, "start pose is not free space in the scene", "start");
+    } else {
+      pickStart();
+    }
+    start_x = x, start_y = y, start_yaw = yaw;
+    homed = o.start_homed;
+    fail_next_grasp = o.faults.fail_next_grasp;
+    // A stowed-ish start: lift low, arm in, wrist tucked, head looking ahead and down.
+    q[kLift] = 0.5;
+    q[kArm] = 0.0;
+    q[kYaw] = 3.0;
+    q[kPitch] = 0.0;
+    q[kRoll] = 0.0;
+    q[kPan] = 0.0;
+    q[kTilt] = -0.6;
+    q[kGrip] = 0.0;
+    if (options.faults.camera_hz > 0) options.camera_hz = options.faults.camera_hz;
+    if (options.camera_width <= 0 || options.camera_height <= 0 || options.camera_hz <= 0)
+      throw Error(Code::invalid_argument, "camera size and rate must be positive", "camera");
+  }
+
+  bool baseFree(double bx, double by) const {
+    FreeSpaceQuery query;
+    query.z_min = 0.02;
+    query.z_max = 1.5;  // the mast and head: the robot cannot pass under tables
+    query.ignore_id = held;
+    return isDiscFree(scene, Eigen::Vector2d(bx, by), kFootprintRadius, query);
+  }
+
+  void pickStart() {
+    if (scene.rooms.empty()) throw Error(Code::invalid_argument, "scene has no rooms", "scene");
+    // Spiral out from the first room's centre to the first free spot.
+    const Room& room = scene.rooms.front();
+    const Eigen::Vector2d c = 0.5 * (room.min + room.max);
+    for (double r = 0; r < 4; r += 0.1) {
+      for (int k = 0; k < 16; ++k) {
+        const double a = k * M_PI / 8;
+        const double px = c.x() + r * std::cos(a), py = c.y() + r * std::sin(a);
+        if (baseFree(px, py)) {
+          x = px, y = py, yaw = 0;
+          return;
+        }
+        if (r == 0) break;
+      }
+    }
+    throw Error(Code::invalid_argument, "no free start pose in the first room", "start");
+  }
+
+  double now() const { return std::chrono::duration<double>(Clock::now() - t_start).count(); }
+
+  bool linkDropped(double t) const {
+    const auto& f = options.faults;
+    return f.drop_link_at_s >= 0 && t >= f.drop_link_at_s && t < f.drop_link_at_s + f.drop_link_for_s;
+  }
+
+  rb::JointValues jointValues() const {
+    return {{"joint_lift", q[kLift]},       {"joint_arm", q[kArm]},          {"joint_wrist_yaw", q[kYaw]},
+            {"joint_wrist_pitch", q[kPitch]}, {"joint_wrist_roll", q[kRoll]}, {"joint_head_pan", q[kPan]},
+            {"joint_head_tilt", q[kTilt]}};
+  }
+
+  Eigen::Isometry3d worldBase() const { return yawPose(Eigen::Vector3d(x, y, 0), yaw); }
+
+  std::optional<std::pair<double, double>> jointLimits(int j) const {
+    if (j == kGrip) return std::make_pair(kGripperMin, kGripperMax);
+    return model.limits(kJointNames[j]);
+  }
+
+  // ---------------------------------------------------------------- control loop
+  void controlLoop() {
+    auto next = Clock::now();
+    double last_state_pub = -1, last_slow_pub = -1, last_truth_pub = -1, last_feedback = -1;
+    while (running) {
+      next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(kTick));
+      const double t = now();
+      const bool dropped = linkDropped(t);
+      {
+        std::lock_guard lock(mutex);
+        sim_t = t;
+        if (options.faults.runstop_at_s >= 0 && t >= options.faults.runstop_at_s && !runstopped &&
+            t < options.faults.runstop_at_s + 0.05)
+          engageRunstop();
+        if (!dropped) pollRequests(t);
+        step(t, kTick);
+        if (!dropped) {
+          if (t >= last_state_pub + 1.0 / 30) {
+            publishJointStates(t);
+            publishOdom(t);
+            // a fixed 30 Hz schedule (not "30 Hz at most", which the 100 Hz tick would round down)
+            last_state_pub = t - last_state_pub > 0.1 ? t : last_state_pub + 1.0 / 30;
+          }
+          if (active && t - last_feedback >= 0.05) {
+            publishFeedback(t);
+            last_feedback = t;
+          }
+          if (t - last_slow_pub >= 0.2) {
+            publishSlow(t);
+            last_slow_pub = t;
+          }
+          if (t - last_truth_pub >= 0.1) {
+            publishTruth(t);
+            last_truth_pub = t;
+          }
+          if (status_dirty) publishStatus();
+        }
+      }
+      std::this_thread::sleep_until(next);
+    }
+  }
+
+  void engageRunstop() {
+    runstopped = true;
+    cmd_v = cmd_w = 0;
+    if (active) finishGoal(6, -4, "run-stopped");
+  }
+
+  void pollRequests(double t) {
+    cmd_vel.takeEach([&](const geometry_msgs_msg_dds__Twist_& tw, const dds_sample_info_t&) {
+      // stretch_driver honours cmd_vel only in navigation mode.
+      if (mode != "navigation" || runstopped || !homed) return;
+      cmd_v = std::clamp(tw.linear.x, -kMaxLinear, kMaxLinear);
+      cmd_w = std::clamp(tw.angular.z, -kMaxAngular, kMaxAngular);
+      last_cmd = t;
+    });
+    auto switcher = [&](TriggerServer& srv, const char* new_mode) {
+      srv.server.poll([&](const auto&, const dds::RequestId& id) {
+        if (runstopped) return srv.reply(id, false, "run-stopped");
+        mode = new_mode;
+        cmd_v = cmd_w = 0;
+        srv.reply(id, true, std::string("Now in ") + new_mode + " mode.");
+      });
+    };
+    switcher(to_navigation, "navigation");
+    switcher(to_position, "position");
+    switcher(to_trajectory, "trajectory");
+    home_srv.server.poll([&](const auto&, const dds::RequestId& id) {
+      if (runstopped) return home_srv.reply(id, false, "run-stopped");
+      if (homing_until < 0) homing_until = t + 2.0;  // homing takes a while on a robot
+      home_waiters.push_back(id);
+    });
+    stow_srv.server.poll([&](const auto&, const dds::RequestId& id) {
+      if (runstopped || !homed) return stow_srv.reply(id, false, runstopped ? "run-stopped" : "not homed");
+      Goal g;
+      g.internal = true;
+      g.joints = {kLift, kArm, kYaw, kPitch, kRoll, kPan, kTilt};
+      g.times = {3.0};
+      g.points = {{0.2, 0.0, 3.0, 0.0, 0.0, 0.0, -0.6}};
+      startGoal(std::move(g), t);
+      stow_waiter = id;
+    });
+    stop_srv.server.poll([&](const auto&, const dds::RequestId& id) {
+      cmd_v = cmd_w = 0;
+      if (active) finishGoal(5, 0, "stopped");
+      stop_srv.reply(id, true, "Stopped the robot.");
+    });
+    runstop_srv.poll([&](const std_srvs_srv_dds__SetBool_Request_& req, const dds::RequestId& id) {
+      if (req.data)
+        engageRunstop();
+      else
+        runstopped = false;
+      std_srvs_srv_dds__SetBool_Response_ r{};
+      r.success = true;
+      std::string msg = req.data ? "Run-stop engaged." : "Run-stop released.";
+      r.message = dds::cstr(msg);
+      runstop_srv.reply(id, r);
+    });
+    send_goal.poll([&](const control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request_& req,
+                       const dds::RequestId& id) { onSendGoal(req, id, t); });
+    get_result.poll([&](const control_msgs_action_dds__FollowJointTrajectory_GetResult_Request_& req,
+                        const dds::RequestId& id) {
+      Uuid uuid;
+      std::memcpy(uuid.data(), req.goal_id.uuid, 16);
+      if (active && active->id == uuid && !active->internal) {
+        result_waiters[uuid].push_back(id);
+        return;
+      }
+      for (const auto& g : finished)
+        if (g.id == uuid) return replyResult(g, id);
+      Goal unknown;
+      unknown.status = 0;
+      unknown.error_string = "unknown goal";
+      replyResult(unknown, id);
+    });
+    cancel_goal.poll([&](const action_msgs_srv_dds__CancelGoal_Request_& req, const dds::RequestId& id) {
+      Uuid uuid;
+      std::memcpy(uuid.data(), req.goal_info.goal_id.uuid, 16);
+      const bool all = uuid == Uuid{} && req.goal_info.stamp.sec == 0 && req.goal_info.stamp.nanosec == 0;
+      action_msgs_srv_dds__CancelGoal_Response_ r{};
+      std::vector<action_msgs_msg_dds__GoalInfo_> canceling;
+      if (active && !active->internal && (all || active->id == uuid)) {
+        action_msgs_msg_dds__GoalInfo_ info{};
+        std::memcpy(info.goal_id.uuid, active->id.data(), 16);
+        canceling.push_back(info);
+        finishGoal(5, 0, "canceled");
+        r.return_code = 0;
+      } else {
+        r.return_code = all ? 0 : 2;  // ERROR_UNKNOWN_GOAL_ID
+      }
+      dds::viewSequence(r.goals_canceling, canceling);
+      cancel_goal.reply(id, r);
+    });
+  }
+
+  void replyResult(const Goal& g, const dds::RequestId& id) {
+    control_msgs_action_dds__FollowJointTrajectory_GetResult_Response_ r{};
+    r.status = g.status;
+    r.result.error_code = g.error_code;
+    r.result.error_string = dds::cstr(g.error_string);
+    get_result.reply(id, r);
+  }
+
+  void onSendGoal(const control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request_& req,
+                  const dds::RequestId& id, double t) {
+    Goal g;
+    std::memcpy(g.id.data(), req.goal_id.uuid, 16);
+    std::string reason;
+    const auto& traj = req.goal.trajectory;
+    const auto joint_names = dds::toStrings(traj.joint_names);
+    bool has_translate = false, has_rotate = false;
+    for (const auto& name : joint_names) {
+      const int j = jointIndex(name);
+      if (j == -100) reason = "unknown joint " + name;
+      has_translate |= j == kTranslate;
+      has_rotate |= j == kRotate;
+      g.joints.push_back(j);
+    }
+    if (runstopped) reason = "run-stopped";
+    else if (!homed) reason = "not homed";
+    else if (joint_names.empty() || traj.points._length == 0) reason = "empty trajectory";
+    else if (has_translate && has_rotate) reason = "translate_mobile_base and rotate_mobile_base are mutually exclusive";
+    else if ((has_translate || has_rotate) && mode != "position") reason = "base joints need position mode";
+    else if (active && !active->internal && t - active->accepted_at < kGoalGap) reason = "goal within 0.2 s of the active goal";
+    double last_time = -1;
+    for (std::uint32_t i = 0; reason.empty() && i < traj.points._length; ++i) {
+      const auto& p = traj.points._buffer[i];
+      if (p.positions._length != joint_names.size()) {
+        reason = "point " + std::to_string(i) + " has the wrong number of positions";
+        break;
+      }
+      const double tt = dds::fromRosTime(p.time_from_start.sec, p.time_from_start.nanosec);
+      if (tt <= last_time) {
+        reason = "time_from_start must increase";
+        break;
+      }
+      last_time = tt;
+      std::vector<double> pos = dds::toVector<double>(p.positions);
+      for (std::size_t k = 0; k < pos.size() && reason.empty(); ++k) {
+        const int j = g.joints[k];
+        if (j < 0) continue;
+        auto lim = jointLimits(j);
+        if (lim && (pos[k] < lim->first - 1e-6 || pos[k] > lim->second + 1e-6)) {
+          std::ostringstream msg;
+          msg << joint_names[k] << " = " << pos[k] << " outside [" << lim->first << ", " << lim->second << "]";
+          reason = msg.str();
+        }
+      }
+      g.times.push_back(tt);
+      g.points.push_back(std::move(pos));
+    }
+    control_msgs_action_dds__FollowJointTrajectory_SendGoal_Response_ r{};
+    dds::toRosTime(dds::wallSeconds(), r.stamp.sec, r.stamp.nanosec);
+    if (!reason.empty()) {
+      ++stats.goals_rejected;
+      r.accepted = false;
+      send_goal.reply(id, r);
+      return;
+    }
+    ++stats.goals_accepted;
+    r.accepted = true;
+    send_goal.reply(id, r);
+    if (active) finishGoal(6, -1, "preempted by a new goal");
+    startGoal(std::move(g), t);
+  }
+
+  void startGoal(Goal g, double t) {
+    if (active) finishGoal(6, -1, "preempted");
+    g.t0 = t;
+    g.accepted_at = t;
+    g.status = 2;  // EXECUTING
+    for (int j : g.joints) g.start.push_back(j >= 0 ? q[j] : 0.0);
+    active = std::move(g);
+    last_goal_time = t;
+    status_dirty = true;
+    if (active->joints.size() && std::find(active->joints.begin(), active->joints.end(), kGrip) != active->joints.end())
+      closing_attempt = false;
+  }
+
+  void finishGoal(std::int8_t status, std::int32_t code, const std::string& why) {
+    if (!active) return;
+    Goal g = std::move(*active);
+    active.reset();
+    g.status = status;
+    g.error_code = code;
+    g.error_string = why;
+    if (g.joints.size() == 1 && (g.joints[0] == kTranslate || g.joints[0] == kRotate)) v = w = 0;
+    if (g.internal) {
+      if (stow_waiter) stow_srv.reply(*stow_waiter, status == 4, status == 4 ? "Stowed." : why);
+      stow_waiter.reset();
+      return;
+    }
+    if (auto it = result_waiters.find(g.id); it != result_waiters.end()) {
+      for (const auto& id : it->second) replyResult(g, id);
+      result_waiters.erase(it);
+    }
+    finished.push_back(std::move(g));
+    while (finished.size() > 32) finished.pop_front();
+    status_dirty = true;
+  }
+
+  /// Setpoint of goal joint k at goal time tau: linear between points, from the start position.
+  double setpoint(const Goal& g, std::size_t k, double tau) const {
+    double prev_t = 0, prev_p = g.start[k];
+    for (std::size_t i = 0; i < g.times.size(); ++i) {
+      if (tau <= g.times[i]) {
+        const double span = g.times[i] - prev_t;
+        const double a = span > 0 ? (tau - prev_t) / span : 1.0;
+        return prev_p + a * (g.points[i][k] - prev_p);
+      }
+      prev_t = g.times[i];
+      prev_p = g.points[i][k];
+    }
+    return prev_p;
+  }
+
+  void step(double t, double dt) {
+    // homing
+    if (homing_until >= 0 && t >= homing_until) {
+      homing_until = -1;
+      homed = true;
+      for (const auto& id : home_waiters) home_srv.reply(id, true, "Homed.");
+      home_waiters.clear();
+    }
+    // base command: cmd_vel (navigation mode, watchdog) or an incremental base goal
+    double target_v = 0, target_w = 0;
+    if (mode == "navigation" && !runstopped && t - last_cmd <= kCmdVelTimeout) {
+      target_v = cmd_v;
+      target_w = cmd_w;
+    }
+    std::array<double, kJointCount> target = q;
+    bool goal_done_motion = true;
+    if (active) {
+      const Goal& g = *active;
+      const double tau = t - g.t0;
+      for (std::size_t k = 0; k < g.joints.size(); ++k) {
+        const int j = g.joints[k];
+        if (j >= 0) {
+          target[j] = setpoint(g, k, tau);
+          const double final_pos = g.points.back()[k];
+          const bool stalled_on_object = j == kGrip && held != kNoInstance && final_pos < q[kGrip];
+          if (!stalled_on_object && std::abs(q[j] - final_pos) > (j == kLift || j == kArm ? 0.002 : 0.01))
+            goal_done_motion = false;
+        } else {
+          // translate / rotate: incremental, at a moderate speed
+          const double total = g.points.back()[k];
+          const double remaining = total - active->base_done;
+          const double speed = j == kTranslate ? 0.2 : 0.5;
+          if (std::abs(remaining) > (j == kTranslate ? 0.002 : 0.005)) {
+            goal_done_motion = false;
+            const double cmd = std::clamp(remaining / std::max(dt, 0.05), -speed, speed);
+            (j == kTranslate ? target_v : target_w) = cmd;
+          }
+        }
+      }
+    }
+    // accelerate toward the target velocities, integrate, stop at obstacles
+    v = approach(v, target_v, kAccLinear * dt);
+    w = approach(w, target_w, kAccAngular * dt);
+    if (v != 0 || w != 0) {
+      const double nyaw = wrapAngle(yaw + w * dt);
+      const double mid = yaw + 0.5 * w * dt;
+      const double nx = x + v * std::cos(mid) * dt, ny = y + v * std::sin(mid) * dt;
+      if (baseFree(nx, ny)) {
+        const double dl = (v - w * kWheelSeparation / 2) * dt, dr = (v + w * kWheelSeparation / 2) * dt;
+        wheel_left += dl / kWheelRadius;
+        wheel_right += dr / kWheelRadius;
+        if (active) {
+          for (int j : active->joints) {
+            if (j == kTranslate) active->base_done += v * dt;
+            if (j == kRotate) active->base_done += w * dt;
+          }
+        }
+        x = nx, y = ny, yaw = nyaw;
+        blocked = false;
+      } else {
+        if (!blocked) {
+          ++stats.collisions;
+          blocked = true;
+        }
+        v = w = 0;
+        if (active && active->joints.size() == 1 && active->joints[0] < 0) finishGoal(6, -4, "base blocked");
+      }
+    }
+    // joints follow their setpoints within their speed limits
+    for (int j = 0; j < kJointCount; ++j) {
+      if (runstopped) {
+        qd[j] = 0;
+        continue;
+      }
+      double goal = target[j];
+      if (j == kGrip && held != kNoInstance) goal = std::max(goal, held_aperture);  // fingers stop on the object
+      const double before = q[j];
+      q[j] = approach(q[j], goal, kMaxSpeed[j] * dt);
+      qd[j] = (q[j] - before) / dt;
+    }
+    updateGrasp();
+    if (active) {
+      const double end = active->times.back();
+      if (t - active->t0 >= end && goal_done_motion) finishGoal(4, 0, "");
+      else if (t - active->t0 > end + 10.0) finishGoal(6, -5, "goal tolerance not reached in time");
+    }
+    battery_v = std::max(10.5, battery_v - dt * 2e-5);
+  }
+
+  Eigen::Isometry3d worldLink(const char* link) const { return worldBase() * model.linkPose(link, jointValues()); }
+
+  void updateGrasp() {
+    const Eigen::Isometry3d T_world_grasp = worldLink("link_grasp_center");
+    const double width = fingerWidth(q[kGrip]);
+    if (held != kNoInstance) {
+      Object* obj = scene.find(held);
+      if (!obj) {
+        held = kNoInstance;
+        return;
+      }
+      if (q[kGrip] > held_aperture + 0.05) {  // opened: release and let it fall
+        releaseHeld(*obj);
+        return;
+      }
+      const Eigen::Isometry3d moved = T_world_grasp * T_grasp_object;
+      if (!moved.isApprox(obj->T_world_object, 1e-5)) {
+        obj->T_world_object = moved;
+        ++scene_version;
+      }
+      return;
+    }
+    const Eigen::Vector3d c = T_world_grasp.translation();
+    const Eigen::Vector3d body = worldLink("link_gripper_s3_body").translation();
+    const bool closing = qd[kGrip] < -1e-6;
+    if (qd[kGrip] > 1e-6) approach_collided.clear();  // opening again starts a new approach
+    for (auto& obj : scene.objects) {
+      if (obj.kind != ObjectKind::graspable) continue;
+      Aabb box = objectBounds(obj);
+      if (!box.empty() && (body.array() >= box.min.array()).all() && (body.array() <= box.max.array()).all())
+        approach_collided[obj.id] = true;  // the gripper body pushed into it: not a clean approach
+      if (!closing) continue;
+      box.min -= Eigen::Vector3d::Constant(0.015);
+      box.max += Eigen::Vector3d::Constant(0.015);
+      const bool between = (c.array() >= box.min.array()).all() && (c.array() <= box.max.array()).all();
+      if (!between) continue;
+      const Eigen::Vector3d ext = objectBounds(obj).max - objectBounds(obj).min;
+      const double object_width = std::min(ext.x(), ext.y());
+      if (width > object_width || object_width > kFingerOpenWidth) continue;  // fingers not yet touching / too big
+      closing_attempt = true;
+      if (fail_next_grasp || approach_collided[obj.id]) {
+        fail_next_grasp = false;
+        ++grasp_failures;
+        approach_collided[obj.id] = true;  // slipped: no second chance in this close
+        continue;
+      }
+      held = obj.id;
+      held_aperture = q[kGrip];
+      T_grasp_object = T_world_grasp.inverse() * obj.T_world_object;
+      obj.support_id = kNoInstance;
+      ++scene_version;
+      return;
+    }
+    if (closing && q[kGrip] <= kGripperMin + 1e-6 && !closing_attempt) {
+      closing_attempt = true;  // closed on nothing
+      ++grasp_failures;
+    }
+    if (qd[kGrip] > 0) closing_attempt = false;
+  }
+
+  void releaseHeld(Object& obj) {
+    const Eigen::Vector3d p = obj.T_world_object.translation();
+    const Eigen::Matrix3d R = obj.T_world_object.linear();
+    const double obj_yaw = std::atan2(R(1, 0), R(0, 0));
+    const auto hit = surfaceBelow(scene, p + Eigen::Vector3d(0, 0, 0.01), obj.id);
+    const double z = hit ? hit->z : 0.0;
+    obj.T_world_object = yawPose(Eigen::Vector3d(p.x(), p.y(), z), obj_yaw);
+    obj.support_id = hit && hit->id != floor_id ? hit->id : kNoInstance;
+    held = kNoInstance;
+    ++scene_version;
+  }
+
+  // ---------------------------------------------------------------- publishing
+  void stamp(std_msgs_msg_dds__Header_& h, double wall, char* frame) {
+    dds::toRosTime(wall, h.stamp.sec, h.stamp.nanosec);
+    h.frame_id = frame;
+  }
+
+  void publishJointStates(double) {
+    static const std::vector<std::string> names_list = {
+        "joint_lift",       "joint_arm_l3",    "joint_arm_l2",   "joint_arm_l1",      "joint_arm_l0",
+        "wrist_extension",  "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll", "joint_head_pan",
+        "joint_head_tilt",  "gripper_aperture", "joint_gripper_finger_left", "joint_gripper_finger_right",
+        "joint_left_wheel", "joint_right_wheel"};
+    static const dds::StringArray name_ptrs(names_list);
+    const double finger = q[kGrip];
+    std::vector<double> pos = {q[kLift], q[kArm] / 4, q[kArm] / 4, q[kArm] / 4, q[kArm] / 4, q[kArm],
+                               q[kYaw],  q[kPitch],   q[kRoll],    q[kPan],     q[kTilt],    q[kGrip],
+                               finger,   finger,      wheel_left,  wheel_right};
+    std::vector<double> vel = {qd[kLift], qd[kArm] / 4, qd[kArm] / 4, qd[kArm] / 4, qd[kArm] / 4, qd[kArm],
+                               qd[kYaw],  qd[kPitch],   qd[kRoll],    qd[kPan],     qd[kTilt],    qd[kGrip],
+                               qd[kGrip], qd[kGrip],    (v - w * kWheelSeparation / 2) / kWheelRadius,
+                               (v + w * kWheelSeparation / 2) / kWheelRadius};
+    std::vector<double> eff(pos.size(), 0.0);
+    sensor_msgs_msg_dds__JointState_ js{};
+    stamp(js.header, dds::wallSeconds(), kEmpty);
+    auto& ptrs = const_cast<std::vector<char*>&>(name_ptrs.pointers);
+    dds::viewSequence(js.name, ptrs);
+    dds::viewSequence(js.position, pos);
+    dds::viewSequence(js.velocity, vel);
+    dds::viewSequence(js.effort, eff);
+    joint_states.write(js);
+    ++stats.joint_state_msgs;
+  }
+
+  void publishOdom(double) {
+    static char odom_frame[] = "odom";
+    static char base_frame[] = "base_link";
+    // odom = pose relative to the start pose
+    const double c = std::cos(start_yaw), s = std::sin(start_yaw);
+    const double ox = c * (x - start_x) + s * (y - start_y);
+    const double oy = -s * (x - start_x) + c * (y - start_y);
+    const double oyaw = wrapAngle(yaw - start_yaw);
+    nav_msgs_msg_dds__Odometry_ o{};
+    stamp(o.header, dds::wallSeconds(), odom_frame);
+    o.child_frame_id = base_frame;
+    o.pose.pose.position.x = ox;
+    o.pose.pose.position.y = oy;
+    o.pose.pose.orientation.z = std::sin(oyaw / 2);
+    o.pose.pose.orientation.w = std::cos(oyaw / 2);
+    o.twist.twist.linear.x = v;
+    o.twist.twist.angular.z = w;
+    odom.write(o);
+  }
+
+  void publishSlow(double) {
+    std_msgs_msg_dds__String_ m{};
+    std::string current = runstopped ? mode : (homing_until >= 0 ? "homing" : mode);
+    m.data = dds::cstr(current);
+    mode_pub.write(m);
+    std_msgs_msg_dds__Bool_ b{};
+    b.data = homed;
+    homed_pub.write(b);
+    b.data = runstopped;
+    runstop_pub.write(b);
+    sensor_msgs_msg_dds__BatteryState_ bat{};
+    stamp(bat.header, dds::wallSeconds(), kEmpty);
+    bat.voltage = static_cast<float>(battery_v);
+    bat.percentage = static_cast<float>(std::clamp((battery_v - 10.5) / (12.6 - 10.5), 0.0, 1.0));
+    bat.temperature = NAN;
+    bat.current = NAN;
+    bat.charge = NAN;
+    bat.capacity = NAN;
+    bat.design_capacity = 18.0f;
+    bat.present = true;
+    bat.location = kEmpty;
+    bat.serial_number = kEmpty;
+    battery_pub.write(bat);
+  }
+
+  void publishFeedback(double t) {
+    const Goal& g = *active;
+    std::vector<std::string> joint_names;
+    std::vector<double> desired, actual, error;
+    for (std::size_t k = 0; k < g.joints.size(); ++k) {
+      const int j = g.joints[k];
+      if (j < 0) {
+        joint_names.push_back(j == kTranslate ? "translate_mobile_base" : "rotate_mobile_base");
+        desired.push_back(g.points.back()[k]);
+        actual.push_back(g.base_done);
+      } else {
+        joint_names.push_back(kJointNames[j]);
+        desired.push_back(setpoint(g, k, t - g.t0));
+        actual.push_back(q[j]);
+      }
+      error.push_back(desired.back() - actual.back());
+    }
+    dds::StringArray ptrs(joint_names);
+    control_msgs_action_dds__FollowJointTrajectory_FeedbackMessage_ fb{};
+    std::memcpy(fb.goal_id.uuid, g.id.data(), 16);
+    stamp(fb.feedback.header, dds::wallSeconds(), kEmpty);
+    dds::viewSequence(fb.feedback.joint_names, ptrs.pointers);
+    dds::viewSequence(fb.feedback.desired.positions, desired);
+    dds::viewSequence(fb.feedback.actual.positions, actual);
+    dds::viewSequence(fb.feedback.error.positions, error);
+    if (!g.internal) feedback_pub.write(fb);
+  }
+
+  void publishStatus() {
+    std::vector<action_msgs_msg_dds__GoalStatus_> list;
+    auto add = [&](const Goal& g) {
+      action_msgs_msg_dds__GoalStatus_ s{};
+      std::memcpy(s.goal_info.goal_id.uuid, g.id.data(), 16);
+      s.status = g.status;
+      list.push_back(s);
+    };
+    for (const auto& g : finished) add(g);
+    if (active && !active->internal) add(*active);
+    action_msgs_msg_dds__GoalStatusArray_ arr{};
+    dds::viewSequence(arr.status_list, list);
+    status_pub.write(arr);
+    status_dirty = false;
+  }
+
+  void publishTruth(double) {
+    okrobot_sim_msg_dds__GroundTruth_ gt{};
+    stamp(gt.header, dds::wallSeconds(), const_cast<char*>("world"));
+    gt.base_pose.position.x = x;
+    gt.base_pose.position.y = y;
+    gt.base_pose.orientation.z = std::sin(yaw / 2);
+    gt.base_pose.orientation.w = std::cos(yaw / 2);
+    std::vector<okrobot_sim_msg_dds__ObjectState_> objs;
+    for (const auto& o : scene.objects) {
+      if (o.kind != ObjectKind::graspable && o.kind != ObjectKind::receptacle) continue;
+      okrobot_sim_msg_dds__ObjectState_ s{};
+      s.id = o.id;
+      s.label = dds::cstr(o.label);
+      const Eigen::Vector3d p = o.T_world_object.translation();
+      const Eigen::Quaterniond qq(o.T_world_object.linear());
+      s.pose.position = {p.x(), p.y(), p.z()};
+      s.pose.orientation = {qq.x(), qq.y(), qq.z(), qq.w()};
+      objs.push_back(s);
+    }
+    dds::viewSequence(gt.objects, objs);
+    gt.held_object = held == kNoInstance ? -1 : held;
+    gt.collisions = stats.collisions;
+    gt.grasp_failures = grasp_failures;
+    truth_pub.write(gt);
+  }
+
+  // ---------------------------------------------------------------- camera
+  void cameraLoop() {
+    SceneMesh mesh;
+    std::uint64_t mesh_version = 0;
+    std::vector<std::pair<std::uint16_t, std::string>> labels;
+    auto next = Clock::now();
+    double render_ms_sum = 0;
+    std::uint64_t renders = 0;
+    while (running) {
+      next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / options.camera_hz));
+      Camera cam;
+      cam.width = options.camera_width;
+      cam.height = options.camera_height;
+      cam.fx = options.fx * options.camera_width / 640.0;
+      cam.fy = options.fy * options.camera_height / 480.0;
+      cam.cx = (options.camera_width - 1) / 2.0;
+      cam.cy = (options.camera_height - 1) / 2.0;
+      cam.near_m = 0.1;
+      cam.far_m = 20.0;
+      bool dropped;
+      {
+        std::lock_guard lock(mutex);
+        dropped = linkDropped(sim_t);
+        cam.T_world_camera = worldLink(names::kHeadCameraFrame);
+        if (mesh_version != scene_version) {
+          const Scene copy = scene;
+          mesh_version = scene_version;
+          labels.clear();
+          for (const auto& o : copy.objects) labels.emplace_back(o.id, o.label);
+          // Build outside the lock would be nicer; a copy is cheap and the build is ~1 ms.
+          mesh = buildSceneMesh(copy);
+        }
+        last_camera = cam;
+      }
+      if (!dropped) {
+        const double wall = dds::wallSeconds();
+        const auto t0 = Clock::now();
+        RenderRequest req;
+        const RenderResult img = render(mesh, cam, req);
+        render_ms_sum += std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        ++renders;
+        publishCamera(img, cam, wall, labels);
+        std::lock_guard lock(mutex);
+        ++stats.camera_frames;
+        stats.mean_render_ms = render_ms_sum / static_cast<double>(renders);
+      }
+      std::this_thread::sleep_until(next);
+      if (Clock::now() > next + std::chrono::seconds(1)) next = Clock::now();  // fell behind: don't burst
+    }
+  }
+
+  void publishCamera(const RenderResult& img, const Camera& cam, double wall,
+                     const std::vector<std::pair<std::uint16_t, std::string>>& labels) {
+    static char frame[] = "camera_color_optical_frame";
+    static char rgb8[] = "rgb8";
+    static char mono16[] = "16UC1";
+    static char plumb[] = "plumb_bob";
+    const std::size_t n = static_cast<std::size_t>(img.width) * img.height;
+    std::vector<std::uint8_t> rgb = img.rgb;
+    std::vector<std::uint8_t> depth(n * 2), ids(n * 2);
+    for (std::size_t i = 0; i < n; ++i) {
+      const float d = img.depth_m.empty() ? 0.f : img.depth_m[i];
+      const std::uint16_t mm = d > 0 ? static_cast<std::uint16_t>(std::min(65535.0, std::round(d * 1000.0))) : 0;
+      std::memcpy(&depth[i * 2], &mm, 2);
+      const std::uint16_t id = img.instance_id.empty() ? 0 : img.instance_id[i];
+      std::memcpy(&ids[i * 2], &id, 2);
+    }
+    auto fill = [&](sensor_msgs_msg_dds__Image_& m, char* enc, std::uint32_t bpp, std::vector<std::uint8_t>& data) {
+      stamp(m.header, wall, frame);
+      m.height = static_cast<std::uint32_t>(img.height);
+      m.width = static_cast<std::uint32_t>(img.width);
+      m.encoding = enc;
+      m.is_bigendian = 0;
+      m.step = m.width * bpp;
+      dds::viewSequence(m.data, data);
+    };
+    sensor_msgs_msg_dds__CameraInfo_ info{};
+    stamp(info.header, wall, frame);
+    info.height = static_cast<std::uint32_t>(img.height);
+    info.width = static_cast<std::uint32_t>(img.width);
+    info.distortion_model = plumb;
+    std::vector<double> dist(5, 0.0);
+    dds::viewSequence(info.d, dist);
+    const double K[9] = {cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1};
+    std::memcpy(info.k, K, sizeof K);
+    const double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    std::memcpy(info.r, R, sizeof R);
+    const double P[12] = {cam.fx, 0, cam.cx, 0, 0, cam.fy, cam.cy, 0, 0, 0, 1, 0};
+    std::memcpy(info.p, P, sizeof P);
+    color_info_pub.write(info);
+    depth_info_pub.write(info);
+
+    okrobot_sim_msg_dds__InstanceImage_ inst{};
+    fill(inst.image, mono16, 2, ids);
+    std::vector<okrobot_sim_msg_dds__InstanceLabel_> lab;
+    for (const auto& [id, label] : labels) lab.push_back({id, dds::cstr(label)});
+    dds::viewSequence(inst.labels, lab);
+    instances_pub.write(inst);
+    sensor_msgs_msg_dds__Image_ d{};
+    fill(d, mono16, 2, depth);
+    depth_pub.write(d);
+    sensor_msgs_msg_dds__Image_ c{};
+    fill(c, rgb8, 3, rgb);
+    color_pub.write(c);
+  }
+};
+
+SimStretch::SimStretch(Scene scene, const SimStretchOptions& options)
+    : impl_(std::make_unique<Impl>(std::move(scene), options)) {}
+
+SimStretch::~SimStretch() { stop(); }
+
+void SimStretch::start() {
+  if (impl_->running.exchange(true)) return;
+  impl_->t_start = Clock::now();
+  impl_->control_thread = std::thread([this] { impl_->controlLoop(); });
+  impl_->camera_thread = std::thread([this] { impl_->cameraLoop(); });
+}
+
+void SimStretch::stop() {
+  if (!impl_->running.exchange(false)) return;
+  if (impl_->control_thread.joinable()) impl_->control_thread.join();
+  if (impl_->camera_thread.joinable()) impl_->camera_thread.join();
+}
+
+Eigen::Vector3d SimStretch::basePoseWorld() const {
+  std::lock_guard lock(impl_->mutex);
+  return {impl_->x, impl_->y, impl_->yaw};
+}
+
+Scene SimStretch::sceneNow() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->scene;
+}
+
+Camera SimStretch::lastCamera() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->last_camera;
+}
+
+SimStats SimStretch::stats() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->stats;
+}
+
+}  // namespace okrobot::sim
