@@ -15,7 +15,6 @@ int notImplemented(const char* name) {
 
 int runLzfse(const std::vector<std::string>&) { return notImplemented("lzfse"); }
 int runSynth(const std::vector<std::string>&) { return notImplemented("synth"); }
-int runSim(const std::vector<std::string>&) { return notImplemented("sim"); }
 int runMap(const std::vector<std::string>&) { return notImplemented("map"); }
 int runBench(const std::vector<std::string>&) { return notImplemented("bench"); }
 
