@@ -11,13 +11,13 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::span<const std::uint8_t> in(data, size);
   // Fixed-size output so decoded sizes beyond it exercise the payload_too_large path.
-  std::vector<std::uint8_t> out(1 << 20);
+  std::vector<std::uint8_t> out(1 << 18);
   try {
     okrobot::scan::lzfseDecode(in, out);
   } catch (const okrobot::Error&) {
   }
   try {
-    (void)okrobot::scan::lzfseDecodeToVector(in, 1 << 20);
+    (void)okrobot::scan::lzfseDecodeToVector(in, 1 << 18);
   } catch (const okrobot::Error&) {
   }
   std::vector<std::uint8_t> small(4096);

@@ -1,0 +1,110 @@
+// `okrobot lzfse -d IN OUT` / `okrobot lzfse -e IN OUT [--lzvn|--stored]`: the project's own
+// LZFSE codec on files (decoding works like Apple's `lzfse -decode`).
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "engine/core/error.h"
+#include "engine/scan/lzfse.h"
+#include "server/cli/commands.h"
+
+namespace okrobot::cli {
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: okrobot lzfse -d IN OUT [--max-bytes N]\n"
+    "       okrobot lzfse -e IN OUT [--lzvn | --stored]\n"
+    "\n"
+    "Decode (-d) an LZFSE stream (blocks bvx-, bvx1, bvx2, bvxn ending with bvx$, as written by\n"
+    "Apple's lzfse tool, libcompression and the Record3D app), or encode (-e) a file as one.\n"
+    "\n"
+    "  -d, --decode     decode IN into OUT\n"
+    "  -e, --encode     encode IN into OUT; default block kind bvx2 (LZFSE)\n"
+    "  --lzvn           with -e: write bvxn (LZVN) blocks instead\n"
+    "  --stored         with -e: write bvx- (uncompressed) blocks instead\n"
+    "  --max-bytes N    with -d: refuse output larger than N bytes (default 4294967296)\n"
+    "  --help           this text\n"
+    "\n"
+    "Exit status: 0 ok, 1 the input is unreadable, malformed or too large, 2 bad usage.\n";
+
+int usageError(const std::string& why) {
+  std::fprintf(stderr, "okrobot lzfse: %s\n%s", why.c_str(), kUsage);
+  return 2;
+}
+
+std::vector<std::uint8_t> readAll(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(Code::io_error, "cannot open " + path + " for reading");
+  std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (f.bad()) throw Error(Code::io_error, "cannot read " + path);
+  return data;
+}
+
+void writeAll(const std::string& path, const std::vector<std::uint8_t>& data) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  if (!f) throw Error(Code::io_error, "cannot open " + path + " for writing");
+  f.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size()));
+  f.close();
+  if (!f) throw Error(Code::io_error, "cannot write " + path);
+}
+
+}  // namespace
+
+int runLzfse(const std::vector<std::string>& args) {
+  enum class Mode { none, decode, encode } mode = Mode::none;
+  scan::LzfseEncoding encoding = scan::LzfseEncoding::lzfse;
+  bool encoding_set = false;
+  std::size_t max_bytes = std::size_t{1} << 32;
+  std::vector<std::string> files;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--help" || a == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (a == "-d" || a == "--decode" || a == "-decode") {
+      if (mode == Mode::encode) return usageError("-d and -e exclude each other");
+      mode = Mode::decode;
+    } else if (a == "-e" || a == "--encode" || a == "-encode") {
+      if (mode == Mode::decode) return usageError("-d and -e exclude each other");
+      mode = Mode::encode;
+    } else if (a == "--lzvn" || a == "--stored") {
+      if (encoding_set) return usageError("--lzvn and --stored exclude each other");
+      encoding = a == "--lzvn" ? scan::LzfseEncoding::lzvn : scan::LzfseEncoding::stored;
+      encoding_set = true;
+    } else if (a == "--max-bytes") {
+      if (i + 1 >= args.size()) return usageError("--max-bytes needs a value");
+      const std::string& v = args[++i];
+      try {
+        std::size_t used = 0;
+        max_bytes = std::stoull(v, &used);
+        if (used != v.size()) throw std::invalid_argument(v);
+      } catch (const std::exception&) {
+        return usageError("--max-bytes expects a byte count, got '" + v + "'");
+      }
+    } else if (!a.empty() && a[0] == '-' && a != "-") {
+      return usageError("unknown flag " + a);
+    } else {
+      files.push_back(a);
+    }
+  }
+  if (mode == Mode::none) return usageError("say -d (decode) or -e (encode)");
+  if (files.size() != 2) return usageError("expected IN and OUT file names");
+  if (mode == Mode::decode && encoding_set) return usageError("--lzvn/--stored only apply to -e");
+  try {
+    const std::vector<std::uint8_t> in = readAll(files[0]);
+    if (mode == Mode::decode) {
+      writeAll(files[1], scan::lzfseDecodeToVector(in, max_bytes));
+    } else {
+      writeAll(files[1], scan::lzfseEncode(in, encoding));
+    }
+  } catch (const Error& e) {
+    std::fprintf(stderr, "okrobot lzfse: %s: %s (%s)\n", files[0].c_str(), e.what(), std::string(codeName(e.code())).c_str());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace okrobot::cli
