@@ -234,15 +234,15 @@ struct BitReader {
     if (pos - start < nbytes) corrupt("FSE stream read past its start", pos - base);
     pos -= nbytes;
     const std::uint64_t incoming = loadU64(pos);  // pos + 8 <= old pos + 7 <= end
-    accum = (accum << add) | (incoming & ((std::uint64_t{1} << add) - 1));
+    accum = (accum << add) | (incoming & ((std::uint64_t{1} << add) - 1));  // stale top bits shift out
     nbits += add;
   }
 
+  // Consumed bits are left above nbits (never read again) instead of being cleared, which keeps
+  // accum constant between refills and shortens the dependency chain of the decode loops.
   inline std::uint32_t pull(int n) {
     nbits -= n;
-    const std::uint64_t result = accum >> nbits;
-    accum &= (std::uint64_t{1} << nbits) - 1;
-    return static_cast<std::uint32_t>(result);
+    return static_cast<std::uint32_t>((accum >> nbits) & ((std::uint64_t{1} << n) - 1));
   }
 };
 
