@@ -17,21 +17,29 @@ namespace okrobot::scan {
 /// Thread-safe (no shared state).
 std::size_t lzfseDecode(std::span<const std::uint8_t> in, std::span<std::uint8_t> out);
 
-/// Decode into a new vector that may grow up to `max_out` bytes (a hard cap, not a reservation).
+/// Decode into a new vector of exactly the decoded size. The block sizes declared in the stream
+/// are summed and checked against `max_out` (a hard cap, not a reservation) before anything is
+/// allocated: Error(Code::payload_too_large) if they exceed it, Error(Code::corrupt_input) if
+/// the stream is malformed.
 std::vector<std::uint8_t> lzfseDecodeToVector(std::span<const std::uint8_t> in, std::size_t max_out);
 
 /// Decode a bare LZVN stream (no block header; ends at the end-of-stream opcode) into `out`.
+/// Returns the number of bytes decoded; Error(Code::payload_too_large) if they would not fit,
+/// Error(Code::corrupt_input) on malformed input (including a missing end-of-stream opcode).
 std::size_t lzvnDecode(std::span<const std::uint8_t> in, std::span<std::uint8_t> out);
 
 /// Block kind the encoder writes.
 enum class LzfseEncoding {
-  stored,  ///< `bvx-` uncompressed blocks
-  lzvn,    ///< `bvxn` LZVN blocks
-  lzfse,   ///< `bvx2` LZFSE blocks (what the Record3D app writes)
+  stored,  ///< `bvx-` uncompressed blocks (up to 1 GiB each)
+  lzvn,    ///< `bvxn` LZVN blocks of up to 1 MiB input, each self-contained
+  lzfse,   ///< `bvx2` LZFSE blocks (what the Record3D app writes): at most 10000 matches and
+           ///< 40000 literals per block as in the reference; matches may reach into earlier blocks
 };
 
-/// Encode `in` as a complete LZFSE stream (ending with `bvx$`). Any encoding must round-trip
-/// through lzfseDecode. Thread-safe.
+/// Encode `in` as a complete LZFSE stream (ending with `bvx$`). Any encoding round-trips
+/// through lzfseDecode. A compressed block that would be larger than its input is written as a
+/// `bvx-` block instead, so the output never exceeds the input by more than ~8 bytes per block.
+/// Empty input gives the 4-byte stream `bvx$`. Thread-safe (no shared state).
 std::vector<std::uint8_t> lzfseEncode(std::span<const std::uint8_t> in,
                                       LzfseEncoding encoding = LzfseEncoding::lzvn);
 
