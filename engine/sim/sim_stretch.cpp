@@ -1042,7 +1042,10 @@ Camera SimStretch::lastCamera() const {
 
 SimStats SimStretch::stats() const {
   std::lock_guard lock(impl_->mutex);
-  return impl_->stats;
+  SimStats s = impl_->stats;
+  s.grasp_failures = impl_->grasp_failures;
+  s.held_object = impl_->held == kNoInstance ? -1 : impl_->held;
+  return s;
 }
 
 }  // namespace okrobot::sim

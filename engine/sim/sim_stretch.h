@@ -52,6 +52,8 @@ struct SimStats {
   std::uint32_t collisions = 0;
   std::uint32_t goals_accepted = 0;
   std::uint32_t goals_rejected = 0;
+  std::uint32_t grasp_failures = 0;   ///< closes that attached nothing
+  int held_object = -1;               ///< instance id in the gripper, -1 when none
   double mean_render_ms = 0;
 };
 

@@ -1,0 +1,200 @@
+// The simulated Stretch in-process, driven through DdsLink on a loopback domain of its own:
+// head-camera depth equals the renderer's truth, the camera pose agrees with the URDF, a grasp
+// attaches an object between the fingers, the object moves with the gripper and falls back to its
+// surface on release, and the fail_next_grasp fault makes a close attach nothing.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <thread>
+
+#include "engine/core/error.h"
+#include "engine/robot/robot_link.h"
+#include "engine/sim/renderer.h"
+#include "engine/sim/scene_generator.h"
+#include "engine/sim/sim_stretch.h"
+
+namespace okrobot::sim {
+namespace {
+
+using robot::JointTrajectory;
+
+const char* kLoopback =
+    "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
+    "</Discovery></Domain></CycloneDDS>";
+
+int domainFor(int salt) { return 100 + static_cast<int>((getpid() * 7 + salt) % 130); }
+std::string urdf() { return std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf"; }
+
+template <class Pred>
+bool waitFor(Pred pred, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return pred();
+}
+
+std::unique_ptr<robot::RobotLink> connect(int domain) {
+  robot::RobotLinkOptions o;
+  o.link = "dds";
+  o.domain = domain;
+  o.urdf_path = urdf();
+  auto link = robot::makeRobotLink(o);
+  EXPECT_TRUE(waitFor([&] { return link->state().connected; }, 15));
+  return link;
+}
+
+TEST(SimFaults, Parse) {
+  const SimFaults f = parseFaults("drop_link=5:2,fail_next_grasp,runstop_at=7.5,slow_camera");
+  EXPECT_DOUBLE_EQ(f.drop_link_at_s, 5);
+  EXPECT_DOUBLE_EQ(f.drop_link_for_s, 2);
+  EXPECT_TRUE(f.fail_next_grasp);
+  EXPECT_DOUBLE_EQ(f.runstop_at_s, 7.5);
+  EXPECT_DOUBLE_EQ(f.camera_hz, 1);
+  EXPECT_THROW(parseFaults("drop_link=5"), Error);
+  EXPECT_THROW(parseFaults("asteroid"), Error);
+  EXPECT_THROW(parseFaults("runstop_at=-1"), Error);
+}
+
+TEST(SimStretch, HeadCameraDepthIsTheRenderersTruth) {
+  setenv("CYCLONEDDS_URI", kLoopback, 0);
+  const int domain = domainFor(21);
+  SimStretchOptions opt;
+  opt.domain = domain;
+  opt.urdf_path = urdf();
+  SimStretch sim(generateScene({}), opt);
+  sim.start();
+  auto link = connect(domain);
+  const robot::CameraFrame frame = link->cameraFrame(5);
+  const Camera cam = sim.lastCamera();  // the robot stands still: every frame has this camera
+  ASSERT_EQ(frame.width, cam.width);
+  EXPECT_DOUBLE_EQ(frame.fx, cam.fx);
+  // The link's camera pose (URDF FK at the reported head joints) is the sim's.
+  const Eigen::Vector3d base = sim.basePoseWorld();
+  const Eigen::Isometry3d T_world_camera = yawPose(Eigen::Vector3d(base.x(), base.y(), 0), base.z()) * frame.T_base_camera;
+  EXPECT_LT((T_world_camera.translation() - cam.T_world_camera.translation()).norm(), 1e-4);
+  EXPECT_LT(Eigen::AngleAxisd(T_world_camera.linear().transpose() * cam.T_world_camera.linear()).angle(), 1e-4);
+  RenderRequest req;
+  req.rgb = false;
+  req.instance_ids = true;
+  const RenderResult truth = render(sim.sceneNow(), cam, req);
+  std::size_t same = 0, valid = 0, ids_same = 0;
+  for (std::size_t i = 0; i < truth.depth_m.size(); ++i) {
+    const int expected = truth.depth_m[i] > 0 ? static_cast<int>(std::lround(truth.depth_m[i] * 1000.0)) : 0;
+    if (expected > 0) ++valid;
+    if (std::abs(frame.depth_mm[i] - expected) <= 1) ++same;
+    if (frame.instance_ids[i] == truth.instance_id[i]) ++ids_same;
+  }
+  EXPECT_GT(valid, truth.depth_m.size() / 2);
+  EXPECT_GE(same, truth.depth_m.size() * 999 / 1000);
+  EXPECT_GE(ids_same, truth.depth_m.size() * 999 / 1000);
+  const SimStats st = sim.stats();
+  std::printf("[ measured ] render %.1f ms per 640x480 frame\n", st.mean_render_ms);
+}
+
+/// A graspable object and a base pose from which the arm (wrist yaw 0, pointing along -y of the
+/// base) reaches its centre with `arm` extension, on free floor.
+struct GraspSetup {
+  const Object* object = nullptr;
+  double x = 0, y = 0, yaw = 0, lift = 0;
+};
+
+GraspSetup findGraspSetup(const Scene& scene, double arm) {
+  // Grasp centre in base_link at wrist yaw 0: (-0.021, -0.415 - arm, lift + 0.11) (URDF FK).
+  for (const auto& o : scene.objects) {
+    if (o.kind != ObjectKind::graspable) continue;
+    const Aabb b = objectBounds(o);
+    const Eigen::Vector3d ext = b.max - b.min;
+    if (std::min(ext.x(), ext.y()) > 0.12) continue;
+    const Eigen::Vector3d c = 0.5 * (b.min + b.max);
+    const double lift = c.z() - 0.11;
+    if (lift < 0.05 || lift > 1.05) continue;
+    for (int k = 0; k < 16; ++k) {
+      const double yaw = k * M_PI / 8;
+      const Eigen::Vector2d off(-0.021, -0.415 - arm);
+      const Eigen::Vector2d r(std::cos(yaw) * off.x() - std::sin(yaw) * off.y(),
+                              std::sin(yaw) * off.x() + std::cos(yaw) * off.y());
+      const Eigen::Vector2d base = c.head<2>() - r;
+      FreeSpaceQuery q;
+      q.z_max = 1.5;
+      if (isDiscFree(scene, base, 0.23, q)) return {&o, base.x(), base.y(), yaw, lift};
+    }
+  }
+  return {};
+}
+
+class SimGrasp : public ::testing::Test {
+ protected:
+  void startSim(bool fail_next_grasp, int salt) {
+    setenv("CYCLONEDDS_URI", kLoopback, 0);
+    const int domain = domainFor(salt);
+    Scene scene = generateScene({});
+    setup_ = findGraspSetup(scene, kArm);
+    if (!setup_.object) GTEST_SKIP() << "no reachable graspable object in seed 1";
+    object_id_ = setup_.object->id;
+    object_z0_ = setup_.object->T_world_object.translation().z();
+    SimStretchOptions opt;
+    opt.domain = domain;
+    opt.urdf_path = urdf();
+    opt.has_start = true;
+    opt.start_x = setup_.x;
+    opt.start_y = setup_.y;
+    opt.start_yaw = setup_.yaw;
+    opt.faults.fail_next_grasp = fail_next_grasp;
+    opt.camera_hz = 2;  // not under test here
+    sim_ = std::make_unique<SimStretch>(std::move(scene), opt);
+    sim_->start();
+    link_ = connect(domain);
+  }
+  robot::TrajectoryResult move(const std::vector<std::pair<std::string, double>>& targets, double seconds) {
+    return link_->runTrajectory(JointTrajectory::to(targets, seconds), {}, StopToken{}, 10);
+  }
+  double objectZ() const {
+    const Scene s = sim_->sceneNow();
+    return s.find(object_id_)->T_world_object.translation().z();
+  }
+  static constexpr double kArm = 0.25;
+  GraspSetup setup_;
+  std::uint16_t object_id_ = 0;
+  double object_z0_ = 0;
+  std::unique_ptr<SimStretch> sim_;
+  std::unique_ptr<robot::RobotLink> link_;
+};
+
+TEST_F(SimGrasp, CloseAttachesLiftCarriesOpenDrops) {
+  startSim(false, 22);
+  if (!sim_) return;
+  ASSERT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
+                    {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
+                  .succeeded());
+  ASSERT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
+  ASSERT_TRUE(move({{"gripper_aperture", -0.3}}, 2).succeeded());
+  EXPECT_EQ(sim_->stats().held_object, object_id_) << setup_.object->label;
+  ASSERT_TRUE(move({{"joint_lift", setup_.lift + 0.1}}, 1.5).succeeded());
+  EXPECT_NEAR(objectZ() - object_z0_, 0.1, 0.01);
+  ASSERT_TRUE(move({{"gripper_aperture", 0.6}}, 1.5).succeeded());
+  EXPECT_EQ(sim_->stats().held_object, -1);
+  EXPECT_NEAR(objectZ(), object_z0_, 0.01) << "released object should fall back onto its surface";
+}
+
+TEST_F(SimGrasp, FailNextGraspFaultAttachesNothing) {
+  startSim(true, 23);
+  if (!sim_) return;
+  ASSERT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
+                    {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
+                  .succeeded());
+  ASSERT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
+  move({{"gripper_aperture", -0.3}}, 2);
+  EXPECT_EQ(sim_->stats().held_object, -1);
+  EXPECT_GE(sim_->stats().grasp_failures, 1u);
+}
+
+}  // namespace
+}  // namespace okrobot::sim
