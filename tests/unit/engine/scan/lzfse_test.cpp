@@ -283,6 +283,22 @@ TEST(LzfseRoundTrip, IncompressibleDataFallsBackToStoredBlocks) {
   }
 }
 
+TEST(LzfseRoundTrip, MixedBlockKindsInOneStream) {
+  // Streams of each kind, end markers dropped, concatenated: one stream of bvx-, bvxn, bvx2.
+  std::mt19937 rng(23);
+  Bytes whole, stream;
+  for (int part = 0; part < 9; ++part) {
+    Bytes in(1000 + rng() % 50000);
+    for (std::size_t i = 0; i < in.size(); ++i) in[i] = static_cast<std::uint8_t>((i % (3 + part)) * (rng() % 8 == 0));
+    Bytes packed = lzfseEncode(in, static_cast<LzfseEncoding>(part % 3));
+    packed.resize(packed.size() - 4);
+    stream.insert(stream.end(), packed.begin(), packed.end());
+    whole.insert(whole.end(), in.begin(), in.end());
+  }
+  for (char c : std::string("bvx$")) stream.push_back(static_cast<std::uint8_t>(c));
+  EXPECT_EQ(lzfseDecodeToVector(stream, whole.size()), whole);
+}
+
 TEST(LzfseDecode, ToVectorHonoursItsCap) {
   const Bytes in(10000, 1);
   const Bytes packed = lzfseEncode(in, LzfseEncoding::lzfse);
