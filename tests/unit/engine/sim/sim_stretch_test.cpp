@@ -11,7 +11,10 @@
 #include <cstdlib>
 #include <thread>
 
+#include "api/dds/geometry_msgs.h"
 #include "engine/core/error.h"
+#include "engine/robot/dds_wire.h"
+#include "engine/robot/stretch_names.h"
 #include "engine/robot/robot_link.h"
 #include "engine/sim/renderer.h"
 #include "engine/sim/scene_generator.h"
@@ -97,6 +100,79 @@ TEST(SimStretch, HeadCameraDepthIsTheRenderersTruth) {
   EXPECT_GE(ids_same, truth.depth_m.size() * 999 / 1000);
   const SimStats st = sim.stats();
   std::printf("[ measured ] render %.1f ms per 640x480 frame\n", st.mean_render_ms);
+}
+
+TEST(SimStretch, CmdVelOnlyInNavigationModeAndWallsStopTheBase) {
+  setenv("CYCLONEDDS_URI", kLoopback, 0);
+  const int domain = domainFor(24);
+  SimStretchOptions opt;
+  opt.domain = domain;
+  opt.urdf_path = urdf();
+  opt.camera_hz = 2;
+  SimStretch sim(generateScene({}), opt);
+  sim.start();
+  auto link = connect(domain);
+  const Eigen::Vector3d p0 = sim.basePoseWorld();
+  // Position mode (the start mode): cmd_vel is ignored, as stretch_driver does.
+  link->setMode("position");
+  link->setBaseVelocity(0.3, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  link->setBaseVelocity(0, 0);
+  EXPECT_LT((sim.basePoseWorld() - p0).head<2>().norm(), 1e-6);
+  // Navigation mode: drive straight until something stops the base; it must not pass through.
+  link->setMode("navigation");
+  const robot::Pose2D o0 = link->state().odom_pose;
+  const robot::Pose2D far{o0.x + 30 * std::cos(o0.yaw), o0.y + 30 * std::sin(o0.yaw), o0.yaw};
+  robot::DriveOptions d;
+  d.max_linear_mps = 0.5;
+  d.final_yaw = false;
+  d.timeout_s = 120;
+  const robot::DriveResult r = link->driveTo(far, d, StopToken{});
+  EXPECT_FALSE(r.reached);
+  EXPECT_NE(r.reason.find("stalled"), std::string::npos) << r.reason;
+  EXPECT_GE(sim.stats().collisions, 1u);
+  const Eigen::Vector3d p1 = sim.basePoseWorld();
+  FreeSpaceQuery q;
+  q.z_max = 1.5;
+  EXPECT_TRUE(isDiscFree(sim.sceneNow(), p1.head<2>(), 0.2, q)) << "the base ended inside an obstacle";
+  // The watchdog: one cmd_vel (no re-sends) turns the base for about 0.5 s, then it stops.
+  robot::dds::Participant pp(domain);
+  robot::dds::Writer<geometry_msgs_msg_dds__Twist_> raw(pp, geometry_msgs_msg_dds__Twist__desc,
+                                                         robot::names::kCmdVel);
+  ASSERT_TRUE(waitFor([&] { return raw.matched() > 0; }, 5));
+  const double yaw0 = sim.basePoseWorld().z();
+  geometry_msgs_msg_dds__Twist_ twist{};
+  twist.angular.z = 0.5;
+  raw.write(twist);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const double turned = std::abs(std::remainder(sim.basePoseWorld().z() - yaw0, 2 * M_PI));
+  EXPECT_GT(turned, 0.1);
+  EXPECT_LT(turned, 0.35);  // 0.5 s at 0.5 rad/s plus the ramps, not 1.5 s worth
+}
+
+TEST(SimStretch, DropLinkAndRunstopFaults) {
+  setenv("CYCLONEDDS_URI", kLoopback, 0);
+  const int domain = domainFor(25);
+  SimStretchOptions opt;
+  opt.domain = domain;
+  opt.urdf_path = urdf();
+  opt.camera_hz = 2;
+  opt.faults = parseFaults("drop_link=2:2.5,runstop_at=6");
+  SimStretch sim(generateScene({}), opt);
+  sim.start();
+  auto link = connect(domain);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto since = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  ASSERT_TRUE(waitFor([&] { return !link->state().connected; }, 5)) << "drop_link did not drop the link";
+  const double lost_at = since();
+  ASSERT_TRUE(waitFor([&] { return link->state().connected; }, 6)) << "link did not come back";
+  EXPECT_GT(since() - lost_at, 1.0);
+  ASSERT_TRUE(waitFor([&] { return link->state().runstopped; }, 6));
+  const auto r = link->runTrajectory(JointTrajectory::to({{"joint_lift", 0.6}}, 1.0), {}, StopToken{}, 5);
+  EXPECT_EQ(r.status, robot::GoalStatus::rejected);
+  link->setRunstop(false);
+  ASSERT_TRUE(waitFor([&] { return !link->state().runstopped; }, 2));
+  EXPECT_TRUE(link->runTrajectory(JointTrajectory::to({{"joint_lift", 0.6}}, 1.0), {}, StopToken{}, 5).succeeded());
 }
 
 /// A graspable object and a base pose from which the arm (wrist yaw 0, pointing along -y of the
