@@ -383,9 +383,10 @@ class Record3dScan final : public Scan {
     const TjDecoder d;
     checkJpegSize(jpeg, e, &d);
     std::vector<std::uint8_t> rgb(static_cast<std::size_t>(info_.rgb_width) * info_.rgb_height * 3);
+    // Warnings count as failures: a truncated JPEG "decodes" to grey rows otherwise.
     if (tjDecompress2(d.get(), jpeg.data(), static_cast<unsigned long>(jpeg.size()), rgb.data(),
-                      info_.rgb_width, 0, info_.rgb_height, TJPF_RGB, TJFLAG_FASTDCT) != 0 &&
-        tjGetErrorCode(d.get()) == TJERR_FATAL)
+                      info_.rgb_width, 0, info_.rgb_height, TJPF_RGB,
+                      TJFLAG_FASTDCT | TJFLAG_STOPONWARNING) != 0)
       throw Error(Code::corrupt_input, e.name + ": JPEG decode failed: " + tjGetErrorStr2(d.get()),
                   e.name);
     return rgb;

@@ -227,6 +227,11 @@ TEST_F(Broken, JpegMismatch) {
               "rgbd/0.jpg is 96x128 but the metadata says w x h = 100x128", "rgbd/0.jpg");
   expectError(scanError(withEntries("", {{"rgbd/0.jpg", bytesOf("not a jpeg")}})),
               Code::corrupt_input, "rgbd/0.jpg is not a JPEG", "rgbd/0.jpg");
+  std::vector<std::uint8_t> truncated = readZip(good_).bytes.at("rgbd/1.jpg");
+  truncated.resize(truncated.size() / 2);
+  const auto cut = withEntries("", {{"rgbd/1.jpg", truncated}});
+  EXPECT_FALSE(scanError(cut, {}, 0).has_value());
+  expectError(scanError(cut, {}, 1), Code::corrupt_input, "rgbd/1.jpg: JPEG decode failed", "rgbd/1.jpg");
 }
 
 TEST_F(Broken, OldMetadataWithUnrecognisableDepthBuffer) {
