@@ -34,6 +34,9 @@ auth:
 store:
   # SQLite database file. Empty: <data>/okrobot.db
   path: ""
+  # normal: every acknowledged write survives a crash of the process (kill -9);
+  # full: also survives power loss (an fsync per commit; slower). normal|full
+  synchronous: normal
 
 engine:
   # Engine worker threads (perception, mapping, planning). 0 = one per CPU core. 0..256

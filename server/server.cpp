@@ -44,7 +44,7 @@ Server::Server(Config config) : config_(std::move(config)) {
   fs::create_directories(config_.data_dir, ec);
   if (ec) throw Error(Code::io_error, "cannot create data dir '" + config_.data_dir + "': " + ec.message(), "--data");
   for (const char* sub : {"scans", "uploads", "maps"}) fs::create_directories(fs::path(config_.data_dir) / sub, ec);
-  store_ = std::make_unique<store::Store>(config_.storePath());
+  store_ = std::make_unique<store::Store>(config_.storePath(), config_.store.synchronous == "full");
   pool_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(config_.engine.threads));
   hub_ = std::make_unique<EventHub>(store_.get(), config_.events.ring_size);
   web_root_ = findWebRoot(config_);
@@ -68,6 +68,7 @@ Server::Server(Config config) : config_(std::move(config)) {
 
   addSystemRoutes(*this);
   addJobRoutes(*this);
+  addScanRoutes(*this);
 }
 
 Server::~Server() = default;
@@ -80,6 +81,8 @@ void Server::run() {
   namespace net = boost::asio;
   net::io_context ioc(config_.server.io_threads);
   const auto [host, port] = parseHostPort(config_.server.listen, "server.listen");
+  // Signals are caught before the "listening" line, so a supervisor can stop us right after it.
+  net::signal_set signals(ioc, SIGINT, SIGTERM);
   Listener listener(*this, ioc, host, port);
   port_ = listener.port();
   listener.start();
@@ -95,7 +98,6 @@ void Server::run() {
                pool_->threadCount());
   hub_->publish("server", {{"event", "started"}, {"url", url}});
 
-  net::signal_set signals(ioc, SIGINT, SIGTERM);
   auto shutdown = [&] {
     if (stopping_.exchange(true)) return;
     spdlog::info("shutting down: no new connections, finishing open requests");

@@ -65,5 +65,6 @@ class Server {
 void addSystemRoutes(Server& server);
 void addEventRoutes(Server& server);
 void addJobRoutes(Server& server);
+void addScanRoutes(Server& server);
 
 }  // namespace okrobot::server

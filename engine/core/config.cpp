@@ -100,6 +100,7 @@ const std::vector<KeySpec>& keySpecs() {
       {"auth.required_for_loopback", boolean(&Config::auth, &AuthConfig::required_for_loopback)},
       {"auth.allow_open", boolean(&Config::auth, &AuthConfig::allow_open)},
       {"store.path", text(&Config::store, &StoreConfig::path)},
+      {"store.synchronous", text(&Config::store, &StoreConfig::synchronous, {"normal", "full"})},
       {"engine.threads", number(&Config::engine, &EngineConfig::threads, 0, 256)},
       {"log.level", text(&Config::log, &LogConfig::level, {"trace", "debug", "info", "warn", "error", "off"})},
       {"log.format", text(&Config::log, &LogConfig::format, {"text", "json"})},

@@ -30,6 +30,8 @@ struct AuthConfig {
 
 struct StoreConfig {
   std::string path;                          ///< SQLite file; empty = <data>/okrobot.db
+  /// normal: durable across process crashes (kill -9); full: also across power loss (fsync per commit)
+  std::string synchronous = "normal";
 };
 
 struct EngineConfig {

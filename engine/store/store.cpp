@@ -176,7 +176,7 @@ std::string newId(const std::string& prefix) {
   return prefix + "_" + hex;
 }
 
-Store::Store(const std::string& path) {
+Store::Store(const std::string& path, bool synchronous_full) {
   if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
                       nullptr) != SQLITE_OK) {
     std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
@@ -187,7 +187,7 @@ Store::Store(const std::string& path) {
   sqlite3_busy_timeout(db_, 5000);
   try {
     exec("PRAGMA journal_mode=WAL");
-    exec("PRAGMA synchronous=FULL");
+    exec(synchronous_full ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL");
     exec("PRAGMA foreign_keys=ON");
     migrate();
   } catch (const Error& e) {

@@ -1,6 +1,7 @@
 #pragma once
-/// Durable state: one SQLite file in WAL mode (synchronous=FULL, so a row is on disk before the
-/// call that wrote it returns; a kill -9 at any moment loses nothing acknowledged). Versioned
+/// Durable state: one SQLite file in WAL mode. Every write is committed before the call returns,
+/// so a kill -9 at any moment loses nothing acknowledged (synchronous=NORMAL); with
+/// `synchronous_full` each commit is also fsynced, surviving power loss at the cost of latency. Versioned
 /// migrations run at open. Values cross this interface as plain structs and JSON text; no
 /// SQLite types leak out. Thread-safe: one connection behind a mutex (calls are short).
 
@@ -98,7 +99,7 @@ class Store {
  public:
   /// Open (creating if needed) the database at `path` and run pending migrations.
   /// Throws Error(Code::unavailable) if the file cannot be opened or migrated.
-  explicit Store(const std::string& path);
+  explicit Store(const std::string& path, bool synchronous_full = false);
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;

@@ -13,6 +13,7 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <list>
 
 #include "engine/core/error.h"
@@ -323,7 +324,7 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
     idle_ = true;
     header_parser_.emplace();
     header_parser_->header_limit(16 * 1024);
-    header_parser_->body_limit(boost::none);
+    header_parser_->body_limit(std::numeric_limits<std::uint64_t>::max());
     // The first request gets the header timeout; later ones on a kept-alive connection the idle timeout.
     stream_.expires_after(seconds(requests_ == 0 ? server_.config().server.header_timeout_s
                                                  : server_.config().server.idle_timeout_s));
@@ -339,6 +340,8 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
         keep_alive_ = false;
         return send(problemResponse(Code::payload_too_large, "request header larger than 16 KiB", "header"));
       }
+      if (ec != http::error::end_of_stream && ec != net::error::operation_aborted)
+        spdlog::debug("reading a request header from {} failed: {}", remote_address_, ec.message());
       return close();
     }
     ++requests_;
@@ -442,20 +445,23 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
         return self->send(problemResponse(Code::payload_too_large, "body exceeds the limit", "body",
                                           self->request_.path, self->request_.request_id));
       }
-      if (ec) return self->close();
+      if (ec) {
+        spdlog::debug("reading body of {} failed: {}", self->request_.target, ec.message());
+        return self->close();
+      }
       self->request_.body = std::move(self->body_parser_->get().body());
       self->invoke();
     });
   }
 
   void invoke() {
-    auto weak = weak_from_this();
-    auto executor = stream_.get_executor();
+    // The reply holds the session alive until the (possibly asynchronous) handler answers.
+    auto self = shared_from_this();
     auto replied = std::make_shared<std::atomic<bool>>(false);
-    Reply reply = [weak, executor, replied](Response response) {
+    Reply reply = [self, replied](Response response) {
       if (replied->exchange(true)) return;
-      net::post(executor, [weak, response = std::move(response)]() mutable {
-        if (auto self = weak.lock()) self->send(std::move(response));
+      net::post(self->stream_.get_executor(), [self, response = std::move(response)]() mutable {
+        self->send(std::move(response));
       });
     };
     try {
@@ -477,7 +483,7 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
       return discardThen(problemResponse(e, request_.path, request_.request_id));
     }
     stream_parser_.emplace(std::move(*header_parser_));
-    stream_parser_->body_limit(boost::none);
+    stream_parser_->body_limit(std::numeric_limits<std::uint64_t>::max());
     if (stream_parser_->is_done()) return finishSink();
     readChunk();
   }

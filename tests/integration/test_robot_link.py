@@ -73,6 +73,20 @@ class SimCli(unittest.TestCase):
         count = int(stats.split("joint_states ")[1].split(",")[0])
         self.assertGreaterEqual(count, 80, stats)
 
+    def test_scene_from_a_synth_scan(self):
+        import tempfile
+        with tempfile.TemporaryDirectory() as tmp:
+            scan = os.path.join(tmp, "home.r3d")
+            r = subprocess.run([harness.BINARY, "synth", "--seed", "2", "--rooms", "2", "--frames", "5",
+                                "--out", scan], capture_output=True, timeout=120)
+            if r.returncode == 3:
+                self.skipTest("okrobot synth not implemented in this build")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            r = subprocess.run([harness.BINARY, "sim", "--scene", scan, "--domain", str(unique_domain(14)),
+                                "--duration", "1"], capture_output=True, env=dds_env(), timeout=60)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertIn(b"ready", r.stdout)
+
     def test_start_pose_in_a_wall_is_refused(self):
         r = subprocess.run([harness.BINARY, "sim", "--seed", "1", "--domain", str(unique_domain(12)),
                             "--start", "-100,-100,0", "--duration", "1"], capture_output=True, env=dds_env())

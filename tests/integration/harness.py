@@ -1,0 +1,125 @@
+"""Shared helpers for integration tests: start the real okrobot binary on port 0 with a temp data
+dir, talk HTTP with http.client and WebSocket with Debian's `websockets` package."""
+
+import contextlib
+import http.client
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+BINARY = os.environ.get("OKROBOT_BINARY", os.path.join(os.path.dirname(__file__), "../../build/bin/okrobot"))
+SOURCE_DIR = os.environ.get("OKROBOT_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "../.."))
+SHARED_DIR = os.environ.get("OKROBOT_SHARED_DIR", os.path.join(SOURCE_DIR, "../shared"))
+
+
+class ServerProcess:
+    """One `okrobot serve` process. Use as a context manager or call start()/stop()."""
+
+    def __init__(self, data_dir=None, overrides=(), extra_args=(), env=None):
+        self.own_dir = data_dir is None
+        self.data_dir = data_dir or tempfile.mkdtemp(prefix="okrobot-it-")
+        self.overrides = list(overrides)
+        self.extra_args = list(extra_args)
+        self.env = env
+        self.proc = None
+        self.port = None
+        self.log_path = os.path.join(self.data_dir, "server.log")
+
+    def start(self, timeout=20):
+        args = [BINARY, "serve", "--listen", "127.0.0.1:0", "--data", self.data_dir,
+                "--config", os.path.join(SOURCE_DIR, "config/okrobot.yaml")]
+        for item in self.overrides:
+            args += ["--set", item]
+        args += self.extra_args
+        env = dict(os.environ)
+        env.update(self.env or {})
+        log = open(self.log_path, "ab")
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=log, env=env)
+        deadline = time.time() + timeout
+        line = b""
+        while time.time() < deadline:
+            line = self.proc.stdout.readline()
+            if line.startswith(b"listening on http://"):
+                self.port = int(line.strip().rsplit(b":", 1)[1])
+                return self
+            if not line and self.proc.poll() is not None:
+                break
+        raise RuntimeError("server did not start: %r\n%s" % (line, self.log()))
+
+    def log(self):
+        try:
+            with open(self.log_path, "rb") as f:
+                return f.read().decode(errors="replace")[-4000:]
+        except OSError:
+            return ""
+
+    def stop(self, sig=signal.SIGTERM, timeout=15):
+        if self.proc and self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode if self.proc else None
+
+    def kill9(self):
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait()
+
+    def cleanup(self):
+        self.stop()
+        if self.own_dir:
+            shutil.rmtree(self.data_dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.cleanup()
+
+    # ---- HTTP
+    def request(self, method, path, body=None, headers=None, token=None, timeout=30):
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout)
+        hdrs = dict(headers or {})
+        if token:
+            hdrs["Authorization"] = "Bearer " + token
+        if isinstance(body, (dict, list)):
+            body = json.dumps(body).encode()
+            hdrs.setdefault("Content-Type", "application/json")
+        conn.request(method, path, body=body, headers=hdrs)
+        resp = conn.getresponse()
+        data = resp.read()
+        conn.close()
+        return Reply(resp.status, {k.lower(): v for k, v in resp.getheaders()}, data)
+
+    def ws_url(self, path="/api/v1/events"):
+        return "ws://127.0.0.1:%d%s" % (self.port, path)
+
+
+class Reply:
+    def __init__(self, status, headers, body):
+        self.status = status
+        self.headers = headers
+        self.body = body
+
+    def json(self):
+        return json.loads(self.body)
+
+    def __repr__(self):
+        return "Reply(%d, %r)" % (self.status, self.body[:300])
+
+
+def require_binary(test):
+    if not os.path.exists(BINARY):
+        raise unittest.SkipTest("okrobot binary not built at " + BINARY)
+
+
+def main():
+    unittest.main(verbosity=2)
