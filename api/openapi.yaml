@@ -1,0 +1,302 @@
+openapi: 3.0.3
+info:
+  title: okrobot
+  version: 0.1.0
+  description: |
+    Open-vocabulary pick-and-drop for the Hello Robot Stretch. Every error is
+    `application/problem+json` (RFC 9457) with `type`, `title`, `status`, `detail`, `code`
+    and, where one field is at fault, `field`. Every response carries `X-Request-Id`
+    (echoed from the request when given). WebSocket events: see api/events.md.
+servers:
+  - url: http://localhost:8080
+security:
+  - bearer: []
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: Required under /api/v1 when `auth.tokens` is configured.
+  parameters:
+    Id:
+      name: id
+      in: path
+      required: true
+      schema: {type: string}
+    TusResumable:
+      name: Tus-Resumable
+      in: header
+      required: true
+      schema: {type: string, enum: ["1.0.0"]}
+  responses:
+    Problem:
+      description: An error.
+      content:
+        application/problem+json:
+          schema: {$ref: "#/components/schemas/Problem"}
+  schemas:
+    Problem:
+      type: object
+      required: [type, title, status, detail, code]
+      properties:
+        type: {type: string, example: "https://okrobot.dev/problems/not_found"}
+        title: {type: string}
+        status: {type: integer}
+        detail: {type: string}
+        code:
+          type: string
+          enum: [invalid_argument, invalid_config, not_found, conflict, payload_too_large, unsupported_media,
+                 unauthorized, method_not_allowed, corrupt_input, precondition_failed, unavailable,
+                 robot_link_lost, timeout, canceled, not_implemented, io_error, internal]
+        field: {type: string, description: The request field, header or parameter at fault.}
+        instance: {type: string}
+        request_id: {type: string}
+    Scan:
+      type: object
+      properties:
+        id: {type: string}
+        name: {type: string}
+        state: {type: string, enum: [indexing, ready, invalid]}
+        error: {type: string, description: Why the scan is invalid (empty otherwise).}
+        size_bytes: {type: integer}
+        frames: {type: integer}
+        fps: {type: number}
+        duration_s: {type: number}
+        rgb_size: {type: array, items: {type: integer}, description: "[width, height]"}
+        depth_size: {type: array, items: {type: integer}}
+        camera_type: {type: string, enum: [lidar, faceid]}
+        has_confidence: {type: boolean}
+        depth_m: {type: object, properties: {min: {type: number}, median: {type: number}, max: {type: number}}}
+        confidence_histogram: {type: array, items: {type: integer}, description: "[low, medium, high]"}
+        trajectory_m: {type: number}
+        format: {type: string, enum: [r3d, exr_jpg]}
+        ground_truth: {type: boolean, description: The file carries okrobot synthetic ground truth.}
+        created: {type: number}
+        updated: {type: number}
+        links: {type: object}
+    Upload:
+      type: object
+      properties:
+        id: {type: string}
+        length: {type: integer}
+        offset: {type: integer}
+        filename: {type: string}
+        complete: {type: boolean}
+        scan_id: {type: string, nullable: true}
+        created: {type: number}
+        updated: {type: number}
+    Job:
+      type: object
+      properties:
+        id: {type: string}
+        map_id: {type: string}
+        pick: {type: string}
+        place: {type: string}
+        state: {type: string, enum: [queued, executing, canceling, succeeded, failed, canceled]}
+        phase: {type: string}
+        progress: {type: number}
+        attempts: {type: integer}
+        error_code: {type: string}
+        error_msg: {type: string}
+        created: {type: number}
+        updated: {type: number}
+        plan: {type: object}
+    RobotState:
+      type: object
+      properties:
+        connected: {type: boolean}
+        mode: {type: string}
+        runstopped: {type: boolean}
+        homed: {type: boolean}
+        battery: {type: object}
+        pose: {type: object}
+        joints: {type: object}
+paths:
+  /healthz:
+    get:
+      summary: Liveness
+      security: []
+      responses:
+        "200": {description: "{\"status\":\"ok\"}"}
+  /readyz:
+    get:
+      summary: Readiness (store open, engine running)
+      security: []
+      responses:
+        "200": {description: Ready}
+        "503": {description: "Not ready; `reasons` lists why"}
+  /metrics:
+    get:
+      summary: Prometheus metrics (text format 0.0.4)
+      security: []
+      responses:
+        "200": {description: Metrics text}
+  /api/v1:
+    get:
+      summary: API index (every route)
+      responses:
+        "200": {description: Routes}
+        "401": {$ref: "#/components/responses/Problem"}
+  /api/v1/events:
+    get:
+      summary: WebSocket event stream (see api/events.md)
+      description: |
+        Upgrade to WebSocket. Auth by `Authorization` header or `?access_token=` (browsers).
+        Client -> server: `{"op":"subscribe","topics":[...],"since":N|{topic:N}}`,
+        `{"op":"unsubscribe","topics":[...]}`, `{"op":"ping"}`.
+        Server -> client: `hello`, `subscribed` (current seq per topic), `event`
+        (`topic`, `seq`, `time`, `data`), `error`, `pong`. A client whose queue exceeds
+        `events.client_queue` is closed with code 1008.
+      parameters:
+        - {name: access_token, in: query, schema: {type: string}}
+      responses:
+        "101": {description: Switching protocols}
+        "401": {$ref: "#/components/responses/Problem"}
+  /api/v1/uploads:
+    options:
+      summary: tus capabilities
+      responses:
+        "204": {description: "Tus-Version, Tus-Extension (creation,termination), Tus-Max-Size"}
+    post:
+      summary: Create a tus upload
+      parameters:
+        - $ref: "#/components/parameters/TusResumable"
+        - {name: Upload-Length, in: header, required: true, schema: {type: integer}}
+        - {name: Upload-Metadata, in: header, schema: {type: string}, description: "e.g. `filename aG9tZS5yM2Q=`"}
+      responses:
+        "201": {description: "Created; `Location` names the upload"}
+        "400": {$ref: "#/components/responses/Problem"}
+        "412": {$ref: "#/components/responses/Problem"}
+        "413": {$ref: "#/components/responses/Problem"}
+  /api/v1/uploads/{id}:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    head:
+      summary: Current offset of an upload
+      responses:
+        "200": {description: "Upload-Offset, Upload-Length"}
+        "404": {$ref: "#/components/responses/Problem"}
+    get:
+      summary: Upload as JSON (shows `scan_id` once complete)
+      responses:
+        "200":
+          description: The upload
+          content: {application/json: {schema: {$ref: "#/components/schemas/Upload"}}}
+        "404": {$ref: "#/components/responses/Problem"}
+    patch:
+      summary: Append bytes at Upload-Offset (streamed to disk)
+      parameters:
+        - $ref: "#/components/parameters/TusResumable"
+        - {name: Upload-Offset, in: header, required: true, schema: {type: integer}}
+      requestBody:
+        content:
+          application/offset+octet-stream: {schema: {type: string, format: binary}}
+      responses:
+        "204": {description: "New `Upload-Offset`; `X-Scan-Id` when the upload completed"}
+        "409": {$ref: "#/components/responses/Problem"}
+        "412": {$ref: "#/components/responses/Problem"}
+        "413": {$ref: "#/components/responses/Problem"}
+        "415": {$ref: "#/components/responses/Problem"}
+    delete:
+      summary: Terminate an upload (its bytes are deleted)
+      parameters: [{$ref: "#/components/parameters/TusResumable"}]
+      responses:
+        "204": {description: Deleted}
+        "404": {$ref: "#/components/responses/Problem"}
+  /api/v1/scans:
+    get:
+      summary: List scans, newest first
+      responses:
+        "200":
+          description: "{\"scans\":[Scan]}"
+    post:
+      summary: Upload a scan file as the request body (curl --data-binary @home.r3d)
+      parameters:
+        - {name: name, in: query, schema: {type: string}, description: "Display name (or header X-Filename)"}
+      requestBody:
+        content:
+          application/octet-stream: {schema: {type: string, format: binary}}
+      responses:
+        "201":
+          description: Registered, state `indexing`
+          content: {application/json: {schema: {$ref: "#/components/schemas/Scan"}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "413": {$ref: "#/components/responses/Problem"}
+  /api/v1/scans/{id}:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: One scan
+      responses:
+        "200":
+          description: The scan
+          content: {application/json: {schema: {$ref: "#/components/schemas/Scan"}}}
+        "404": {$ref: "#/components/responses/Problem"}
+    delete:
+      summary: Delete a scan and its file
+      responses:
+        "204": {description: Deleted}
+        "404": {$ref: "#/components/responses/Problem"}
+  /api/v1/scans/{id}/thumbnail.jpg:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: The scan's icon (or frame 0)
+      responses:
+        "200": {description: JPEG, content: {image/jpeg: {}}}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/scans/{id}/frames/{n}.jpg:
+    parameters:
+      - $ref: "#/components/parameters/Id"
+      - {name: n, in: path, required: true, schema: {type: integer}}
+    get:
+      summary: Frame n's RGB image as stored
+      responses:
+        "200": {description: JPEG, content: {image/jpeg: {}}}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/scans/{id}/frames/{n}/depth.png:
+    parameters:
+      - $ref: "#/components/parameters/Id"
+      - {name: n, in: path, required: true, schema: {type: integer}}
+    get:
+      summary: Frame n's depth, colour-mapped (turbo; black = no reading)
+      responses:
+        "200": {description: PNG, content: {image/png: {}}}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/jobs:
+    get:
+      summary: List jobs, newest first
+      parameters:
+        - {name: state, in: query, schema: {type: string, enum: [queued, executing, canceling, succeeded, failed, canceled]}}
+        - {name: page_token, in: query, schema: {type: string}}
+        - {name: page_size, in: query, schema: {type: integer, minimum: 1, maximum: 500, default: 50}}
+      responses:
+        "200":
+          description: "{\"jobs\":[Job],\"next_page_token\":\"\"}"
+        "400": {$ref: "#/components/responses/Problem"}
+        "401": {$ref: "#/components/responses/Problem"}
+    post:
+      summary: Create a pick-and-drop job (not implemented yet; answers 501)
+      responses:
+        "501": {$ref: "#/components/responses/Problem"}
+  /api/v1/jobs/{id}:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: One job
+      responses:
+        "200":
+          description: The job
+          content: {application/json: {schema: {$ref: "#/components/schemas/Job"}}}
+        "404": {$ref: "#/components/responses/Problem"}
+  /api/v1/jobs/{id}/cancel:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    post:
+      summary: Cancel a job (not implemented yet)
+      responses:
+        "404": {$ref: "#/components/responses/Problem"}
+        "501": {$ref: "#/components/responses/Problem"}
+  /api/v1/debug/publish:
+    post:
+      summary: "Test only (server.debug_routes: true): publish events on a topic"
+      responses:
+        "200": {description: "{\"topic\":...,\"last_seq\":N}"}
