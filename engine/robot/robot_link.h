@@ -175,6 +175,9 @@ class RobotLink {
 
   /// Runs a trajectory through FollowJointTrajectory and waits for its result (goal time plus
   /// `extra_timeout_s`). `on_feedback` is called on the link thread for each feedback message.
+  /// Limit violations, a busy robot (a goal within 0.2 s of the active one), run-stop or not homed
+  /// come back as GoalStatus::rejected. One trajectory at a time: a concurrent call preempts the
+  /// running goal on the robot (which then reports aborted).
   virtual TrajectoryResult runTrajectory(const JointTrajectory& trajectory,
                                          const std::function<void(const TrajectoryFeedback&)>& on_feedback,
                                          const StopToken& stop, double extra_timeout_s = 10) = 0;
