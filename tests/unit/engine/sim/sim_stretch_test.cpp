@@ -175,6 +175,33 @@ TEST(SimStretch, DropLinkAndRunstopFaults) {
   EXPECT_TRUE(link->runTrajectory(JointTrajectory::to({{"joint_lift", 0.6}}, 1.0), {}, StopToken{}, 5).succeeded());
 }
 
+TEST(SimStretch, UnhomedRefusesMotionUntilHomedThenStows) {
+  setenv("CYCLONEDDS_URI", kLoopback, 0);
+  const int domain = domainFor(26);
+  SimStretchOptions opt;
+  opt.domain = domain;
+  opt.urdf_path = urdf();
+  opt.camera_hz = 2;
+  opt.start_homed = false;
+  SimStretch sim(generateScene({}), opt);
+  sim.start();
+  auto link = connect(domain);
+  ASSERT_TRUE(waitFor([&] { return link->state().battery_percentage > 0; }, 2));
+  EXPECT_FALSE(link->state().homed);
+  EXPECT_EQ(link->runTrajectory(JointTrajectory::to({{"joint_lift", 0.9}}, 1.0), {}, StopToken{}, 5).status,
+            robot::GoalStatus::rejected);
+  link->home();
+  ASSERT_TRUE(waitFor([&] { return link->state().homed; }, 2));
+  ASSERT_TRUE(link->runTrajectory(JointTrajectory::to({{"joint_lift", 0.9}, {"joint_arm", 0.2}}, 2.0), {},
+                                  StopToken{}, 5).succeeded());
+  link->stow();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const robot::RobotState s = link->state();
+  EXPECT_NEAR(s.joint("joint_lift").value_or(-1), 0.2, 0.01);
+  EXPECT_NEAR(s.joint("wrist_extension").value_or(-1), 0.0, 0.01);
+  EXPECT_GT(s.battery_voltage, 10.0);
+}
+
 /// A graspable object and a base pose from which the arm (wrist yaw 0, pointing along -y of the
 /// base) reaches its centre with `arm` extension, on free floor.
 struct GraspSetup {
