@@ -159,7 +159,13 @@ void applyOverride(Config& config, const std::string& assignment) {
   } catch (const YAML::Exception& e) {
     throw Error(Code::invalid_config, "--set " + key + ": value is not valid YAML: " + e.what(), key);
   }
-  spec->set(config, value, key);
+  try {
+    spec->set(config, value, key);
+  } catch (const Error&) {
+    // "[::1]:8080" is a YAML flow sequence: string keys get the raw text as a scalar instead.
+    if (value.IsScalar()) throw;
+    spec->set(config, YAML::Node(assignment.substr(eq + 1)), key);
+  }
 }
 
 void validate(const Config& config) {

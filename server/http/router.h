@@ -13,10 +13,10 @@
 namespace okrobot::server {
 
 struct Route {
-  std::string method;
-  std::string pattern;              ///< e.g. "/api/v1/scans/{id}/frames/{n}.jpg"
-  Handler handler;                  ///< for ordinary routes
-  SinkFactory sink;                 ///< for streaming-body routes (handler unused)
+  std::string method{};
+  std::string pattern{};            ///< e.g. "/api/v1/scans/{id}/frames/{n}.jpg"
+  Handler handler{};                ///< for ordinary routes
+  SinkFactory sink{};               ///< for streaming-body routes (handler unused)
   std::uint64_t max_body_bytes = 0; ///< 0 = server.max_body_bytes (ignored for streaming routes)
   bool public_route = false;        ///< true: no auth (healthz, static files)
 };
