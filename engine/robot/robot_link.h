@@ -115,8 +115,8 @@ struct CameraFrame {
 struct DriveOptions {
   double max_linear_mps = 0.3;
   double max_angular_radps = 0.6;
-  double position_tolerance_m = 0.01;
-  double yaw_tolerance_rad = 0.01;
+  double position_tolerance_m = 0.005;
+  double yaw_tolerance_rad = 0.005;
   double timeout_s = 60;            ///< the whole motion; Error(Code::timeout) after it
   bool final_yaw = true;            ///< also turn to goal.yaw at the end
 };

@@ -145,6 +145,10 @@ TEST_F(SimLink, DrivesMovesJointsSeesAndNoticesLoss) {
   ASSERT_TRUE(w1);
   EXPECT_NEAR(std::hypot(w1->x - w0->x, w1->y - w0->y), std::hypot(p1.x - p0.x, p1.y - p0.y), 0.02);
   EXPECT_NEAR(wrap(w1->yaw - w0->yaw), wrap(p1.yaw - p0.yaw), 2 * M_PI / 180);
+  std::printf("[ measured ] drive: odom %.4f m / %.3f deg, truth - odom %.4f m / %.3f deg\n",
+              std::hypot(p1.x - p0.x, p1.y - p0.y), wrap(p1.yaw - p0.yaw) * 180 / M_PI,
+              std::hypot(w1->x - w0->x, w1->y - w0->y) - std::hypot(p1.x - p0.x, p1.y - p0.y),
+              (wrap(w1->yaw - w0->yaw) - wrap(p1.yaw - p0.yaw)) * 180 / M_PI);
 
   // Lift to 0.8 m and extend the arm 0.3 m through the action.
   int feedback = 0;
@@ -166,7 +170,13 @@ TEST_F(SimLink, DrivesMovesJointsSeesAndNoticesLoss) {
   EXPECT_EQ(bad.status, GoalStatus::rejected);
 
   // A head-camera frame whose depth agrees with the scene: floor pixels back-project to z = 0.
+  const auto cam_t0 = Clock::now();
   const CameraFrame f = link_->cameraFrame(5);
+  const double cam_wait = std::chrono::duration<double>(Clock::now() - cam_t0).count();
+  const auto rate_t0 = Clock::now();
+  for (int i = 0; i < 5; ++i) link_->cameraFrame(5);
+  std::printf("[ measured ] camera: first frame after %.3f s, %.1f frames/s through cameraFrame()\n", cam_wait,
+              5 / std::chrono::duration<double>(Clock::now() - rate_t0).count());
   ASSERT_EQ(f.width, 640);
   ASSERT_EQ(f.height, 480);
   ASSERT_EQ(f.depth_mm.size(), 640u * 480u);
