@@ -60,10 +60,23 @@ inline float textureFactor(Texture t, float u, float v) {
   return 1.0f;
 }
 
+// Per-triangle set-up, shared by the raster pass and the resolve pass (deferred shading: the
+// raster pass only finds the nearest triangle per pixel; colour, texture and the other outputs are
+// computed once per pixel afterwards, so overdraw costs a depth test, not a shading).
+struct Setup {
+  float za, zb, zc;        // 1/z as a plane over pixel coordinates
+  float attr[5][3];        // r/z, g/z, b/z, u/z, v/z planes
+  Vector3f normal;         // unit normal, camera frame
+  std::uint16_t instance_id;
+  Material material;
+  Texture texture;
+};
+
 class Rasterizer {
  public:
-  Rasterizer(const Camera& cam, const RenderRequest& req, RenderResult& out, std::vector<float>& zbuf)
-      : cam_(cam), req_(req), out_(out), z_(zbuf), W_(cam.width), H_(cam.height) {}
+  Rasterizer(const Camera& cam, bool attributes, std::vector<float>& inv_z, std::vector<std::uint32_t>& owner,
+             std::vector<Setup>& setups)
+      : cam_(cam), attributes_(attributes), iz_(inv_z), owner_(owner), setups_(setups), W_(cam.width), H_(cam.height) {}
 
   void triangle(const ClipVertex v[3], const SceneMesh::Triangle& t, const Vector3f& normal) {
     double x[3], y[3], iz[3];
@@ -84,68 +97,76 @@ class Rasterizer {
     double A[3], B[3], C[3];
     for (int k = 0; k < 3; ++k) {
       const int a = (k + 1) % 3, b = (k + 2) % 3;
-      // edge(a, b, p) = (xb - xa)(py - ya) - (yb - ya)(px - xa)
       A[k] = -(y[b] - y[a]) * inv;
       B[k] = (x[b] - x[a]) * inv;
       C[k] = ((y[b] - y[a]) * x[a] - (x[b] - x[a]) * y[a]) * inv;
     }
-    auto plane = [&](double q0, double q1, double q2, double& a, double& b, double& c) {
-      a = q0 * A[0] + q1 * A[1] + q2 * A[2];
-      b = q0 * B[0] + q1 * B[1] + q2 * B[2];
-      c = q0 * C[0] + q1 * C[1] + q2 * C[2];
+    Setup s{};
+    auto plane = [&](double q0, double q1, double q2, float& a, float& b, float& c) {
+      a = static_cast<float>(q0 * A[0] + q1 * A[1] + q2 * A[2]);
+      b = static_cast<float>(q0 * B[0] + q1 * B[1] + q2 * B[2]);
+      c = static_cast<float>(q0 * C[0] + q1 * C[1] + q2 * C[2]);
     };
-    double za, zb, zc;
-    plane(iz[0], iz[1], iz[2], za, zb, zc);
-    const bool rgb = req_.rgb;
-    double ca[5] = {}, cb[5] = {}, cc[5] = {};
-    if (rgb) {
+    const double za = iz[0] * A[0] + iz[1] * A[1] + iz[2] * A[2];
+    const double zb = iz[0] * B[0] + iz[1] * B[1] + iz[2] * B[2];
+    const double zc = iz[0] * C[0] + iz[1] * C[1] + iz[2] * C[2];
+    s.za = static_cast<float>(za);
+    s.zb = static_cast<float>(zb);
+    s.zc = static_cast<float>(zc);
+    if (attributes_) {
       for (int ch = 0; ch < 3; ++ch)
-        plane(v[0].c[ch] * iz[0], v[1].c[ch] * iz[1], v[2].c[ch] * iz[2], ca[ch], cb[ch], cc[ch]);
+        plane(v[0].c[ch] * iz[0], v[1].c[ch] * iz[1], v[2].c[ch] * iz[2], s.attr[ch][0], s.attr[ch][1], s.attr[ch][2]);
       for (int ch = 0; ch < 2; ++ch)
-        plane(v[0].uv[ch] * iz[0], v[1].uv[ch] * iz[1], v[2].uv[ch] * iz[2], ca[3 + ch], cb[3 + ch], cc[3 + ch]);
+        plane(v[0].uv[ch] * iz[0], v[1].uv[ch] * iz[1], v[2].uv[ch] * iz[2], s.attr[3 + ch][0], s.attr[3 + ch][1],
+              s.attr[3 + ch][2]);
     }
-    const float far = static_cast<float>(cam_.far_m);
-    const Vector3f n = normal.normalized();
+    s.normal = normal.normalized();
+    s.instance_id = t.instance_id;
+    s.material = t.material;
+    s.texture = t.texture;
+    const auto index = static_cast<std::uint32_t>(setups_.size());
+    bool drew = false;
+    constexpr double kEps = 1e-6;  // pixels; a centre exactly on a shared edge goes to both triangles
     for (int py = y0; py <= y1; ++py) {
-      double l0 = A[0] * x0 + B[0] * py + C[0];
-      double l1 = A[1] * x0 + B[1] * py + C[1];
-      double l2 = A[2] * x0 + B[2] * py + C[2];
-      double izv = za * x0 + zb * py + zc;
-      // Skip to the first covered pixel of the row analytically would be faster; the bbox walk is
-      // fine for the small triangles that dominate.
-      std::size_t idx = static_cast<std::size_t>(py) * W_ + x0;
-      for (int px = x0; px <= x1; ++px, ++idx, l0 += A[0], l1 += A[1], l2 += A[2], izv += za) {
-        if (l0 < 0.0 || l1 < 0.0 || l2 < 0.0) continue;
-        const float z = static_cast<float>(1.0 / izv);
-        if (!(z < z_[idx]) || z > far) continue;
-        z_[idx] = z;
-        if (!out_.instance_id.empty()) out_.instance_id[idx] = t.instance_id;
-        if (!out_.material.empty()) out_.material[idx] = static_cast<std::uint8_t>(t.material);
-        if (!out_.cos_incidence.empty()) {
-          const Vector3f ray((px - cam_.cx) / cam_.fx, (py - cam_.cy) / cam_.fy, 1.0f);
-          out_.cos_incidence[idx] = std::abs(n.dot(ray)) / ray.norm();
-        }
-        if (rgb) {
-          const double zd = z;
-          const float tu = static_cast<float>((ca[3] * px + cb[3] * py + cc[3]) * zd);
-          const float tv = static_cast<float>((ca[4] * px + cb[4] * py + cc[4]) * zd);
-          const float f = textureFactor(t.texture, tu, tv) * static_cast<float>(zd);
-          std::uint8_t* dst = &out_.rgb[idx * 3];
-          for (int ch = 0; ch < 3; ++ch) {
-            const float value = static_cast<float>(ca[ch] * px + cb[ch] * py + cc[ch]) * f;
-            dst[ch] = static_cast<std::uint8_t>(std::clamp(value, 0.0f, 255.0f));
-          }
+      // The row's covered span, solved from the three edge planes (no per-pixel inside tests).
+      double lo = x0, hi = x1;
+      bool empty = false;
+      for (int k = 0; k < 3; ++k) {
+        const double r = B[k] * py + C[k];
+        if (A[k] > 0.0) lo = std::max(lo, std::ceil(-r / A[k] - kEps));
+        else if (A[k] < 0.0) hi = std::min(hi, std::floor(-r / A[k] + kEps));
+        else if (r < 0.0) empty = true;
+      }
+      if (empty || lo > hi) continue;
+      const int xa = static_cast<int>(lo), xb = static_cast<int>(hi);
+      double izv = za * xa + zb * py + zc;
+      std::size_t idx = static_cast<std::size_t>(py) * W_ + xa;
+      for (int px = xa; px <= xb; ++px, ++idx, izv += za) {
+        const float z = static_cast<float>(izv);
+        if (z > iz_[idx]) {
+          iz_[idx] = z;
+          owner_[idx] = index;
+          drew = true;
         }
       }
     }
+    if (drew) setups_.push_back(s);
   }
 
  private:
   const Camera& cam_;
-  const RenderRequest& req_;
-  RenderResult& out_;
-  std::vector<float>& z_;
+  bool attributes_;
+  std::vector<float>& iz_;
+  std::vector<std::uint32_t>& owner_;
+  std::vector<Setup>& setups_;
   int W_, H_;
+};
+
+struct Scratch {
+  std::vector<float> inv_z;
+  std::vector<std::uint32_t> owner;
+  std::vector<Setup> setups;
+  std::vector<Vector3f> cam;
 };
 
 ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, float t) {
@@ -179,12 +200,22 @@ RenderResult render(const SceneMesh& mesh, const Camera& camera, const RenderReq
   if (request.instance_ids) out.instance_id.assign(n, kNoInstance);
   if (request.incidence) out.cos_incidence.assign(n, 0.0f);
   if (request.material) out.material.assign(n, 0);
-  std::vector<float> zbuf(n, std::numeric_limits<float>::infinity());
+  // 1/z per pixel (larger = nearer) and the set-up that owns the pixel. Per-thread scratch, reused
+  // across calls: fresh multi-megabyte buffers per frame cost more in page faults than the drawing.
+  thread_local Scratch scratch;
+  std::vector<float>& inv_z = scratch.inv_z;
+  std::vector<std::uint32_t>& owner = scratch.owner;
+  std::vector<Setup>& setups = scratch.setups;
+  constexpr std::uint32_t kNone = 0xffffffffu;
+  inv_z.assign(n, static_cast<float>(1.0 / camera.far_m));
+  owner.assign(n, kNone);
+  setups.clear();
+  std::vector<Vector3f>& cam = scratch.cam;
 
   const Eigen::Isometry3d T_cw = camera.T_world_camera.inverse();
   const Eigen::Matrix3f R = T_cw.linear().cast<float>();
   const Vector3f tr = T_cw.translation().cast<float>();
-  std::vector<Vector3f> cam(mesh.positions.size());
+  cam.resize(mesh.positions.size());
   for (std::size_t i = 0; i < cam.size(); ++i) cam[i] = R * mesh.positions[i] + tr;
 
   const float near = static_cast<float>(camera.near_m), far = static_cast<float>(camera.far_m);
@@ -204,7 +235,7 @@ RenderResult render(const SceneMesh& mesh, const Camera& camera, const RenderReq
     return c;
   };
 
-  Rasterizer raster(camera, request, out, zbuf);
+  Rasterizer raster(camera, request.rgb, inv_z, owner, setups);
   const Vector3f white(255, 255, 255);
   for (const auto& t : mesh.triangles) {
     const Vector3f& a = cam[t.v[0]];
@@ -238,9 +269,37 @@ RenderResult render(const SceneMesh& mesh, const Camera& camera, const RenderReq
       raster.triangle(tri, t, normal);
     }
   }
-  if (request.depth) {
-    out.depth_m.resize(n);
-    for (std::size_t i = 0; i < n; ++i) out.depth_m[i] = std::isinf(zbuf[i]) ? 0.0f : zbuf[i];
+  // Resolve: one shading per pixel.
+  if (request.depth) out.depth_m.assign(n, 0.0f);
+  const float inv_fx = static_cast<float>(1.0 / camera.fx), inv_fy = static_cast<float>(1.0 / camera.fy);
+  const float cx = static_cast<float>(camera.cx), cy = static_cast<float>(camera.cy);
+  for (int py = 0; py < camera.height; ++py) {
+    std::size_t idx = static_cast<std::size_t>(py) * camera.width;
+    const float fy = static_cast<float>(py);
+    for (int px = 0; px < camera.width; ++px, ++idx) {
+      const std::uint32_t o = owner[idx];
+      if (o == kNone) continue;
+      const Setup& s = setups[o];
+      const float fx = static_cast<float>(px);
+      const float z = 1.0f / inv_z[idx];
+      if (request.depth) out.depth_m[idx] = z;
+      if (request.instance_ids) out.instance_id[idx] = s.instance_id;
+      if (request.material) out.material[idx] = static_cast<std::uint8_t>(s.material);
+      if (request.incidence) {
+        const Vector3f ray((fx - cx) * inv_fx, (fy - cy) * inv_fy, 1.0f);
+        out.cos_incidence[idx] = std::abs(s.normal.dot(ray)) / ray.norm();
+      }
+      if (request.rgb) {
+        const float tu = (s.attr[3][0] * fx + s.attr[3][1] * fy + s.attr[3][2]) * z;
+        const float tv = (s.attr[4][0] * fx + s.attr[4][1] * fy + s.attr[4][2]) * z;
+        const float f = textureFactor(s.texture, tu, tv) * z;
+        std::uint8_t* dst = &out.rgb[idx * 3];
+        for (int ch = 0; ch < 3; ++ch) {
+          const float value = (s.attr[ch][0] * fx + s.attr[ch][1] * fy + s.attr[ch][2]) * f;
+          dst[ch] = static_cast<std::uint8_t>(std::clamp(value, 0.0f, 255.0f));
+        }
+      }
+    }
   }
   return out;
 }

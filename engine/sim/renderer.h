@@ -52,7 +52,8 @@ struct RenderResult {
 };
 
 /// Render `mesh` seen by `camera`. Throws Error(invalid_argument) for a camera with a non-positive
-/// size or focal length. Thread-safe; allocates only the result (plus a small per-call buffer).
+/// size or focal length. Thread-safe; each calling thread keeps its own scratch buffers (about
+/// 8 bytes per pixel of the largest image it rendered) so repeated calls do not reallocate.
 RenderResult render(const SceneMesh& mesh, const Camera& camera, const RenderRequest& request = {});
 
 /// Convenience: build the mesh of `scene` and render it (use the SceneMesh overload for many views).

@@ -240,11 +240,20 @@ Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& optio
     const double s = length * (u - 0.6 * std::sin(2 * M_PI * cycles * u) / (2 * M_PI * cycles));
     xy[k] = pointAt(s);
     const Vector2d d = pointAt(s + 0.4) - pointAt(s - 0.4);
-    heading[k] = d.norm() > 1e-6 ? std::atan2(d.y(), d.x()) : (k ? heading[k - 1] : 0.0);
+    const double walk = d.norm() > 1e-6 ? std::atan2(d.y(), d.x()) : (k ? heading[k - 1] : 0.0);
+    // Look across the room (towards its centre) more than along the walk: that frames the
+    // furniture on the far side at 1.5-3 m, as a person scanning a room does.
+    double look = walk;
+    if (const Room* room = scene.roomAt(xy[k])) {
+      const Vector2d to = 0.5 * (room->min + room->max) - xy[k];
+      if (to.norm() > 0.3) look = std::atan2(to.y(), to.x());
+    }
+    const double mix = unwrapNear(look, walk);
+    heading[k] = walk + 0.7 * (mix - walk);
     if (k) heading[k] = unwrapNear(heading[k], heading[k - 1]);
   }
   // Low-pass the heading both ways (about a second) so turns are smooth.
-  const double alpha = 1.0 - std::exp(-1.0 / (0.8 * options.fps));
+  const double alpha = 1.0 - std::exp(-1.0 / (1.2 * options.fps));
   for (int pass = 0; pass < 2; ++pass) {
     for (std::size_t k = 1; k < n; ++k) heading[k] = heading[k - 1] + alpha * (heading[k] - heading[k - 1]);
     for (std::size_t k = n - 1; k-- > 0;) heading[k] = heading[k + 1] + alpha * (heading[k] - heading[k + 1]);
@@ -252,7 +261,7 @@ Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& optio
   const double j = options.jitter;
   for (std::size_t k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) / options.fps;
-    const double sweep = 1.05 * std::sin(2 * M_PI * t / 11.0 + ph[0]) + 0.15 * std::sin(2 * M_PI * t / 4.3 + ph[1]);
+    const double sweep = 0.9 * std::sin(2 * M_PI * t / 11.0 + ph[0]) + 0.15 * std::sin(2 * M_PI * t / 4.3 + ph[1]);
     const double yaw = heading[k] + sweep + j * 0.004 * std::sin(2 * M_PI * 1.7 * t + ph[2]);
     const double pitch = -0.42 + 0.16 * std::sin(2 * M_PI * t / 7.3 + ph[3]) +
                          j * 0.004 * std::sin(2 * M_PI * 2.9 * t + ph[4]);
