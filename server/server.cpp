@@ -48,6 +48,11 @@ Server::Server(Config config) : config_(std::move(config)) {
   pool_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(config_.engine.threads));
   hub_ = std::make_unique<EventHub>(store_.get(), config_.events.ring_size);
   web_root_ = findWebRoot(config_);
+  robot::RobotLinkOptions link_options;
+  link_options.link = config_.robot.link;
+  link_options.domain = config_.robot.dds_domain;
+  link_options.link_timeout_s = config_.robot.link_timeout_s;
+  robot_ = robot::makeRobotLink(link_options);
 
   metrics_.addGauge("okrobot_engine_queue_depth", "Engine tasks waiting for a worker.",
                     [this] { return std::vector<std::pair<std::string, double>>{{"", double(pool_->queueDepth())}}; });
@@ -69,6 +74,7 @@ Server::Server(Config config) : config_(std::move(config)) {
   addSystemRoutes(*this);
   addJobRoutes(*this);
   addScanRoutes(*this);
+  addRobotRoutes(*this);
 }
 
 Server::~Server() = default;

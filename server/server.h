@@ -11,6 +11,7 @@
 
 #include "engine/core/config.h"
 #include "engine/core/thread_pool.h"
+#include "engine/robot/robot_link.h"
 #include "engine/store/store.h"
 #include "server/event_hub.h"
 #include "server/http/router.h"
@@ -38,6 +39,8 @@ class Server {
   EventHub& hub() { return *hub_; }
   Metrics& metrics() { return metrics_; }
   Router& router() { return router_; }
+  /// The robot link chosen by `robot.link` (never null; "none" reports connected=false).
+  robot::RobotLink& robot() { return *robot_; }
   bool stopping() const { return stopping_.load(); }
   /// Folder served at "/".
   const std::string& webRoot() const { return web_root_; }
@@ -54,6 +57,7 @@ class Server {
   std::unique_ptr<EventHub> hub_;
   Metrics metrics_;
   Router router_;
+  std::unique_ptr<robot::RobotLink> robot_;  // after hub_: destroyed first
   std::string web_root_;
   std::atomic<bool> stopping_{false};
   std::atomic<unsigned short> port_{0};
@@ -66,5 +70,6 @@ void addSystemRoutes(Server& server);
 void addEventRoutes(Server& server);
 void addJobRoutes(Server& server);
 void addScanRoutes(Server& server);
+void addRobotRoutes(Server& server);
 
 }  // namespace okrobot::server

@@ -114,16 +114,12 @@ class LinkThroughServer(unittest.TestCase):
         domain = unique_domain(13)
         server = harness.ServerProcess(overrides=["robot.link=dds", "robot.dds_domain=%d" % domain],
                                        env={"CYCLONEDDS_URI": LOOPBACK_DDS})
-        try:
-            server.start()
-        except RuntimeError as e:
-            server.cleanup()
-            self.skipTest("server does not start with robot.link=dds yet: %s" % str(e)[:300])
+        server.start()
         sim = None
         try:
             r = server.request("GET", "/api/v1/robot")
-            if r.status in (404, 501):
-                self.skipTest("GET /api/v1/robot not wired yet (%d)" % r.status)
+            self.assertEqual(r.status, 200, r)
+            self.assertFalse(r.json()["connected"], "no sim yet")
             sim = Sim(domain)
 
             def connected():
