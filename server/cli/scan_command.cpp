@@ -54,8 +54,8 @@ nlohmann::json toJson(const scan::ScanSummary& s) {
   };
 }
 
-void printText(const std::string& file, const scan::ScanSummary& s) {
-  std::printf("%s\n", file.c_str());
+void printText(const std::string& file, const char* format, const scan::ScanSummary& s) {
+  std::printf("%s (%s)\n", file.c_str(), format);
   std::printf("  frames          %zu\n", s.frames);
   std::printf("  fps             %g\n", s.fps);
   std::printf("  duration        %.3f s\n", s.duration_s);
@@ -115,10 +115,13 @@ int runScan(const std::vector<std::string>& args) {
   try {
     const auto s = scan::openScan(file);
     const scan::ScanSummary summary = scan::summarizeScan(*s, options);
+    const char* format = s->info().format == scan::ScanFormat::r3d ? "r3d" : "exr_jpg";
     if (json) {
-      std::cout << toJson(summary).dump() << "\n";
+      nlohmann::json out = toJson(summary);
+      out["format"] = format;
+      std::cout << out.dump() << "\n";
     } else {
-      printText(file, summary);
+      printText(file, format, summary);
     }
     return 0;
   } catch (const Error& e) {
