@@ -295,6 +295,24 @@ paths:
       responses:
         "404": {$ref: "#/components/responses/Problem"}
         "501": {$ref: "#/components/responses/Problem"}
+  /api/v1/robot:
+    get:
+      summary: Robot state (link, connected, mode, runstopped, homed, battery, odom pose, joints)
+      responses:
+        "200":
+          description: State; with robot.link none, connected is false
+          content: {application/json: {schema: {$ref: "#/components/schemas/RobotState"}}}
+  /api/v1/robot/stop:
+    post:
+      summary: Stop the robot (zero velocity, cancel the active trajectory, stop_the_robot)
+      responses:
+        "200": {description: "{\"stopped\":true,\"robot\":RobotState}"}
+        "503": {$ref: "#/components/responses/Problem"}
+  /api/v1/robot/alignment:
+    post:
+      summary: Scan-to-robot transform (not implemented yet; answers 501)
+      responses:
+        "501": {$ref: "#/components/responses/Problem"}
   /api/v1/debug/publish:
     post:
       summary: "Test only (server.debug_routes: true): publish events on a topic"
