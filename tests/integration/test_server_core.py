@@ -238,6 +238,17 @@ class ServerCoreTest(unittest.TestCase):
         self.assertLess(len(data), n * 65536, "slow client received everything: it was not dropped")
         self.assertIn("closing with 1008", self.server.log())
 
+    def test_openapi_lists_every_route(self):
+        import yaml
+        with open(os.path.join(harness.SOURCE_DIR, "api/openapi.yaml")) as f:
+            spec = yaml.safe_load(f)
+        routes = self.server.request("GET", "/api/v1", token=TOKEN).json()["routes"]
+        self.assertGreater(len(routes), 10)
+        for route in routes:
+            method, path = route.split(" ", 1)
+            self.assertIn(path, spec["paths"], route)
+            self.assertIn(method.lower(), spec["paths"][path], route)
+
     def test_config_errors_name_the_key(self):
         import subprocess
         for args, key in [(["--set", "server.bogus=1"], "server.bogus"),
