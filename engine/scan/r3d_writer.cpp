@@ -3,8 +3,11 @@
 #include <zip.h>
 #include <turbojpeg.h>
 
+#include <cerrno>
 #include <cmath>
-#include <deque>
+#include <cstdio>
+#include <cstring>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <system_error>
 #include <vector>
@@ -37,11 +40,19 @@ std::vector<std::uint8_t> encodeJpeg(const std::uint8_t* rgb, int width, int hei
 
 struct R3dWriter::Impl {
   std::filesystem::path path;
-  std::filesystem::path tmp_path;
+  std::filesystem::path tmp_path;    // the ZIP, renamed to `path` at close
+  std::filesystem::path spool_path;  // encoded entry bytes, back to back, until close
   R3dWriterOptions options;
-  zip_t* zip = nullptr;
-  // Entry bytes must outlive zip_close (libzip reads its sources there); a deque keeps them put.
-  std::deque<std::vector<std::uint8_t>> buffers;
+  std::FILE* spool = nullptr;
+  std::uint64_t spool_size = 0;
+  struct Pending {
+    std::string name;
+    std::uint64_t offset, size;
+    bool deflate;
+  };
+  std::vector<Pending> pending;
+  std::set<std::string> names;
+  bool closed = false;
   std::size_t frames = 0;
   int rgb_width = 0, rgb_height = 0, depth_width = 0, depth_height = 0;
   bool has_confidence = false;
@@ -50,20 +61,60 @@ struct R3dWriter::Impl {
   nlohmann::json timestamps = nlohmann::json::array();
   nlohmann::json first_K;
 
-  void add(const std::string& name, std::vector<std::uint8_t> bytes, bool deflate) {
-    buffers.push_back(std::move(bytes));
-    const auto& stored = buffers.back();
-    zip_source_t* source = zip_source_buffer(zip, stored.data(), stored.size(), 0);
-    if (!source) throw Error(Code::internal, std::string("libzip: ") + zip_strerror(zip), name);
-    const zip_int64_t index = zip_file_add(zip, name.c_str(), source, ZIP_FL_ENC_UTF_8);
-    if (index < 0) {
-      zip_source_free(source);
-      throw Error(Code::invalid_argument,
-                  "cannot add zip entry '" + name + "': " + zip_strerror(zip), name);
+  // Entries go to the spool file at once (memory stays at one frame); the ZIP is assembled from
+  // file ranges at close(), because libzip writes the whole archive in zip_close.
+  void add(const std::string& name, std::span<const std::uint8_t> bytes, bool deflate) {
+    if (!names.insert(name).second)
+      throw Error(Code::invalid_argument, "zip entry '" + name + "' was already added", name);
+    if (!bytes.empty() && std::fwrite(bytes.data(), 1, bytes.size(), spool) != bytes.size())
+      throw Error(Code::io_error, "cannot write " + spool_path.string() + ": " + std::strerror(errno));
+    pending.push_back({name, spool_size, bytes.size(), deflate});
+    spool_size += bytes.size();
+  }
+
+  void discard() {
+    if (spool) std::fclose(spool);
+    spool = nullptr;
+    std::error_code ignored;
+    std::filesystem::remove(spool_path, ignored);
+    std::filesystem::remove(tmp_path, ignored);
+  }
+
+  void writeZip() {
+    if (std::fflush(spool) != 0)
+      throw Error(Code::io_error, "cannot write " + spool_path.string() + ": " + std::strerror(errno));
+    int err = 0;
+    zip_t* zip = zip_open(tmp_path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);
+    if (!zip) {
+      zip_error_t error;
+      zip_error_init_with_code(&error, err);
+      const std::string why = zip_error_strerror(&error);
+      zip_error_fini(&error);
+      throw Error(Code::io_error, "cannot create " + tmp_path.string() + ": " + why);
     }
-    // JPEG and LZFSE data do not deflate; storing them keeps reading cheap.
-    zip_set_file_compression(zip, static_cast<zip_uint64_t>(index),
-                             deflate ? ZIP_CM_DEFLATE : ZIP_CM_STORE, 0);
+    try {
+      for (const Pending& p : pending) {
+        // A zero length means "to the end of the file" to zip_source_file.
+        zip_source_t* source =
+            p.size == 0 ? zip_source_buffer(zip, nullptr, 0, 0)
+                        : zip_source_file(zip, spool_path.c_str(), p.offset,
+                                          static_cast<zip_int64_t>(p.size));
+        if (!source) throw Error(Code::io_error, std::string("libzip: ") + zip_strerror(zip), p.name);
+        const zip_int64_t index = zip_file_add(zip, p.name.c_str(), source, ZIP_FL_ENC_UTF_8);
+        if (index < 0) {
+          zip_source_free(source);
+          throw Error(Code::internal, "cannot add zip entry '" + p.name + "': " + zip_strerror(zip), p.name);
+        }
+        // JPEG and LZFSE data do not deflate; storing them keeps reading cheap.
+        zip_set_file_compression(zip, static_cast<zip_uint64_t>(index),
+                                 p.deflate ? ZIP_CM_DEFLATE : ZIP_CM_STORE, 0);
+      }
+      if (zip_close(zip) != 0)
+        throw Error(Code::io_error, "cannot write " + tmp_path.string() + ": " + zip_strerror(zip));
+    } catch (...) {
+      zip_discard(zip);
+      throw;
+    }
   }
 };
 
@@ -75,31 +126,24 @@ R3dWriter::R3dWriter(std::filesystem::path path, R3dWriterOptions options)
   impl_->path = std::move(path);
   impl_->tmp_path = impl_->path;
   impl_->tmp_path += ".tmp";
+  impl_->spool_path = impl_->path;
+  impl_->spool_path += ".tmp.spool";
   impl_->options = options;
-  int err = 0;
-  impl_->zip = zip_open(impl_->tmp_path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);
-  if (!impl_->zip) {
-    zip_error_t error;
-    zip_error_init_with_code(&error, err);
-    const std::string why = zip_error_strerror(&error);
-    zip_error_fini(&error);
-    throw Error(Code::io_error, "cannot create " + impl_->tmp_path.string() + ": " + why);
-  }
+  impl_->spool = std::fopen(impl_->spool_path.c_str(), "wb");
+  if (!impl_->spool)
+    throw Error(Code::io_error,
+                "cannot create " + impl_->spool_path.string() + ": " + std::strerror(errno));
 }
 
 R3dWriter::~R3dWriter() {
-  if (impl_ && impl_->zip) {
-    zip_discard(impl_->zip);
-    std::error_code ignored;
-    std::filesystem::remove(impl_->tmp_path, ignored);
-  }
+  if (impl_ && !impl_->closed) impl_->discard();
 }
 
 std::size_t R3dWriter::frameCount() const { return impl_->frames; }
 
 void R3dWriter::addFrame(const Frame& frame) {
   Impl& s = *impl_;
-  if (!s.zip) throw Error(Code::conflict, "R3dWriter: addFrame after close");
+  if (s.closed) throw Error(Code::conflict, "R3dWriter: addFrame after close");
   const std::string n = std::to_string(s.frames);
   if (frame.rgb_width <= 0 || frame.rgb_height <= 0 ||
       frame.rgb.size() != static_cast<std::size_t>(frame.rgb_width) * frame.rgb_height * 3)
@@ -144,7 +188,7 @@ void R3dWriter::addFrame(const Frame& frame) {
   std::vector<std::uint8_t> jpeg =
       encodeJpeg(frame.rgb.data(), frame.rgb_width, frame.rgb_height, s.options.jpeg_quality);
   if (s.frames == 0 && s.options.write_icon) s.add("icon", jpeg, false);
-  s.add("rgbd/" + n + ".jpg", std::move(jpeg), false);
+  s.add("rgbd/" + n + ".jpg", jpeg, false);
   const auto* depth_bytes = reinterpret_cast<const std::uint8_t*>(frame.depth.data());
   s.add("rgbd/" + n + ".depth",
         lzfseEncode({depth_bytes, frame.depth.size() * sizeof(float)}, s.options.encoding), false);
@@ -155,18 +199,18 @@ void R3dWriter::addFrame(const Frame& frame) {
 
 void R3dWriter::addEntry(const std::string& name, std::span<const std::uint8_t> bytes) {
   Impl& s = *impl_;
-  if (!s.zip) throw Error(Code::conflict, "R3dWriter: addEntry after close");
+  if (s.closed) throw Error(Code::conflict, "R3dWriter: addEntry after close");
   if (const std::string why = unsafeZipNameReason(name); !why.empty())
     throw Error(Code::invalid_argument, "extra entry name '" + name + "' " + why, name);
   if (isRecord3dEntryName(name))
     throw Error(Code::invalid_argument,
                 "extra entry name '" + name + "' collides with a Record3D entry", name);
-  s.add(name, std::vector<std::uint8_t>(bytes.begin(), bytes.end()), true);
+  s.add(name, bytes, true);
 }
 
 void R3dWriter::close() {
   Impl& s = *impl_;
-  if (!s.zip) throw Error(Code::conflict, "R3dWriter: close called twice");
+  if (s.closed) throw Error(Code::conflict, "R3dWriter: close called twice");
   if (s.frames == 0) throw Error(Code::invalid_argument, "R3dWriter: no frames were added");
   nlohmann::json meta = {
       {"w", s.rgb_width},
@@ -184,17 +228,18 @@ void R3dWriter::close() {
     meta["frameTimestamps"] = s.timestamps;
   }
   const std::string text = meta.dump();
-  s.add("metadata", std::vector<std::uint8_t>(text.begin(), text.end()), true);
-  if (zip_close(s.zip) != 0) {
-    const std::string why = zip_strerror(s.zip);
-    zip_discard(s.zip);
-    s.zip = nullptr;
-    std::error_code ignored;
-    std::filesystem::remove(s.tmp_path, ignored);
-    throw Error(Code::io_error, "cannot write " + s.tmp_path.string() + ": " + why);
+  s.add("metadata", {reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, true);
+  s.closed = true;
+  try {
+    s.writeZip();
+  } catch (...) {
+    s.discard();
+    throw;
   }
-  s.zip = nullptr;
-  s.buffers.clear();
+  std::fclose(s.spool);
+  s.spool = nullptr;
+  std::error_code ignored;
+  std::filesystem::remove(s.spool_path, ignored);
   std::error_code ec;
   std::filesystem::rename(s.tmp_path, s.path, ec);
   if (ec) throw Error(Code::io_error, "cannot rename " + s.tmp_path.string() + ": " + ec.message());

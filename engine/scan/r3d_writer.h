@@ -34,16 +34,15 @@ struct R3dWriterOptions {
 };
 
 /// Streaming .r3d writer: add frames one by one, then close(). Frames must all have the same RGB
-/// and depth sizes. The file appears at `path` only after a successful close(); until then the data
-/// goes to `path` + ".tmp" (removed if the writer is destroyed without close()).
-///
-/// Encoded entries (JPEG + LZFSE bytes, not raw frames) are held in memory until close() writes the
-/// ZIP (libzip writes at close), so memory grows with the compressed scan size.
+/// and depth sizes. The file appears at `path` only after a successful close(): encoded entries
+/// (JPEG + LZFSE bytes) are appended to `path`.tmp.spool as they come, so memory stays at about one
+/// frame; close() assembles the ZIP from the spool into `path`.tmp and renames it. A writer
+/// destroyed without close() removes both temporary files. Disk use peaks at twice the scan size.
 /// Not thread-safe: use one writer from one thread at a time. Errors throw okrobot::Error
 /// (invalid_argument for bad frames/names, io_error for the file system).
 class R3dWriter {
  public:
-  /// Creates `path`.tmp at once (throws Error(io_error) if it cannot).
+  /// Creates `path`.tmp.spool at once (throws Error(io_error) if it cannot).
   explicit R3dWriter(std::filesystem::path path, R3dWriterOptions options = {});
   ~R3dWriter();
   R3dWriter(const R3dWriter&) = delete;

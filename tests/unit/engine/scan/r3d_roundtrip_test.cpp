@@ -36,6 +36,7 @@ TEST_P(RoundTrip, FramesComeBackAsWritten) {
   const std::vector<Frame> written = writeSynthScan(path, spec);
   ASSERT_TRUE(std::filesystem::exists(path));
   EXPECT_FALSE(std::filesystem::exists(dir / "scan.r3d.tmp"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "scan.r3d.tmp.spool"));
 
   const auto scan = openScan(path);
   const ScanInfo& info = scan->info();
@@ -120,12 +121,16 @@ TEST(R3dWriter, ExtraEntriesAreListedAndReadable) {
     writer.addFrame(makeFrame(0, 32, 32, 16, 16, true));
     writer.addEntry("okrobot/ground_truth.json", bytesOf(R"({"objects":[]})"));
     writer.addEntry("okrobot/tasks/list.txt", bytesOf("pick mug"));
+    writer.addEntry("okrobot/empty", {});
+    EXPECT_THROW(writer.addEntry("okrobot/empty", bytesOf("again")), Error);
     EXPECT_EQ(writer.frameCount(), 1u);
     writer.close();
   }
   const auto scan = openScan(path);
   EXPECT_EQ(scan->extraEntries(),
-            (std::vector<std::string>{"okrobot/ground_truth.json", "okrobot/tasks/list.txt"}));
+            (std::vector<std::string>{"okrobot/empty", "okrobot/ground_truth.json",
+                                      "okrobot/tasks/list.txt"}));
+  EXPECT_TRUE(scan->readExtraEntry("okrobot/empty").empty());
   EXPECT_EQ(textOf(scan->readExtraEntry("okrobot/tasks/list.txt")), "pick mug");
   try {
     scan->readExtraEntry("metadata");
@@ -164,6 +169,7 @@ TEST(R3dWriter, NothingAppearsUntilClose) {
   }  // destroyed without close: nothing left behind
   EXPECT_FALSE(std::filesystem::exists(path));
   EXPECT_FALSE(std::filesystem::exists(dir / "scan.r3d.tmp"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "scan.r3d.tmp.spool"));
   R3dWriter empty(path);
   EXPECT_THROW(empty.close(), Error);  // no frames
 }
