@@ -261,6 +261,7 @@ class TaskMaker {
         std::vector<const Object*> m;
         for (const Object* x : same)
           if (x->color_name == o.color_name) m.push_back(x);
+        if (m.size() != 1) return std::nullopt;  // colour does not single it out: not a colour query
         q.text = "the " + o.color_name + " " + o.label;
         q.matches = ids(m);
         return q;
