@@ -85,6 +85,12 @@ struct DdsLink::Impl {
   dds::Reader<sensor_msgs_msg_dds__Image_> depth;
   dds::Reader<sensor_msgs_msg_dds__CameraInfo_> color_info;
   dds::Reader<okrobot_sim_msg_dds__InstanceImage_> instances;
+  // The same camera topics read reliably too: a best-effort reader alone matches any camera
+  // driver but loses a large image whenever one UDP fragment is dropped (CPU load, small socket
+  // buffers); the reliable one gets repairs from reliable writers (the sim, realsense defaults).
+  dds::Reader<sensor_msgs_msg_dds__Image_> color_rel;
+  dds::Reader<sensor_msgs_msg_dds__Image_> depth_rel;
+  dds::Reader<okrobot_sim_msg_dds__InstanceImage_> instances_rel;
 
   TriggerClient to_navigation, to_position, to_trajectory, home_srv, stow_srv, stop_srv;
   SetBoolClient runstop_srv;
@@ -138,6 +144,9 @@ struct DdsLink::Impl {
         depth(pp, sensor_msgs_msg_dds__Image__desc, names::kDepthImage, dds::sensorQos(1)),
         color_info(pp, sensor_msgs_msg_dds__CameraInfo__desc, names::kColorInfo, dds::sensorQos(1)),
         instances(pp, okrobot_sim_msg_dds__InstanceImage__desc, names::kSimInstances, dds::sensorQos(1)),
+        color_rel(pp, sensor_msgs_msg_dds__Image__desc, names::kColorImage, dds::QosSpec{true, false, 1}),
+        depth_rel(pp, sensor_msgs_msg_dds__Image__desc, names::kDepthImage, dds::QosSpec{true, false, 1}),
+        instances_rel(pp, okrobot_sim_msg_dds__InstanceImage__desc, names::kSimInstances, dds::QosSpec{true, false, 1}),
         to_navigation(pp, std_srvs_srv_dds__Trigger_Request__desc, std_srvs_srv_dds__Trigger_Response__desc,
                       names::kSwitchToNavigation),
         to_position(pp, std_srvs_srv_dds__Trigger_Request__desc, std_srvs_srv_dds__Trigger_Response__desc,
@@ -587,9 +596,8 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
   auto& impl = *impl_;
   const auto epoch = impl.link_epoch.load();
   // Discard what is cached: the frame must be taken after this call.
-  impl.color.takeEach([](const auto&, const auto&) {});
-  impl.depth.takeEach([](const auto&, const auto&) {});
-  impl.instances.takeEach([](const auto&, const auto&) {});
+  for (auto* r : {&impl.color, &impl.depth, &impl.color_rel, &impl.depth_rel}) r->takeEach([](const auto&, const auto&) {});
+  for (auto* r : {&impl.instances, &impl.instances_rel}) r->takeEach([](const auto&, const auto&) {});
   const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
   std::optional<Image> color, depth, inst;
   std::optional<std::array<double, 4>> K;
@@ -597,30 +605,35 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
   for (;;) {
     impl.throwIfLost(epoch, "camera frame");
     if (Clock::now() > deadline) throw Error(Code::timeout, "no head-camera frame within " + std::to_string(timeout_s) + " s");
-    impl.color.takeEach([&](const sensor_msgs_msg_dds__Image_& img, const dds_sample_info_t&) { color = copyImage(img); });
-    impl.depth.takeEach([&](const sensor_msgs_msg_dds__Image_& img, const dds_sample_info_t&) { depth = copyImage(img); });
-    impl.instances.takeEach([&](const okrobot_sim_msg_dds__InstanceImage_& msg, const dds_sample_info_t&) {
-      inst = copyImage(msg.image);
-      for (std::uint32_t i = 0; i < msg.labels._length; ++i)
-        inst->labels.emplace_back(msg.labels._buffer[i].id, msg.labels._buffer[i].label ? msg.labels._buffer[i].label : "");
-    });
+    // Newest of the two readers; the pair check below needs equal stamps anyway.
+    auto keepNewest = [](std::optional<Image>& slot, Image img) {
+      if (!slot || img.stamp >= slot->stamp) slot = std::move(img);
+    };
+    for (auto* r : {&impl.color, &impl.color_rel})
+      r->takeEach([&](const sensor_msgs_msg_dds__Image_& img, const dds_sample_info_t&) { keepNewest(color, copyImage(img)); });
+    for (auto* r : {&impl.depth, &impl.depth_rel})
+      r->takeEach([&](const sensor_msgs_msg_dds__Image_& img, const dds_sample_info_t&) { keepNewest(depth, copyImage(img)); });
+    auto takeInstances = [&] {
+      for (auto* r : {&impl.instances, &impl.instances_rel})
+        r->takeEach([&](const okrobot_sim_msg_dds__InstanceImage_& msg, const dds_sample_info_t&) {
+          Image img = copyImage(msg.image);
+          for (std::uint32_t i = 0; i < msg.labels._length; ++i)
+            img.labels.emplace_back(msg.labels._buffer[i].id, msg.labels._buffer[i].label ? msg.labels._buffer[i].label : "");
+          keepNewest(inst, std::move(img));
+        });
+    };
+    takeInstances();
     impl.color_info.takeEach([&](const sensor_msgs_msg_dds__CameraInfo_& info, const dds_sample_info_t&) {
       K = std::array<double, 4>{info.k[0], info.k[4], info.k[2], info.k[5]};
     });
     if (color && depth && K && std::abs(color->stamp - depth->stamp) < 0.05 && color->width == depth->width &&
         color->height == depth->height) {
       // The simulator publishes the instance image with the colour stamp; give it a moment.
-      if (!inst) {
-        const auto grace = Clock::now() + std::chrono::milliseconds(30);
-        while (!inst && Clock::now() < grace) {
-          impl.instances.takeEach([&](const okrobot_sim_msg_dds__InstanceImage_& msg, const dds_sample_info_t&) {
-            inst = copyImage(msg.image);
-            for (std::uint32_t i = 0; i < msg.labels._length; ++i)
-              inst->labels.emplace_back(msg.labels._buffer[i].id,
-                                        msg.labels._buffer[i].label ? msg.labels._buffer[i].label : "");
-          });
-          if (!inst) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-        }
+      const bool sim_instances = impl.instances.matched() + impl.instances_rel.matched() > 0;
+      const auto grace = Clock::now() + std::chrono::milliseconds(sim_instances ? 100 : 0);
+      while (sim_instances && (!inst || std::abs(inst->stamp - color->stamp) > 1e-3) && Clock::now() < grace) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        takeInstances();
       }
       break;
     }
