@@ -18,6 +18,7 @@ RUN apt-get update \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/bin/okrobot /usr/local/bin/okrobot
 COPY config /etc/okrobot
+COPY config/stretch.urdf /usr/share/okrobot/stretch.urdf
 COPY web /usr/share/okrobot/web
 VOLUME /data
 EXPOSE 8080
