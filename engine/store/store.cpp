@@ -160,6 +160,29 @@ constexpr const char* kJobCols =
 
 std::string sql(const std::string& a, const char* cols, const std::string& b) { return a + cols + b; }
 
+// The same three statements for every entity table: one row by id, all rows newest first, delete by id.
+template <class Row>
+std::optional<Row> selectById(sqlite3* db, const char* table, const char* cols, Row (*read)(const Stmt&),
+                              const std::string& id) {
+  Stmt s(db, sql("SELECT ", cols, std::string(" FROM ") + table + " WHERE id = ?").c_str());
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return read(s);
+}
+
+template <class Row>
+std::vector<Row> selectNewestFirst(sqlite3* db, const char* table, const char* cols, Row (*read)(const Stmt&)) {
+  Stmt s(db, sql("SELECT ", cols, std::string(" FROM ") + table + " ORDER BY created DESC, id DESC").c_str());
+  std::vector<Row> rows;
+  while (s.step()) rows.push_back(read(s));
+  return rows;
+}
+
+bool deleteById(sqlite3* db, const char* table, const std::string& id) {
+  Stmt(db, (std::string("DELETE FROM ") + table + " WHERE id = ?").c_str()).bind(1, id).run();
+  return sqlite3_changes(db) > 0;
+}
+
 }  // namespace
 
 double nowSeconds() {
@@ -290,10 +313,7 @@ void Store::insertUpload(const UploadRow& u) {
 
 std::optional<UploadRow> Store::upload(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt s(db_, sql("SELECT ", kUploadCols, " FROM uploads WHERE id = ?").c_str());
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return readUpload(s);
+  return selectById(db_, "uploads", kUploadCols, readUpload, id);
 }
 
 void Store::setUploadOffset(const std::string& id, std::uint64_t offset, double updated) {
@@ -309,7 +329,7 @@ void Store::setUploadScan(const std::string& id, const std::string& scan_id) {
 
 void Store::deleteUpload(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt(db_, "DELETE FROM uploads WHERE id = ?").bind(1, id).run();
+  deleteById(db_, "uploads", id);
 }
 
 std::vector<UploadRow> Store::staleUploads(double before) {
@@ -337,24 +357,17 @@ void Store::updateScanState(const std::string& id, const std::string& state, con
 
 std::optional<ScanRow> Store::scan(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt s(db_, sql("SELECT ", kScanCols, " FROM scans WHERE id = ?").c_str());
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return readScan(s);
+  return selectById(db_, "scans", kScanCols, readScan, id);
 }
 
 std::vector<ScanRow> Store::scans() {
   std::lock_guard lock(mutex_);
-  Stmt s(db_, sql("SELECT ", kScanCols, " FROM scans ORDER BY created DESC, id DESC").c_str());
-  std::vector<ScanRow> rows;
-  while (s.step()) rows.push_back(readScan(s));
-  return rows;
+  return selectNewestFirst(db_, "scans", kScanCols, readScan);
 }
 
 bool Store::deleteScan(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt(db_, "DELETE FROM scans WHERE id = ?").bind(1, id).run();
-  return sqlite3_changes(db_) > 0;
+  return deleteById(db_, "scans", id);
 }
 
 void Store::insertMap(const MapRow& m) {
@@ -373,24 +386,17 @@ void Store::updateMap(const MapRow& m) {
 
 std::optional<MapRow> Store::map(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt s(db_, sql("SELECT ", kMapCols, " FROM maps WHERE id = ?").c_str());
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return readMap(s);
+  return selectById(db_, "maps", kMapCols, readMap, id);
 }
 
 std::vector<MapRow> Store::maps() {
   std::lock_guard lock(mutex_);
-  Stmt s(db_, sql("SELECT ", kMapCols, " FROM maps ORDER BY created DESC, id DESC").c_str());
-  std::vector<MapRow> rows;
-  while (s.step()) rows.push_back(readMap(s));
-  return rows;
+  return selectNewestFirst(db_, "maps", kMapCols, readMap);
 }
 
 bool Store::deleteMap(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt(db_, "DELETE FROM maps WHERE id = ?").bind(1, id).run();
-  return sqlite3_changes(db_) > 0;
+  return deleteById(db_, "maps", id);
 }
 
 void Store::insertJob(const JobRow& j) {
@@ -412,10 +418,7 @@ void Store::updateJob(const JobRow& j) {
 
 std::optional<JobRow> Store::job(const std::string& id) {
   std::lock_guard lock(mutex_);
-  Stmt s(db_, sql("SELECT ", kJobCols, " FROM jobs WHERE id = ?").c_str());
-  s.bind(1, id);
-  if (!s.step()) return std::nullopt;
-  return readJob(s);
+  return selectById(db_, "jobs", kJobCols, readJob, id);
 }
 
 std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state, const std::string& page_token,
