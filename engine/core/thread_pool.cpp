@@ -74,16 +74,18 @@ void ThreadPool::parallelFor(std::size_t n, const std::function<void(std::size_t
     std::atomic<std::size_t> done{0};
     std::mutex m;
     std::condition_variable cv;
+    std::atomic<bool> failed{false};  // read without the lock; `error` only under it
     std::exception_ptr error;
   };
   auto shared = std::make_shared<Shared>();
   auto drain = [shared, n, &fn] {
     for (std::size_t i; (i = shared->next.fetch_add(1)) < n;) {
       try {
-        if (!shared->error) fn(i);
+        if (!shared->failed.load()) fn(i);
       } catch (...) {
         std::lock_guard lock(shared->m);
         if (!shared->error) shared->error = std::current_exception();
+        shared->failed = true;
       }
       if (shared->done.fetch_add(1) + 1 == n) {
         std::lock_guard lock(shared->m);
