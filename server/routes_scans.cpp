@@ -240,10 +240,12 @@ nlohmann::json uploadJson(const store::UploadRow& row) {
           {"scan_id", row.scan_id.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.scan_id)}};
 }
 
-Response tusResponse(int status) {
-  Response r = Response::empty(status);
-  r.header("Tus-Resumable", kTusVersion);
-  return r;
+Response tusResponse(int status) { return Response::empty(status); }
+
+/// Every tus route answers with Tus-Resumable, its errors included (tus 1.0 core).
+void addTusRoute(Router& router, Route route) {
+  route.response_headers.emplace_back("Tus-Resumable", kTusVersion);
+  router.add(std::move(route));
 }
 
 void requireTus(const Request& request) {
@@ -422,7 +424,7 @@ void addScanRoutes(Server& server) {
   };
   expire();
 
-  router.add({.method = "OPTIONS", .pattern = "/api/v1/uploads", .handler = [&server](Request&, Reply reply) {
+  addTusRoute(router, {.method = "OPTIONS", .pattern = "/api/v1/uploads", .handler = [&server](Request&, Reply reply) {
                 Response r = tusResponse(204);
                 r.header("Tus-Version", kTusVersion);
                 r.header("Tus-Extension", "creation,termination");
@@ -430,7 +432,7 @@ void addScanRoutes(Server& server) {
                 reply(std::move(r));
               }});
 
-  router.add({.method = "POST", .pattern = "/api/v1/uploads", .handler = [&server, library, expire](Request& request, Reply reply) {
+  addTusRoute(router, {.method = "POST", .pattern = "/api/v1/uploads", .handler = [&server, library, expire](Request& request, Reply reply) {
                 requireTus(request);
                 if (!request.header("upload-defer-length").empty())
                   throw Error(Code::invalid_argument, "Upload-Defer-Length is not supported: send Upload-Length",
@@ -475,7 +477,7 @@ void addScanRoutes(Server& server) {
     return *row;
   };
 
-  router.add({.method = "HEAD", .pattern = "/api/v1/uploads/{id}", .handler = [currentUpload](Request& request, Reply reply) {
+  addTusRoute(router, {.method = "HEAD", .pattern = "/api/v1/uploads/{id}", .handler = [currentUpload](Request& request, Reply reply) {
                 const auto row = currentUpload(request.params.at("id"));
                 Response r = tusResponse(200);
                 r.header("Upload-Offset", std::to_string(row.offset));
@@ -485,11 +487,11 @@ void addScanRoutes(Server& server) {
                 reply(std::move(r));
               }});
 
-  router.add({.method = "GET", .pattern = "/api/v1/uploads/{id}", .handler = [currentUpload](Request& request, Reply reply) {
+  addTusRoute(router, {.method = "GET", .pattern = "/api/v1/uploads/{id}", .handler = [currentUpload](Request& request, Reply reply) {
                 reply(Response::json(uploadJson(currentUpload(request.params.at("id")))));
               }});
 
-  router.add({.method = "PATCH", .pattern = "/api/v1/uploads/{id}",
+  addTusRoute(router, {.method = "PATCH", .pattern = "/api/v1/uploads/{id}",
               .sink = [library, currentUpload](Request& request) -> std::unique_ptr<BodySink> {
                 requireTus(request);
                 if (request.header("content-type") != "application/offset+octet-stream")
@@ -511,7 +513,7 @@ void addScanRoutes(Server& server) {
                 return std::make_unique<TusPatchSink>(library, row);
               }});
 
-  router.add({.method = "DELETE", .pattern = "/api/v1/uploads/{id}", .handler = [&server](Request& request, Reply reply) {
+  addTusRoute(router, {.method = "DELETE", .pattern = "/api/v1/uploads/{id}", .handler = [&server](Request& request, Reply reply) {
                 requireTus(request);
                 const auto row = server.store().upload(request.params.at("id"));
                 if (!row) throw Error(Code::not_found, "no upload '" + request.params.at("id") + "'", "id");

@@ -19,6 +19,8 @@ struct Route {
   SinkFactory sink{};               ///< for streaming-body routes (handler unused)
   std::uint64_t max_body_bytes = 0; ///< 0 = server.max_body_bytes (ignored for streaming routes)
   bool public_route = false;        ///< true: no auth (healthz, static files)
+  /// Headers added to every response of this route, errors included (e.g. tus's Tus-Resumable).
+  std::vector<std::pair<std::string, std::string>> response_headers{};
 };
 
 struct RouteMatch {

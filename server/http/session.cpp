@@ -582,6 +582,8 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
       res.set(http::field::server, "okrobot");
       res.set("X-Request-Id", request_.request_id.empty() ? store::newId("req") : request_.request_id);
       if (!response.content_type.empty()) res.set(http::field::content_type, response.content_type);
+      if (route_)
+        for (const auto& [name, value] : route_->response_headers) res.set(name, value);
       for (const auto& [name, value] : response.headers) res.set(name, value);
       res.keep_alive(keep_alive_ && !shutting_down_);
     };

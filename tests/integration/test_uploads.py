@@ -116,6 +116,7 @@ class UploadTest(unittest.TestCase):
         r = patch(self.server, location, 10, b"x" * 10)
         self.assertEqual(r.status, 409, r)
         self.assertEqual(r.json()["field"], "Upload-Offset")
+        self.assertEqual(r.headers["tus-resumable"], "1.0.0", "tus errors carry Tus-Resumable too")
         r = self.server.request("PATCH", location, body=b"x", headers={"Upload-Offset": "0",
                                 "Content-Type": "application/offset+octet-stream"})
         self.assertEqual(r.status, 412, r)
