@@ -30,7 +30,9 @@ file(GLOB integration_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integr
 foreach(script ${integration_tests})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME integration.${name} COMMAND /usr/bin/python3 ${script})
-  set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT 600
+  # RUN_SERIAL: they start servers and simulators that load both cores; overlapping them starves
+  # the simulator's camera (seen in CI) and measures nothing useful.
+  set_tests_properties(integration.${name} PROPERTIES LABELS integration TIMEOUT 600 RUN_SERIAL TRUE
     ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SHARED_DIR=${OKROBOT_SHARED_DIR}")
 endforeach()
 

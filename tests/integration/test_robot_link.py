@@ -1,7 +1,7 @@
 """The robot link end to end on loopback DDS: `okrobot sim` as the robot and, where it is wired,
 `okrobot serve` with robot.link=dds as the client (GET /api/v1/robot, POST /api/v1/robot/stop).
-The DdsLink half of the issue's "Done when" (drive, action, camera, link loss, reconnect) is also
-exercised without HTTP by the gtest SimLink.* in okrobot_unit_robot, which this test runs."""
+The DdsLink half of the issue's "Done when" (drive, action, camera, link loss, reconnect) is
+exercised without HTTP by the gtest SimLink.* in okrobot_unit_robot (run by ctest on its own)."""
 
 import os
 import signal
@@ -91,19 +91,6 @@ class SimCli(unittest.TestCase):
         r = subprocess.run([harness.BINARY, "sim", "--seed", "1", "--domain", str(unique_domain(12)),
                             "--start", "-100,-100,0", "--duration", "1"], capture_output=True, env=dds_env())
         self.assertEqual(r.returncode, 2, r.stderr)
-
-
-@unittest.skipUnless(os.path.exists(harness.BINARY), "okrobot binary not built")
-class LinkThroughDdsLink(unittest.TestCase):
-    """The DdsLink end-to-end gtest (spawns `okrobot sim` itself)."""
-
-    def test_gtest_sim_link(self):
-        unit = os.path.join(os.path.dirname(harness.BINARY), "okrobot_unit_robot")
-        if not os.path.exists(unit):
-            self.skipTest("okrobot_unit_robot not built")
-        r = subprocess.run([unit, "--gtest_filter=SimLink.*"], capture_output=True, env=dds_env(), timeout=300)
-        sys.stderr.write(r.stdout.decode()[-2000:])
-        self.assertEqual(r.returncode, 0, r.stdout.decode()[-4000:])
 
 
 @unittest.skipUnless(os.path.exists(harness.BINARY), "okrobot binary not built")
