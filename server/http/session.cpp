@@ -528,9 +528,7 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
   // An early answer (error before the body was read): the body is not consumed, so the
   // connection cannot be reused.
   void discardThen(Response response) {
-    const auto& header = header_parser_->get();
     const bool has_body = header_parser_->content_length().value_or(0) > 0 || header_parser_->chunked();
-    (void)header;
     if (has_body) keep_alive_ = false;
     send(std::move(response));
   }
