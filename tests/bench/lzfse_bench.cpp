@@ -100,37 +100,37 @@ void BM_Decode(benchmark::State& state) {
 }
 
 // Reference-encoded streams from the shared corpus (what Apple's encoder writes), if present.
-void BM_DecodeVector(benchmark::State& state) {
-  const char* names[] = {"snappy/alice29.txt.lzfse", "snappy/html_x_4.lzfse", "snappy/fireworks.jpeg.lzfse",
-                         "synth/word08.lzfse"};
-  const fs::path p = fs::path(OKROBOT_SHARED_DIR) / "testdata" / "lzfse" / names[state.range(0)];
+const char* const kVectorNames[] = {"snappy/alice29.txt.lzfse", "snappy/html_x_4.lzfse",
+                                    "snappy/fireworks.jpeg.lzfse", "synth/word08.lzfse"};
+
+/// The stream `state.range(0)` and its decoded bytes; false (and the benchmark skipped) when absent.
+bool loadVector(benchmark::State& state, Bytes& packed, Bytes& ref) {
+  const fs::path p = fs::path(OKROBOT_SHARED_DIR) / "testdata" / "lzfse" / kVectorNames[state.range(0)];
   std::ifstream f(p, std::ios::binary);
   if (!f) {
     state.SkipWithError("test vectors absent");
-    return;
+    return false;
   }
-  const Bytes packed((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  const Bytes ref = okrobot::scan::lzfseDecodeToVector(packed, 64 << 20);
+  packed.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  ref = okrobot::scan::lzfseDecodeToVector(packed, 64 << 20);
+  state.SetLabel(kVectorNames[state.range(0)]);
+  return true;
+}
+
+void BM_DecodeVector(benchmark::State& state) {
+  Bytes packed, ref;
+  if (!loadVector(state, packed, ref)) return;
   Bytes out(ref.size());
   for (auto _ : state) {
     benchmark::DoNotOptimize(okrobot::scan::lzfseDecode(packed, out));
     benchmark::ClobberMemory();
   }
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * static_cast<std::int64_t>(ref.size()));
-  state.SetLabel(names[state.range(0)]);
 }
 
 void BM_MemcpyVector(benchmark::State& state) {
-  const char* names[] = {"snappy/alice29.txt.lzfse", "snappy/html_x_4.lzfse", "snappy/fireworks.jpeg.lzfse",
-                         "synth/word08.lzfse"};
-  const fs::path p = fs::path(OKROBOT_SHARED_DIR) / "testdata" / "lzfse" / names[state.range(0)];
-  std::ifstream f(p, std::ios::binary);
-  if (!f) {
-    state.SkipWithError("test vectors absent");
-    return;
-  }
-  const Bytes packed((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  const Bytes ref = okrobot::scan::lzfseDecodeToVector(packed, 64 << 20);
+  Bytes packed, ref;
+  if (!loadVector(state, packed, ref)) return;
   Bytes out(ref.size());
   for (auto _ : state) {
     std::memcpy(out.data(), ref.data(), ref.size());
@@ -138,7 +138,6 @@ void BM_MemcpyVector(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * static_cast<std::int64_t>(ref.size()));
-  state.SetLabel(names[state.range(0)]);
 }
 
 void BM_Encode(benchmark::State& state) {
