@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "engine/core/error.h"
+#include "engine/core/json_io.h"
 #include "engine/store/store.h"
 
 namespace okrobot::server {
@@ -13,7 +14,7 @@ bool ephemeral(const std::string& topic) { return topic == "robot" || topic.rfin
 
 EventHub::EventHub(store::Store* store, int ring_size) : store_(store), ring_size_(static_cast<std::size_t>(ring_size)) {
   if (store_)
-    for (const auto& [topic, seq] : store_->lastSeqs()) topics_[topic].seq = seq;
+    for (const auto& [topic, seq] : store_->lastSeqs()) topics_[topic].seq = topics_[topic].delivered = seq;
 }
 
 bool EventHub::validTopic(const std::string& topic) {
@@ -27,8 +28,8 @@ bool EventHub::validTopic(const std::string& topic) {
 
 Message EventHub::frame(const std::string& topic, std::int64_t seq, double time, const std::string& data_json) {
   // Assembled by hand so stored payload text is sent byte for byte.
-  std::string text = R"({"op":"event","topic":)" + nlohmann::json(topic).dump() + ",\"seq\":" + std::to_string(seq) +
-                     ",\"time\":" + nlohmann::json(time).dump() + ",\"data\":" + data_json + "}";
+  std::string text = R"({"op":"event","topic":)" + dumpJson(topic) + ",\"seq\":" + std::to_string(seq) +
+                     ",\"time\":" + dumpJson(time) + ",\"data\":" + data_json + "}";
   return std::make_shared<const std::string>(std::move(text));
 }
 
@@ -44,62 +45,115 @@ bool EventHub::matches(const std::set<std::string>& patterns, const std::string&
 
 std::int64_t EventHub::publish(const std::string& topic, const nlohmann::json& data) {
   const double time = store::nowSeconds();
-  const std::string data_json = data.dump();
-  std::lock_guard lock(mutex_);
-  auto& state = topics_[topic];
-  const std::int64_t seq = ++state.seq;
-  if (store_ && !ephemeral(topic)) {
+  std::string data_json = dumpJson(data);
+  std::int64_t seq = 0;
+  {
+    std::lock_guard lock(mutex_);
+    seq = ++topics_[topic].seq;
+    pending_.push_back({topic, seq, time, std::move(data_json)});
+  }
+  flush();
+  return seq;
+}
+
+void EventHub::flush() {
+  std::lock_guard flushing(flush_mutex_);
+  std::vector<Pending> batch;
+  {
+    std::lock_guard lock(mutex_);
+    batch.swap(pending_);
+  }
+  if (batch.empty()) return;  // another publisher's flush took ours
+  if (store_) {
+    std::vector<store::EventRow> rows;
+    for (const auto& p : batch)
+      if (!ephemeral(p.topic)) rows.push_back({p.topic, p.seq, p.time, p.data_json});
     try {
-      store_->appendEvent({topic, seq, time, data_json});
-      if (++published_since_trim_ >= 1000) {
+      store_->appendEvents(rows);
+      published_since_trim_ += static_cast<std::int64_t>(rows.size());
+      if (published_since_trim_ >= 1000) {
         store_->trimEvents(static_cast<int>(ring_size_) * 10);
         published_since_trim_ = 0;
       }
     } catch (const Error& e) {
-      spdlog::warn("event {}#{} not persisted: {}", topic, seq, e.what());
+      spdlog::warn("{} events not persisted: {}", rows.size(), e.what());
     }
   }
-  auto message = frame(topic, seq, time, data_json);
-  state.ring.emplace_back(seq, message);
-  while (state.ring.size() > ring_size_) state.ring.pop_front();
-  for (auto it = subscriptions_.begin(); it != subscriptions_.end();) {
-    auto subscriber = it->second.subscriber.lock();
-    if (!subscriber) {
-      it = subscriptions_.erase(it);
-      continue;
+  std::vector<std::pair<std::shared_ptr<EventSubscriber>, Message>> deliveries;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& p : batch) {
+      auto message = frame(p.topic, p.seq, p.time, p.data_json);
+      auto& state = topics_[p.topic];
+      state.delivered = p.seq;
+      state.ring.emplace_back(p.seq, message);
+      while (state.ring.size() > ring_size_) state.ring.pop_front();
+      for (auto it = subscriptions_.begin(); it != subscriptions_.end();) {
+        auto subscriber = it->second.subscriber.lock();
+        if (!subscriber) {
+          it = subscriptions_.erase(it);
+          continue;
+        }
+        if (matches(it->second.topics, p.topic)) deliveries.emplace_back(std::move(subscriber), message);
+        ++it;
+      }
     }
-    if (matches(it->second.topics, topic)) subscriber->deliver(message);
-    ++it;
   }
-  return seq;
+  // Outside the hub lock; still under the flush lock, so batches arrive in seq order.
+  for (const auto& [subscriber, message] : deliveries) subscriber->deliver(message);
 }
 
 std::map<std::string, std::int64_t> EventHub::subscribe(const std::shared_ptr<EventSubscriber>& subscriber,
                                                         const std::vector<std::string>& topics,
                                                         const std::map<std::string, std::int64_t>& since) {
   std::map<std::string, std::int64_t> current;
-  std::lock_guard lock(mutex_);
-  auto& subscription = subscriptions_[subscriber.get()];
-  subscription.subscriber = subscriber;
-  for (const auto& topic : topics) {
-    subscription.topics.insert(topic);
-    const auto& state = topics_[topic];
-    current[topic] = state.seq;
-    const auto from = since.find(topic);
-    if (from == since.end() || from->second >= state.seq) continue;
-    std::int64_t after = from->second;
-    // Older than the ring: replay from the store first (persisted topics only).
-    const std::int64_t ring_first = state.ring.empty() ? state.seq + 1 : state.ring.front().first;
-    if (after + 1 < ring_first && store_ && !ephemeral(topic)) {
-      for (const auto& row : store_->eventsAfter(topic, after, static_cast<int>(ring_first - after - 1))) {
-        subscriber->deliver(frame(row.topic, row.seq, row.time, row.data_json));
-        after = row.seq;
+  // Old events the ring no longer has are read from the store without the lock, then the ring is
+  // consulted again under it; repeat while the ring moved past what was read (rare: a burst of
+  // more than ring_size events during the read).
+  std::map<std::string, std::vector<store::EventRow>> from_store;
+  for (int attempt = 0;; ++attempt) {
+    std::map<std::string, std::pair<std::int64_t, std::int64_t>> to_read;  // topic -> (after, before)
+    {
+      std::lock_guard lock(mutex_);
+      for (const auto& topic : topics) {
+        const auto from = since.find(topic);
+        const auto it = topics_.find(topic);
+        if (from == since.end() || it == topics_.end() || ephemeral(topic) || !store_) continue;
+        const Topic& state = it->second;
+        std::int64_t after = from->second;
+        const auto& read = from_store[topic];
+        if (!read.empty()) after = std::max(after, read.back().seq);
+        const std::int64_t ring_first = state.ring.empty() ? state.delivered + 1 : state.ring.front().first;
+        if (after + 1 < ring_first) to_read[topic] = {after, ring_first};
+      }
+      if (to_read.empty() || attempt >= 8) {
+        auto& subscription = subscriptions_[subscriber.get()];
+        subscription.subscriber = subscriber;
+        for (const auto& topic : topics) {
+          subscription.topics.insert(topic);
+          const auto it = topics_.find(topic);
+          const std::int64_t delivered = it == topics_.end() ? 0 : it->second.delivered;
+          current[topic] = delivered;
+          const auto from = since.find(topic);
+          if (from == since.end() || from->second >= delivered) continue;
+          std::int64_t after = from->second;
+          for (const auto& row : from_store[topic]) {
+            if (row.seq <= after) continue;
+            subscriber->deliver(frame(row.topic, row.seq, row.time, row.data_json));
+            after = row.seq;
+          }
+          for (const auto& [seq, message] : it->second.ring)
+            if (seq > after) subscriber->deliver(message);
+        }
+        return current;
       }
     }
-    for (const auto& [seq, message] : state.ring)
-      if (seq > after) subscriber->deliver(message);
+    for (const auto& [topic, range] : to_read) {
+      auto rows = store_->eventsAfter(topic, range.first, static_cast<int>(range.second - range.first - 1));
+      auto& read = from_store[topic];
+      read.insert(read.end(), rows.begin(), rows.end());
+    }
   }
-  return current;
 }
 
 void EventHub::unsubscribe(const std::shared_ptr<EventSubscriber>& subscriber, const std::vector<std::string>& topics) {
@@ -123,6 +177,17 @@ std::int64_t EventHub::lastSeq(const std::string& topic) const {
 std::size_t EventHub::subscriberCount() const {
   std::lock_guard lock(mutex_);
   return subscriptions_.size();
+}
+
+std::size_t EventHub::topicCount() const {
+  std::lock_guard lock(mutex_);
+  return topics_.size();
+}
+
+std::size_t EventHub::subscriptionCount(const EventSubscriber* subscriber) const {
+  std::lock_guard lock(mutex_);
+  const auto it = subscriptions_.find(subscriber);
+  return it == subscriptions_.end() ? 0 : it->second.topics.size();
 }
 
 }  // namespace okrobot::server

@@ -1,12 +1,15 @@
 // Jobs API. Listing and reading work on the store now; creating jobs arrives with the
 // pick-and-drop issue and answers not_implemented until then.
 #include "engine/core/error.h"
+#include "engine/core/json_io.h"
+#include "server/routes_common.h"
 #include "server/server.h"
 
 namespace okrobot::server {
 
 nlohmann::json jobJson(const store::JobRow& job) {
-  nlohmann::json plan = job.plan_json.empty() ? nlohmann::json::object() : nlohmann::json::parse(job.plan_json);
+  nlohmann::json plan = nlohmann::json::parse(job.plan_json, nullptr, false);
+  if (plan.is_discarded()) plan = nlohmann::json::object();
   return {{"id", job.id},          {"map_id", job.map_id},
           {"pick", job.pick},      {"place", job.place},
           {"state", job.state},    {"phase", job.phase},
@@ -24,17 +27,10 @@ void addJobRoutes(Server& server) {
                 const std::string state = request.queryOr("state", "");
                 if (std::find(kStates.begin(), kStates.end(), state) == kStates.end())
                   throw Error(Code::invalid_argument,
-                              "state '" + state + "' is not one of queued|executing|canceling|succeeded|failed|canceled",
+                              quoteInput(state) + " is not one of queued|executing|canceling|succeeded|failed|canceled",
                               "state");
-                int page_size = 50;
-                const std::string size_text = request.queryOr("page_size", "50");
-                try {
-                  page_size = std::stoi(size_text);
-                } catch (const std::exception&) {
-                  page_size = -1;
-                }
-                if (page_size < 1 || page_size > 500)
-                  throw Error(Code::invalid_argument, "page_size '" + size_text + "' must be 1..500", "page_size");
+                const int page_size =
+                    static_cast<int>(parseIntField(request.queryOr("page_size", "50"), "page_size", 1, 500));
                 auto [rows, next] = server.store().jobs(state, request.queryOr("page_token", ""), page_size);
                 nlohmann::json jobs = nlohmann::json::array();
                 for (const auto& row : rows) jobs.push_back(jobJson(row));
@@ -43,7 +39,7 @@ void addJobRoutes(Server& server) {
 
   router.add({.method = "GET", .pattern = "/api/v1/jobs/{id}", .handler = [&server](Request& request, Reply reply) {
                 const auto job = server.store().job(request.params.at("id"));
-                if (!job) throw Error(Code::not_found, "no job '" + request.params.at("id") + "'", "id");
+                if (!job) throw Error(Code::not_found, "no job " + quoteInput(request.params.at("id")), "id");
                 reply(Response::json(jobJson(*job)));
               }});
 
@@ -55,7 +51,7 @@ void addJobRoutes(Server& server) {
 
   router.add({.method = "POST", .pattern = "/api/v1/jobs/{id}/cancel", .handler = [&server](Request& request, Reply) {
                 if (!server.store().job(request.params.at("id")))
-                  throw Error(Code::not_found, "no job '" + request.params.at("id") + "'", "id");
+                  throw Error(Code::not_found, "no job " + quoteInput(request.params.at("id")), "id");
                 throw Error(Code::not_implemented, "job cancellation arrives with the jobs issue");
               }});
 }

@@ -62,6 +62,10 @@ void addRobotRoutes(Server& server) {
   router.add({.method = "POST", .pattern = "/api/v1/robot/stop", .handler = [&server, link, link_name](Request& request, Reply reply) {
                 // A service call with a timeout: run it off the I/O thread.
                 const std::string path = request.path;
+                // With no robot configured nothing can be stopped: say so (503, as openapi documents).
+                if (link_name == "none")
+                  throw Error(Code::unavailable, "no robot configured (robot.link: none): nothing to stop",
+                              "robot.link");
                 server.pool().post([link, reply, path, link_name] {
                   try {
                     link->stop();

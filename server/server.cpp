@@ -72,6 +72,7 @@ Server::Server(Config config) : config_(std::move(config)) {
   });
 
   addSystemRoutes(*this);
+  addEventRoutes(*this);
   addJobRoutes(*this);
   addScanRoutes(*this);
   addRobotRoutes(*this);
@@ -97,7 +98,7 @@ void Server::run() {
   const std::string url = "http://" + shown_host + ":" + std::to_string(port_.load());
   writeFileAtomically(fs::path(config_.data_dir) / "server.json",
                       nlohmann::json({{"url", url}, {"host", host}, {"port", port_.load()}, {"pid", ::getpid()}})
-                          .dump(2));
+                          .dump(2, ' ', false, nlohmann::json::error_handler_t::replace));
   std::printf("listening on %s\n", url.c_str());
   std::fflush(stdout);
   spdlog::info("okrobot serving {} (data {}, web {}, engine threads {})", url, config_.data_dir, web_root_,
@@ -132,9 +133,23 @@ void Server::run() {
   });
   stop_fn_ = [&] { net::post(ioc, shutdown); };
 
+  // The last line of defence: every session handler is already guarded, but should anything
+  // still escape into run(), log it and keep serving rather than exit.
+  auto serve = [&ioc] {
+    for (;;) {
+      try {
+        ioc.run();
+        return;
+      } catch (const std::exception& e) {
+        spdlog::error("I/O thread: unexpected exception, continuing: {}", e.what());
+      } catch (...) {
+        spdlog::error("I/O thread: unexpected non-standard exception, continuing");
+      }
+    }
+  };
   std::vector<std::thread> threads;
-  for (int i = 1; i < config_.server.io_threads; ++i) threads.emplace_back([&ioc] { ioc.run(); });
-  ioc.run();
+  for (int i = 1; i < config_.server.io_threads; ++i) threads.emplace_back(serve);
+  serve();
   for (auto& t : threads) t.join();
   stop_fn_ = nullptr;
   for (auto& hook : shutdown_hooks_) hook();

@@ -70,6 +70,9 @@ void addSystemRoutes(Server& server);
 void addEventRoutes(Server& server);
 void addJobRoutes(Server& server);
 void addScanRoutes(Server& server);
+class ScanLibrary;
+/// tus uploads and the plain POST /api/v1/scans (called by addScanRoutes with its library).
+void addUploadRoutes(Server& server, const std::shared_ptr<ScanLibrary>& library);
 void addRobotRoutes(Server& server);
 
 }  // namespace okrobot::server

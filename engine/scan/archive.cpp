@@ -6,6 +6,7 @@
 #include <mutex>
 
 #include "engine/core/error.h"
+#include "engine/core/json_io.h"
 #include "engine/scan/zip_names.h"
 
 namespace okrobot::scan {
@@ -64,7 +65,7 @@ class ZipArchive final : public Archive {
         if (!entry.name.empty() && entry.name.back() == '/') {  // directory entry
           if (const std::string why = unsafeZipNameReason(entry.name); !why.empty())
             throw Error(Code::corrupt_input,
-                        origin_ + ": zip entry '" + entry.name + "' " + why, entry.name);
+                        origin_ + ": zip entry " + quoteInput(entry.name, 80) + " " + why, entry.name);
           continue;
         }
         entries.push_back(std::move(entry));
@@ -99,7 +100,7 @@ class ZipArchive final : public Archive {
     zip_file_t* file = zip_fopen_index(zip, entry.index, 0);
     if (!file)
       throw Error(Code::corrupt_input,
-                  origin_ + ": cannot open zip entry '" + entry.name + "': " + zip_strerror(zip),
+                  origin_ + ": cannot open zip entry " + quoteInput(entry.name, 80) + ": " + zip_strerror(zip),
                   entry.name);
     std::vector<std::uint8_t> bytes(entry.size);
     std::uint64_t done = 0;
@@ -109,7 +110,7 @@ class ZipArchive final : public Archive {
         const std::string why = zip_error_strerror(zip_file_get_error(file));
         zip_fclose(file);
         throw Error(Code::corrupt_input,
-                    origin_ + ": zip entry '" + entry.name + "' is damaged: " + why, entry.name);
+                    origin_ + ": zip entry " + quoteInput(entry.name, 80) + " is damaged: " + why, entry.name);
       }
       if (n == 0) break;
       done += static_cast<std::uint64_t>(n);
@@ -121,12 +122,12 @@ class ZipArchive final : public Archive {
     zip_fclose(file);
     if (done != entry.size)
       throw Error(Code::corrupt_input,
-                  origin_ + ": zip entry '" + entry.name + "' is truncated (" +
+                  origin_ + ": zip entry " + quoteInput(entry.name, 80) + " is truncated (" +
                       std::to_string(done) + " of " + std::to_string(entry.size) + " bytes)",
                   entry.name);
     if (tail != 0)
       throw Error(Code::corrupt_input,
-                  origin_ + ": zip entry '" + entry.name + "' is damaged: " +
+                  origin_ + ": zip entry " + quoteInput(entry.name, 80) + " is damaged: " +
                       (tail < 0 ? tail_error : std::string("longer than declared")),
                   entry.name);
     return bytes;
@@ -206,10 +207,10 @@ void Archive::setEntries(std::vector<ArchiveEntry> entries, const ScanLimits& li
   for (std::size_t i = 0; i < entries.size(); ++i) {
     const ArchiveEntry& e = entries[i];
     if (const std::string why = unsafeZipNameReason(e.name); !why.empty())
-      throw Error(Code::corrupt_input, origin_ + ": entry name '" + e.name + "' " + why, e.name);
+      throw Error(Code::corrupt_input, origin_ + ": entry name " + quoteInput(e.name, 80) + " " + why, e.name);
     if (e.size > limits.max_entry_bytes)
       throw Error(Code::payload_too_large,
-                  origin_ + ": entry '" + e.name + "' declares " + std::to_string(e.size) +
+                  origin_ + ": entry " + quoteInput(e.name, 80) + " declares " + std::to_string(e.size) +
                       " uncompressed bytes, over the limit of " +
                       std::to_string(limits.max_entry_bytes),
                   e.name);
@@ -217,7 +218,7 @@ void Archive::setEntries(std::vector<ArchiveEntry> entries, const ScanLimits& li
         static_cast<double>(e.size) >
             limits.max_compression_ratio * static_cast<double>(std::max<std::uint64_t>(e.compressed_size, 1)))
       throw Error(Code::corrupt_input,
-                  origin_ + ": entry '" + e.name + "' would inflate " +
+                  origin_ + ": entry " + quoteInput(e.name, 80) + " would inflate " +
                       std::to_string(e.compressed_size) + " bytes to " + std::to_string(e.size) +
                       " (compression ratio over " +
                       std::to_string(static_cast<int>(limits.max_compression_ratio)) +
@@ -230,7 +231,7 @@ void Archive::setEntries(std::vector<ArchiveEntry> entries, const ScanLimits& li
                       " uncompressed bytes in all",
                   e.name);
     if (!by_name_.emplace(e.name, i).second)
-      throw Error(Code::corrupt_input, origin_ + ": entry '" + e.name + "' appears twice", e.name);
+      throw Error(Code::corrupt_input, origin_ + ": entry " + quoteInput(e.name, 80) + " appears twice", e.name);
   }
   entries_ = std::move(entries);
 }

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/core/error.h"
+#include "engine/core/json_io.h"
 
 namespace okrobot::scan {
 
@@ -38,7 +39,7 @@ class Checker {
     if (!j.is_number()) fail(key, "must be a positive integer, got " + typeOf(j));
     const double v = j.get<double>();
     if (!std::isfinite(v) || v != std::floor(v) || v < 1 || v > max_value)
-      fail(key, "must be an integer in 1.." + std::to_string(max_value) + ", got " + j.dump());
+      fail(key, "must be an integer in 1.." + std::to_string(max_value) + ", got " + quoteInput(dumpJson(j)));
     return static_cast<int>(v);
   }
 
@@ -75,12 +76,12 @@ class Checker {
 
 Record3dMetadata parseRecord3dMetadata(std::span<const std::uint8_t> bytes,
                                        const std::string& entry_name, int max_image_side) {
-  json root;
-  try {
-    root = json::parse(bytes.begin(), bytes.end());
-  } catch (const json::exception& e) {  // syntax errors, and numbers like 1e999 that overflow
-    throw Error(Code::corrupt_input, entry_name + " is not valid JSON: " + e.what(), entry_name);
-  }
+  // Bounded: Record3D's metadata is 2 levels deep; a value nested 200k levels must be refused while
+  // parsing, before anything recurses over it. Syntax errors, numbers like 1e999 that overflow and
+  // invalid UTF-8 are refused here too.
+  const json root = parseJsonBounded(
+      std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), entry_name,
+      {.max_bytes = bytes.size(), .max_depth = 16}, static_cast<int>(Code::corrupt_input));
   const Checker c(entry_name);
   if (!root.is_object())
     throw Error(Code::corrupt_input, entry_name + " must be a JSON object, got " + root.type_name(),
@@ -119,11 +120,11 @@ Record3dMetadata parseRecord3dMetadata(std::span<const std::uint8_t> bytes,
     m.has_timestamps = true;
   }
   m.fps = c.number(c.require(root, "fps"), "fps");
-  if (m.fps <= 0 || m.fps > 1000) c.fail("fps", "must be in (0, 1000], got " + root["fps"].dump());
+  if (m.fps <= 0 || m.fps > 1000) c.fail("fps", "must be in (0, 1000], got " + quoteInput(dumpJson(root["fps"])));
   if (root.contains("cameraType")) {
     const json& ct = root["cameraType"];
     if (!ct.is_number_integer() || (ct.get<int>() != 0 && ct.get<int>() != 1))
-      c.fail("cameraType", "must be 0 (FaceID) or 1 (LiDAR), got " + ct.dump());
+      c.fail("cameraType", "must be 0 (FaceID) or 1 (LiDAR), got " + quoteInput(dumpJson(ct)));
     m.camera_type = ct.get<int>();
   }
   return m;

@@ -48,6 +48,8 @@ bool parseFrameName(std::string_view name, std::string_view dir, std::string_vie
     return false;
   const std::string_view digits = name.substr(dir.size(), name.size() - dir.size() - ext.size());
   if (digits.size() > 1 && digits[0] == '0') return false;
+  // from_chars refuses what does not fit; callers also bound n by ScanLimits::max_frames, so
+  // count = n + 1 cannot wrap.
   const auto result = std::from_chars(digits.data(), digits.data() + digits.size(), n);
   return result.ec == std::errc() && result.ptr == digits.data() + digits.size();
 }
@@ -193,6 +195,8 @@ class Record3dScan final : public Scan {
     } else {
       inferDepthSizeFromFrame0(limits);
     }
+    checkPixels(info_.rgb_width, info_.rgb_height, limits.max_rgb_pixels, "RGB", meta_name, "w");
+    checkPixels(info_.depth_width, info_.depth_height, limits.max_depth_pixels, "depth", meta_name, "dw");
 
     const double sx = static_cast<double>(info_.depth_width) / info_.rgb_width;
     const double sy = static_cast<double>(info_.depth_height) / info_.rgb_height;
@@ -231,6 +235,16 @@ class Record3dScan final : public Scan {
   }
 
   const ScanInfo& info() const override { return info_; }
+
+  std::size_t memoryBytes() const override {
+    std::size_t bytes = sizeof(*this);
+    for (const ArchiveEntry& e : archive_->entries()) bytes += sizeof(ArchiveEntry) + e.name.capacity();
+    bytes += frames_.capacity() * sizeof(FrameEntries);
+    bytes += info_.K.capacity() * sizeof(Eigen::Matrix3d) + info_.timestamps.capacity() * sizeof(double) +
+             info_.T_world_camera.capacity() * sizeof(info_.T_world_camera[0]);
+    for (const auto& name : extras_) bytes += sizeof(name) + name.capacity();
+    return bytes;
+  }
 
   Frame frame(std::size_t n, const FrameParts& parts) const override {
     checkIndex(n);
@@ -272,6 +286,16 @@ class Record3dScan final : public Scan {
   }
 
  private:
+  void checkPixels(int width, int height, std::uint64_t max_pixels, const char* what, const std::string& entry,
+                   const std::string& key) const {
+    const std::uint64_t pixels = static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height);
+    if (pixels > max_pixels)
+      throw Error(Code::payload_too_large,
+                  entry + ": " + what + " images of " + std::to_string(width) + "x" + std::to_string(height) +
+                      " are " + std::to_string(pixels) + " pixels, over the limit of " + std::to_string(max_pixels),
+                  key);
+  }
+
   void checkIndex(std::size_t n) const {
     if (n >= frames_.size())
       throw Error(Code::invalid_argument,
@@ -307,11 +331,13 @@ class Record3dScan final : public Scan {
                       depth_dir + "N" + depth_ext +
                       " entries (a metadata-only file, e.g. one whose frames were removed)",
                   rgb_dir);
-    const std::size_t count = found.rbegin()->first + 1;
-    if (count > limits.max_frames)
+    const std::size_t last = found.rbegin()->first;
+    if (last >= limits.max_frames)
       throw Error(Code::payload_too_large,
-                  archive_->origin() + ": " + std::to_string(count) + " frames, over the limit of " +
-                      std::to_string(limits.max_frames));
+                  archive_->origin() + ": frame number " + std::to_string(last) + " is over the limit of " +
+                      std::to_string(limits.max_frames) + " frames",
+                  rgb_dir);
+    const std::size_t count = last + 1;
     const bool any_conf = std::any_of(found.begin(), found.end(),
                                       [](const auto& kv) { return kv.second.conf != nullptr; });
     frames_.resize(count);
@@ -342,7 +368,8 @@ class Record3dScan final : public Scan {
     }
     const std::uint64_t side = static_cast<std::uint64_t>(limits.max_image_side);
     const std::size_t cap =
-        static_cast<std::size_t>(std::min<std::uint64_t>(limits.max_entry_bytes, side * side * 4));
+        static_cast<std::size_t>(std::min<std::uint64_t>({limits.max_entry_bytes, side * side * 4,
+                                                           limits.max_depth_pixels * 4}));
     std::vector<std::uint8_t> raw;
     try {
       raw = lzfseDecodeToVector(archive_->read(e), cap);

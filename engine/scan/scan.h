@@ -29,6 +29,11 @@ struct ScanLimits {
   std::size_t max_entries = 1'000'000;              ///< ZIP entries or files in an export folder
   std::size_t max_frames = 500'000;                 ///< frames in one scan
   int max_image_side = 16384;                       ///< RGB / depth width or height, pixels
+  /// Decoded pixels per image: RGB (16.7 Mpx, 4096x4096; phones record 720x960 or 1440x1920)
+  /// and depth (1 Mpx; LiDAR depth is 192x256, FaceID 640x480), so one frame's memory is bounded
+  /// whatever the metadata declares.
+  std::uint64_t max_rgb_pixels = 4096ull * 4096;
+  std::uint64_t max_depth_pixels = 1024ull * 1024;
 };
 
 /// Where a scan came from.
@@ -81,6 +86,10 @@ class Scan {
 
   /// Bytes of one extra entry (a name from extraEntries(); else Error(Code::not_found)).
   virtual std::vector<std::uint8_t> readExtraEntry(const std::string& name) const = 0;
+
+  /// Approximate bytes this open reader keeps in memory (entry index, per-frame tables), for
+  /// caches that budget open readers.
+  virtual std::size_t memoryBytes() const = 0;
 };
 
 /// Open `path`, choosing the reader by content: a ZIP with `metadata` is a .r3d; a folder, or a ZIP,

@@ -2,10 +2,13 @@
 
 #include <algorithm>
 
+#include "engine/core/json_io.h"
+
 namespace okrobot::scan {
 
 std::string unsafeZipNameReason(std::string_view name) {
   if (name.empty()) return "is empty";
+  if (!validUtf8(name)) return "is not valid UTF-8";
   if (name.front() == '/') return "is an absolute path";
   if (name.size() >= 2 && name[1] == ':') return "starts with a drive letter";
   for (const char c : name) {

@@ -1,5 +1,8 @@
 #include "engine/store/store.h"
 
+#include <charconv>
+#include <cmath>
+
 #include <sqlite3.h>
 
 #include <chrono>
@@ -80,6 +83,11 @@ class Stmt {
   void run() {
     while (step()) {
     }
+  }
+  /// Ready the statement to run again with new bindings.
+  void reset() {
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
   }
   std::string text(int col) const {
     const auto* p = sqlite3_column_text(stmt_, col);
@@ -279,6 +287,23 @@ void Store::appendEvent(const EventRow& e) {
       .bind(1, e.topic).bind(2, e.seq).bind(3, e.time).bind(4, e.data_json).run();
 }
 
+void Store::appendEvents(const std::vector<EventRow>& events) {
+  if (events.empty()) return;
+  std::lock_guard lock(mutex_);
+  exec("BEGIN IMMEDIATE");
+  try {
+    Stmt s(db_, "INSERT OR REPLACE INTO events (topic, seq, time, data) VALUES (?, ?, ?, ?)");
+    for (const auto& e : events) {
+      s.bind(1, e.topic).bind(2, e.seq).bind(3, e.time).bind(4, e.data_json).run();
+      s.reset();
+    }
+    exec("COMMIT");
+  } catch (...) {
+    exec("ROLLBACK");
+    throw;
+  }
+}
+
 std::vector<EventRow> Store::eventsAfter(const std::string& topic, std::int64_t after, int limit) {
   std::lock_guard lock(mutex_);
   Stmt s(db_, "SELECT topic, seq, time, data FROM events WHERE topic = ? AND seq > ? ORDER BY seq LIMIT ?");
@@ -428,14 +453,16 @@ std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state
   std::string after_id;
   if (!page_token.empty()) {
     const auto slash = page_token.find('/');
-    try {
-      if (slash == std::string::npos) throw std::invalid_argument("no slash");
-      after_created = std::stod(page_token.substr(0, slash));
+    // Strict: the whole number must parse and be finite ("nan/x", "1e999/x", "5abc/x" are refused).
+    bool ok = slash != std::string::npos && slash > 0 && slash + 1 < page_token.size();
+    if (ok) {
+      const char* first = page_token.data();
+      const auto [end, ec] = std::from_chars(first, first + slash, after_created);
+      ok = ec == std::errc() && end == first + slash && std::isfinite(after_created);
       after_id = page_token.substr(slash + 1);
-    } catch (const std::exception&) {
-      throw Error(Code::invalid_argument, "page_token '" + page_token + "' is not a token this server issued",
-                  "page_token");
     }
+    if (!ok)
+      throw Error(Code::invalid_argument, "page_token is not a token this server issued", "page_token");
   } else {
     after_id = "\x7f";
   }

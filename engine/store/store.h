@@ -111,6 +111,8 @@ class Store {
 
   // Events (the hub's ring is backed by these rows).
   void appendEvent(const EventRow& event);
+  /// Append several events in one transaction (a burst costs one commit, not one per event).
+  void appendEvents(const std::vector<EventRow>& events);
   /// Events of `topic` with seq > `after`, oldest first, at most `limit`.
   std::vector<EventRow> eventsAfter(const std::string& topic, std::int64_t after, int limit);
   /// Highest seq stored for each topic (so seq continues after a restart).

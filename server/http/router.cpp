@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "engine/core/error.h"
+#include "engine/core/json_io.h"
 
 namespace okrobot::server {
 
@@ -95,15 +96,10 @@ std::string Request::queryOr(const std::string& name, const std::string& fallbac
 nlohmann::json Request::json() const {
   const std::string type = header("content-type");
   if (!type.empty() && type.find("json") == std::string::npos)
-    throw Error(Code::unsupported_media, "expected Content-Type application/json, got '" + type + "'",
+    throw Error(Code::unsupported_media, "expected Content-Type application/json, got " + quoteInput(type),
                 "Content-Type");
   if (body.empty()) throw Error(Code::invalid_argument, "request body must be a JSON object", "body");
-  nlohmann::json value;
-  try {
-    value = nlohmann::json::parse(body);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(Code::invalid_argument, std::string("body is not valid JSON: ") + e.what(), "body");
-  }
+  nlohmann::json value = parseJsonBounded(body, "body");
   if (!value.is_object()) throw Error(Code::invalid_argument, "request body must be a JSON object", "body");
   return value;
 }
@@ -111,7 +107,7 @@ nlohmann::json Request::json() const {
 Response Response::json(const nlohmann::json& value, int status) {
   Response r;
   r.status = status;
-  r.body = value.dump();
+  r.body = dumpJson(value);
   return r;
 }
 

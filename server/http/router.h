@@ -19,6 +19,9 @@ struct Route {
   SinkFactory sink{};               ///< for streaming-body routes (handler unused)
   std::uint64_t max_body_bytes = 0; ///< 0 = server.max_body_bytes (ignored for streaming routes)
   bool public_route = false;        ///< true: no auth (healthz, static files)
+  /// true: the WebSocket endpoint; an Upgrade request to this route becomes a WebSocket session
+  /// (`handler` then answers plain requests, e.g. 426 Upgrade Required).
+  bool websocket = false;
   /// Headers added to every response of this route, errors included (e.g. tus's Tus-Resumable).
   std::vector<std::pair<std::string, std::string>> response_headers{};
 };

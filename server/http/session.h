@@ -2,7 +2,9 @@
 /// Connection handling (Boost.Beast): Listener accepts -> HttpSession reads requests (header
 /// first, then the body as the route wants it: buffered with a limit, or streamed to a BodySink)
 /// -> on an Upgrade to /api/v1/events it hands the socket to a WsSession. One strand per
-/// connection; every read has a timeout; the number of open connections is capped.
+/// connection; every read has a timeout; the number of open connections (WebSockets included)
+/// is capped. Files: listener.cpp, http_session.cpp, ws_session.cpp; the transport-free request
+/// path is dispatch.h, the WebSocket protocol ws_protocol.h.
 
 #include <memory>
 #include <string>
@@ -32,8 +34,5 @@ class Listener {
  private:
   std::shared_ptr<Impl> impl_;
 };
-
-/// True when the Authorization header carries one of the configured tokens (constant-time).
-bool tokenAccepted(const Server& server, const std::string& authorization_header);
 
 }  // namespace okrobot::server

@@ -1,0 +1,49 @@
+#include "server/routes_common.h"
+
+#include <charconv>
+#include <limits>
+
+#include "engine/core/error.h"
+#include "engine/core/json_io.h"
+
+namespace okrobot::server {
+
+std::uint64_t parseUnsignedField(const std::string& text, const std::string& field) {
+  return static_cast<std::uint64_t>(parseIntField(text, field, 0, std::numeric_limits<std::int64_t>::max()));
+}
+
+std::int64_t parseIntField(const std::string& text, const std::string& field, std::int64_t min_value,
+                           std::int64_t max_value) {
+  const auto refuse = [&] {
+    return Error(Code::invalid_argument,
+                 field + " must be an integer in " + std::to_string(min_value) + ".." + std::to_string(max_value) +
+                     ", got " + quoteInput(text),
+                 field);
+  };
+  const bool negative = !text.empty() && text.front() == '-';
+  const std::string_view digits = std::string_view(text).substr(negative ? 1 : 0);
+  if (digits.empty() || digits.size() > 19 || digits.find_first_not_of("0123456789") != std::string_view::npos)
+    throw refuse();
+  std::int64_t value = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || end != text.data() + text.size() || value < min_value || value > max_value) throw refuse();
+  return value;
+}
+
+nlohmann::json scanJson(const store::ScanRow& row) {
+  // A row written by an older build (or damaged) must not make the listing fail: bad info is shown empty.
+  nlohmann::json info = nlohmann::json::parse(row.info_json, nullptr, false);
+  if (!info.is_object()) info = nlohmann::json::object();
+  info.erase("index_attempts");
+  nlohmann::json out = {{"id", row.id},       {"name", row.name},         {"state", row.state},
+                        {"size_bytes", row.size_bytes}, {"created", row.created}, {"updated", row.updated},
+                        {"error", row.error}};
+  for (const auto& [key, value] : info.items()) out[key] = value;
+  out["links"] = {{"self", "/api/v1/scans/" + row.id},
+                  {"thumbnail", "/api/v1/scans/" + row.id + "/thumbnail.jpg"},
+                  {"frame", "/api/v1/scans/" + row.id + "/frames/{n}.jpg"},
+                  {"depth", "/api/v1/scans/" + row.id + "/frames/{n}/depth.png"}};
+  return out;
+}
+
+}  // namespace okrobot::server
