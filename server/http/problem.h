@@ -1,5 +1,5 @@
 #pragma once
-/// RFC 9457 problem+json responses and the one mapping from engine error codes to HTTP status.
+/// RFC 9457 problem+json responses built from the engine code table (engine/core/error.h).
 
 #include <string>
 
@@ -8,8 +8,7 @@
 
 namespace okrobot::server {
 
-/// The HTTP status for an engine error code (the only such mapping in the project).
-int httpStatusFor(Code code);
+// httpStatusFor(Code) and titleFor(Code) live in engine/core/error.h (one code table).
 
 /// A problem+json response: type "https://okrobot.dev/problems/<code>", title, status, detail,
 /// instance (the request path), the offending `field` when known, and `request_id`.
