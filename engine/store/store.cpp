@@ -1,5 +1,6 @@
 #include "engine/store/store.h"
 
+#include <spdlog/spdlog.h>
 #include <sqlite3.h>
 
 #include <chrono>
@@ -183,6 +184,55 @@ bool deleteById(sqlite3* db, const char* table, const std::string& id) {
   return sqlite3_changes(db) > 0;
 }
 
+void execSql(sqlite3* db, const char* text) {
+  char* message = nullptr;
+  if (sqlite3_exec(db, text, nullptr, nullptr, &message) != SQLITE_OK) {
+    std::string why = message ? message : "unknown";
+    sqlite3_free(message);
+    throw Error(Code::io_error, "sqlite: " + why);
+  }
+}
+
+/// BEGIN IMMEDIATE .. COMMIT; rolls back when destroyed uncommitted (an exception unwound it).
+class Transaction {
+ public:
+  explicit Transaction(sqlite3* db) : db_(db) { execSql(db_, "BEGIN IMMEDIATE"); }
+  ~Transaction() {
+    if (done_) return;
+    try {
+      execSql(db_, "ROLLBACK");
+    } catch (const Error& e) {
+      spdlog::error("store: rollback failed: {}", e.what());
+    }
+  }
+  Transaction(const Transaction&) = delete;
+  Transaction& operator=(const Transaction&) = delete;
+  void commit() {
+    execSql(db_, "COMMIT");
+    done_ = true;
+  }
+
+ private:
+  sqlite3* db_;
+  bool done_ = false;
+};
+
+// Rows carry states as their stable names; refuse a name the enums do not know (a caller bug
+// that would otherwise be stored and served).
+void checkState(std::optional<ScanState> parsed, const std::string& name) {
+  if (!parsed) throw Error(Code::internal, "unknown scan state '" + name + "'", "state");
+}
+void checkState(std::optional<MapState> parsed, const std::string& name) {
+  if (!parsed) throw Error(Code::internal, "unknown map state '" + name + "'", "state");
+}
+void checkState(std::optional<JobState> parsed, const std::string& name) {
+  if (!parsed) throw Error(Code::internal, "unknown job state '" + name + "'", "state");
+}
+
+void overlay(const std::map<std::string, double>& pending, auto& row) {
+  if (const auto it = pending.find(row.id); it != pending.end()) row.progress = it->second;
+}
+
 }  // namespace
 
 double nowSeconds() {
@@ -221,17 +271,17 @@ Store::Store(const std::string& path, bool synchronous_full) {
 }
 
 Store::~Store() {
-  if (db_) sqlite3_close(db_);
+  if (!db_) return;
+  try {
+    std::lock_guard lock(mutex_);
+    flushProgressLocked();
+  } catch (const Error& e) {
+    spdlog::error("store: progress not saved at close: {}", e.what());
+  }
+  sqlite3_close(db_);
 }
 
-void Store::exec(const char* text) {
-  char* message = nullptr;
-  if (sqlite3_exec(db_, text, nullptr, nullptr, &message) != SQLITE_OK) {
-    std::string why = message ? message : "unknown";
-    sqlite3_free(message);
-    throw Error(Code::io_error, "sqlite: " + why);
-  }
-}
+void Store::exec(const char* text) { execSql(db_, text); }
 
 void Store::migrate() {
   std::lock_guard lock(mutex_);
@@ -268,7 +318,8 @@ bool Store::healthy() {
   try {
     Stmt s(db_, "SELECT 1");
     return s.step();
-  } catch (const Error&) {
+  } catch (const Error& e) {
+    spdlog::warn("store health check failed: {}", e.what());
     return false;
   }
 }
@@ -342,14 +393,21 @@ std::vector<UploadRow> Store::staleUploads(double before) {
 }
 
 void Store::insertScan(const ScanRow& r) {
+  checkState(parseScanState(r.state), r.state);
   std::lock_guard lock(mutex_);
   Stmt(db_, sql("INSERT INTO scans (", kScanCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
       .bind(1, r.id).bind(2, r.name).bind(3, r.path).bind(4, r.size_bytes).bind(5, r.state).bind(6, r.error)
       .bind(7, r.info_json).bind(8, r.created).bind(9, r.updated).run();
 }
 
+void Store::updateScanState(const std::string& id, ScanState state, const std::string& error,
+                            const std::string& info_json) {
+  updateScanState(id, std::string(toString(state)), error, info_json);
+}
+
 void Store::updateScanState(const std::string& id, const std::string& state, const std::string& error,
                             const std::string& info_json) {
+  checkState(parseScanState(state), state);
   std::lock_guard lock(mutex_);
   Stmt(db_, "UPDATE scans SET state = ?, error = ?, info = ?, updated = ? WHERE id = ?")
       .bind(1, state).bind(2, error).bind(3, info_json).bind(4, nowSeconds()).bind(5, id).run();
@@ -371,6 +429,7 @@ bool Store::deleteScan(const std::string& id) {
 }
 
 void Store::insertMap(const MapRow& m) {
+  checkState(parseMapState(m.state), m.state);
   std::lock_guard lock(mutex_);
   Stmt(db_, sql("INSERT INTO maps (", kMapCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
       .bind(1, m.id).bind(2, m.scan_id).bind(3, m.state).bind(4, m.progress).bind(5, m.options_json)
@@ -378,28 +437,41 @@ void Store::insertMap(const MapRow& m) {
 }
 
 void Store::updateMap(const MapRow& m) {
+  checkState(parseMapState(m.state), m.state);
   std::lock_guard lock(mutex_);
+  pending_map_progress_.erase(m.id);
   Stmt(db_, "UPDATE maps SET state = ?, progress = ?, result = ?, error = ?, updated = ? WHERE id = ?")
       .bind(1, m.state).bind(2, m.progress).bind(3, m.result_json).bind(4, m.error).bind(5, m.updated)
       .bind(6, m.id).run();
 }
 
+void Store::setMapProgress(const std::string& id, double progress) {
+  std::lock_guard lock(mutex_);
+  pending_map_progress_[id] = progress;
+}
+
 std::optional<MapRow> Store::map(const std::string& id) {
   std::lock_guard lock(mutex_);
-  return selectById(db_, "maps", kMapCols, readMap, id);
+  auto row = selectById(db_, "maps", kMapCols, readMap, id);
+  if (row) overlay(pending_map_progress_, *row);
+  return row;
 }
 
 std::vector<MapRow> Store::maps() {
   std::lock_guard lock(mutex_);
-  return selectNewestFirst(db_, "maps", kMapCols, readMap);
+  auto rows = selectNewestFirst(db_, "maps", kMapCols, readMap);
+  for (auto& row : rows) overlay(pending_map_progress_, row);
+  return rows;
 }
 
 bool Store::deleteMap(const std::string& id) {
   std::lock_guard lock(mutex_);
+  pending_map_progress_.erase(id);
   return deleteById(db_, "maps", id);
 }
 
 void Store::insertJob(const JobRow& j) {
+  checkState(parseJobState(j.state), j.state);
   std::lock_guard lock(mutex_);
   Stmt(db_, sql("INSERT INTO jobs (", kJobCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
       .bind(1, j.id).bind(2, j.map_id).bind(3, j.pick).bind(4, j.place).bind(5, j.state).bind(6, j.phase)
@@ -408,7 +480,9 @@ void Store::insertJob(const JobRow& j) {
 }
 
 void Store::updateJob(const JobRow& j) {
+  checkState(parseJobState(j.state), j.state);
   std::lock_guard lock(mutex_);
+  pending_job_progress_.erase(j.id);
   Stmt(db_,
        "UPDATE jobs SET state = ?, phase = ?, progress = ?, attempts = ?, error_code = ?, error_msg = ?, "
        "plan = ?, updated = ? WHERE id = ?")
@@ -416,9 +490,93 @@ void Store::updateJob(const JobRow& j) {
       .bind(6, j.error_msg).bind(7, j.plan_json).bind(8, j.updated).bind(9, j.id).run();
 }
 
+bool Store::updateJobIf(const std::string& id, JobState expected, const JobPatch& patch,
+                        const std::string& job_event_json, const EventRow* hub_event) {
+  std::lock_guard lock(mutex_);
+  std::optional<double> progress = patch.progress;
+  const auto pending = pending_job_progress_.find(id);
+  if (!progress && pending != pending_job_progress_.end()) progress = pending->second;
+
+  // Only the patched columns are set; binds follow the order the clauses are added in.
+  std::string set = "updated = ?";
+  if (patch.state) set += ", state = ?";
+  if (patch.phase) set += ", phase = ?";
+  if (progress) set += ", progress = ?";
+  if (patch.attempts) set += ", attempts = ?";
+  if (patch.error_code) set += ", error_code = ?";
+  if (patch.error_msg) set += ", error_msg = ?";
+  if (patch.plan_json) set += ", plan = ?";
+  const double now = nowSeconds();
+
+  Transaction tx(db_);
+  {
+    Stmt s(db_, ("UPDATE jobs SET " + set + " WHERE id = ? AND state = ?").c_str());
+    int i = 1;
+    s.bind(i++, now);
+    if (patch.state) s.bind(i++, std::string(toString(*patch.state)));
+    if (patch.phase) s.bind(i++, *patch.phase);
+    if (progress) s.bind(i++, *progress);
+    if (patch.attempts) s.bind(i++, *patch.attempts);
+    if (patch.error_code) s.bind(i++, *patch.error_code);
+    if (patch.error_msg) s.bind(i++, *patch.error_msg);
+    if (patch.plan_json) s.bind(i++, *patch.plan_json);
+    s.bind(i, id);
+    s.bind(i + 1, std::string(toString(expected)));
+    s.run();
+  }
+  if (sqlite3_changes(db_) == 0) return false;  // tx rolls back (nothing was written)
+  if (!job_event_json.empty()) {
+    Stmt(db_,
+         "INSERT INTO job_events (job_id, seq, time, data) "
+         "VALUES (?1, (SELECT COALESCE(MAX(seq), 0) + 1 FROM job_events WHERE job_id = ?1), ?2, ?3)")
+        .bind(1, id).bind(2, now).bind(3, job_event_json).run();
+  }
+  if (hub_event) {
+    Stmt(db_, "INSERT OR REPLACE INTO events (topic, seq, time, data) VALUES (?, ?, ?, ?)")
+        .bind(1, hub_event->topic).bind(2, hub_event->seq).bind(3, hub_event->time).bind(4, hub_event->data_json)
+        .run();
+  }
+  tx.commit();
+  if (pending != pending_job_progress_.end()) pending_job_progress_.erase(pending);
+  return true;
+}
+
+void Store::setJobProgress(const std::string& id, double progress) {
+  std::lock_guard lock(mutex_);
+  pending_job_progress_[id] = progress;
+}
+
+std::vector<JobEventRow> Store::jobEvents(const std::string& job_id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, "SELECT job_id, seq, time, data FROM job_events WHERE job_id = ? ORDER BY seq");
+  s.bind(1, job_id);
+  std::vector<JobEventRow> rows;
+  while (s.step()) rows.push_back({s.text(0), s.integer(1), s.real(2), s.text(3)});
+  return rows;
+}
+
+void Store::flushProgress() {
+  std::lock_guard lock(mutex_);
+  flushProgressLocked();
+}
+
+void Store::flushProgressLocked() {
+  if (pending_job_progress_.empty() && pending_map_progress_.empty()) return;
+  Transaction tx(db_);
+  for (const auto& [id, progress] : pending_job_progress_)
+    Stmt(db_, "UPDATE jobs SET progress = ? WHERE id = ?").bind(1, progress).bind(2, id).run();
+  for (const auto& [id, progress] : pending_map_progress_)
+    Stmt(db_, "UPDATE maps SET progress = ? WHERE id = ?").bind(1, progress).bind(2, id).run();
+  tx.commit();
+  pending_job_progress_.clear();
+  pending_map_progress_.clear();
+}
+
 std::optional<JobRow> Store::job(const std::string& id) {
   std::lock_guard lock(mutex_);
-  return selectById(db_, "jobs", kJobCols, readJob, id);
+  auto row = selectById(db_, "jobs", kJobCols, readJob, id);
+  if (row) overlay(pending_job_progress_, *row);
+  return row;
 }
 
 std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state, const std::string& page_token,
@@ -448,6 +606,7 @@ std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state
       .bind(6, page_size + 1);
   std::vector<JobRow> rows;
   while (s.step()) rows.push_back(readJob(s));
+  for (auto& row : rows) overlay(pending_job_progress_, row);
   std::string next;
   if (static_cast<int>(rows.size()) > page_size) {
     rows.pop_back();

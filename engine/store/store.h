@@ -1,16 +1,21 @@
 #pragma once
-/// Durable state: one SQLite file in WAL mode. Every write is committed before the call returns,
+/// Durable state: one SQLite file in WAL mode. Every write is committed before the call returns
+/// (progress ticks excepted: setJobProgress/setMapProgress stay in memory until the next state
+/// or phase change),
 /// so a kill -9 at any moment loses nothing acknowledged (synchronous=NORMAL); with
 /// `synchronous_full` each commit is also fsynced, surviving power loss at the cost of latency. Versioned
 /// migrations run at open. Values cross this interface as plain structs and JSON text; no
 /// SQLite types leak out. Thread-safe: one connection behind a mutex (calls are short).
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "engine/core/states.h"
 
 struct sqlite3;
 
@@ -43,7 +48,7 @@ struct ScanRow {
   std::string name;           ///< user-facing name (upload filename)
   std::string path;           ///< file on disk under <data>/scans/
   std::uint64_t size_bytes = 0;
-  std::string state;          ///< indexing|ready|invalid
+  std::string state;          ///< toString(ScanState): indexing|ready|invalid
   std::string error;          ///< reason when invalid
   std::string info_json;      ///< summary (frames, fps, sizes, ...) as JSON text
   double created = 0;
@@ -54,7 +59,7 @@ struct ScanRow {
 struct MapRow {
   std::string id;
   std::string scan_id;
-  std::string state;          ///< building|ready|failed|canceled
+  std::string state;          ///< toString(MapState): building|ready|failed|canceled
   double progress = 0;
   std::string options_json;
   std::string result_json;
@@ -69,7 +74,7 @@ struct JobRow {
   std::string map_id;
   std::string pick;
   std::string place;
-  std::string state;          ///< queued|executing|canceling|succeeded|failed|canceled
+  std::string state;          ///< toString(JobState): queued|executing|canceling|succeeded|failed|canceled
   std::string phase;
   double progress = 0;
   int attempts = 0;
@@ -78,6 +83,25 @@ struct JobRow {
   std::string plan_json;
   double created = 0;
   double updated = 0;
+};
+
+/// The fields of a job that one updateJobIf changes; unset fields keep their stored value.
+struct JobPatch {
+  std::optional<JobState> state;
+  std::optional<std::string> phase;
+  std::optional<double> progress;  ///< 0..1; unset: the last setJobProgress value, if any
+  std::optional<int> attempts;
+  std::optional<std::string> error_code;
+  std::optional<std::string> error_msg;
+  std::optional<std::string> plan_json;
+};
+
+/// One entry of a job's own history (the `job_events` table), seq 1, 2, ... per job.
+struct JobEventRow {
+  std::string job_id;
+  std::int64_t seq = 0;
+  double time = 0;  ///< unix seconds
+  std::string data_json;
 };
 
 /// A stored response for an Idempotency-Key.
@@ -129,22 +153,42 @@ class Store {
 
   // Scans.
   void insertScan(const ScanRow& scan);
+  /// `state` must be a ScanState name (Error(Code::internal) otherwise: a bug in the caller).
   void updateScanState(const std::string& id, const std::string& state, const std::string& error,
+                       const std::string& info_json);
+  void updateScanState(const std::string& id, ScanState state, const std::string& error,
                        const std::string& info_json);
   std::optional<ScanRow> scan(const std::string& id);
   std::vector<ScanRow> scans();
   bool deleteScan(const std::string& id);
 
-  // Maps.
+  // Maps. Rows' `state` must be a MapState name (Error(Code::internal) otherwise).
   void insertMap(const MapRow& map);
+  /// Writes state, progress, result, error, updated (and drops any pending setMapProgress value).
   void updateMap(const MapRow& map);
+  /// Record build progress (0..1) in memory only: map()/maps() report it at once; it reaches
+  /// the file with the next updateMap or flushProgress (a tick per frame costs no disk write).
+  void setMapProgress(const std::string& id, double progress);
   std::optional<MapRow> map(const std::string& id);
   std::vector<MapRow> maps();
   bool deleteMap(const std::string& id);
 
-  // Jobs.
+  // Jobs. Rows' `state` must be a JobState name (Error(Code::internal) otherwise).
   void insertJob(const JobRow& job);
+  /// Unconditional write of every mutable field (drops any pending setJobProgress value).
   void updateJob(const JobRow& job);
+  /// Compare-and-set: apply `patch` only if the job's stored state is `expected` (so a cancel
+  /// racing a finishing executor has exactly one winner). In the same transaction, when the
+  /// patch applies: appends `job_event_json` (if not empty) to the job's history, and inserts
+  /// `hub_event` (if given) into the hub's event table, so the row change and its event are
+  /// durable together or not at all. A pending setJobProgress value is persisted with it.
+  /// Returns whether it applied (false also when the job does not exist).
+  bool updateJobIf(const std::string& id, JobState expected, const JobPatch& patch,
+                   const std::string& job_event_json = {}, const EventRow* hub_event = nullptr);
+  /// Record progress (0..1) of a running job in memory only (see setMapProgress).
+  void setJobProgress(const std::string& id, double progress);
+  /// The job's history, oldest first.
+  std::vector<JobEventRow> jobEvents(const std::string& job_id);
   std::optional<JobRow> job(const std::string& id);
   /// Jobs newest first, optionally filtered by state; `page_token` is the opaque token of the
   /// previous page ("" = first). Returns the page and the next token ("" = no more).
@@ -152,6 +196,10 @@ class Store {
                                                    int page_size);
   /// Number of jobs per state, for /metrics.
   std::vector<std::pair<std::string, std::int64_t>> jobCounts();
+
+  /// Write every pending progress value (maps and jobs) in one transaction. Called by the
+  /// destructor; call it at phase boundaries of long work if a crash must not lose progress.
+  void flushProgress();
 
   // Idempotency keys (scope = route, e.g. "POST /api/v1/jobs").
   std::optional<IdempotencyRow> idempotent(const std::string& scope, const std::string& key);
@@ -161,8 +209,13 @@ class Store {
   void migrate();
   void exec(const char* sql);
 
+  void flushProgressLocked();
+
   std::mutex mutex_;
   sqlite3* db_ = nullptr;
+  // Progress not yet written (id -> 0..1), guarded by mutex_; overlaid on rows read back.
+  std::map<std::string, double> pending_map_progress_;
+  std::map<std::string, double> pending_job_progress_;
 };
 
 }  // namespace okrobot::store
