@@ -41,6 +41,9 @@ store:
 engine:
   # Engine worker threads (perception, mapping, planning). 0 = one per CPU core. 0..256
   threads: 0
+  # Engine tasks that may wait for a worker; when full, new work is refused with 503
+  # (problem+json code `overloaded`, Retry-After) instead of queuing without bound. 1..1000000
+  queue_limit: 256
 
 log:
   # trace|debug|info|warn|error|off  (debug logs one line per request)

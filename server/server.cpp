@@ -45,7 +45,8 @@ Server::Server(Config config) : config_(std::move(config)) {
   if (ec) throw Error(Code::io_error, "cannot create data dir '" + config_.data_dir + "': " + ec.message(), "--data");
   for (const char* sub : {"scans", "uploads", "maps"}) fs::create_directories(fs::path(config_.data_dir) / sub, ec);
   store_ = std::make_unique<store::Store>(config_.storePath(), config_.store.synchronous == "full");
-  pool_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(config_.engine.threads));
+  pool_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(config_.engine.threads),
+                                       static_cast<std::size_t>(config_.engine.queue_limit));
   hub_ = std::make_unique<EventHub>(store_.get(), config_.events.ring_size);
   web_root_ = findWebRoot(config_);
   robot::RobotLinkOptions link_options;

@@ -102,9 +102,11 @@ const std::vector<KeySpec>& keySpecs() {
       {"store.path", text(&Config::store, &StoreConfig::path)},
       {"store.synchronous", text(&Config::store, &StoreConfig::synchronous, {"normal", "full"})},
       {"engine.threads", number(&Config::engine, &EngineConfig::threads, 0, 256)},
+      {"engine.queue_limit", number(&Config::engine, &EngineConfig::queue_limit, 1, 1000000)},
       {"log.level", text(&Config::log, &LogConfig::level, {"trace", "debug", "info", "warn", "error", "off"})},
       {"log.format", text(&Config::log, &LogConfig::format, {"text", "json"})},
-      {"robot.link", text(&Config::robot, &RobotConfig::link, {"none", "dds"})},
+      // The valid names come from the robot stage's registry (validatePluginChoices).
+      {"robot.link", text(&Config::robot, &RobotConfig::link)},
       {"robot.dds_domain", number(&Config::robot, &RobotConfig::dds_domain, 0, 232)},
       {"robot.link_timeout_s", number(&Config::robot, &RobotConfig::link_timeout_s, 0.05, 60)},
       {"uploads.max_bytes", number(&Config::uploads, &UploadsConfig::max_bytes, 1, 1e13)},
@@ -179,38 +181,56 @@ void validate(const Config& config) {
                 "auth.tokens");
 }
 
-Config buildConfig(const YAML::Node& root, const std::vector<std::string>& overrides) {
+// The config value of each key that selects a plugin.
+const std::string* pluginValue(const Config& config, const std::string& key) {
+  if (key == "robot.link") return &config.robot.link;
+  return nullptr;
+}
+
+Config buildConfig(const YAML::Node& root, const std::vector<std::string>& overrides,
+                   const std::vector<PluginChoice>& choices) {
   Config config;
   applyTree(config, root, "");
   for (const auto& assignment : overrides) applyOverride(config, assignment);
   validate(config);
+  validatePluginChoices(config, choices);
   return config;
 }
 
 }  // namespace
 
+void validatePluginChoices(const Config& config, const std::vector<PluginChoice>& choices) {
+  for (const auto& choice : choices) {
+    const std::string* value = pluginValue(config, choice.config_key);
+    if (!value) throw Error(Code::internal, "no plugin config key '" + choice.config_key + "'", choice.config_key);
+    checkPluginChoice(choice, *value);
+  }
+}
+
 std::string Config::storePath() const {
   return store.path.empty() ? data_dir + "/okrobot.db" : store.path;
 }
 
-Config parseConfig(const std::string& yaml_text, const std::vector<std::string>& overrides) {
+Config parseConfig(const std::string& yaml_text, const std::vector<std::string>& overrides,
+                   const std::vector<PluginChoice>& choices) {
   YAML::Node root;
   try {
     root = YAML::Load(yaml_text);
   } catch (const YAML::Exception& e) {
     throw Error(Code::invalid_config, std::string("config is not valid YAML: ") + e.what());
   }
-  return buildConfig(root, overrides);
+  return buildConfig(root, overrides, choices);
 }
 
-Config loadConfig(const std::string& yaml_path, const std::vector<std::string>& overrides) {
-  if (yaml_path.empty()) return buildConfig(YAML::Node(), overrides);
+Config loadConfig(const std::string& yaml_path, const std::vector<std::string>& overrides,
+                  const std::vector<PluginChoice>& choices) {
+  if (yaml_path.empty()) return buildConfig(YAML::Node(), overrides, choices);
   std::ifstream in(yaml_path);
   if (!in) throw Error(Code::invalid_config, "cannot read config file '" + yaml_path + "'", "--config");
   std::stringstream text;
   text << in.rdbuf();
   try {
-    return parseConfig(text.str(), overrides);
+    return parseConfig(text.str(), overrides, choices);
   } catch (const Error& e) {
     throw Error(e.code(), yaml_path + ": " + e.what(), e.field());
   }

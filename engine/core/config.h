@@ -8,6 +8,8 @@
 #include <utility>
 #include <vector>
 
+#include "engine/core/registry.h"
+
 namespace okrobot {
 
 struct ServerConfig {
@@ -36,6 +38,7 @@ struct StoreConfig {
 
 struct EngineConfig {
   int threads = 0;                           ///< engine worker threads; 0 = one per core
+  int queue_limit = 256;                     ///< engine tasks that may wait; beyond: 503 overloaded
 };
 
 struct LogConfig {
@@ -44,7 +47,7 @@ struct LogConfig {
 };
 
 struct RobotConfig {
-  std::string link = "none";                 ///< none|dds
+  std::string link = "none";                 ///< a robot::linkRegistry() name: none|dds
   int dds_domain = 0;                        ///< DDS domain id, 0..232 (ROS_DOMAIN_ID)
   double link_timeout_s = 1.0;               ///< no joint_states for this long = link lost
 };
@@ -76,11 +79,19 @@ struct Config {
 };
 
 /// Load `yaml_path` (empty = built-in defaults only), then apply each "dotted.key=yaml_value"
-/// override in order, then validate. Throws Error(Code::invalid_config, ..., key).
-Config loadConfig(const std::string& yaml_path, const std::vector<std::string>& overrides);
+/// override in order, then validate. Keys that pick a plugin (robot.link, ...) are checked
+/// against `choices`, the names the stages' registries hold (e.g. robot::linkRegistry().choice());
+/// a key without a choice here is checked when its stage builds the plugin.
+/// Throws Error(Code::invalid_config, ..., key).
+Config loadConfig(const std::string& yaml_path, const std::vector<std::string>& overrides,
+                  const std::vector<PluginChoice>& choices = {});
 
 /// Same, from YAML text (for tests).
-Config parseConfig(const std::string& yaml_text, const std::vector<std::string>& overrides);
+Config parseConfig(const std::string& yaml_text, const std::vector<std::string>& overrides,
+                   const std::vector<PluginChoice>& choices = {});
+
+/// Throws Error(Code::invalid_config) when a plugin key of `config` names no registered plugin.
+void validatePluginChoices(const Config& config, const std::vector<PluginChoice>& choices);
 
 /// Every known key in dotted form, for error messages and docs.
 std::vector<std::string> configKeys();

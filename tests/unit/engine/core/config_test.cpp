@@ -9,9 +9,10 @@
 namespace okrobot {
 namespace {
 
-Error configError(const std::string& yaml, const std::vector<std::string>& overrides = {}) {
+Error configError(const std::string& yaml, const std::vector<std::string>& overrides = {},
+                  const std::vector<PluginChoice>& choices = {}) {
   try {
-    parseConfig(yaml, overrides);
+    parseConfig(yaml, overrides, choices);
   } catch (const Error& e) {
     return e;
   }
@@ -67,7 +68,8 @@ TEST(Config, OutOfRangeAndWrongTypes) {
   EXPECT_EQ(configError("server:\n  max_connections: 0\n").field(), "server.max_connections");
   EXPECT_EQ(configError("server:\n  max_connections: 1.5\n").field(), "server.max_connections");
   EXPECT_EQ(configError("robot:\n  dds_domain: 300\n").field(), "robot.dds_domain");
-  EXPECT_EQ(configError("robot:\n  link: ros1\n").field(), "robot.link");
+  const std::vector<PluginChoice> links = {{"robot.link", {"dds", "none"}}};
+  EXPECT_EQ(configError("robot:\n  link: ros1\n", {}, links).field(), "robot.link");
   EXPECT_EQ(configError("log:\n  format: xml\n").field(), "log.format");
   EXPECT_EQ(configError("auth:\n  tokens: abc\n").field(), "auth.tokens");
   EXPECT_EQ(configError("auth:\n  allow_open: maybe\n").field(), "auth.allow_open");
@@ -88,6 +90,35 @@ TEST(Config, HostPort) {
   EXPECT_EQ(parseHostPort("[::1]:8080", "k"), (std::pair<std::string, std::uint16_t>{"::1", 8080}));
   EXPECT_THROW(parseHostPort(":80", "k"), Error);
   EXPECT_THROW(parseHostPort("host:", "k"), Error);
+}
+
+}  // namespace
+}  // namespace okrobot
+
+namespace okrobot {
+namespace {
+
+TEST(ConfigPlugins, UnknownPluginNameListsTheRegisteredOnes) {
+  const std::vector<PluginChoice> links = {{"robot.link", {"dds", "none"}}};
+  EXPECT_EQ(parseConfig("robot:\n  link: dds\n", {}, links).robot.link, "dds");
+  try {
+    parseConfig("", {"robot.link=ros1"}, links);
+    FAIL() << "expected invalid_config";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), Code::invalid_config);
+    EXPECT_EQ(e.field(), "robot.link");
+    EXPECT_NE(std::string(e.what()).find("'ros1' is not one of: dds, none"), std::string::npos) << e.what();
+  }
+  // The list comes from the caller's registry, not from the config code.
+  const std::vector<PluginChoice> more = {{"robot.link", {"dds", "none", "ros1"}}};
+  EXPECT_EQ(parseConfig("", {"robot.link=ros1"}, more).robot.link, "ros1");
+  EXPECT_THROW(parseConfig("", {}, {{"no.such_key", {"a"}}}), Error);
+}
+
+TEST(ConfigPlugins, QueueLimitIsValidated) {
+  EXPECT_EQ(parseConfig("", {}).engine.queue_limit, 256);
+  EXPECT_EQ(parseConfig("engine:\n  queue_limit: 8\n", {}).engine.queue_limit, 8);
+  EXPECT_EQ(configError("engine:\n  queue_limit: 0\n").field(), "engine.queue_limit");
 }
 
 }  // namespace
