@@ -5,6 +5,9 @@
 
 #include "engine/core/error.h"
 #include "engine/core/json_io.h"
+#include "server/http/problem.h"
+
+#include <spdlog/spdlog.h>
 
 namespace okrobot::server {
 
@@ -28,6 +31,25 @@ std::int64_t parseIntField(const std::string& text, const std::string& field, st
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
   if (ec != std::errc() || end != text.data() + text.size() || value < min_value || value > max_value) throw refuse();
   return value;
+}
+
+void offload(ThreadPool& executor, const Request& request, const Reply& reply, std::function<Response()> fn) {
+  auto task = [reply, fn = std::move(fn), path = request.path, id = request.request_id] {
+    try {
+      reply(fn());
+    } catch (const Error& e) {
+      reply(problemResponse(e, path, id));
+    } catch (const std::exception& e) {
+      spdlog::error("{}: {}", path, e.what());
+      reply(problemResponse(Code::internal, "internal error", "", path, id));
+    }
+  };
+  if (!executor.tryPost(std::move(task))) {
+    Response busy = problemResponse(Code::unavailable, "the server is busy (work queue full); retry shortly",
+                                    "engine.queue_limit", request.path, request.request_id);
+    busy.header("Retry-After", "1");
+    reply(std::move(busy));
+  }
 }
 
 nlohmann::json scanJson(const store::ScanRow& row) {

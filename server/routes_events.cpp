@@ -6,8 +6,8 @@
 
 namespace okrobot::server {
 
-void addEventRoutes(Server& server) {
-  server.router().add({.method = "GET", .pattern = "/api/v1/events", .handler = [](Request& request, Reply reply) {
+void addEventRoutes(Services& services) {
+  services.router.add({.method = "GET", .pattern = "/api/v1/events", .handler = [](Request& request, Reply reply) {
                          Response r = problemResponse(Code::invalid_argument,
                                                       "this is the WebSocket endpoint: send an Upgrade: websocket "
                                                       "request (see api/events.md)",

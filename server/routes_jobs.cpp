@@ -19,9 +19,9 @@ nlohmann::json jobJson(const store::JobRow& job) {
           {"plan", plan}};
 }
 
-void addJobRoutes(Server& server) {
-  auto& router = server.router();
-  router.add({.method = "GET", .pattern = "/api/v1/jobs", .handler = [&server](Request& request, Reply reply) {
+void addJobRoutes(Services& services) {
+  auto& router = services.router;
+  router.add({.method = "GET", .pattern = "/api/v1/jobs", .handler = [&services](Request& request, Reply reply) {
                 static const std::vector<std::string> kStates = {"",          "queued",   "executing", "canceling",
                                                                  "succeeded", "failed",   "canceled"};
                 const std::string state = request.queryOr("state", "");
@@ -31,14 +31,14 @@ void addJobRoutes(Server& server) {
                               "state");
                 const int page_size =
                     static_cast<int>(parseIntField(request.queryOr("page_size", "50"), "page_size", 1, 500));
-                auto [rows, next] = server.store().jobs(state, request.queryOr("page_token", ""), page_size);
+                auto [rows, next] = services.store.jobs(state, request.queryOr("page_token", ""), page_size);
                 nlohmann::json jobs = nlohmann::json::array();
                 for (const auto& row : rows) jobs.push_back(jobJson(row));
                 reply(Response::json({{"jobs", jobs}, {"next_page_token", next}}));
               }});
 
-  router.add({.method = "GET", .pattern = "/api/v1/jobs/{id}", .handler = [&server](Request& request, Reply reply) {
-                const auto job = server.store().job(request.params.at("id"));
+  router.add({.method = "GET", .pattern = "/api/v1/jobs/{id}", .handler = [&services](Request& request, Reply reply) {
+                const auto job = services.store.job(request.params.at("id"));
                 if (!job) throw Error(Code::not_found, "no job " + quoteInput(request.params.at("id")), "id");
                 reply(Response::json(jobJson(*job)));
               }});
@@ -49,8 +49,8 @@ void addJobRoutes(Server& server) {
                             "pick-and-drop jobs arrive with the jobs issue; this server cannot run them yet");
               }});
 
-  router.add({.method = "POST", .pattern = "/api/v1/jobs/{id}/cancel", .handler = [&server](Request& request, Reply) {
-                if (!server.store().job(request.params.at("id")))
+  router.add({.method = "POST", .pattern = "/api/v1/jobs/{id}/cancel", .handler = [&services](Request& request, Reply) {
+                if (!services.store.job(request.params.at("id")))
                   throw Error(Code::not_found, "no job " + quoteInput(request.params.at("id")), "id");
                 throw Error(Code::not_implemented, "job cancellation arrives with the jobs issue");
               }});

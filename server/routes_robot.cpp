@@ -30,10 +30,10 @@ nlohmann::json robotStateJson(const robot::RobotState& s, const std::string& lin
   };
 }
 
-void addRobotRoutes(Server& server) {
-  auto& router = server.router();
-  auto* link = &server.robot();
-  const std::string link_name = server.config().robot.link;
+void addRobotRoutes(Services& services) {
+  auto& router = services.router;
+  auto* link = &services.robot;
+  const std::string link_name = services.config.robot.link;
 
   // Telemetry onto the hub: at most 10 Hz, but every connection change at once.
   struct Throttle {
@@ -42,7 +42,7 @@ void addRobotRoutes(Server& server) {
     bool connected = false;
   };
   auto throttle = std::make_shared<Throttle>();
-  const int subscription = link->subscribe([&server, throttle, link_name](const robot::RobotState& state) {
+  const int subscription = link->subscribe([&services, throttle, link_name](const robot::RobotState& state) {
     const auto now = std::chrono::steady_clock::now();
     {
       std::lock_guard lock(throttle->mutex);
@@ -51,22 +51,22 @@ void addRobotRoutes(Server& server) {
       throttle->last = now;
       throttle->connected = state.connected;
     }
-    server.hub().publish("robot", robotStateJson(state, link_name));
+    services.hub.publish("robot", robotStateJson(state, link_name));
   });
-  server.onShutdown([link, subscription] { link->unsubscribe(subscription); });
+  services.on_shutdown([link, subscription] { link->unsubscribe(subscription); });
 
   router.add({.method = "GET", .pattern = "/api/v1/robot", .handler = [link, link_name](Request&, Reply reply) {
                 reply(Response::json(robotStateJson(link->state(), link_name)));
               }});
 
-  router.add({.method = "POST", .pattern = "/api/v1/robot/stop", .handler = [&server, link, link_name](Request& request, Reply reply) {
+  router.add({.method = "POST", .pattern = "/api/v1/robot/stop", .handler = [&services, link, link_name](Request& request, Reply reply) {
                 // A service call with a timeout: run it off the I/O thread.
                 const std::string path = request.path;
                 // With no robot configured nothing can be stopped: say so (503, as openapi documents).
                 if (link_name == "none")
                   throw Error(Code::unavailable, "no robot configured (robot.link: none): nothing to stop",
                               "robot.link");
-                server.pool().post([link, reply, path, link_name] {
+                services.robot_work.post([link, reply, path, link_name] {
                   try {
                     link->stop();
                     reply(Response::json({{"stopped", true}, {"robot", robotStateJson(link->state(), link_name)}}));

@@ -69,64 +69,65 @@ std::string depthPng(const scan::Frame& frame) {
 
 }  // namespace
 
-void addScanRoutes(Server& server) {
-  auto library = std::make_shared<ScanLibrary>(server);
-  auto& router = server.router();
-  addUploadRoutes(server, library);
+void addScanRoutes(Services& services) {
+  auto library = std::make_shared<ScanLibrary>(services);
+  auto& router = services.router;
+  addUploadRoutes(services, library);
 
-  router.add({.method = "GET", .pattern = "/api/v1/scans", .handler = [&server](Request&, Reply reply) {
+  router.add({.method = "GET", .pattern = "/api/v1/scans", .handler = [&services](Request&, Reply reply) {
                 nlohmann::json scans = nlohmann::json::array();
-                for (const auto& row : server.store().scans()) scans.push_back(scanJson(row));
+                for (const auto& row : services.store.scans()) scans.push_back(scanJson(row));
                 reply(Response::json({{"scans", scans}}));
               }});
 
-  router.add({.method = "GET", .pattern = "/api/v1/scans/{id}", .handler = [&server](Request& request, Reply reply) {
-                const auto row = server.store().scan(request.params.at("id"));
+  router.add({.method = "GET", .pattern = "/api/v1/scans/{id}", .handler = [&services](Request& request, Reply reply) {
+                const auto row = services.store.scan(request.params.at("id"));
                 if (!row) throw Error(Code::not_found, "no scan " + quoteInput(request.params.at("id")), "id");
                 reply(Response::json(scanJson(*row)));
               }});
 
-  router.add({.method = "DELETE", .pattern = "/api/v1/scans/{id}", .handler = [&server, library](Request& request, Reply reply) {
-                const auto row = server.store().scan(request.params.at("id"));
+  router.add({.method = "DELETE", .pattern = "/api/v1/scans/{id}", .handler = [&services, library](Request& request, Reply reply) {
+                const auto row = services.store.scan(request.params.at("id"));
                 if (!row) throw Error(Code::not_found, "no scan " + quoteInput(request.params.at("id")), "id");
                 library->forget(row->id);
-                server.store().deleteScan(row->id);
+                services.store.deleteScan(row->id);
                 std::error_code ec;
                 fs::remove(row->path, ec);
-                server.hub().publish("scans", {{"event", "deleted"}, {"scan_id", row->id}});
+                services.hub.publish("scans", {{"event", "deleted"}, {"scan_id", row->id}});
                 reply(Response::empty(204));
               }});
 
-  router.add({.method = "GET", .pattern = "/api/v1/scans/{id}/thumbnail.jpg", .handler = [library](Request& request, Reply reply) {
-                auto scan = library->reader(request.params.at("id"));
-                auto icon = scan->iconJpeg();
-                reply(jpegResponse(icon.empty() ? scan->rgbJpeg(0) : std::move(icon)));
+  // Reads of scan files (zip entries, JPEGs, depth decoding) run off the I/O threads: JPEG bytes on
+  // the file-I/O pool, depth decoding (engine work) on the engine pool.
+  router.add({.method = "GET", .pattern = "/api/v1/scans/{id}/thumbnail.jpg", .handler = [library, &services](Request& request, Reply reply) {
+                offload(services.files, request, reply, [library, id = request.params.at("id")] {
+                  auto scan = library->reader(id);
+                  auto icon = scan->iconJpeg();
+                  return jpegResponse(icon.empty() ? scan->rgbJpeg(0) : std::move(icon));
+                });
               }});
 
-  router.add({.method = "GET", .pattern = "/api/v1/scans/{id}/frames/{n}.jpg", .handler = [library](Request& request, Reply reply) {
-                auto scan = library->reader(request.params.at("id"));
-                reply(jpegResponse(scan->rgbJpeg(frameIndex(request, *scan))));
+  router.add({.method = "GET", .pattern = "/api/v1/scans/{id}/frames/{n}.jpg", .handler = [library, &services](Request& request, Reply reply) {
+                offload(services.files, request, reply, [library, request] {
+                  auto scan = library->reader(request.params.at("id"));
+                  return jpegResponse(scan->rgbJpeg(frameIndex(request, *scan)));
+                });
               }});
 
   router.add({.method = "GET", .pattern = "/api/v1/scans/{id}/frames/{n}/depth.png",
-              .handler = [library, &server](Request& request, Reply reply) {
-                auto scan = library->reader(request.params.at("id"));
-                const auto n = frameIndex(request, *scan);
-                // Bounded: refused with 503 + Retry-After while too many pixels are being decoded.
-                const auto& info = scan->info();
-                auto budget = library->reservePixels(static_cast<std::uint64_t>(info.depth_width) * info.depth_height);
-                // Decoding depth is engine work: run it on the pool, answer from there.
-                const std::string path = request.path;
-                server.pool().post([scan, n, reply, path, budget] {
-                  try {
-                    Response response;
-                    response.content_type = "image/png";
-                    response.body = depthPng(scan->frame(n, {.rgb = false, .depth = true, .confidence = false}));
-                    response.header("Cache-Control", "public, max-age=3600");
-                    reply(std::move(response));
-                  } catch (const Error& e) {
-                    reply(problemResponse(e, path));
-                  }
+              .handler = [library, &services](Request& request, Reply reply) {
+                offload(services.pool, request, reply, [library, request] {
+                  auto scan = library->reader(request.params.at("id"));
+                  const auto n = frameIndex(request, *scan);
+                  // Bounded: refused with 503 + Retry-After while too many pixels are being decoded.
+                  const auto& info = scan->info();
+                  auto budget =
+                      library->reservePixels(static_cast<std::uint64_t>(info.depth_width) * info.depth_height);
+                  Response response;
+                  response.content_type = "image/png";
+                  response.body = depthPng(scan->frame(n, {.rgb = false, .depth = true, .confidence = false}));
+                  response.header("Cache-Control", "public, max-age=3600");
+                  return response;
                 });
               }});
 

@@ -4,41 +4,41 @@
 
 namespace okrobot::server {
 
-void addSystemRoutes(Server& server) {
-  auto& router = server.router();
+void addSystemRoutes(Services& services) {
+  auto& router = services.router;
   router.add({.method = "GET", .pattern = "/healthz", .handler = [](Request&, Reply reply) {
                 reply(Response::json({{"status", "ok"}}));
               }, .public_route = true});
 
-  router.add({.method = "GET", .pattern = "/readyz", .handler = [&server](Request&, Reply reply) {
+  router.add({.method = "GET", .pattern = "/readyz", .handler = [&services](Request&, Reply reply) {
                 std::vector<std::string> reasons;
-                if (!server.store().healthy()) reasons.push_back("store is not answering");
-                if (server.pool().threadCount() == 0) reasons.push_back("engine has no workers");
-                if (server.stopping()) reasons.push_back("server is shutting down");
+                if (!services.store.healthy()) reasons.push_back("store is not answering");
+                if (services.pool.threadCount() == 0) reasons.push_back("engine has no workers");
+                if (services.stopping()) reasons.push_back("server is shutting down");
                 nlohmann::json body = {{"status", reasons.empty() ? "ready" : "not_ready"},
                                        {"reasons", reasons},
-                                       {"store_schema", server.store().schemaVersion()},
-                                       {"engine_threads", server.pool().threadCount()}};
+                                       {"store_schema", services.store.schemaVersion()},
+                                       {"engine_threads", services.pool.threadCount()}};
                 reply(Response::json(body, reasons.empty() ? 200 : 503));
               }, .public_route = true});
 
-  router.add({.method = "GET", .pattern = "/metrics", .handler = [&server](Request&, Reply reply) {
+  router.add({.method = "GET", .pattern = "/metrics", .handler = [&services](Request&, Reply reply) {
                 Response response;
                 response.content_type = "text/plain; version=0.0.4; charset=utf-8";
-                response.body = server.metrics().render();
+                response.body = services.metrics.render();
                 reply(std::move(response));
               }, .public_route = true});
 
-  router.add({.method = "GET", .pattern = "/api/v1", .handler = [&server](Request&, Reply reply) {
+  router.add({.method = "GET", .pattern = "/api/v1", .handler = [&services](Request&, Reply reply) {
                 nlohmann::json routes = nlohmann::json::array();
-                for (const auto& route : server.router().routes())
+                for (const auto& route : services.router.routes())
                   routes.push_back(route.method + " " + route.pattern);
                 reply(Response::json({{"name", "okrobot"}, {"version", "0.1.0"}, {"routes", routes}}));
               }});
 
-  if (!server.config().server.debug_routes) return;
+  if (!services.config.server.debug_routes) return;
   // Test-only: publish `repeat` copies of an event (with `pad_bytes` of padding) on a topic.
-  router.add({.method = "POST", .pattern = "/api/v1/debug/publish", .handler = [&server](Request& request, Reply reply) {
+  router.add({.method = "POST", .pattern = "/api/v1/debug/publish", .handler = [&services](Request& request, Reply reply) {
                 const auto body = request.json();
                 const std::string topic = body.value("topic", "debug");
                 if (!EventHub::validTopic(topic) || topic.back() == '*')
@@ -52,7 +52,7 @@ void addSystemRoutes(Server& server) {
                 std::int64_t seq = 0;
                 for (int i = 0; i < repeat; ++i) {
                   data["i"] = i;
-                  seq = server.hub().publish(topic, data);
+                  seq = services.hub.publish(topic, data);
                 }
                 reply(Response::json({{"topic", topic}, {"last_seq", seq}}));
               }});

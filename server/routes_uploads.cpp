@@ -159,10 +159,10 @@ class TusPatchSink : public BodySink {
       std::string scan_id;
       const bool registered = library_->unlessTerminated(*lease_, [&] {
         scan_id = library_->registerFile(upload_.part_path, upload_.filename).id;
-        library_->server().store().setUploadScan(upload_.id, scan_id);
+        library_->services().store.setUploadScan(upload_.id, scan_id);
       });
       if (!registered) throw terminatedError();
-      library_->server().hub().publish(
+      library_->services().hub.publish(
           "scans", {{"event", "upload_complete"}, {"upload_id", upload_.id}, {"scan_id", scan_id}});
       response.header("X-Scan-Id", scan_id);
     }
@@ -183,12 +183,12 @@ class TusPatchSink : public BodySink {
     if (offset_ == durable_ || lease_->terminated) return;
     file_.sync();
     const double now = store::nowSeconds();
-    library_->server().store().setUploadOffset(upload_.id, offset_, now);
+    library_->services().store.setUploadOffset(upload_.id, offset_, now);
     durable_ = offset_;
     if (now - last_event_ >= 0.5 || offset_ == upload_.length) {
       last_event_ = now;
       const double rate = (offset_ - start_offset_) / std::max(1e-3, now - started_);
-      library_->server().hub().publish("scans", {{"event", "upload_progress"}, {"upload_id", upload_.id},
+      library_->services().hub.publish("scans", {{"event", "upload_progress"}, {"upload_id", upload_.id},
                                                  {"offset", offset_}, {"length", upload_.length},
                                                  {"bytes_per_s", std::round(rate)}});
     }
@@ -248,36 +248,36 @@ class PlainScanSink : public BodySink {
 
 }  // namespace
 
-void addUploadRoutes(Server& server, const std::shared_ptr<ScanLibrary>& library) {
-  auto& router = server.router();
-  const auto& uploads = server.config().uploads;
+void addUploadRoutes(Services& services, const std::shared_ptr<ScanLibrary>& library) {
+  auto& router = services.router;
+  const auto& uploads = services.config.uploads;
 
   // Remove uploads nobody finished within uploads.expire_hours (at start and whenever one is created).
-  auto expire = [&server, hours = uploads.expire_hours] {
-    for (const auto& stale : server.store().staleUploads(store::nowSeconds() - hours * 3600)) {
+  auto expire = [&services, hours = uploads.expire_hours] {
+    for (const auto& stale : services.store.staleUploads(store::nowSeconds() - hours * 3600)) {
       std::error_code ec;
       fs::remove(stale.part_path, ec);
-      server.store().deleteUpload(stale.id);
+      services.store.deleteUpload(stale.id);
       spdlog::info("upload {} expired after {} h without progress", stale.id, hours);
     }
   };
   expire();
 
-  addTusRoute(router, {.method = "OPTIONS", .pattern = "/api/v1/uploads", .handler = [&server](Request&, Reply reply) {
+  addTusRoute(router, {.method = "OPTIONS", .pattern = "/api/v1/uploads", .handler = [&services](Request&, Reply reply) {
                 Response r = tusResponse(204);
                 r.header("Tus-Version", kTusVersion);
                 r.header("Tus-Extension", "creation,termination");
-                r.header("Tus-Max-Size", std::to_string(server.config().uploads.max_bytes));
+                r.header("Tus-Max-Size", std::to_string(services.config.uploads.max_bytes));
                 reply(std::move(r));
               }});
 
-  addTusRoute(router, {.method = "POST", .pattern = "/api/v1/uploads", .handler = [&server, library, expire](Request& request, Reply reply) {
+  addTusRoute(router, {.method = "POST", .pattern = "/api/v1/uploads", .handler = [&services, library, expire](Request& request, Reply reply) {
                 requireTus(request);
                 if (!request.header("upload-defer-length").empty())
                   throw Error(Code::invalid_argument, "Upload-Defer-Length is not supported: send Upload-Length",
                               "Upload-Defer-Length");
                 const auto length = parseUnsignedField(request.header("upload-length"), "Upload-Length");
-                const auto max = server.config().uploads.max_bytes;
+                const auto max = services.config.uploads.max_bytes;
                 if (length > max)
                   throw Error(Code::payload_too_large,
                               "Upload-Length " + std::to_string(length) + " exceeds uploads.max_bytes " + std::to_string(max),
@@ -293,8 +293,8 @@ void addUploadRoutes(Server& server, const std::shared_ptr<ScanLibrary>& library
                 row.part_path = (library->uploadsDir() / (row.id + ".part")).string();
                 row.created = row.updated = store::nowSeconds();
                 { PartFile create(row.part_path, 0); }
-                server.store().insertUpload(row);
-                server.hub().publish("scans", {{"event", "upload_created"}, {"upload_id", row.id},
+                services.store.insertUpload(row);
+                services.hub.publish("scans", {{"event", "upload_created"}, {"upload_id", row.id},
                                                {"length", length}, {"filename", row.filename}});
                 Response r = tusResponse(201);
                 r.header("Location", "/api/v1/uploads/" + row.id);
@@ -304,14 +304,14 @@ void addUploadRoutes(Server& server, const std::shared_ptr<ScanLibrary>& library
 
   // The durable offset: the .part file's size (bytes reach the file before they are
   // acknowledged), never beyond the declared length.
-  auto currentUpload = [&server](const std::string& id) {
-    auto row = server.store().upload(id);
+  auto currentUpload = [&services](const std::string& id) {
+    auto row = services.store.upload(id);
     if (!row) throw Error(Code::not_found, "no upload " + quoteInput(id), "id");
     if (row->scan_id.empty()) {
       const auto size = std::min(fileSize(row->part_path), row->length);
       if (size != row->offset) {
         row->offset = size;
-        server.store().setUploadOffset(row->id, size, row->updated);
+        services.store.setUploadOffset(row->id, size, row->updated);
       }
     }
     return *row;
@@ -355,22 +355,22 @@ void addUploadRoutes(Server& server, const std::shared_ptr<ScanLibrary>& library
                 return std::make_unique<TusPatchSink>(library, row, std::move(lease));
               }});
 
-  addTusRoute(router, {.method = "DELETE", .pattern = "/api/v1/uploads/{id}", .handler = [&server, library](Request& request, Reply reply) {
+  addTusRoute(router, {.method = "DELETE", .pattern = "/api/v1/uploads/{id}", .handler = [&services, library](Request& request, Reply reply) {
                 requireTus(request);
-                const auto row = server.store().upload(request.params.at("id"));
+                const auto row = services.store.upload(request.params.at("id"));
                 if (!row) throw Error(Code::not_found, "no upload " + quoteInput(request.params.at("id")), "id");
                 library->terminateUpload(row->id, [&] {
-                  const auto now = server.store().upload(row->id);  // a PATCH may have just completed it
+                  const auto now = services.store.upload(row->id);  // a PATCH may have just completed it
                   std::error_code ec;
                   if (now && now->scan_id.empty()) fs::remove(now->part_path, ec);
-                  server.store().deleteUpload(row->id);
+                  services.store.deleteUpload(row->id);
                 });
                 reply(tusResponse(204));
               }});
 
   router.add({.method = "POST", .pattern = "/api/v1/scans",
-              .sink = [library, &server](Request& request) -> std::unique_ptr<BodySink> {
-                const auto max = server.config().uploads.max_bytes;
+              .sink = [library, &services](Request& request) -> std::unique_ptr<BodySink> {
+                const auto max = services.config.uploads.max_bytes;
                 const std::string length = request.header("content-length");
                 if (!length.empty() && parseUnsignedField(length, "Content-Length") > max)
                   throw Error(Code::payload_too_large,

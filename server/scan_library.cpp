@@ -60,10 +60,10 @@ std::string cleanScanName(const std::string& name, const std::string& field) {
   return out.empty() ? "scan.r3d" : out;
 }
 
-ScanLibrary::ScanLibrary(Server& server, ScanLibraryLimits limits) : server_(server), limits_(limits) {}
+ScanLibrary::ScanLibrary(Services& services, ScanLibraryLimits limits) : services_(services), limits_(limits) {}
 
-fs::path ScanLibrary::scansDir() const { return fs::path(server_.config().data_dir) / "scans"; }
-fs::path ScanLibrary::uploadsDir() const { return fs::path(server_.config().data_dir) / "uploads"; }
+fs::path ScanLibrary::scansDir() const { return fs::path(services_.config.data_dir) / "scans"; }
+fs::path ScanLibrary::uploadsDir() const { return fs::path(services_.config.data_dir) / "uploads"; }
 
 store::ScanRow ScanLibrary::registerFile(const fs::path& file, const std::string& name) {
   store::ScanRow row;
@@ -77,27 +77,27 @@ store::ScanRow ScanLibrary::registerFile(const fs::path& file, const std::string
   row.state = "indexing";
   row.info_json = dumpJson({{"index_attempts", 1}});
   row.created = row.updated = store::nowSeconds();
-  server_.store().insertScan(row);
-  server_.hub().publish("scans", {{"event", "indexing"}, {"scan_id", row.id}, {"name", row.name}});
+  services_.store.insertScan(row);
+  services_.hub.publish("scans", {{"event", "indexing"}, {"scan_id", row.id}, {"name", row.name}});
   index(row.id, row.path, 1);
   return row;
 }
 
 void ScanLibrary::resumeInterrupted() {
-  for (const auto& row : server_.store().scans()) {
+  for (const auto& row : services_.store.scans()) {
     if (row.state != "indexing") continue;
     const int attempts = attemptsOf(row);
     if (attempts >= limits_.max_index_attempts) {
       const std::string why = "processing interrupted: the server stopped while indexing this scan " +
                               std::to_string(attempts) + " time(s); it is not retried again";
-      server_.store().updateScanState(row.id, "invalid", why, "{}");
-      server_.hub().publish("scans", {{"event", "invalid"}, {"scan_id", row.id}, {"error", why}});
+      services_.store.updateScanState(row.id, "invalid", why, "{}");
+      services_.hub.publish("scans", {{"event", "invalid"}, {"scan_id", row.id}, {"error", why}});
       spdlog::warn("scan {} quarantined: {}", row.id, why);
       continue;
     }
     // Record the attempt before starting it: if this one kills the process too, the next start
     // sees the count.
-    server_.store().updateScanState(row.id, "indexing", "", dumpJson({{"index_attempts", attempts + 1}}));
+    services_.store.updateScanState(row.id, "indexing", "", dumpJson({{"index_attempts", attempts + 1}}));
     spdlog::info("scan {}: indexing again (attempt {})", row.id, attempts + 1);
     index(row.id, row.path, attempts + 1);
   }
@@ -105,19 +105,19 @@ void ScanLibrary::resumeInterrupted() {
 
 void ScanLibrary::index(const std::string& id, const std::string& path, int attempt) {
   auto self = shared_from_this();
-  server_.pool().post([self, id, path, attempt] {
+  services_.pool.post([self, id, path, attempt] {
     try {
       std::shared_ptr<scan::Scan> opened = scan::openScan(path);
       const auto info = scanInfoJson(*opened);
       // Deleted while indexing: drop the reader so the file's space is freed.
-      if (!self->server_.store().scan(id)) return;
-      self->server_.store().updateScanState(id, "ready", "", dumpJson(info));
+      if (!self->services_.store.scan(id)) return;
+      self->services_.store.updateScanState(id, "ready", "", dumpJson(info));
       self->cache(id, std::move(opened));
-      self->server_.hub().publish("scans", {{"event", "ready"}, {"scan_id", id}, {"info", info}});
+      self->services_.hub.publish("scans", {{"event", "ready"}, {"scan_id", id}, {"info", info}});
     } catch (const std::exception& e) {
-      if (!self->server_.store().scan(id)) return;
-      self->server_.store().updateScanState(id, "invalid", e.what(), "{}");
-      self->server_.hub().publish("scans", {{"event", "invalid"}, {"scan_id", id}, {"error", e.what()}});
+      if (!self->services_.store.scan(id)) return;
+      self->services_.store.updateScanState(id, "invalid", e.what(), "{}");
+      self->services_.hub.publish("scans", {{"event", "invalid"}, {"scan_id", id}, {"error", e.what()}});
       spdlog::info("scan {} is invalid (attempt {}): {}", id, attempt, quoteInput(e.what(), 300));
     }
   });
@@ -154,7 +154,7 @@ std::shared_ptr<scan::Scan> ScanLibrary::reader(const std::string& id) {
 }
 
 store::ScanRow ScanLibrary::readyRow(const std::string& id) {
-  auto row = server_.store().scan(id);
+  auto row = services_.store.scan(id);
   if (!row) throw Error(Code::not_found, "no scan " + quoteInput(id), "id");
   if (row->state != "ready")
     throw Error(Code::conflict, "scan '" + id + "' is " + row->state + (row->error.empty() ? "" : ": " + row->error), "id");

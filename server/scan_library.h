@@ -20,7 +20,7 @@
 
 namespace okrobot::server {
 
-class Server;
+struct Services;
 
 /// Limits of a ScanLibrary.
 struct ScanLibraryLimits {
@@ -43,7 +43,7 @@ struct UploadLease {
 
 class ScanLibrary : public std::enable_shared_from_this<ScanLibrary> {
  public:
-  ScanLibrary(Server& server, ScanLibraryLimits limits = {});
+  ScanLibrary(Services& services, ScanLibraryLimits limits = {});
 
   std::filesystem::path scansDir() const;
   std::filesystem::path uploadsDir() const;
@@ -79,13 +79,13 @@ class ScanLibrary : public std::enable_shared_from_this<ScanLibrary> {
   /// Error(unavailable) when the budget is spent (the caller answers 503, Retry-After).
   std::shared_ptr<void> reservePixels(std::uint64_t pixels);
 
-  Server& server() { return server_; }
+  Services& services() { return services_; }
 
  private:
   void index(const std::string& id, const std::string& path, int attempt);
   void cache(const std::string& id, std::shared_ptr<scan::Scan> reader);
 
-  Server& server_;
+  Services& services_;
   ScanLibraryLimits limits_;
   mutable std::mutex mutex_;
   // LRU of open readers: front = most recently used.

@@ -47,6 +47,10 @@ Server::Server(Config config) : config_(std::move(config)) {
   store_ = std::make_unique<store::Store>(config_.storePath(), config_.store.synchronous == "full");
   pool_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(config_.engine.threads),
                                        static_cast<std::size_t>(config_.engine.queue_limit));
+  // Blocking file work done for requests: as many threads as I/O threads, at least 2.
+  files_ = std::make_unique<ThreadPool>(static_cast<std::size_t>(std::max(2, config_.server.io_threads)),
+                                        static_cast<std::size_t>(config_.engine.queue_limit));
+  robot_work_ = std::make_unique<SerialExecutor>();
   hub_ = std::make_unique<EventHub>(store_.get(), config_.events.ring_size);
   web_root_ = findWebRoot(config_);
   robot::RobotLinkOptions link_options;
@@ -54,6 +58,19 @@ Server::Server(Config config) : config_(std::move(config)) {
   link_options.domain = config_.robot.dds_domain;
   link_options.link_timeout_s = config_.robot.link_timeout_s;
   robot_ = robot::makeRobotLink(link_options);
+  services_ = std::make_unique<Services>(Services{
+      .config = config_,
+      .store = *store_,
+      .pool = *pool_,
+      .files = *files_,
+      .robot_work = *robot_work_,
+      .hub = *hub_,
+      .metrics = metrics_,
+      .router = router_,
+      .robot = *robot_,
+      .stopping = [this] { return stopping_.load(); },
+      .on_shutdown = [this](std::function<void()> fn) { shutdown_hooks_.push_back(std::move(fn)); },
+  });
 
   metrics_.addGauge("okrobot_engine_queue_depth", "Engine tasks waiting for a worker.",
                     [this] { return std::vector<std::pair<std::string, double>>{{"", double(pool_->queueDepth())}}; });
@@ -67,19 +84,45 @@ Server::Server(Config config) : config_(std::move(config)) {
       for (const auto& [state, count] : store_->jobCounts())
         for (auto& [labels, value] : out)
           if (labels == "state=\"" + state + "\"") value = double(count);
-    } catch (const Error&) {
+    } catch (const Error& e) {
+      spdlog::debug("jobs gauge: store unavailable: {}", e.what());
     }
     return out;
   });
 
-  addSystemRoutes(*this);
-  addEventRoutes(*this);
-  addJobRoutes(*this);
-  addScanRoutes(*this);
-  addRobotRoutes(*this);
+  addSystemRoutes(*services_);
+  addEventRoutes(*services_);
+  addJobRoutes(*services_);
+  addScanRoutes(*services_);
+  addRobotRoutes(*services_);
 }
 
-Server::~Server() = default;
+Server::~Server() { shutdown(); }
+
+void Server::shutdown() noexcept {
+  if (shut_down_.exchange(true)) return;
+  stopping_ = true;
+  const auto step = [](const char* what, const auto& fn) {
+    try {
+      fn();
+    } catch (const std::exception& e) {
+      spdlog::error("shutdown: {} failed: {}", what, e.what());
+    }
+  };
+  // 1. Routes' own hooks (robot telemetry unsubscribes, so nothing publishes from the link).
+  for (auto& hook : shutdown_hooks_) step("a shutdown hook", hook);
+  // 2. Running work is asked to stop (every task's StopToken), queued work dropped, workers joined:
+  //    after this no task can touch the hub, the store or the robot.
+  step("engine pool", [&] { pool_->shutdown(); });
+  step("file-I/O pool", [&] { files_->shutdown(); });
+  step("robot executor", [&] { robot_work_->shutdown(); });
+  // 3. The robot: stop it moving, then close the link.
+  step("robot stop", [&] { robot_->stop(); });
+  step("robot link", [&] { robot_.reset(); });
+  // 4. Hub and store last.
+  step("event hub", [&] { hub_.reset(); });
+  step("store", [&] { store_.reset(); });
+}
 
 void Server::stop() {
   if (stop_fn_) stop_fn_();
@@ -153,7 +196,7 @@ void Server::run() {
   serve();
   for (auto& t : threads) t.join();
   stop_fn_ = nullptr;
-  for (auto& hook : shutdown_hooks_) hook();
+  shutdown();
   spdlog::info("stopped");
 }
 
