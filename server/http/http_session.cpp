@@ -255,15 +255,46 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
       return close();
     }
     const std::size_t got = chunk_.size() - stream_parser_->get().body().size;
-    try {
-      if (got) sink_->write(chunk_.data(), got);
-    } catch (const Error& e) {
+    const bool done = stream_parser_->is_done();
+    if (got == 0) return done ? finishSink() : readChunk();
+    // The sink writes (and fsyncs at checkpoints) on the file-I/O pool, not on this I/O thread;
+    // the next read starts when the write is done, so memory stays at one chunk.
+    offloadSinkCall([self = shared_from_this(), got] { self->sink_->write(self->chunk_.data(), got); },
+                    [self = shared_from_this(), done] { done ? self->finishSink() : self->readChunk(); });
+  }
+
+  // Run `call` (touching sink_/chunk_) on the file-I/O pool while this session waits, then `next`
+  // back on the strand; an Error from `call` answers the request with it.
+  template <class Call, class Next>
+  void offloadSinkCall(Call call, Next next) {
+    auto self = shared_from_this();
+    const bool posted = server_.services().files.tryPost([self, call = std::move(call), next = std::move(next)] {
+      std::optional<Error> failure;
+      try {
+        call();
+      } catch (const Error& e) {
+        failure = e;
+      } catch (const std::exception& e) {
+        spdlog::error("upload write failed: {}", e.what());
+        failure = Error(Code::internal, "internal error");
+      }
+      net::post(self->stream_.get_executor(), [self, failure, next] {
+        self->step("upload write done", [&] {
+          if (!failure) return next();
+          self->abortSink();
+          self->keep_alive_ = false;
+          self->send(problemResponse(*failure, self->request_.path, self->request_.request_id));
+        });
+      });
+    });
+    if (!posted) {
       abortSink();
       keep_alive_ = false;
-      return send(problemResponse(e, request_.path, request_.request_id));
+      Response busy = problemResponse(Code::unavailable, "the server is busy (file queue full); retry shortly", "",
+                                      request_.path, request_.request_id);
+      busy.header("Retry-After", "1");
+      send(std::move(busy));
     }
-    if (stream_parser_->is_done()) return finishSink();
-    readChunk();
   }
 
   void abortSink() {
@@ -280,14 +311,13 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
   void finishSink() {
     responding_ = true;
     releaseChunk();
-    Response response;
-    try {
-      response = sink_->finish();
-    } catch (const Error& e) {
-      response = problemResponse(e, request_.path, request_.request_id);
-    }
-    sink_.reset();
-    send(std::move(response));
+    // finish() fsyncs and may register the scan: file work, off the I/O thread.
+    auto response = std::make_shared<Response>();
+    offloadSinkCall([self = shared_from_this(), response] { *response = self->sink_->finish(); },
+                    [self = shared_from_this(), response] {
+                      self->sink_.reset();
+                      self->send(std::move(*response));
+                    });
   }
 
   // An early answer (before the body was read): the body is not consumed, so the connection

@@ -210,10 +210,10 @@ class HardeningTest(unittest.TestCase):
         try:
             a.sendall(head + data[:1000])  # A is writing and holds the upload
             time.sleep(0.3)
-            b = self.server.request("PATCH", location, body=data,
-                                    headers=dict(AUTH, **TUS, **{"Upload-Offset": "0",
-                                                                 "Content-Type": "application/offset+octet-stream"}))
-            self.assertEqual(b.status, 409, b)
+            # B: the same PATCH while A holds the upload. The answer comes from the headers alone
+            # (the body is never read), so send only those.
+            b = hostile.raw(self.server, head, timeout=5, read_all=False)
+            self.assertProblem(b, 409, "id")
             d = self.server.request("DELETE", location, headers=dict(AUTH, **TUS))
             self.assertEqual(d.status, 204, d)
             try:
