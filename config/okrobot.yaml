@@ -16,8 +16,8 @@ server:
   idle_timeout_s: 60
   # Seconds allowed between body bytes of a request (uploads). 0.1..86400
   body_timeout_s: 300
-  # Threads serving sockets (engine work never runs on them). 1..64
-  io_threads: 1
+  # Threads serving sockets (engine work and file I/O never run on them). 0 = one per core. 0..64
+  io_threads: 0
   # Folder served at "/". Empty: web/dist (the built web app) or web/ of the source tree.
   web_root: ""
   # Enables /api/v1/debug/* (event publishing for tests). Never on in production.

@@ -40,6 +40,8 @@ void writeFileAtomically(const fs::path& path, const std::string& text) {
 }  // namespace
 
 Server::Server(Config config) : config_(std::move(config)) {
+  if (config_.server.io_threads == 0)
+    config_.server.io_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::error_code ec;
   fs::create_directories(config_.data_dir, ec);
   if (ec) throw Error(Code::io_error, "cannot create data dir '" + config_.data_dir + "': " + ec.message(), "--data");

@@ -84,7 +84,7 @@ const std::vector<KeySpec>& keySpecs() {
       {"server.header_timeout_s", number(&Config::server, &ServerConfig::header_timeout_s, 0.1, 3600)},
       {"server.idle_timeout_s", number(&Config::server, &ServerConfig::idle_timeout_s, 0.1, 86400)},
       {"server.body_timeout_s", number(&Config::server, &ServerConfig::body_timeout_s, 0.1, 86400)},
-      {"server.io_threads", number(&Config::server, &ServerConfig::io_threads, 1, 64)},
+      {"server.io_threads", number(&Config::server, &ServerConfig::io_threads, 0, 64)},
       {"server.web_root", text(&Config::server, &ServerConfig::web_root)},
       {"server.debug_routes", boolean(&Config::server, &ServerConfig::debug_routes)},
       {"auth.tokens", [](Config& c, const YAML::Node& n, const std::string& key) {

@@ -19,7 +19,7 @@ struct ServerConfig {
   double header_timeout_s = 10;              ///< time allowed to send a request's header
   double idle_timeout_s = 60;                ///< keep-alive idle time before closing
   double body_timeout_s = 300;               ///< time allowed between body bytes of an upload
-  int io_threads = 1;                        ///< Asio threads serving sockets
+  int io_threads = 0;                        ///< Asio threads serving sockets; 0 = one per core
   std::string web_root;                      ///< static files for "/"; empty = <source>/web/dist or web/
   bool debug_routes = false;                 ///< enables /api/v1/debug/* (tests only)
 };
