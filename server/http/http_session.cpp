@@ -333,8 +333,9 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
   void observe(int status) {
     const double elapsed = std::chrono::duration<double>(Clock::now() - started_).count();
     server_.metrics().observeRequest(route_name_, methodLabel(request_.method), status, elapsed);
-    spdlog::debug("{} {} {} {} {:.1f}ms {}", request_.remote_address, methodLabel(request_.method),
-                  quoteInput(request_.target, 200), status, elapsed * 1e3, request_.request_id);
+    if (spdlog::should_log(spdlog::level::debug))  // the arguments cost more than the check
+      spdlog::debug("{} {} {} {} {:.1f}ms {}", request_.remote_address, methodLabel(request_.method),
+                    quoteInput(request_.target, 200), status, elapsed * 1e3, request_.request_id);
   }
 
   void send(Response response) {

@@ -22,36 +22,52 @@ std::vector<std::string> split(const std::string& path) {
   return parts;
 }
 
+// The segments of a request path as views into it (no allocation per segment).
+std::vector<std::string_view> splitViews(std::string_view path) {
+  std::vector<std::string_view> parts;
+  std::size_t start = 1;
+  while (start <= path.size()) {
+    const auto slash = path.find('/', start);
+    const auto end = slash == std::string_view::npos ? path.size() : slash;
+    parts.push_back(path.substr(start, end - start));
+    if (slash == std::string_view::npos) break;
+    start = slash + 1;
+  }
+  return parts;
+}
+
 // Match one pattern segment ("{id}", "{n}.jpg", "literal") against one path segment.
-bool matchSegment(const std::string& pattern, const std::string& segment, std::map<std::string, std::string>& params) {
+bool matchSegment(const std::string& pattern, std::string_view segment, std::map<std::string, std::string>* params) {
   if (pattern.empty() || pattern.front() != '{') return pattern == segment;
   const auto close = pattern.find('}');
-  const std::string name = pattern.substr(1, close - 1);
-  const std::string suffix = pattern.substr(close + 1);
+  const std::string_view suffix = std::string_view(pattern).substr(close + 1);
   if (segment.size() <= suffix.size()) return false;
-  if (segment.compare(segment.size() - suffix.size(), suffix.size(), suffix) != 0) return false;
-  params[name] = segment.substr(0, segment.size() - suffix.size());
+  if (segment.substr(segment.size() - suffix.size()) != suffix) return false;
+  if (params) (*params)[pattern.substr(1, close - 1)] = std::string(segment.substr(0, segment.size() - suffix.size()));
   return true;
 }
 
 }  // namespace
 
-void Router::add(Route route) { routes_.push_back(std::move(route)); }
+void Router::add(Route route) {
+  segments_.push_back(split(route.pattern));
+  routes_.push_back(std::move(route));
+}
 
 RouteMatch Router::match(const std::string& method, const std::string& path) const {
   RouteMatch result;
-  const auto parts = split(path);
-  for (const auto& route : routes_) {
-    const auto pattern_parts = split(route.pattern);
+  const auto parts = splitViews(path);
+  for (std::size_t r = 0; r < routes_.size(); ++r) {
+    const auto& route = routes_[r];
+    const auto& pattern_parts = segments_[r];
     if (pattern_parts.size() != parts.size()) continue;
-    std::map<std::string, std::string> params;
     bool ok = true;
-    for (std::size_t i = 0; i < parts.size() && ok; ++i) ok = matchSegment(pattern_parts[i], parts[i], params);
+    for (std::size_t i = 0; i < parts.size() && ok; ++i) ok = matchSegment(pattern_parts[i], parts[i], nullptr);
     if (!ok) continue;
     const bool method_ok = route.method == method || (method == "HEAD" && route.method == "GET");
     if (method_ok && !result.route) {
       result.route = &route;
-      result.params = std::move(params);
+      for (std::size_t i = 0; i < parts.size(); ++i) matchSegment(pattern_parts[i], parts[i], &result.params);
     }
     if (std::find(result.allowed.begin(), result.allowed.end(), route.method) == result.allowed.end())
       result.allowed.push_back(route.method);

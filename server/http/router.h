@@ -41,6 +41,7 @@ class Router {
 
  private:
   std::vector<Route> routes_;
+  std::vector<std::vector<std::string>> segments_;  ///< routes_[i].pattern split once, at add()
 };
 
 /// Percent-decode a URL component ('+' kept as is); invalid escapes are kept literally.
