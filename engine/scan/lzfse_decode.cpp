@@ -427,6 +427,10 @@ void parseV1(const std::uint8_t* base, const std::uint8_t* p, const std::uint8_t
   }
 }
 
+// The distance of a block before its first coded D (the reference's D = -1): larger than any
+// output, so the per-triple check refuses it.
+constexpr std::size_t kNoDistance = ~std::size_t{0};
+
 // Scratch space reused across the blocks of one call.
 struct LzfseScratch {
   std::array<std::uint8_t, kLiteralsPerBlock + 64> literals;
@@ -494,7 +498,10 @@ const std::uint8_t* decodeLzfseBlock(const std::uint8_t* base, std::size_t block
     BitReader in;
     in.init(base, block_start, lmd_end, h.lmd_bits);
     std::uint32_t ls = h.l_state, ms = h.m_state, ds = h.d_state;
-    std::size_t d = 0;
+    // As in the reference, every block starts with no distance (its D = -1), a coded D of 0
+    // repeats the previous one, and D is checked on every triple, M = 0 included: a stream whose
+    // D is unset or reaches before the output start is refused even where no byte is copied.
+    std::size_t d = kNoDistance;
     for (std::uint32_t i = 0; i < h.n_matches; ++i) {
       in.refill();  // 56+ bits; one triple needs at most 14 + 17 + 23
       const std::size_t l = static_cast<std::size_t>(decodeValue(ls, sc.l_table.data(), in));
@@ -503,13 +510,15 @@ const std::uint8_t* decodeLzfseBlock(const std::uint8_t* base, std::size_t block
       if (new_d != 0) d = new_d;
       if (static_cast<std::size_t>(lit_end - lit) < l) corrupt("LZFSE literal length exceeds the block's literals", in.pos - base);
       if (static_cast<std::size_t>(block_end - dst) < l + m) corrupt("LZFSE output exceeds the block's declared size", in.pos - base);
+      if (d > static_cast<std::size_t>(dst - dst_begin) + l) {
+        corrupt(d == kNoDistance ? "LZFSE block's first triple repeats a distance it does not have"
+                                 : "LZFSE match distance reaches before the start of the output",
+                in.pos - base);
+      }
       copyLiterals(dst, lit, l, block_end, lit_buf_end);
       dst += l;
       lit += l;
       if (m != 0) {
-        if (d == 0 || d > static_cast<std::size_t>(dst - dst_begin)) {
-          corrupt("LZFSE match distance reaches before the start of the output", in.pos - base);
-        }
         copyMatch(dst, d, m, block_end);
         dst += m;
       }
