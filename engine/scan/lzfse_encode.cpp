@@ -367,7 +367,8 @@ inline int freqCode(int v, std::uint32_t& code) {
 struct Triple {
   std::uint32_t l;
   std::uint32_t m;
-  std::uint32_t d;
+  std::uint32_t d;   // match distance (meaningless when m == 0)
+  std::uint32_t at;  // bytes of the segment produced before this triple
 };
 
 class LzfseWriter {
@@ -388,7 +389,7 @@ class LzfseWriter {
       const std::uint32_t lc = std::min({l, kMaxLValue, room});
       const std::uint32_t mc = lc == l ? std::min(m, kMaxMValue) : 0;
       literals_.insert(literals_.end(), data_ + lit_pos, data_ + lit_pos + lc);
-      triples_.push_back({lc, mc, d});
+      triples_.push_back({lc, mc, d, lit_pos});
       raw_ += lc + mc;
       lit_pos += lc + mc;  // once mc > 0 no literals are left, so this only tracks the position
       l -= lc;
@@ -419,17 +420,11 @@ class LzfseWriter {
     std::uint32_t lit_counts[kLiteralSymbols] = {};
     for (std::uint8_t b : literals_) ++lit_counts[b];
     std::uint32_t l_counts[kLSymbols] = {}, m_counts[kMSymbols] = {}, d_counts[kDSymbols] = {};
-    // D is sent as 0 ("same as before") when it repeats, or when no match uses it.
     std::vector<std::uint32_t> coded_d(triples_.size());
-    std::uint32_t prev = 0;
+    codeDistances(coded_d);
     for (std::size_t i = 0; i < triples_.size(); ++i) {
       const Triple& t = triples_[i];
-      std::uint32_t cd = 0;
-      if (t.m != 0 && t.d != prev) {
-        cd = t.d;
-        prev = t.d;
-      }
-      coded_d[i] = cd;
+      const std::uint32_t cd = coded_d[i];
       ++l_counts[lSymbol(t.l)];
       ++m_counts[mSymbol(t.m)];
       ++d_counts[dSymbol(cd)];
@@ -520,6 +515,34 @@ class LzfseWriter {
     storeU64(h + 8, w0);
     storeU64(h + 16, w1);
     storeU64(h + 24, w2);
+  }
+
+  // Chooses the D each triple sends. The decoder checks D on every triple, M = 0 included, and
+  // starts each block with no distance (so a first D of 0, "repeat", is refused), and it refuses
+  // any D larger than the bytes produced once the triple's literals are out. So: a repeated
+  // distance is sent as 0; a literal-only triple sends 0 once the block has a distance, and
+  // before that the block's next match distance when it is already valid (that match then sends
+  // 0), else 1 (valid: the triple's literals come first).
+  void codeDistances(std::vector<std::uint32_t>& coded_d) const {
+    std::uint32_t prev = 0;  // 0: the block has no distance yet
+    for (std::size_t i = 0; i < triples_.size(); ++i) {
+      const Triple& t = triples_[i];
+      std::uint32_t d = t.d;
+      if (t.m == 0) {
+        if (prev != 0) {
+          coded_d[i] = 0;
+          continue;
+        }
+        d = 1;
+        for (std::size_t j = i + 1; j < triples_.size(); ++j) {
+          if (triples_[j].m == 0) continue;
+          if (triples_[j].d <= t.at + t.l) d = triples_[j].d;
+          break;
+        }
+      }
+      coded_d[i] = d == prev ? 0 : d;
+      prev = d;
+    }
   }
 
   const std::uint8_t* data_;
