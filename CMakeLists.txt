@@ -37,15 +37,11 @@ find_package(yaml-cpp REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(libzip REQUIRED)
 find_package(libjpeg-turbo REQUIRED)
-# OpenCV: Debian's split -dev packages (core, imgproc, imgcodecs) ship no CMake config (only the
-# libopencv-dev metapackage does, and it drags in VTK), so import the three libraries directly.
-find_path(OPENCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
-foreach(module core imgproc imgcodecs)
-  find_library(OPENCV_${module}_LIBRARY opencv_${module} REQUIRED)
-  add_library(opencv_${module} UNKNOWN IMPORTED)
-  set_target_properties(opencv_${module} PROPERTIES IMPORTED_LOCATION ${OPENCV_${module}_LIBRARY}
-    INTERFACE_INCLUDE_DIRECTORIES ${OPENCV_INCLUDE_DIR})
-endforeach()
+# Images: PNG through libpng, EXR through OpenEXR, JPEG through libjpeg-turbo, behind
+# engine/scan/image_codec.h. (OpenCV was linked for this before; its imgcodecs pulled in GDAL and
+# ~100 more shared libraries, and even its core took ~15 ms of every start-up.)
+find_package(PNG REQUIRED)
+find_package(OpenEXR REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(urdfdom REQUIRED)
 find_package(CycloneDDS REQUIRED)
@@ -72,12 +68,11 @@ target_link_libraries(okrobot_store PUBLIC okrobot_core PRIVATE SQLite::SQLite3)
 
 okrobot_stage(scan)
 target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
-  PRIVATE libzip::zip libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
+  PRIVATE libzip::zip libjpeg-turbo::turbojpeg PNG::PNG OpenEXR::OpenEXR)
 
 okrobot_stage(sim)
 target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen okrobot_robot
-  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg
-  opencv_core opencv_imgcodecs opencv_imgproc)
+  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
@@ -93,7 +88,7 @@ target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_robot
   Boost::system Boost::program_options
-  PRIVATE libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
+  PRIVATE libjpeg-turbo::turbojpeg)
 
 add_executable(okrobot server/main.cpp)
 target_link_libraries(okrobot PRIVATE okrobot_server)

@@ -4,8 +4,6 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -13,6 +11,7 @@
 #include <filesystem>
 
 #include "engine/core/error.h"
+#include "engine/scan/image_codec.h"
 #include "engine/scan/scan.h"
 #include "engine/scan/scan_summary.h"
 #include "server/http/problem.h"
@@ -389,20 +388,16 @@ std::string depthPng(const scan::Frame& frame) {
     std::nth_element(valid.begin(), valid.begin() + valid.size() * 49 / 50, valid.end());
     hi = std::max(lo + 0.01f, valid[valid.size() * 49 / 50]);
   }
-  cv::Mat gray(frame.depth_height, frame.depth_width, CV_8UC1);
-  cv::Mat mask(frame.depth_height, frame.depth_width, CV_8UC1);
+  std::vector<std::uint8_t> rgb(static_cast<std::size_t>(frame.depth_width) * frame.depth_height * 3, 0);
   for (int y = 0; y < frame.depth_height; ++y)
     for (int x = 0; x < frame.depth_width; ++x) {
-      const float d = frame.depth[static_cast<std::size_t>(y) * frame.depth_width + x];
-      const bool ok = std::isfinite(d) && d > 0;
-      mask.at<std::uint8_t>(y, x) = ok ? 255 : 0;
-      gray.at<std::uint8_t>(y, x) = ok ? static_cast<std::uint8_t>(std::clamp((d - lo) / (hi - lo), 0.f, 1.f) * 255) : 0;
+      const std::size_t i = static_cast<std::size_t>(y) * frame.depth_width + x;
+      const float d = frame.depth[i];
+      if (!(std::isfinite(d) && d > 0)) continue;  // black: no reading
+      const auto c = scan::turboRgb(static_cast<std::uint8_t>(std::clamp((d - lo) / (hi - lo), 0.f, 1.f) * 255));
+      std::memcpy(&rgb[3 * i], c.data(), 3);
     }
-  cv::Mat colour;
-  cv::applyColorMap(gray, colour, cv::COLORMAP_TURBO);
-  colour.setTo(cv::Scalar(0, 0, 0), ~mask);
-  std::vector<std::uint8_t> png;
-  cv::imencode(".png", colour, png);
+  const std::vector<std::uint8_t> png = scan::encodePng(rgb, frame.depth_width, frame.depth_height, scan::PngPixels::rgb);
   return std::string(png.begin(), png.end());
 }
 

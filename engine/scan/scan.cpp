@@ -9,12 +9,11 @@
 #include <cstring>
 #include <map>
 #include <mutex>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "engine/core/error.h"
 #include "engine/core/thread_pool.h"
 #include "engine/scan/archive.h"
+#include "engine/scan/image_codec.h"
 #include "engine/scan/lzfse.h"
 #include "engine/scan/metadata.h"
 #include "engine/scan/zip_names.h"
@@ -24,11 +23,6 @@ namespace okrobot::scan {
 namespace {
 
 // Debian's OpenCV 4.6 reads EXR only when this is set (it caches the value on first use).
-void enableOpenExr() {
-  static std::once_flag once;
-  std::call_once(once, [] { ::setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 0); });
-}
-
 struct Layout {
   ScanFormat format;
   std::string prefix;  ///< folder inside the archive holding the scan ("" or "name/")
@@ -162,7 +156,9 @@ class TjDecoder {
 class Record3dScan final : public Scan {
  public:
   Record3dScan(std::unique_ptr<Archive> archive, const Layout& layout, const ScanLimits& limits)
-      : archive_(std::move(archive)), prefix_(layout.prefix) {
+      : archive_(std::move(archive)),
+        max_exr_pixels_(static_cast<std::size_t>(limits.max_image_side) * static_cast<std::size_t>(limits.max_image_side)),
+        prefix_(layout.prefix) {
     info_.format = layout.format;
     const std::string meta_name = layout.metadata->name;
     if (layout.metadata->size > limits.max_metadata_bytes)
@@ -335,9 +331,9 @@ class Record3dScan final : public Scan {
     info_.depth_size_inferred = true;
     const ArchiveEntry& e = *frames_[0].depth;
     if (info_.format == ScanFormat::exr_jpg) {
-      const cv::Mat m = decodeExr(e);
-      info_.depth_width = m.cols;
-      info_.depth_height = m.rows;
+      const ExrChannel m = decodeExr(e);
+      info_.depth_width = m.width;
+      info_.depth_height = m.height;
       return;
     }
     const std::uint64_t side = static_cast<std::uint64_t>(limits.max_image_side);
@@ -398,18 +394,14 @@ class Record3dScan final : public Scan {
 
   std::vector<float> decodeDepth(const ArchiveEntry& e) const {
     if (info_.format == ScanFormat::exr_jpg) {
-      const cv::Mat m = decodeExr(e);
-      if (m.cols != info_.depth_width || m.rows != info_.depth_height)
+      ExrChannel m = decodeExr(e);
+      if (m.width != info_.depth_width || m.height != info_.depth_height)
         throw Error(Code::corrupt_input,
-                    e.name + " is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                    e.name + " is " + std::to_string(m.width) + "x" + std::to_string(m.height) +
                         " but the depth size is " + std::to_string(info_.depth_width) + "x" +
                         std::to_string(info_.depth_height),
                     e.name);
-      std::vector<float> depth(depthPixels());
-      for (int r = 0; r < m.rows; ++r)
-        std::memcpy(depth.data() + static_cast<std::size_t>(r) * m.cols, m.ptr<float>(r),
-                    static_cast<std::size_t>(m.cols) * sizeof(float));
-      return depth;
+      return std::move(m.values);
     }
     std::vector<float> depth(depthPixels());
     decodeLzfseExact(e, {reinterpret_cast<std::uint8_t*>(depth.data()), depth.size() * sizeof(float)},
@@ -449,41 +441,14 @@ class Record3dScan final : public Scan {
                   e.name);
   }
 
-  cv::Mat decodeExr(const ArchiveEntry& e) const {
+  ExrChannel decodeExr(const ArchiveEntry& e) const {
     const std::vector<std::uint8_t> bytes = archive_->read(e);
     const std::string channel = exrSingleChannel(bytes, e.name);
-    cv::Mat m;
-    try {
-      m = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8U,
-                               const_cast<std::uint8_t*>(bytes.data())),
-                       cv::IMREAD_UNCHANGED | cv::IMREAD_ANYDEPTH);
-    } catch (const cv::Exception& ex) {
-      throw Error(Code::corrupt_input, e.name + ": OpenEXR decode failed: " + ex.what(), e.name);
-    }
-    if (m.empty())
-      throw Error(Code::corrupt_input,
-                  e.name + ": OpenCV could not decode this EXR (damaged, or EXR support disabled)",
-                  e.name);
-    // OpenCV returns a lone R, G or B channel as a 3-channel BGR image (the others zero).
-    if (m.channels() == 3) {
-      const int index = channel == "R" ? 2 : channel == "G" ? 1 : 0;
-      cv::Mat one;
-      cv::extractChannel(m, one, index);
-      m = one;
-    } else if (m.channels() != 1) {
-      throw Error(Code::corrupt_input,
-                  e.name + ": decoded to " + std::to_string(m.channels()) + " channels, expected one",
-                  e.name);
-    }
-    if (m.depth() != CV_32F) {
-      cv::Mat f;
-      m.convertTo(f, CV_32F);
-      m = f;
-    }
-    return m;
+    return decodeExrChannel(bytes, channel, e.name, max_exr_pixels_);
   }
 
   std::unique_ptr<Archive> archive_;
+  std::size_t max_exr_pixels_ = 0;  // max_image_side squared
   std::string prefix_;
   ScanInfo info_;
   std::vector<FrameEntries> frames_;
@@ -493,7 +458,6 @@ class Record3dScan final : public Scan {
 }  // namespace
 
 std::unique_ptr<Scan> openScan(const std::filesystem::path& path, const ScanLimits& limits) {
-  enableOpenExr();
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
   if (ec || !std::filesystem::exists(status))

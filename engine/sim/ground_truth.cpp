@@ -3,10 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "engine/core/error.h"
+#include "engine/scan/image_codec.h"
 
 namespace okrobot::sim {
 
@@ -84,15 +83,14 @@ OccupancyGrid groundTruthGrid(const Scene& scene, const GridOptions& options) {
 }
 
 std::vector<std::uint8_t> gridToPng(const OccupancyGrid& grid) {
-  cv::Mat img(grid.height, grid.width, CV_8UC1);
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(grid.width) * grid.height);
   for (int j = 0; j < grid.height; ++j)
     for (int i = 0; i < grid.width; ++i) {
       const Cell c = grid.at(i, j);
-      img.at<std::uint8_t>(grid.height - 1 - j, i) = c == Cell::free ? 255 : (c == Cell::occupied ? 0 : 128);
+      img[static_cast<std::size_t>(grid.height - 1 - j) * grid.width + i] =
+          c == Cell::free ? 255 : (c == Cell::occupied ? 0 : 128);
     }
-  std::vector<std::uint8_t> bytes;
-  if (!cv::imencode(".png", img, bytes)) throw Error(Code::internal, "cannot encode the grid as PNG");
-  return bytes;
+  return scan::encodePng(img, grid.width, grid.height, scan::PngPixels::gray);
 }
 
 std::string gridToJson(const OccupancyGrid& grid) {
