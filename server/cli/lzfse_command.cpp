@@ -1,8 +1,7 @@
 // `okrobot lzfse -d IN OUT` / `okrobot lzfse -e IN OUT [--lzvn|--stored]`: the project's own
 // LZFSE codec on files (decoding works like Apple's `lzfse -decode`).
 #include <cstdio>
-#include <fstream>
-#include <iterator>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -35,20 +34,34 @@ int usageError(const std::string& why) {
   return 2;
 }
 
+// Whole-file reads and writes with stdio: a 24 MB stream read through istreambuf_iterator took
+// longer than decoding it.
 std::vector<std::uint8_t> readAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw Error(Code::io_error, "cannot open " + path + " for reading");
-  std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) throw Error(Code::io_error, "cannot read " + path);
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) throw Error(Code::io_error, "cannot open " + path + " for reading");
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  // One byte more than the file so the first read already sees the end of file.
+  std::vector<std::uint8_t> data(ec ? std::size_t{1} << 16 : static_cast<std::size_t>(size) + 1);
+  std::size_t n = 0;
+  for (;;) {
+    if (n == data.size()) data.resize(2 * data.size());
+    const std::size_t got = std::fread(data.data() + n, 1, data.size() - n, f);
+    n += got;
+    if (got == 0) break;
+  }
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) throw Error(Code::io_error, "cannot read " + path);
+  data.resize(n);
   return data;
 }
 
 void writeAll(const std::string& path, const std::vector<std::uint8_t>& data) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) throw Error(Code::io_error, "cannot open " + path + " for writing");
-  f.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size()));
-  f.close();
-  if (!f) throw Error(Code::io_error, "cannot write " + path);
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (f == nullptr) throw Error(Code::io_error, "cannot open " + path + " for writing");
+  const bool wrote = std::fwrite(data.data(), 1, data.size(), f) == data.size();
+  if (std::fclose(f) != 0 || !wrote) throw Error(Code::io_error, "cannot write " + path);
 }
 
 }  // namespace
