@@ -31,7 +31,7 @@ struct SynthOptions {
   int depth_width = 192, depth_height = 256; ///< LiDAR depth
   double fx_rgb = 700.0;       ///< focal length at RGB resolution (pixels)
   int jpeg_quality = 85;
-  scan::LzfseEncoding encoding = scan::LzfseEncoding::lzvn;
+  scan::LzfseEncoding encoding = scan::LzfseEncoding::lzfse;  ///< depth/conf blocks: bvx2, as Record3D writes
   bool instance_ids = true;    ///< write okrobot/instances/N.ids
   std::size_t threads = 0;     ///< render threads (0 = one per core)
 };

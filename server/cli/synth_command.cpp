@@ -33,7 +33,7 @@ constexpr const char* kUsage =
     "  --fps 30|60        frame rate (default 30)\n"
     "  --noise LEVEL      sensor realism: none, low, default, high (default: default)\n"
     "  --jpeg-quality Q   1..100 (default 85)\n"
-    "  --encoding E       depth/conf LZFSE blocks: lzvn (default), lzfse (bvx2, what the app writes), stored\n"
+    "  --encoding E       depth/conf LZFSE blocks: lzfse (default: bvx2, what the app writes), lzvn, stored\n"
     "  --no-instances     do not write per-frame instance-id images\n"
     "  --threads T        render threads (default: one per core)\n"
     "  --gt-grid FILE     write the true 10 cm occupancy grid (obstacles 0.1-1.5 m) as PNG or JSON\n"
