@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -99,21 +100,37 @@ void BM_Decode(benchmark::State& state) {
                  (encoding == LzfseEncoding::lzvn ? " bvxn" : encoding == LzfseEncoding::lzfse ? " bvx2" : " bvx-"));
 }
 
-// Reference-encoded streams from the shared corpus (what Apple's encoder writes), if present.
+// Reference-encoded streams from the shared corpus (what Apple's encoder writes), if present, and
+// last an Apple-encoded synthetic depth series (Record3D-like frames) named by the environment
+// variable OKROBOT_BENCH_APPLE_DEPTH. No Apple output is committed: make it with Apple's CLI, e.g.
+//   okrobot synth --seed 3 --frames 60 --out s3.r3d && unzip -p s3.r3d 'rgbd/*.depth' | ...
+// (see the README's Measured section for the exact commands).
 const char* const kVectorNames[] = {"snappy/alice29.txt.lzfse", "snappy/html_x_4.lzfse",
-                                    "snappy/fireworks.jpeg.lzfse", "synth/word08.lzfse"};
+                                    "snappy/fireworks.jpeg.lzfse", "synth/word08.lzfse", "$OKROBOT_BENCH_APPLE_DEPTH"};
+constexpr int kVectorCount = static_cast<int>(std::size(kVectorNames));
+
+fs::path vectorPath(int which) {
+  if (which == kVectorCount - 1) {
+    const char* env = std::getenv("OKROBOT_BENCH_APPLE_DEPTH");
+    return env != nullptr ? fs::path(env) : fs::path();
+  }
+  return fs::path(OKROBOT_SHARED_DIR) / "testdata" / "lzfse" / kVectorNames[which];
+}
 
 /// The stream `state.range(0)` and its decoded bytes; false (and the benchmark skipped) when absent.
 bool loadVector(benchmark::State& state, Bytes& packed, Bytes& ref) {
-  const fs::path p = fs::path(OKROBOT_SHARED_DIR) / "testdata" / "lzfse" / kVectorNames[state.range(0)];
+  const int which = static_cast<int>(state.range(0));
+  const fs::path p = vectorPath(which);
   std::ifstream f(p, std::ios::binary);
-  if (!f) {
-    state.SkipWithError("test vectors absent");
+  if (p.empty() || !f) {
+    state.SkipWithError(which == kVectorCount - 1 ? "OKROBOT_BENCH_APPLE_DEPTH not set or unreadable"
+                                                  : "test vectors absent");
     return false;
   }
   packed.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-  ref = okrobot::scan::lzfseDecodeToVector(packed, 64 << 20);
-  state.SetLabel(kVectorNames[state.range(0)]);
+  ref = okrobot::scan::lzfseDecodeToVector(packed, 256 << 20);
+  state.SetLabel(which == kVectorCount - 1 ? "apple_depth_series " + p.filename().string() : kVectorNames[which]);
+  state.counters["ratio"] = static_cast<double>(ref.size()) / static_cast<double>(packed.size());
   return true;
 }
 
@@ -164,8 +181,8 @@ constexpr int kLzfse = static_cast<int>(LzfseEncoding::lzfse);
 
 BENCHMARK(BM_Memcpy)->Arg(0)->Arg(1)->Arg(2)->UseRealTime();
 BENCHMARK(BM_Decode)->Args({0, kLzvn})->Args({0, kLzfse})->Args({1, kLzvn})->Args({1, kLzfse})->Args({2, kLzvn})->Args({2, kLzfse})->UseRealTime();
-BENCHMARK(BM_MemcpyVector)->DenseRange(0, 3)->UseRealTime();
-BENCHMARK(BM_DecodeVector)->DenseRange(0, 3)->UseRealTime();
+BENCHMARK(BM_MemcpyVector)->DenseRange(0, kVectorCount - 1)->UseRealTime();
+BENCHMARK(BM_DecodeVector)->DenseRange(0, kVectorCount - 1)->UseRealTime();
 BENCHMARK(BM_Encode)->Args({0, kLzvn})->Args({0, kLzfse})->Args({1, kLzvn})->Args({1, kLzfse})->Args({2, kLzvn})->Args({2, kLzfse})->UseRealTime();
 
 }  // namespace
