@@ -45,6 +45,12 @@ find_package(OpenEXR REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(urdfdom REQUIRED)
 find_package(CycloneDDS REQUIRED)
+# Cyclone's headers only: libddsc is dlopen()ed on first use (engine/robot/ddsc_loader.cpp), so
+# commands that never touch DDS do not pay for loading it and its dependencies at start-up.
+add_library(okrobot_ddsc_headers INTERFACE)
+target_include_directories(okrobot_ddsc_headers INTERFACE
+  $<TARGET_PROPERTY:CycloneDDS::ddsc,INTERFACE_INCLUDE_DIRECTORIES>)
+target_link_libraries(okrobot_ddsc_headers INTERFACE ${CMAKE_DL_LIBS})
 
 # Each engine stage is one static library made of the .cpp files in its folder, so adding a file
 # needs no edit here. Dependencies between stages are declared below, nowhere else.
@@ -72,11 +78,12 @@ target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
 
 okrobot_stage(sim)
 target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen okrobot_robot
-  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
+  okrobot_dds_types okrobot_ddsc_headers PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
-target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types CycloneDDS::ddsc
+target_compile_definitions(okrobot_robot PRIVATE OKROBOT_DDSC_SONAME="$<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc>")
+target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types okrobot_ddsc_headers
   PRIVATE urdfdom::urdfdom_model)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.

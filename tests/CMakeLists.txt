@@ -22,6 +22,10 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     OKROBOT_SHARED_DIR="${OKROBOT_SHARED_DIR}" OKROBOT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     OKROBOT_BINARY="$<TARGET_FILE:okrobot>")
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(stage STREQUAL "robot")
+    # dds_types_test calls Cyclone functions okrobot's lazy loader does not forward (dds_takecdr).
+    target_link_libraries(${target} PRIVATE CycloneDDS::ddsc)
+  endif()
   if(stage STREQUAL "robot" OR stage STREQUAL "sim")
     # These spawn `okrobot sim` or render frames against wall-clock deadlines: run them alone.
     gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit RUN_SERIAL TRUE)
