@@ -24,6 +24,19 @@ namespace {
 // dst + m <= end.
 inline void copyMatch(std::uint8_t* dst, std::size_t d, std::size_t m, std::uint8_t* end) {
   const std::uint8_t* src = dst - d;
+  if (static_cast<std::size_t>(end - dst) >= m + 16) {
+    if (d >= 16) {
+      // Long repeats (text, HTML, flat depth) are copied 16 bytes at a time; d >= 16 means no
+      // chunk reads bytes it has not written yet.
+      std::uint8_t* stop = dst + m;
+      while (dst < stop) {
+        std::memcpy(dst, src, 16);
+        dst += 16;
+        src += 16;
+      }
+      return;
+    }
+  }
   if (static_cast<std::size_t>(end - dst) >= m + 8) {
     if (d >= 8) {
       // Chunks never read bytes this loop has not written yet, because d >= 8.
@@ -585,7 +598,7 @@ std::size_t decodeStream(std::span<const std::uint8_t> in, std::uint8_t* out, st
           corrupt("LZFSE block payload runs past the end of the input", off);
         }
         if (!size_only) {
-          if (!scratch) scratch = std::make_unique<LzfseScratch>();
+          if (!scratch) scratch = std::make_unique_for_overwrite<LzfseScratch>();  // no need to zero 47 KB
           p = decodeLzfseBlock(base, off, h, payload, end, dst, dst + total, *scratch);
         } else {
           p = payload + h.n_literal_payload + h.n_lmd_payload;
