@@ -101,10 +101,11 @@ void BM_Decode(benchmark::State& state) {
 }
 
 // Reference-encoded streams from the shared corpus (what Apple's encoder writes), if present, and
-// last an Apple-encoded synthetic depth series (Record3D-like frames) named by the environment
-// variable OKROBOT_BENCH_APPLE_DEPTH. No Apple output is committed: make it with Apple's CLI, e.g.
-//   okrobot synth --seed 3 --frames 60 --out s3.r3d && unzip -p s3.r3d 'rgbd/*.depth' | ...
-// (see the README's Measured section for the exact commands).
+// last an Apple-encoded synthetic depth series named by the environment variable
+// OKROBOT_BENCH_APPLE_DEPTH (skipped when unset). No Apple output is committed; to make one:
+// `okrobot synth --seed 3 --out s3.r3d`, unzip rgbd/0..143.depth, decode each with
+// `okrobot lzfse -d`, concatenate the float frames (28.3 MB) and encode them with Apple's
+// `lzfse -encode` (23.4 MB).
 const char* const kVectorNames[] = {"snappy/alice29.txt.lzfse", "snappy/html_x_4.lzfse",
                                     "snappy/fireworks.jpeg.lzfse", "synth/word08.lzfse", "$OKROBOT_BENCH_APPLE_DEPTH"};
 constexpr int kVectorCount = static_cast<int>(std::size(kVectorNames));
@@ -181,8 +182,10 @@ constexpr int kLzfse = static_cast<int>(LzfseEncoding::lzfse);
 
 BENCHMARK(BM_Memcpy)->Arg(0)->Arg(1)->Arg(2)->UseRealTime();
 BENCHMARK(BM_Decode)->Args({0, kLzvn})->Args({0, kLzfse})->Args({1, kLzvn})->Args({1, kLzfse})->Args({2, kLzvn})->Args({2, kLzfse})->UseRealTime();
-BENCHMARK(BM_MemcpyVector)->DenseRange(0, kVectorCount - 1)->UseRealTime();
-BENCHMARK(BM_DecodeVector)->DenseRange(0, kVectorCount - 1)->UseRealTime();
+// The vectors are timed by CPU time, not wall time, so that they compare with the reference's
+// lzfse_decode_buffer timed by thread CPU time on a machine shared with builds (see the README).
+BENCHMARK(BM_MemcpyVector)->DenseRange(0, kVectorCount - 1);
+BENCHMARK(BM_DecodeVector)->DenseRange(0, kVectorCount - 1);
 BENCHMARK(BM_Encode)->Args({0, kLzvn})->Args({0, kLzfse})->Args({1, kLzvn})->Args({1, kLzfse})->Args({2, kLzvn})->Args({2, kLzfse})->UseRealTime();
 
 }  // namespace
