@@ -40,26 +40,27 @@ F symbol(const char* name) {
 }  // namespace
 }  // namespace okrobot::robot
 
-#define OKROBOT_DDS_CALL(name, ...)                                                               \
-  static const auto fn = okrobot::robot::symbol<decltype(&::name)>(#name);                          \
+#define OKROBOT_DDS_CALL(name, ...)                                        \
+  static const auto fn = okrobot::robot::symbol<decltype(&::name)>(#name); \
   return fn(__VA_ARGS__)
 
 extern "C" {
 
-dds_entity_t dds_create_participant(const dds_domainid_t domain, const dds_qos_t* qos, const dds_listener_t* listener) {
+dds_entity_t dds_create_participant(const dds_domainid_t domain, const dds_qos_t* qos,
+                                    const dds_listener_t* listener) {
   OKROBOT_DDS_CALL(dds_create_participant, domain, qos, listener);
 }
 dds_qos_t* dds_create_qos(void) { OKROBOT_DDS_CALL(dds_create_qos); }
-dds_entity_t dds_create_reader(dds_entity_t participant_or_subscriber, dds_entity_t topic, const dds_qos_t* qos,
-                               const dds_listener_t* listener) {
+dds_entity_t dds_create_reader(dds_entity_t participant_or_subscriber, dds_entity_t topic,
+                               const dds_qos_t* qos, const dds_listener_t* listener) {
   OKROBOT_DDS_CALL(dds_create_reader, participant_or_subscriber, topic, qos, listener);
 }
-dds_entity_t dds_create_topic(dds_entity_t participant, const dds_topic_descriptor_t* descriptor, const char* name,
-                              const dds_qos_t* qos, const dds_listener_t* listener) {
+dds_entity_t dds_create_topic(dds_entity_t participant, const dds_topic_descriptor_t* descriptor,
+                              const char* name, const dds_qos_t* qos, const dds_listener_t* listener) {
   OKROBOT_DDS_CALL(dds_create_topic, participant, descriptor, name, qos, listener);
 }
-dds_entity_t dds_create_writer(dds_entity_t participant_or_publisher, dds_entity_t topic, const dds_qos_t* qos,
-                               const dds_listener_t* listener) {
+dds_entity_t dds_create_writer(dds_entity_t participant_or_publisher, dds_entity_t topic,
+                               const dds_qos_t* qos, const dds_listener_t* listener) {
   OKROBOT_DDS_CALL(dds_create_writer, participant_or_publisher, topic, qos, listener);
 }
 dds_return_t dds_delete(dds_entity_t entity) { OKROBOT_DDS_CALL(dds_delete, entity); }
@@ -67,13 +68,16 @@ void dds_delete_qos(dds_qos_t* __restrict qos) { OKROBOT_DDS_CALL(dds_delete_qos
 dds_return_t dds_get_instance_handle(dds_entity_t entity, dds_instance_handle_t* ihdl) {
   OKROBOT_DDS_CALL(dds_get_instance_handle, entity, ihdl);
 }
-dds_return_t dds_get_publication_matched_status(dds_entity_t writer, dds_publication_matched_status_t* status) {
+dds_return_t dds_get_publication_matched_status(dds_entity_t writer,
+                                                dds_publication_matched_status_t* status) {
   OKROBOT_DDS_CALL(dds_get_publication_matched_status, writer, status);
 }
-dds_return_t dds_get_subscription_matched_status(dds_entity_t reader, dds_subscription_matched_status_t* status) {
+dds_return_t dds_get_subscription_matched_status(dds_entity_t reader,
+                                                 dds_subscription_matched_status_t* status) {
   OKROBOT_DDS_CALL(dds_get_subscription_matched_status, reader, status);
 }
-void dds_qset_data_representation(dds_qos_t* __restrict qos, uint32_t n, const dds_data_representation_id_t* values) {
+void dds_qset_data_representation(dds_qos_t* __restrict qos, uint32_t n,
+                                  const dds_data_representation_id_t* values) {
   OKROBOT_DDS_CALL(dds_qset_data_representation, qos, n, values);
 }
 void dds_qset_durability(dds_qos_t* __restrict qos, dds_durability_kind_t kind) {
@@ -82,7 +86,8 @@ void dds_qset_durability(dds_qos_t* __restrict qos, dds_durability_kind_t kind) 
 void dds_qset_history(dds_qos_t* __restrict qos, dds_history_kind_t kind, int32_t depth) {
   OKROBOT_DDS_CALL(dds_qset_history, qos, kind, depth);
 }
-void dds_qset_reliability(dds_qos_t* __restrict qos, dds_reliability_kind_t kind, dds_duration_t max_blocking_time) {
+void dds_qset_reliability(dds_qos_t* __restrict qos, dds_reliability_kind_t kind,
+                          dds_duration_t max_blocking_time) {
   OKROBOT_DDS_CALL(dds_qset_reliability, qos, kind, max_blocking_time);
 }
 dds_return_t dds_return_loan(dds_entity_t entity, void** buf, int32_t bufsz) {

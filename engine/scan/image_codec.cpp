@@ -2,14 +2,13 @@
 // reads or writes besides JPEG.
 #include "engine/scan/image_codec.h"
 
-#include <png.h>
-
+#include <Iex.h>
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfIO.h>
 #include <ImfInputFile.h>
-#include <Iex.h>
+#include <png.h>
 
 #include <algorithm>
 #include <cmath>
@@ -35,8 +34,8 @@ void pngFlush(png_structp) {}
 
 // libpng reports errors by longjmp; this function holds no object with a destructor between the
 // setjmp and the libpng calls, so the jump skips nothing. Returns false if libpng failed.
-bool writePng(std::vector<std::uint8_t>& out, const std::uint8_t* pixels, int width, int height, PngPixels layout,
-              std::size_t stride) {
+bool writePng(std::vector<std::uint8_t>& out, const std::uint8_t* pixels, int width, int height,
+              PngPixels layout, std::size_t stride) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
   if (png == nullptr) return false;
   png_infop info = png_create_info_struct(png);
@@ -69,7 +68,8 @@ class MemoryStream : public Imf::IStream {
   explicit MemoryStream(std::span<const std::uint8_t> bytes) : Imf::IStream("memory"), bytes_(bytes) {}
 
   bool read(char c[], int n) override {
-    if (n < 0 || static_cast<std::uint64_t>(n) > bytes_.size() - pos_) throw Iex::InputExc("unexpected end of file");
+    if (n < 0 || static_cast<std::uint64_t>(n) > bytes_.size() - pos_)
+      throw Iex::InputExc("unexpected end of file");
     std::memcpy(c, bytes_.data() + pos_, static_cast<std::size_t>(n));
     pos_ += static_cast<std::uint64_t>(n);
     return pos_ < bytes_.size();
@@ -114,26 +114,29 @@ std::array<std::uint8_t, 3> turboRgb(std::uint8_t level) {
   return table[level];
 }
 
-std::vector<std::uint8_t> encodePng(std::span<const std::uint8_t> pixels, int width, int height, PngPixels layout,
-                                    std::size_t stride) {
+std::vector<std::uint8_t> encodePng(std::span<const std::uint8_t> pixels, int width, int height,
+                                    PngPixels layout, std::size_t stride) {
   const std::size_t channels = layout == PngPixels::gray ? 1 : 3;
   if (width <= 0 || height <= 0) {
-    throw Error(Code::invalid_argument, "PNG size must be positive, got " + std::to_string(width) + "x" + std::to_string(height));
+    throw Error(Code::invalid_argument,
+                "PNG size must be positive, got " + std::to_string(width) + "x" + std::to_string(height));
   }
   const std::size_t row = static_cast<std::size_t>(width) * channels;
   if (stride == 0) stride = row;
   if (stride < row || pixels.size() < stride * static_cast<std::size_t>(height - 1) + row) {
-    throw Error(Code::invalid_argument, "PNG pixel buffer of " + std::to_string(pixels.size()) + " bytes is too small for " +
-                                            std::to_string(width) + "x" + std::to_string(height));
+    throw Error(Code::invalid_argument, "PNG pixel buffer of " + std::to_string(pixels.size()) +
+                                            " bytes is too small for " + std::to_string(width) + "x" +
+                                            std::to_string(height));
   }
   std::vector<std::uint8_t> out;
   out.reserve(row * static_cast<std::size_t>(height) / 4 + 256);
-  if (!writePng(out, pixels.data(), width, height, layout, stride)) throw Error(Code::internal, "libpng failed to encode an image");
+  if (!writePng(out, pixels.data(), width, height, layout, stride))
+    throw Error(Code::internal, "libpng failed to encode an image");
   return out;
 }
 
-ExrChannel decodeExrChannel(std::span<const std::uint8_t> bytes, const std::string& channel, const std::string& entry,
-                            std::size_t max_pixels) {
+ExrChannel decodeExrChannel(std::span<const std::uint8_t> bytes, const std::string& channel,
+                            const std::string& entry, std::size_t max_pixels) {
   ExrChannel result;
   try {
     MemoryStream stream(bytes);
@@ -142,8 +145,9 @@ ExrChannel decodeExrChannel(std::span<const std::uint8_t> bytes, const std::stri
     const std::int64_t w = static_cast<std::int64_t>(window.max.x) - window.min.x + 1;
     const std::int64_t h = static_cast<std::int64_t>(window.max.y) - window.min.y + 1;
     if (w <= 0 || h <= 0 || static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) > max_pixels) {
-      throw Error(Code::corrupt_input, entry + ": EXR data window " + std::to_string(w) + "x" + std::to_string(h) +
-                                           " is empty or larger than " + std::to_string(max_pixels) + " pixels",
+      throw Error(Code::corrupt_input,
+                  entry + ": EXR data window " + std::to_string(w) + "x" + std::to_string(h) +
+                      " is empty or larger than " + std::to_string(max_pixels) + " pixels",
                   entry);
     }
     if (file.header().channels().findChannel(channel) == nullptr) {

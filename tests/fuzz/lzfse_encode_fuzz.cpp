@@ -1,10 +1,10 @@
 // libFuzzer target for the LZFSE/LZVN encoder: every input, in every encoding, must encode to a
 // stream that the strict independent checker (tests/unit/engine/scan/lzfse_strict_check.h)
 // accepts and that both the checker and our decoder turn back into the input. Any failure aborts.
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
-#include <algorithm>
 #include <cstdlib>
 #include <span>
 #include <vector>
@@ -27,7 +27,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       std::abort();
     }
     std::vector<std::uint8_t> out(size);
-    if (okrobot::scan::lzfseDecode(packed, out) != size || !std::equal(out.begin(), out.end(), in.begin(), in.end())) {
+    if (okrobot::scan::lzfseDecode(packed, out) != size ||
+        !std::equal(out.begin(), out.end(), in.begin(), in.end())) {
       std::fprintf(stderr, "encoding %d: round trip through our decoder differs\n", static_cast<int>(enc));
       std::abort();
     }

@@ -31,8 +31,8 @@ namespace okrobot::scan::strict {
 
 /// Outcome of checkStream: `ok` with the decoded bytes, or the first rule broken in `error`.
 struct CheckResult {
-  bool ok = false;          ///< true if the stream obeys every rule above
-  std::string error;        ///< the rule broken and the byte offset, when !ok
+  bool ok = false;                   ///< true if the stream obeys every rule above
+  std::string error;                 ///< the rule broken and the byte offset, when !ok
   std::vector<std::uint8_t> output;  ///< the decoded bytes (what was decoded so far, when !ok)
 };
 
@@ -79,7 +79,8 @@ class DownReader {
   // The reference encoder starts its L/M/D stream with 8 zero bytes, so up to 64 zero bits may
   // remain below the last symbol; anything else left over is a broken stream.
   void expectDone(const char* what) const {
-    if (cursor_ > 64) fail(std::string(what) + " stream has " + std::to_string(cursor_) + " bits left over", offset_);
+    if (cursor_ > 64)
+      fail(std::string(what) + " stream has " + std::to_string(cursor_) + " bits left over", offset_);
     for (std::int64_t b = 0; b < cursor_; ++b) {
       if (bit(b)) fail(std::string(what) + " stream's left-over bits are not zero", offset_);
     }
@@ -104,10 +105,13 @@ struct State {
 // For a symbol owning f of the n states (n a power of two), the next-state ranges of its states
 // tile [0, n): the last states take the narrow ranges (2^(k-1)) from the bottom up, the first
 // ones the wide ranges (2^k) above them, with k the least such that f * 2^k >= n.
-inline std::vector<State> buildTable(const std::vector<int>& freq, int n, const char* what, std::size_t offset) {
+inline std::vector<State> buildTable(const std::vector<int>& freq, int n, const char* what,
+                                     std::size_t offset) {
   long sum = 0;
   for (int f : freq) sum += f;
-  if (sum != n) fail(std::string(what) + " frequencies sum to " + std::to_string(sum) + ", not " + std::to_string(n), offset);
+  if (sum != n)
+    fail(std::string(what) + " frequencies sum to " + std::to_string(sum) + ", not " + std::to_string(n),
+         offset);
   std::vector<State> table;
   table.reserve(static_cast<std::size_t>(n));
   for (std::size_t s = 0; s < freq.size(); ++s) {
@@ -173,11 +177,11 @@ inline int readFreq(std::span<const std::uint8_t> hdr, std::size_t& bitpos, std:
     for (int i = 0; i < n; ++i) v |= bit() << i;
     return v;
   };
-  if (bit() == 0) return bit();          // x0: 2 bits, 0 or 1
-  if (bit() == 0) return 2 + bit();      // 01 then one bit: 2 or 3
-  if (bit() == 0) return 4 + bits(2);    // 011 then two bits: 4..7
-  if (bit() == 0) return 8 + bits(4);    // 0111 then four bits: 8..23
-  return 24 + bits(10);                  // 1111 then ten bits: 24..1047
+  if (bit() == 0) return bit();        // x0: 2 bits, 0 or 1
+  if (bit() == 0) return 2 + bit();    // 01 then one bit: 2 or 3
+  if (bit() == 0) return 4 + bits(2);  // 011 then two bits: 4..7
+  if (bit() == 0) return 8 + bits(4);  // 0111 then four bits: 8..23
+  return 24 + bits(10);                // 1111 then ten bits: 24..1047
 }
 
 inline Lzfse parseHeader(std::span<const std::uint8_t> in, std::size_t at, bool v2) {
@@ -186,7 +190,9 @@ inline Lzfse parseHeader(std::span<const std::uint8_t> in, std::size_t at, bool 
   h.n_raw = static_cast<std::uint32_t>(le(in, at + 4, 4));
   if (v2) {
     const std::uint64_t w0 = le(in, at + 8, 8), w1 = le(in, at + 16, 8), w2 = le(in, at + 24, 8);
-    auto field = [](std::uint64_t w, int from, int n) { return static_cast<std::uint32_t>((w >> from) & ((1ull << n) - 1)); };
+    auto field = [](std::uint64_t w, int from, int n) {
+      return static_cast<std::uint32_t>((w >> from) & ((1ull << n) - 1));
+    };
     h.n_literals = field(w0, 0, 20);
     h.lit_payload = field(w0, 20, 20);
     h.n_matches = field(w0, 40, 20);
@@ -205,7 +211,8 @@ inline Lzfse parseHeader(std::span<const std::uint8_t> in, std::size_t at, bool 
     const auto tables = in.subspan(at + 32, h.header_size - 32);
     std::size_t bitpos = 0;
     for (int& f : h.freq) f = readFreq(tables, bitpos, at + 32);
-    if ((bitpos + 7) / 8 != tables.size()) fail("bvx2 frequency tables do not end where the header does", at + 32);
+    if ((bitpos + 7) / 8 != tables.size())
+      fail("bvx2 frequency tables do not end where the header does", at + 32);
     for (std::size_t b = bitpos; b < 8 * tables.size(); ++b) {
       if ((tables[b >> 3] >> (b & 7)) & 1) fail("bvx2 header padding bits are not zero", at + 32 + (b >> 3));
     }
@@ -221,15 +228,17 @@ inline Lzfse parseHeader(std::span<const std::uint8_t> in, std::size_t at, bool 
     h.l_state = static_cast<int>(le(in, at + 44, 2));
     h.m_state = static_cast<int>(le(in, at + 46, 2));
     h.d_state = static_cast<int>(le(in, at + 48, 2));
-    for (int i = 0; i < 360; ++i) h.freq[static_cast<std::size_t>(i)] = static_cast<int>(le(in, at + 50 + 2 * i, 2));
+    for (int i = 0; i < 360; ++i)
+      h.freq[static_cast<std::size_t>(i)] = static_cast<int>(le(in, at + 50 + 2 * i, 2));
     h.header_size = 772;
-    if (static_cast<std::uint64_t>(h.lit_payload) + h.lmd_payload != payload) fail("bvx1 payload parts disagree", at + 8);
+    if (static_cast<std::uint64_t>(h.lit_payload) + h.lmd_payload != payload)
+      fail("bvx1 payload parts disagree", at + 8);
   }
   return h;
 }
 
-inline std::size_t checkLzfseBlock(std::span<const std::uint8_t> in, std::size_t at, bool v2, std::vector<std::uint8_t>& out,
-                                   std::size_t max_out) {
+inline std::size_t checkLzfseBlock(std::span<const std::uint8_t> in, std::size_t at, bool v2,
+                                   std::vector<std::uint8_t>& out, std::size_t max_out) {
   const Lzfse h = parseHeader(in, at, v2);
   if (h.n_raw > max_out - out.size()) fail("block exceeds the output limit", at);
   if (h.n_literals > 40000) fail("more than 40000 literals in a block", at);
@@ -250,7 +259,8 @@ inline std::size_t checkLzfseBlock(std::span<const std::uint8_t> in, std::size_t
     const auto table = buildTable(lit_freq, 1024, "literal", at);
     DownReader bits(in.subspan(lit_at, h.lit_payload), h.literal_bits, lit_at);
     int st[4] = {h.lit_state[0], h.lit_state[1], h.lit_state[2], h.lit_state[3]};
-    for (std::size_t i = 0; i < literals.size(); ++i) literals[i] = static_cast<std::uint8_t>(step(st[i % 4], table, bits));
+    for (std::size_t i = 0; i < literals.size(); ++i)
+      literals[i] = static_cast<std::uint8_t>(step(st[i % 4], table, bits));
     bits.expectDone("literal");
   } else if (h.lit_payload != 0) {
     fail("literal payload without literals", at);
@@ -262,7 +272,8 @@ inline std::size_t checkLzfseBlock(std::span<const std::uint8_t> in, std::size_t
     const std::vector<int> lf(h.freq.begin(), h.freq.begin() + 20);
     const std::vector<int> mf(h.freq.begin() + 20, h.freq.begin() + 40);
     const std::vector<int> df(h.freq.begin() + 40, h.freq.begin() + 104);
-    const auto lt = buildTable(lf, 64, "L", at), mt = buildTable(mf, 64, "M", at), dt = buildTable(df, 256, "D", at);
+    const auto lt = buildTable(lf, 64, "L", at), mt = buildTable(mf, 64, "M", at),
+               dt = buildTable(df, 256, "D", at);
     DownReader bits(in.subspan(lmd_at, h.lmd_payload), h.lmd_bits, lmd_at);
     int ls = h.l_state, ms = h.m_state, ds = h.d_state;
     std::int64_t d = -1;  // no distance yet in this block
@@ -274,8 +285,8 @@ inline std::size_t checkLzfseBlock(std::span<const std::uint8_t> in, std::size_t
       const int dsym = step(ds, dt, bits);
       const std::int64_t coded = dBase(dsym) + static_cast<std::int64_t>(bits.take(dBits(dsym)));
       if (coded != 0) d = coded;
-      const std::string which = "triple " + std::to_string(i) + " (L=" + std::to_string(l) + " M=" + std::to_string(m) +
-                                " D=" + std::to_string(d) + ")";
+      const std::string which = "triple " + std::to_string(i) + " (L=" + std::to_string(l) +
+                                " M=" + std::to_string(m) + " D=" + std::to_string(d) + ")";
       if (d < 0) fail(which + ": no distance yet in this block (the first coded D is 0)", at);
       if (static_cast<std::uint64_t>(d) > out.size() + l) {
         fail(which + ": D exceeds the " + std::to_string(out.size() + l) + " bytes produced", at);
@@ -292,14 +303,15 @@ inline std::size_t checkLzfseBlock(std::span<const std::uint8_t> in, std::size_t
   } else if (h.lmd_payload != 0) {
     fail("L/M/D payload without triples", at);
   }
-  if (produced != h.n_raw) fail("block produces " + std::to_string(produced) + " bytes, declares " + std::to_string(h.n_raw), at);
+  if (produced != h.n_raw)
+    fail("block produces " + std::to_string(produced) + " bytes, declares " + std::to_string(h.n_raw), at);
   const std::size_t unused = literals.size() - used;
   if (!(unused < 4 || (used == 0 && unused == 4))) fail(std::to_string(unused) + " literals left unused", at);
   return end;
 }
 
-inline std::size_t checkLzvnBlock(std::span<const std::uint8_t> in, std::size_t at, std::vector<std::uint8_t>& out,
-                                  std::size_t max_out) {
+inline std::size_t checkLzvnBlock(std::span<const std::uint8_t> in, std::size_t at,
+                                  std::vector<std::uint8_t>& out, std::size_t max_out) {
   const auto n_raw = static_cast<std::size_t>(le(in, at + 4, 4));
   const auto n_payload = static_cast<std::size_t>(le(in, at + 8, 4));
   if (n_raw > max_out - out.size()) fail("block exceeds the output limit", at);
@@ -358,7 +370,8 @@ inline std::size_t checkLzvnBlock(std::span<const std::uint8_t> in, std::size_t 
     }
     if (lit > end - p) fail("LZVN literals run past the payload", op_at);
     if (out.size() + lit + len > goal) fail("LZVN output past the block's declared size", op_at);
-    out.insert(out.end(), in.begin() + static_cast<std::ptrdiff_t>(p), in.begin() + static_cast<std::ptrdiff_t>(p + lit));
+    out.insert(out.end(), in.begin() + static_cast<std::ptrdiff_t>(p),
+               in.begin() + static_cast<std::ptrdiff_t>(p + lit));
     p += lit;
     if (len > 0) {
       if (dist == 0 || dist > out.size()) fail("LZVN distance " + std::to_string(dist) + " invalid", op_at);

@@ -42,7 +42,8 @@ std::vector<int> spreadFreq(const std::vector<int>& used_symbols, int nsymbols, 
   }
   if (distinct.empty()) distinct.push_back(0);
   std::fill(freq.begin(), freq.end(), 0);
-  for (std::size_t i = 0; i < static_cast<std::size_t>(n); ++i) ++freq[static_cast<std::size_t>(distinct[i % distinct.size()])];
+  for (std::size_t i = 0; i < static_cast<std::size_t>(n); ++i)
+    ++freq[static_cast<std::size_t>(distinct[i % distinct.size()])];
   return freq;
 }
 
@@ -54,14 +55,16 @@ struct Chunk {
 
 // Encodes the symbol sequence `symbols` (in decoding order) of one FSE chain: returns the start
 // state and, per symbol, the state-bit chunk.
-int chainEncode(const std::vector<strict::detail::State>& table, const std::vector<int>& symbols, std::vector<Chunk>& chunks) {
+int chainEncode(const std::vector<strict::detail::State>& table, const std::vector<int>& symbols,
+                std::vector<Chunk>& chunks) {
   chunks.assign(symbols.size(), {0, 0});
   int next = 0;  // state after the last symbol: any will do
   for (std::size_t i = symbols.size(); i-- > 0;) {
     int found = -1;
     for (std::size_t s = 0; s < table.size(); ++s) {
       const auto& e = table[s];
-      if (e.symbol == symbols[i] && next >= e.first && next < e.first + (1 << e.nbits)) found = static_cast<int>(s);
+      if (e.symbol == symbols[i] && next >= e.first && next < e.first + (1 << e.nbits))
+        found = static_cast<int>(s);
     }
     if (found < 0) throw std::logic_error("symbol not in table");
     chunks[i] = {table[static_cast<std::size_t>(found)].nbits,
@@ -95,11 +98,16 @@ int symbolOf(int value, const int* base, int nsymbols) {
 }
 
 void putFreq(int v, std::vector<Chunk>& bits) {  // LSB-first prefix code
-  if (v < 2) bits.push_back({2, static_cast<std::uint32_t>(v << 1)});
-  else if (v < 4) bits.push_back({3, static_cast<std::uint32_t>(1 | ((v - 2) << 2))});
-  else if (v < 8) bits.push_back({5, static_cast<std::uint32_t>(3 | ((v - 4) << 3))});
-  else if (v < 24) bits.push_back({8, static_cast<std::uint32_t>(7 | ((v - 8) << 4))});
-  else bits.push_back({14, static_cast<std::uint32_t>(15 | ((v - 24) << 4))});
+  if (v < 2)
+    bits.push_back({2, static_cast<std::uint32_t>(v << 1)});
+  else if (v < 4)
+    bits.push_back({3, static_cast<std::uint32_t>(1 | ((v - 2) << 2))});
+  else if (v < 8)
+    bits.push_back({5, static_cast<std::uint32_t>(3 | ((v - 4) << 3))});
+  else if (v < 24)
+    bits.push_back({8, static_cast<std::uint32_t>(7 | ((v - 8) << 4))});
+  else
+    bits.push_back({14, static_cast<std::uint32_t>(15 | ((v - 24) << 4))});
 }
 
 // One bvx2 block (no end marker).
@@ -156,7 +164,8 @@ Bytes bvx2Block(const Bytes& literals_in, const std::vector<RawTriple>& triples)
   const std::size_t lit_payload = block.size() - lit_at;
 
   std::vector<Chunk> lc, mc, dc;
-  const int l_state = chainEncode(lt, lsyms, lc), m_state = chainEncode(mt, msyms, mc), d_state = chainEncode(dt, dsyms, dc);
+  const int l_state = chainEncode(lt, lsyms, lc), m_state = chainEncode(mt, msyms, mc),
+            d_state = chainEncode(dt, dsyms, dc);
   std::vector<Chunk> lmd_bits;
   for (std::size_t i = 0; i < triples.size(); ++i) {
     const RawTriple& t = triples[i];
@@ -172,17 +181,25 @@ Bytes bvx2Block(const Bytes& literals_in, const std::vector<RawTriple>& triples)
   const std::size_t lmd_payload = block.size() - lmd_at;
 
   auto put = [&](std::size_t at, std::uint64_t v, int n) {
-    for (int i = 0; i < n; ++i) block[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+    for (int i = 0; i < n; ++i)
+      block[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
   };
   put(0, 0x32787662, 4);
   put(4, n_raw, 4);
-  put(8, literals.size() | (lit_payload << 20) | (static_cast<std::uint64_t>(triples.size()) << 40) |
-             (static_cast<std::uint64_t>(literal_bits + 7) << 60), 8);
-  put(16, static_cast<std::uint64_t>(lit_state[0]) | (static_cast<std::uint64_t>(lit_state[1]) << 10) |
-              (static_cast<std::uint64_t>(lit_state[2]) << 20) | (static_cast<std::uint64_t>(lit_state[3]) << 30) |
-              (static_cast<std::uint64_t>(lmd_payload) << 40) | (static_cast<std::uint64_t>(lmd_bits_final + 7) << 60), 8);
-  put(24, header_size | (static_cast<std::uint64_t>(l_state) << 32) | (static_cast<std::uint64_t>(m_state) << 42) |
-              (static_cast<std::uint64_t>(d_state) << 52), 8);
+  put(8,
+      literals.size() | (lit_payload << 20) | (static_cast<std::uint64_t>(triples.size()) << 40) |
+          (static_cast<std::uint64_t>(literal_bits + 7) << 60),
+      8);
+  put(16,
+      static_cast<std::uint64_t>(lit_state[0]) | (static_cast<std::uint64_t>(lit_state[1]) << 10) |
+          (static_cast<std::uint64_t>(lit_state[2]) << 20) |
+          (static_cast<std::uint64_t>(lit_state[3]) << 30) | (static_cast<std::uint64_t>(lmd_payload) << 40) |
+          (static_cast<std::uint64_t>(lmd_bits_final + 7) << 60),
+      8);
+  put(24,
+      header_size | (static_cast<std::uint64_t>(l_state) << 32) |
+          (static_cast<std::uint64_t>(m_state) << 42) | (static_cast<std::uint64_t>(d_state) << 52),
+      8);
   return block;
 }
 
@@ -236,7 +253,8 @@ TEST(LzfseDistanceRule, LiteralOnlyTripleWithDistancePastOutputIsRefused) {
 
 TEST(LzfseDistanceRule, MatchDistanceOnePastOutputIsRefused) {
   expectRefused(stream({bvx2Block(kAbcd, {{2, 0, 1}, {2, 3, 5}})}), "exceeds");
-  expectAccepted(stream({bvx2Block(kAbcd, {{2, 0, 1}, {2, 3, 4}})}), Bytes({'a', 'b', 'c', 'd', 'a', 'b', 'c'}));
+  expectAccepted(stream({bvx2Block(kAbcd, {{2, 0, 1}, {2, 3, 4}})}),
+                 Bytes({'a', 'b', 'c', 'd', 'a', 'b', 'c'}));
 }
 
 TEST(LzfseDistanceRule, EveryBlockStartsWithoutADistance) {
@@ -260,7 +278,8 @@ Bytes readFile(const fs::path& p) {
 }
 
 TEST(LzfseStrictChecker, AcceptsEveryReferenceVectorAndRefusesTheMalformedOne) {
-  if (!fs::is_directory(vectorDir())) GTEST_SKIP() << "LZFSE test vectors not found at " << vectorDir() << " (shared folder absent)";
+  if (!fs::is_directory(vectorDir()))
+    GTEST_SKIP() << "LZFSE test vectors not found at " << vectorDir() << " (shared folder absent)";
   int checked = 0;
   for (const auto& e : fs::recursive_directory_iterator(vectorDir())) {
     if (e.path().extension() != ".lzfse" || e.path().parent_path().filename() == "radar-base") continue;
@@ -329,12 +348,15 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
   c.emplace_back("zeros 1", Bytes(1, 0));
   c.emplace_back("zeros 100k", Bytes(100000, 0));
   c.emplace_back("zeros 3 MiB", Bytes(3 << 20, 0));
-  for (std::uint32_t s = 0; s < 4; ++s) c.emplace_back("depth 192x256 #" + std::to_string(s), depthFrame(192, 256, s));
+  for (std::uint32_t s = 0; s < 4; ++s)
+    c.emplace_back("depth 192x256 #" + std::to_string(s), depthFrame(192, 256, s));
   c.emplace_back("depth 640x480", depthFrame(640, 480, 9));
-  for (std::uint32_t s = 0; s < 2; ++s) c.emplace_back("confidence #" + std::to_string(s), confidenceMap(192, 256, s));
+  for (std::uint32_t s = 0; s < 2; ++s)
+    c.emplace_back("confidence #" + std::to_string(s), confidenceMap(192, 256, s));
   {
     Bytes text;
-    const char* words[] = {"the ", "robot ", "picks ", "up ", "a ", "blue ", "mug\n", "and ", "drops ", "it, "};
+    const char* words[] = {"the ",  "robot ", "picks ", "up ",    "a ",
+                           "blue ", "mug\n",  "and ",   "drops ", "it, "};
     while (text.size() < 200000) {
       for (const char* p = words[rng() % 10]; *p; ++p) text.push_back(static_cast<std::uint8_t>(*p));
     }
@@ -347,7 +369,8 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
     c.emplace_back("random " + std::to_string(n), random(n, 256));
     c.emplace_back("low-entropy " + std::to_string(n), random(n, 3));
   }
-  for (std::size_t n : {(1u << 20) - 1, 1u << 20, (1u << 20) + 1}) c.emplace_back("lzvn block edge " + std::to_string(n), random(n, 5));
+  for (std::size_t n : {(1u << 20) - 1, 1u << 20, (1u << 20) + 1})
+    c.emplace_back("lzvn block edge " + std::to_string(n), random(n, 5));
   {
     // Literal runs longer than 315 between matches, and matches longer than 2359.
     Bytes v = random(1000, 256);
