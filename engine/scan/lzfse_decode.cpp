@@ -49,8 +49,12 @@ inline void copyMatch(std::uint8_t* dst, std::size_t d, std::size_t m, std::uint
       return;
     }
     // Short period: write the first bytes one by one, then copy 8 at a time from a multiple of
-    // the period that is at least 8 back (the pattern repeats with that period too).
-    const std::size_t period = d * ((8 + d - 1) / d);
+    // the period that is also a multiple of 8 (the pattern repeats with that period too). A
+    // multiple of 8 makes every 8-byte load read exactly one earlier 8-byte store: a load
+    // straddling two recent stores cannot be forwarded and stalls (periods 5, 6, 7 ran at 70 %
+    // of the reference's speed with the smallest multiple >= 8).
+    static constexpr std::uint8_t kPeriod[8] = {0, 8, 8, 24, 8, 40, 24, 56};  // lcm(d, 8)
+    const std::size_t period = kPeriod[d];
     const std::size_t head = std::min(m, period);
     for (std::size_t i = 0; i < head; ++i) dst[i] = src[i];
     std::uint8_t* out = dst + head;
