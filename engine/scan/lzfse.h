@@ -23,6 +23,12 @@ std::size_t lzfseDecode(std::span<const std::uint8_t> in, std::span<std::uint8_t
 /// the stream is malformed.
 std::vector<std::uint8_t> lzfseDecodeToVector(std::span<const std::uint8_t> in, std::size_t max_out);
 
+/// The decoded size a stream declares: walks the block chain (checking every block header and
+/// that each payload lies inside `in`) and sums the blocks' sizes, without decoding. Throws
+/// Error(Code::payload_too_large) if the sum exceeds `max_out`, Error(Code::corrupt_input) if
+/// the chain is malformed. Lets a caller size its own buffer for lzfseDecode.
+std::size_t lzfseDecodedSize(std::span<const std::uint8_t> in, std::size_t max_out);
+
 /// Decode a bare LZVN stream (no block header; ends at the end-of-stream opcode) into `out`.
 /// Returns the number of bytes decoded; Error(Code::payload_too_large) if they would not fit,
 /// Error(Code::corrupt_input) on malformed input (including a missing end-of-stream opcode).

@@ -622,6 +622,10 @@ std::size_t lzfseDecode(std::span<const std::uint8_t> in, std::span<std::uint8_t
   return decodeStream(in, out.data(), out.size(), false);
 }
 
+std::size_t lzfseDecodedSize(std::span<const std::uint8_t> in, std::size_t max_out) {
+  return decodeStream(in, nullptr, max_out, true);
+}
+
 std::vector<std::uint8_t> lzfseDecodeToVector(std::span<const std::uint8_t> in, std::size_t max_out) {
   // First pass: validate the block chain and sum the declared sizes against the cap, so the
   // allocation below is never larger than the caller allowed.

@@ -1,7 +1,14 @@
 // `okrobot lzfse -d IN OUT` / `okrobot lzfse -e IN OUT [--lzvn|--stored]`: the project's own
 // LZFSE codec on files (decoding works like Apple's `lzfse -decode`).
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
-#include <filesystem>
+#include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -34,35 +41,63 @@ int usageError(const std::string& why) {
   return 2;
 }
 
-// Whole-file reads and writes with stdio: a 24 MB stream read through istreambuf_iterator took
-// longer than decoding it.
-std::vector<std::uint8_t> readAll(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) throw Error(Code::io_error, "cannot open " + path + " for reading");
-  std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  // One byte more than the file so the first read already sees the end of file.
-  std::vector<std::uint8_t> data(ec ? std::size_t{1} << 16 : static_cast<std::size_t>(size) + 1);
-  std::size_t n = 0;
-  for (;;) {
-    if (n == data.size()) data.resize(2 * data.size());
-    const std::size_t got = std::fread(data.data() + n, 1, data.size() - n, f);
-    n += got;
-    if (got == 0) break;
+// Input bytes: the file mapped read-only when it is a regular file (no copy, nothing zeroed),
+// else read with stdio (pipes, devices). Reading a 24 MB stream through istreambuf_iterator once
+// took longer than decoding it.
+class InputFile {
+ public:
+  explicit InputFile(const std::string& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw Error(Code::io_error, "cannot open " + path + " for reading");
+    struct stat st {};
+    if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+      void* p = ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+      if (p != MAP_FAILED) {
+        map_ = static_cast<const std::uint8_t*>(p);
+        map_size_ = static_cast<std::size_t>(st.st_size);
+        ::close(fd);
+        return;
+      }
+    }
+    std::size_t n = 0;
+    copy_.resize(std::size_t{1} << 16);
+    for (;;) {
+      if (n == copy_.size()) copy_.resize(2 * copy_.size());
+      const ::ssize_t got = ::read(fd, copy_.data() + n, copy_.size() - n);
+      if (got < 0 && errno == EINTR) continue;
+      if (got < 0) {
+        ::close(fd);
+        throw Error(Code::io_error, "cannot read " + path);
+      }
+      if (got == 0) break;
+      n += static_cast<std::size_t>(got);
+    }
+    ::close(fd);
+    copy_.resize(n);
   }
-  const bool failed = std::ferror(f) != 0;
-  std::fclose(f);
-  if (failed) throw Error(Code::io_error, "cannot read " + path);
-  data.resize(n);
-  return data;
-}
+  ~InputFile() {
+    if (map_ != nullptr) ::munmap(const_cast<std::uint8_t*>(map_), map_size_);
+  }
+  InputFile(const InputFile&) = delete;
+  InputFile& operator=(const InputFile&) = delete;
 
-void writeAll(const std::string& path, const std::vector<std::uint8_t>& data) {
+  std::span<const std::uint8_t> bytes() const {
+    return map_ != nullptr ? std::span<const std::uint8_t>(map_, map_size_) : std::span<const std::uint8_t>(copy_);
+  }
+
+ private:
+  const std::uint8_t* map_ = nullptr;
+  std::size_t map_size_ = 0;
+  std::vector<std::uint8_t> copy_;
+};
+
+void writeAll(const std::string& path, std::span<const std::uint8_t> data) {
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (f == nullptr) throw Error(Code::io_error, "cannot open " + path + " for writing");
   const bool wrote = std::fwrite(data.data(), 1, data.size(), f) == data.size();
   if (std::fclose(f) != 0 || !wrote) throw Error(Code::io_error, "cannot write " + path);
 }
+
 
 }  // namespace
 
@@ -107,9 +142,15 @@ int runLzfse(const std::vector<std::string>& args) {
   if (files.size() != 2) return usageError("expected IN and OUT file names");
   if (mode == Mode::decode && encoding_set) return usageError("--lzvn/--stored only apply to -e");
   try {
-    const std::vector<std::uint8_t> in = readAll(files[0]);
+    const InputFile input(files[0]);
+    const std::span<const std::uint8_t> in = input.bytes();
     if (mode == Mode::decode) {
-      writeAll(files[1], scan::lzfseDecodeToVector(in, max_bytes));
+      // Sized by the stream's own (checked) block sizes; left uninitialized, the decoder
+      // writes every byte.
+      const std::size_t size = scan::lzfseDecodedSize(in, max_bytes);
+      const std::unique_ptr<std::uint8_t[]> out(new std::uint8_t[size == 0 ? 1 : size]);
+      const std::size_t got = scan::lzfseDecode(in, {out.get(), size});
+      writeAll(files[1], {out.get(), got});
     } else {
       writeAll(files[1], scan::lzfseEncode(in, encoding));
     }

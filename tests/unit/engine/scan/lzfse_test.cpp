@@ -310,6 +310,19 @@ TEST(LzfseDecode, ToVectorHonoursItsCap) {
   }
 }
 
+TEST(LzfseDecode, DecodedSizeIsTheSumOfTheBlocksAndHonoursItsCap) {
+  Bytes in(300000);
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = static_cast<std::uint8_t>((i / 7) % 13);
+  for (auto enc : {LzfseEncoding::stored, LzfseEncoding::lzvn, LzfseEncoding::lzfse}) {
+    const Bytes packed = lzfseEncode(in, enc);
+    EXPECT_EQ(lzfseDecodedSize(packed, in.size()), in.size());
+    EXPECT_THROW(lzfseDecodedSize(packed, in.size() - 1), Error);
+  }
+  EXPECT_EQ(lzfseDecodedSize(lzfseEncode({}, LzfseEncoding::lzfse), 0), 0u);
+  const Bytes no_end = {'b', 'v', 'x', '-', 1, 0, 0, 0, 'x'};
+  EXPECT_THROW(lzfseDecodedSize(no_end, 100), Error);
+}
+
 TEST(LzfseDecode, HugeDeclaredSizeIsRefusedWithoutAllocating) {
   // A bvxn block that claims 4 GiB of output from a few bytes.
   Bytes in = {'b', 'v', 'x', 'n', 0xff, 0xff, 0xff, 0xff, 8, 0, 0, 0, 6, 0, 0, 0, 0, 0, 0, 0, 'b', 'v', 'x', '$'};
