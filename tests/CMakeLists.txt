@@ -22,6 +22,10 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     OKROBOT_SHARED_DIR="${OKROBOT_SHARED_DIR}" OKROBOT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     OKROBOT_BINARY="$<TARGET_FILE:okrobot>")
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(stage STREQUAL "robot")
+    # dds_types_test calls Cyclone functions okrobot's lazy loader does not forward (dds_takecdr).
+    target_link_libraries(${target} PRIVATE CycloneDDS::ddsc)
+  endif()
   if(stage STREQUAL "robot" OR stage STREQUAL "sim")
     # These spawn `okrobot sim` or render frames against wall-clock deadlines: run them alone.
     gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit RUN_SERIAL TRUE)
@@ -60,7 +64,7 @@ if(OKROBOT_FUZZ)
     target_compile_options(okrobot_fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
     target_link_options(okrobot_fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
     # The LZFSE target needs only the scan stage; the others drive the server's request path.
-    if(name STREQUAL "lzfse_fuzz")
+    if(name MATCHES "^lzfse")
       target_link_libraries(okrobot_fuzz_${name} PRIVATE okrobot_scan)
     else()
       target_link_libraries(okrobot_fuzz_${name} PRIVATE okrobot_server libzip::zip)

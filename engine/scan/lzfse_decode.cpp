@@ -24,6 +24,19 @@ namespace {
 // dst + m <= end.
 inline void copyMatch(std::uint8_t* dst, std::size_t d, std::size_t m, std::uint8_t* end) {
   const std::uint8_t* src = dst - d;
+  if (static_cast<std::size_t>(end - dst) >= m + 16) {
+    if (d >= 16) {
+      // Long repeats (text, HTML, flat depth) are copied 16 bytes at a time; d >= 16 means no
+      // chunk reads bytes it has not written yet.
+      std::uint8_t* stop = dst + m;
+      while (dst < stop) {
+        std::memcpy(dst, src, 16);
+        dst += 16;
+        src += 16;
+      }
+      return;
+    }
+  }
   if (static_cast<std::size_t>(end - dst) >= m + 8) {
     if (d >= 8) {
       // Chunks never read bytes this loop has not written yet, because d >= 8.
@@ -36,8 +49,12 @@ inline void copyMatch(std::uint8_t* dst, std::size_t d, std::size_t m, std::uint
       return;
     }
     // Short period: write the first bytes one by one, then copy 8 at a time from a multiple of
-    // the period that is at least 8 back (the pattern repeats with that period too).
-    const std::size_t period = d * ((8 + d - 1) / d);
+    // the period that is also a multiple of 8 (the pattern repeats with that period too). A
+    // multiple of 8 makes every 8-byte load read exactly one earlier 8-byte store: a load
+    // straddling two recent stores cannot be forwarded and stalls (periods 5, 6, 7 ran at 70 %
+    // of the reference's speed with the smallest multiple >= 8).
+    static constexpr std::uint8_t kPeriod[8] = {0, 8, 8, 24, 8, 40, 24, 56};  // lcm(d, 8)
+    const std::size_t period = kPeriod[d];
     const std::size_t head = std::min(m, period);
     for (std::size_t i = 0; i < head; ++i) dst[i] = src[i];
     std::uint8_t* out = dst + head;
@@ -427,6 +444,10 @@ void parseV1(const std::uint8_t* base, const std::uint8_t* p, const std::uint8_t
   }
 }
 
+// The distance of a block before its first coded D (the reference's D = -1): larger than any
+// output, so the per-triple check refuses it.
+constexpr std::size_t kNoDistance = ~std::size_t{0};
+
 // Scratch space reused across the blocks of one call.
 struct LzfseScratch {
   std::array<std::uint8_t, kLiteralsPerBlock + 64> literals;
@@ -494,7 +515,10 @@ const std::uint8_t* decodeLzfseBlock(const std::uint8_t* base, std::size_t block
     BitReader in;
     in.init(base, block_start, lmd_end, h.lmd_bits);
     std::uint32_t ls = h.l_state, ms = h.m_state, ds = h.d_state;
-    std::size_t d = 0;
+    // As in the reference, every block starts with no distance (its D = -1), a coded D of 0
+    // repeats the previous one, and D is checked on every triple, M = 0 included: a stream whose
+    // D is unset or reaches before the output start is refused even where no byte is copied.
+    std::size_t d = kNoDistance;
     for (std::uint32_t i = 0; i < h.n_matches; ++i) {
       in.refill();  // 56+ bits; one triple needs at most 14 + 17 + 23
       const std::size_t l = static_cast<std::size_t>(decodeValue(ls, sc.l_table.data(), in));
@@ -503,13 +527,15 @@ const std::uint8_t* decodeLzfseBlock(const std::uint8_t* base, std::size_t block
       if (new_d != 0) d = new_d;
       if (static_cast<std::size_t>(lit_end - lit) < l) corrupt("LZFSE literal length exceeds the block's literals", in.pos - base);
       if (static_cast<std::size_t>(block_end - dst) < l + m) corrupt("LZFSE output exceeds the block's declared size", in.pos - base);
+      if (d > static_cast<std::size_t>(dst - dst_begin) + l) {
+        corrupt(d == kNoDistance ? "LZFSE block's first triple repeats a distance it does not have"
+                                 : "LZFSE match distance reaches before the start of the output",
+                in.pos - base);
+      }
       copyLiterals(dst, lit, l, block_end, lit_buf_end);
       dst += l;
       lit += l;
       if (m != 0) {
-        if (d == 0 || d > static_cast<std::size_t>(dst - dst_begin)) {
-          corrupt("LZFSE match distance reaches before the start of the output", in.pos - base);
-        }
         copyMatch(dst, d, m, block_end);
         dst += m;
       }
@@ -576,7 +602,7 @@ std::size_t decodeStream(std::span<const std::uint8_t> in, std::uint8_t* out, st
           corrupt("LZFSE block payload runs past the end of the input", off);
         }
         if (!size_only) {
-          if (!scratch) scratch = std::make_unique<LzfseScratch>();
+          if (!scratch) scratch = std::make_unique_for_overwrite<LzfseScratch>();  // no need to zero 47 KB
           p = decodeLzfseBlock(base, off, h, payload, end, dst, dst + total, *scratch);
         } else {
           p = payload + h.n_literal_payload + h.n_lmd_payload;
@@ -594,6 +620,10 @@ std::size_t decodeStream(std::span<const std::uint8_t> in, std::uint8_t* out, st
 
 std::size_t lzfseDecode(std::span<const std::uint8_t> in, std::span<std::uint8_t> out) {
   return decodeStream(in, out.data(), out.size(), false);
+}
+
+std::size_t lzfseDecodedSize(std::span<const std::uint8_t> in, std::size_t max_out) {
+  return decodeStream(in, nullptr, max_out, true);
 }
 
 std::vector<std::uint8_t> lzfseDecodeToVector(std::span<const std::uint8_t> in, std::size_t max_out) {
