@@ -9,19 +9,6 @@ namespace okrobot::server {
 
 namespace {
 
-std::vector<std::string> split(const std::string& path) {
-  std::vector<std::string> parts;
-  std::size_t start = 1;
-  while (start <= path.size()) {
-    const auto slash = path.find('/', start);
-    const auto end = slash == std::string::npos ? path.size() : slash;
-    parts.push_back(path.substr(start, end - start));
-    if (slash == std::string::npos) break;
-    start = slash + 1;
-  }
-  return parts;
-}
-
 // The segments of a request path as views into it (no allocation per segment).
 std::vector<std::string_view> splitViews(std::string_view path) {
   std::vector<std::string_view> parts;
@@ -50,7 +37,9 @@ bool matchSegment(const std::string& pattern, std::string_view segment, std::map
 }  // namespace
 
 void Router::add(Route route) {
-  segments_.push_back(split(route.pattern));
+  std::vector<std::string> segments;
+  for (const auto view : splitViews(route.pattern)) segments.emplace_back(view);
+  segments_.push_back(std::move(segments));
   routes_.push_back(std::move(route));
 }
 

@@ -25,14 +25,6 @@ import websockets  # noqa: E402
 TOKEN = "t0k"
 
 
-def rss_kib(pid):
-    with open("/proc/%d/status" % pid) as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    return 0
-
-
 async def ws_cases(server):
     messages = ['{"op":5}', '{"op":null}', '[' * 3000 + ']' * 3000, '{"op":"subscribe","topics":["x"],"since":-1}',
                 '{"op":"subscribe","topics":["a"],"since":9223372036854775808}', '{"op":"\xff"}']
@@ -89,7 +81,7 @@ def main():
                 crashed = True
                 break
             time.sleep(1.0)  # let indexing of the round's scans finish
-            rss.append(rss_kib(server.proc.pid))
+            rss.append(harness.rss_kib(server.proc.pid))
             print("round %d: RSS %.1f MiB, answers so far %s" % (r + 1, rss[-1] / 1024, dict(sorted(statuses.items()))))
         crashed = crashed or server.proc.poll() is not None
         left = [f for f in os.listdir(os.path.join(server.data_dir, "uploads")) if f.endswith(".part")]

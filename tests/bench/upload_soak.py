@@ -16,14 +16,6 @@ TUS = {"Tus-Resumable": "1.0.0"}
 CHUNK = 1 << 20
 
 
-def rss_kib(pid):
-    with open("/proc/%d/status" % pid) as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    return 0
-
-
 def block(i):
     return hashlib.sha256(str(i).encode()).digest() * (CHUNK // 32)
 
@@ -45,7 +37,7 @@ def stream_patch(server, location, offset, total, stop_at=None):
         sock.sendall(data)
         sent += len(data)
         if i % 64 == 0:
-            peak = max(peak, rss_kib(server.proc.pid))
+            peak = max(peak, harness.rss_kib(server.proc.pid))
     reply = sock.recv(4096).decode()
     sock.close()
     return reply, peak
@@ -57,7 +49,7 @@ def main():
     data_dir = tempfile.mkdtemp(prefix="okrobot-soak-")
     server = harness.ServerProcess(data_dir=data_dir).start()
     time.sleep(0.5)
-    base = rss_kib(server.proc.pid)
+    base = harness.rss_kib(server.proc.pid)
     r = server.request("POST", "/api/v1/uploads", headers=dict(TUS, **{"Upload-Length": str(total)}))
     location = r.headers["location"]
     t0 = time.time()
@@ -69,7 +61,7 @@ def main():
     time.sleep(0.2)
     server.kill9()
     server.start()
-    base2 = rss_kib(server.proc.pid)
+    base2 = harness.rss_kib(server.proc.pid)
     offset = int(server.request("HEAD", location, headers=TUS).headers["upload-offset"])
     print("killed the server (kill -9) near %d MiB, offset after restart %d MiB" % (2 * total // 3 // CHUNK, offset // CHUNK))
     reply, peak3 = stream_patch(server, location, offset, total)

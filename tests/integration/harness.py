@@ -116,6 +116,37 @@ class Reply:
         return "Reply(%d, %r)" % (self.status, self.body[:300])
 
 
+def rss_kib(pid):
+    """Resident memory of process `pid` in KiB (Linux /proc)."""
+    with open("/proc/%d/status" % pid) as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return 0
+
+
+def wait_scan(server, scan_id, timeout=60, headers=None):
+    """Poll GET /api/v1/scans/ID until the scan leaves `indexing`; return its row."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        row = server.request("GET", "/api/v1/scans/" + scan_id, headers=headers).json()
+        if row["state"] != "indexing":
+            return row
+        time.sleep(0.1)
+    raise AssertionError("scan %s still indexing" % scan_id)
+
+
+def zip_bytes(entries):
+    """A ZIP file in memory from {name: bytes or str}."""
+    import io
+    import zipfile
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for name, content in entries.items():
+            z.writestr(name, content)
+    return buf.getvalue()
+
+
 def require_binary(test):
     if not os.path.exists(BINARY):
         raise unittest.SkipTest("okrobot binary not built at " + BINARY)

@@ -10,6 +10,8 @@ import json
 import socket
 import zipfile
 
+from harness import zip_bytes
+
 
 def raw(server, data, timeout=10, read_all=True):
     """Send raw bytes; return the whole answer (until the server closes or `timeout`)."""
@@ -47,12 +49,6 @@ def get(path, token=None, extra=b""):
     return b"GET " + path + b" HTTP/1.1\r\nHost: x\r\n" + auth + extra + b"Connection: close\r\n\r\n"
 
 
-def zip_bytes(entries):
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as z:
-        for name, content in entries.items():
-            z.writestr(name, content)
-    return buf.getvalue()
 
 
 def scan_variant(scan_bytes, metadata_patch=None, extra_entries=None, metadata_text=None):

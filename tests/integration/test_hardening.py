@@ -32,22 +32,8 @@ def synth_scan(path, frames=12, seed=5):
     return open(path, "rb").read()
 
 
-def rss_kib(pid):
-    with open("/proc/%d/status" % pid) as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    return 0
-
-
 def wait_scan(server, scan_id, timeout=60):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        row = server.request("GET", "/api/v1/scans/" + scan_id, headers=AUTH).json()
-        if row["state"] != "indexing":
-            return row
-        time.sleep(0.1)
-    raise AssertionError("scan %s still indexing" % scan_id)
+    return harness.wait_scan(server, scan_id, timeout, headers=AUTH)
 
 
 class HardeningTest(unittest.TestCase):
@@ -166,9 +152,9 @@ class HardeningTest(unittest.TestCase):
                     await ws.send(json.dumps({"op": "subscribe", "topics": ["churn/%d/%d" % (r, i) for i in range(64)]}))
                     await ws.recv()
         asyncio.run(churn(20))
-        before = rss_kib(self.server.proc.pid)
+        before = harness.rss_kib(self.server.proc.pid)
         asyncio.run(churn(200))  # 12 800 distinct topics
-        grown = rss_kib(self.server.proc.pid) - before
+        grown = harness.rss_kib(self.server.proc.pid) - before
         self.assertLess(grown, 8 * 1024, "RSS grew %d KiB over 12 800 subscribed topics" % grown)
 
     def test_metrics_labels_are_bounded(self):
@@ -180,13 +166,13 @@ class HardeningTest(unittest.TestCase):
         self.assertAlive()
 
     def test_connections_over_the_cap_get_503_without_growing_memory(self):
-        before = rss_kib(self.server.proc.pid)
+        before = harness.rss_kib(self.server.proc.pid)
         socks = []
         try:
             for _ in range(300):
                 socks.append(socket.create_connection(("127.0.0.1", self.server.port)))
             time.sleep(0.5)
-            grown = rss_kib(self.server.proc.pid) - before
+            grown = harness.rss_kib(self.server.proc.pid) - before
             # 64 sessions at most; 256 KiB each before the fix would be 16+ MiB for the sessions alone.
             self.assertLess(grown, 12 * 1024, "RSS grew %d KiB with 300 idle sockets" % grown)
             last = socks[-1]

@@ -33,14 +33,7 @@ def synth_scan(path, frames=30, seed=3):
     return path
 
 
-def wait_scan(server, scan_id, timeout=60):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        row = server.request("GET", "/api/v1/scans/" + scan_id).json()
-        if row["state"] != "indexing":
-            return row
-        time.sleep(0.1)
-    raise AssertionError("scan %s still indexing" % scan_id)
+wait_scan = harness.wait_scan
 
 
 def create_upload(server, length, filename="home.r3d"):
@@ -182,13 +175,7 @@ class UploadTest(unittest.TestCase):
         self.assertEqual(self.server.request("GET", "/api/v1/scans/" + row["id"]).status, 404)
 
     def test_broken_files_become_invalid_scans_with_reasons(self):
-        def zip_bytes(entries):
-            buf = io.BytesIO()
-            with zipfile.ZipFile(buf, "w") as z:
-                for name, content in entries.items():
-                    z.writestr(name, content)
-            return buf.getvalue()
-
+        zip_bytes = harness.zip_bytes
         good = zipfile.ZipFile(io.BytesIO(self.scan_bytes))
         meta = json.loads(good.read("metadata"))
         bad_poses = dict(meta, poses=meta["poses"][:-1])
