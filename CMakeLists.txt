@@ -65,7 +65,7 @@ endfunction()
 
 okrobot_stage(core)
 target_link_libraries(okrobot_core PUBLIC Threads::Threads nlohmann_json::nlohmann_json spdlog::spdlog
-  PRIVATE yaml-cpp)
+  Eigen3::Eigen PRIVATE yaml-cpp)
 
 okrobot_stage(store)
 target_link_libraries(okrobot_store PUBLIC okrobot_core PRIVATE SQLite::SQLite3)

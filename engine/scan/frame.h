@@ -3,10 +3,13 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+
+#include "engine/core/rgbd_image.h"
 
 namespace okrobot::scan {
 
@@ -44,14 +47,29 @@ struct Frame {
   /// Camera-to-world transform, OpenCV camera axes, metres. Maps camera points into the scan's
   /// world frame (the first camera pose in Record3D's convention; gravity is not known).
   Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+  /// Ground-truth instance id per depth pixel (synthetic scans only: `okrobot synth` writes them;
+  /// sim::kNoInstance = background), row-major at depth resolution. Empty unless requested with
+  /// FrameParts::instance_ids and present in the file.
+  std::vector<std::uint16_t> instance_ids;
 };
 
 /// Which parts of a frame to decode (skipping parts saves time).
 struct FrameParts {
-  bool rgb = true;         ///< decode the JPEG into Frame::rgb
-  bool depth = true;       ///< decode Frame::depth
-  bool confidence = true;  ///< decode Frame::confidence (if the scan has it)
+  bool rgb = true;            ///< decode the JPEG into Frame::rgb
+  bool depth = true;          ///< decode Frame::depth
+  bool confidence = true;     ///< decode Frame::confidence (if the scan has it)
+  bool instance_ids = false;  ///< decode Frame::instance_ids (if the scan has them: synthetic scans)
 };
+
+/// The zip entry of frame `n`'s instance ids in a synthetic scan: "okrobot/instances/<n>.ids",
+/// an LZFSE stream of uint16 little-endian ids at depth resolution. Writers and the reader use
+/// this one name; callers read ids through FrameParts::instance_ids, not the raw entry.
+std::string instanceIdsEntry(std::size_t n);
+
+/// The frame as the engine-wide camera-frame type (intrinsics at depth resolution, OpenCV axes,
+/// the scan's world frame). The rvalue overload moves the pixel buffers.
+RgbdImage toRgbdImage(const Frame& frame);
+RgbdImage toRgbdImage(Frame&& frame);
 
 /// Convert a Record3D pose [qx,qy,qz,qw,tx,ty,tz] (OpenGL camera axes, camera-to-world) into
 /// T_world_camera in OpenCV camera axes. The quaternion is normalised; it must be finite and nonzero

@@ -247,6 +247,7 @@ class Record3dScan final : public Scan {
     if (parts.rgb) f.rgb = decodeJpeg(*e.rgb);
     if (parts.depth) f.depth = decodeDepth(*e.depth);
     if (parts.confidence && e.conf) f.confidence = decodeConfidence(*e.conf);
+    if (parts.instance_ids) f.instance_ids = decodeInstanceIds(n);
     return f;
   }
 
@@ -272,6 +273,23 @@ class Record3dScan final : public Scan {
   }
 
  private:
+  /// Frame n's ground-truth ids (synthetic scans); empty when the file has none.
+  std::vector<std::uint16_t> decodeInstanceIds(std::size_t n) const {
+    const std::string name = instanceIdsEntry(n);
+    if (!std::binary_search(extras_.begin(), extras_.end(), name)) return {};
+    const std::size_t pixels = static_cast<std::size_t>(info_.depth_width) * info_.depth_height;
+    const auto bytes = lzfseDecodeToVector(archive_->read(*archive_->find(prefix_ + name)), pixels * 2);
+    if (bytes.size() != pixels * 2)
+      throw Error(Code::corrupt_input,
+                  archive_->origin() + ": " + name + " holds " + std::to_string(bytes.size()) + " bytes, expected " +
+                      std::to_string(pixels * 2) + " (uint16 per depth pixel)",
+                  name);
+    std::vector<std::uint16_t> ids(pixels);
+    for (std::size_t k = 0; k < pixels; ++k)
+      ids[k] = static_cast<std::uint16_t>(bytes[2 * k] | (static_cast<unsigned>(bytes[2 * k + 1]) << 8));
+    return ids;
+  }
+
   void checkIndex(std::size_t n) const {
     if (n >= frames_.size())
       throw Error(Code::invalid_argument,

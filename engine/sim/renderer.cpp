@@ -187,6 +187,19 @@ Camera Camera::scaledTo(int new_width, int new_height) const {
   return c;
 }
 
+RgbdImage toRgbdImage(const RenderResult& result, const Camera& camera, double timestamp_s) {
+  RgbdImage image;
+  image.timestamp_s = timestamp_s;
+  image.rgb_width = result.rgb.empty() ? 0 : result.width;
+  image.rgb_height = result.rgb.empty() ? 0 : result.height;
+  image.rgb = result.rgb;
+  image.depth = result.depth_m;
+  image.instance_ids = result.instance_id;
+  image.intrinsics = {camera.fx, camera.fy, camera.cx, camera.cy, result.width, result.height};
+  image.T_world_camera = camera.T_world_camera;
+  return image;
+}
+
 RenderResult render(const SceneMesh& mesh, const Camera& camera, const RenderRequest& request) {
   if (camera.width <= 0 || camera.height <= 0 || camera.width > 16384 || camera.height > 16384)
     throw Error(Code::invalid_argument, "camera size must be 1..16384 pixels", "camera");

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "engine/core/rgbd_image.h"
 #include "engine/sim/scene.h"
 #include "engine/sim/scene_mesh.h"
 
@@ -50,6 +51,11 @@ struct RenderResult {
   std::vector<float> cos_incidence;        ///< 0..1, 0 where nothing
   std::vector<std::uint8_t> material;      ///< Material per pixel
 };
+
+/// A render as the engine-wide camera-frame type: RGB, depth in metres, instance ids (all at the
+/// camera's resolution), the camera's intrinsics and pose (scene world frame). `timestamp_s` is
+/// the caller's (renders have no clock).
+RgbdImage toRgbdImage(const RenderResult& result, const Camera& camera, double timestamp_s = 0);
 
 /// Render `mesh` seen by `camera`. Throws Error(invalid_argument) for a camera with a non-positive
 /// size or focal length. Thread-safe; each calling thread keeps its own scratch buffers (about

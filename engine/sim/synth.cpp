@@ -4,6 +4,7 @@
 #include <deque>
 #include <future>
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "engine/core/error.h"
 #include "engine/scan/frame.h"
@@ -157,7 +158,7 @@ SynthResult synthesizeScan(const SynthOptions& options, const std::filesystem::p
       pending.pop_front();
       fill();
       writer.addFrame(r.frame);
-      if (options.instance_ids) writer.addEntry("okrobot/instances/" + std::to_string(i) + ".ids", r.ids_lzfse);
+      if (options.instance_ids) writer.addEntry(scan::instanceIdsEntry(i), r.ids_lzfse);
       if (i % 30 == 0 || i + 1 == n)
         progress(0.95 * static_cast<double>(i + 1) / n, "rendered " + std::to_string(i + 1) + "/" + std::to_string(n));
     }
@@ -166,8 +167,9 @@ SynthResult synthesizeScan(const SynthOptions& options, const std::filesystem::p
     for (auto& f : pending) {
       try {
         f.get();
-      } catch (const std::exception&) {
-        // the first error is the one rethrown below
+      } catch (const std::exception& e) {
+        // The first error is the one rethrown below; later ones are only logged.
+        spdlog::debug("synth: frame render failed while unwinding: {}", e.what());
       }
     }
     throw;

@@ -171,5 +171,22 @@ TEST(Renderer, ScaledCameraKeepsTheFieldOfView) {
   EXPECT_EQ(d.width, 40);
 }
 
+TEST(Renderer, ConvertsToRgbdImage) {
+  const Camera c = testCamera({0, 0, 0}, 0, 0);
+  Scene scene;
+  scene.objects.push_back(boxObject(7, {3.5, 0, -5}, {1.0, 20, 10}));
+  const RenderResult r = render(scene, c);
+  const RgbdImage image = toRgbdImage(r, c, 12.5);
+  EXPECT_TRUE(image.consistent());
+  EXPECT_EQ(image.depthWidth(), c.width);
+  EXPECT_EQ(image.rgb_width, c.width);
+  EXPECT_DOUBLE_EQ(image.intrinsics.fx, c.fx);
+  EXPECT_DOUBLE_EQ(image.intrinsics.cy, c.cy);
+  EXPECT_DOUBLE_EQ(image.timestamp_s, 12.5);
+  EXPECT_EQ(image.depth, r.depth_m);
+  EXPECT_EQ(image.instance_ids, r.instance_id);
+  EXPECT_TRUE(image.T_world_camera.isApprox(c.T_world_camera));
+}
+
 }  // namespace
 }  // namespace okrobot::sim

@@ -3,7 +3,6 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
-#include "engine/scan/lzfse.h"
 #include "engine/scan/scan.h"
 #include "engine/sim/synth.h"
 
@@ -54,15 +53,25 @@ TEST(Synth, WritesAScanTheReaderAccepts) {
   for (const char* name : {"okrobot/scene.json", "okrobot/tasks.json", "okrobot/gt_grid.json",
                            "okrobot/true_poses.json", "okrobot/instances/5.ids"})
     EXPECT_TRUE(std::find(extras.begin(), extras.end(), name) != extras.end()) << name;
-  const auto ids_lz = scan->readExtraEntry("okrobot/instances/5.ids");
-  const auto ids = scan::lzfseDecodeToVector(ids_lz, 192 * 256 * 2);
-  ASSERT_EQ(ids.size(), 192u * 256u * 2);
+  // Ground-truth ids come through the reader (FrameParts), not as raw entry bytes.
+  EXPECT_TRUE(f.instance_ids.empty()) << "ids are decoded only when asked for";
+  scan::FrameParts ids_only;
+  ids_only.rgb = ids_only.depth = ids_only.confidence = false;
+  ids_only.instance_ids = true;
+  const auto ids = scan->frame(5, ids_only).instance_ids;
+  ASSERT_EQ(ids.size(), 192u * 256u);
+  const RgbdImage image = scan::toRgbdImage(scan->frame(5, {true, true, true, true}));
+  EXPECT_TRUE(image.consistent());
+  EXPECT_EQ(image.instance_ids, ids);
+  EXPECT_EQ(image.depthWidth(), 192);
+  EXPECT_EQ(image.rgb_width, 720);
+  EXPECT_DOUBLE_EQ(image.intrinsics.fx, f.K(0, 0));
+  EXPECT_TRUE(image.T_world_camera.isApprox(f.T_world_camera));
   const auto scene = nlohmann::json::parse(scan->readExtraEntry("okrobot/scene.json"));
   std::set<int> known;
   for (const auto& o2 : scene["objects"]) known.insert(o2["id"].get<int>());
   int labelled = 0;
-  for (std::size_t i = 0; i < ids.size(); i += 2) {
-    const int id = ids[i] | (ids[i + 1] << 8);
+  for (const std::uint16_t id : ids) {
     if (id) {
       ++labelled;
       EXPECT_TRUE(known.count(id)) << id;
