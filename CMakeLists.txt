@@ -79,10 +79,14 @@ target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
   okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg
   opencv_core opencv_imgcodecs opencv_imgproc)
 
+# Motion planning and control (base controller today; A*, OMPL next). Pure algorithms: core only.
+okrobot_stage(planning)
+target_link_libraries(okrobot_planning PUBLIC okrobot_core)
+
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
 target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types CycloneDDS::ddsc
-  PRIVATE urdfdom::urdfdom_model)
+  PRIVATE okrobot_planning urdfdom::urdfdom_model)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
@@ -92,6 +96,7 @@ target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_robot
+  okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
 

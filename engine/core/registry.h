@@ -4,7 +4,6 @@
 /// reads; start-up builds the configured one, and an unknown name fails listing the valid names.
 /// Config validation reads the names from here, never from a second hand-written list.
 
-#include <algorithm>
 #include <functional>
 #include <memory>
 #include <string>
@@ -17,7 +16,7 @@ namespace okrobot {
 /// The valid names for one config key that selects a plugin (e.g. "robot.link": none, dds).
 struct PluginChoice {
   std::string config_key;
-  std::vector<std::string> names;  ///< sorted
+  std::vector<std::string> names;  ///< in registration order
 };
 
 /// Throws Error(Code::invalid_config, field = choice.config_key) when `value` is not one of
@@ -75,13 +74,12 @@ class Registry {
     return at(name).make(std::forward<Args>(args)...);
   }
 
-  /// Registered names, sorted.
+  /// Registered names, in registration order (the order error messages list them in).
   std::vector<std::string> names() const { return choice().names; }
   /// The key and its valid names, for config validation.
   PluginChoice choice() const {
     PluginChoice c{config_key_, {}};
     for (const auto& p : plugins_) c.names.push_back(p.name);
-    std::sort(c.names.begin(), c.names.end());
     return c;
   }
   const std::string& configKey() const noexcept { return config_key_; }

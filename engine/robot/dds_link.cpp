@@ -15,6 +15,8 @@
 #include "api/dds/std_msgs.h"
 #include "api/dds/std_srvs.h"
 #include "engine/core/error.h"
+#include "engine/core/pose2d.h"
+#include "engine/planning/base_controller.h"
 #include "engine/robot/dds_wire.h"
 #include "engine/robot/stretch_model.h"
 #include "engine/robot/stretch_names.h"
@@ -34,12 +36,6 @@ using CancelClient = dds::ServiceClient<action_msgs_srv_dds__CancelGoal_Request_
 
 constexpr auto kCmdVelPeriod = std::chrono::milliseconds(50);  // 20 Hz; the driver stops after 0.5 s
 char kEmpty[] = "";
-
-double wrapAngle(double a) {
-  while (a > M_PI) a -= 2 * M_PI;
-  while (a < -M_PI) a += 2 * M_PI;
-  return a;
-}
 
 double yawOf(const geometry_msgs_msg_dds__Quaternion_& q) {
   return std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
@@ -403,13 +399,21 @@ DriveResult DdsLink::driveTo(const Pose2D& goal, const DriveOptions& opt, const 
   // Stall detection: no progress over 2 s while commanding motion.
   Pose2D last_progress_pose = state().odom_pose;
   auto last_progress = start;
-  int phase = 0;  // 0 position, 1 final yaw
+  // The motion itself is planning's controller; this loop is transport: odometry in, cmd_vel out.
+  planning::BaseControllerOptions control;
+  control.max_linear_mps = opt.max_linear_mps;
+  control.max_angular_radps = opt.max_angular_radps;
+  control.position_tolerance_m = opt.position_tolerance_m;
+  control.yaw_tolerance_rad = opt.yaw_tolerance_rad;
+  control.final_yaw = opt.final_yaw;
+  planning::BaseController controller(goal, control);
   auto cleanup = [&] { setBaseVelocity(0, 0); };
   try {
     for (;;) {
       impl_->throwIfLost(epoch, "drive");
-      if (stop.stopRequested()) {
+      if (const StopReason why = stop.reason(); why != StopReason::none) {
         cleanup();
+        if (why == StopReason::deadline) throw Error(Code::timeout, "drive stopped: its deadline passed");
         throw Error(Code::canceled, "drive canceled");
       }
       if (Clock::now() - start > std::chrono::duration<double>(opt.timeout_s)) {
@@ -423,36 +427,8 @@ DriveResult DdsLink::driveTo(const Pose2D& goal, const DriveOptions& opt, const 
         result.final_pose = s.odom_pose;
         return result;
       }
-      const Pose2D p = s.odom_pose;
-      const double dx = goal.x - p.x, dy = goal.y - p.y;
-      const double dist = std::hypot(dx, dy);
-      double v = 0, w = 0;
-      if (phase == 0) {
-        const double along = dx * std::cos(p.yaw) + dy * std::sin(p.yaw);
-        if (dist <= opt.position_tolerance_m) {
-          phase = opt.final_yaw ? 1 : 2;
-        } else if (dist < 0.08) {
-          // Fine approach straight along the current heading (forward or back), no turning.
-          v = std::clamp(1.2 * along, -0.05, 0.05);
-          if (std::abs(v) < 0.01) v = along > 0 ? 0.01 : -0.01;
-          if (std::abs(along) <= opt.position_tolerance_m * 0.7) phase = opt.final_yaw ? 1 : 2;
-        } else {
-          const double heading_err = wrapAngle(std::atan2(dy, dx) - p.yaw);
-          w = std::clamp(2.0 * heading_err, -opt.max_angular_radps, opt.max_angular_radps);
-          if (std::abs(heading_err) < 0.15)
-            v = std::min({opt.max_linear_mps, 0.8 * dist, std::sqrt(2 * 0.3 * dist)});
-        }
-      }
-      if (phase == 1) {
-        const double err = wrapAngle(goal.yaw - p.yaw);
-        if (std::abs(err) <= opt.yaw_tolerance_rad) {
-          phase = 2;
-        } else {
-          w = std::clamp(1.5 * err, -opt.max_angular_radps, opt.max_angular_radps);
-          if (std::abs(w) < 0.04) w = err > 0 ? 0.04 : -0.04;
-        }
-      }
-      if (phase == 2) {
+      const planning::BaseCommand cmd = controller.step(s.odom_pose);
+      if (cmd.done) {
         cleanup();
         // Let the base settle, then report where it ended.
         std::this_thread::sleep_for(std::chrono::milliseconds(150));
@@ -460,7 +436,7 @@ DriveResult DdsLink::driveTo(const Pose2D& goal, const DriveOptions& opt, const 
         result.final_pose = state().odom_pose;
         return result;
       }
-      setBaseVelocity(v, w);
+      setBaseVelocity(cmd.linear_mps, cmd.angular_radps);
       const Pose2D now_pose = s.odom_pose;
       if (std::hypot(now_pose.x - last_progress_pose.x, now_pose.y - last_progress_pose.y) > 0.01 ||
           std::abs(wrapAngle(now_pose.yaw - last_progress_pose.yaw)) > 0.02) {

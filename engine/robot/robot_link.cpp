@@ -79,10 +79,38 @@ class NoRobotLink final : public RobotLink {
 
 }  // namespace
 
+RgbdImage toRgbdImage(const CameraFrame& frame) {
+  RgbdImage image;
+  image.timestamp_s = frame.stamp_s;
+  image.rgb_width = frame.width;
+  image.rgb_height = frame.height;
+  image.rgb = frame.rgb;
+  image.intrinsics = {frame.fx, frame.fy, frame.cx, frame.cy, frame.width, frame.height};
+  image.depth.resize(frame.depth_mm.size());
+  for (std::size_t i = 0; i < frame.depth_mm.size(); ++i) image.depth[i] = static_cast<float>(frame.depth_mm[i] * 1e-3);
+  image.instance_ids = frame.instance_ids;
+  Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();
+  T_odom_base.linear() = Eigen::AngleAxisd(frame.odom_pose.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_odom_base.translation() = Eigen::Vector3d(frame.odom_pose.x, frame.odom_pose.y, 0.0);
+  image.T_world_camera = T_odom_base * frame.T_base_camera;
+  return image;
+}
+
+const LinkRegistry& linkRegistry() {
+  static const LinkRegistry registry = [] {
+    LinkRegistry r("robot.link");
+    r.add({"none", "no robot: state says connected=false, commands fail with unavailable", {},
+           [](const RobotLinkOptions&) -> std::unique_ptr<RobotLink> { return std::make_unique<NoRobotLink>(); }});
+    r.add({"dds", "stretch_driver's ROS 2 interface over Cyclone DDS (a Stretch or `okrobot sim`)",
+           {"robot.dds_domain", "robot.link_timeout_s"},
+           [](const RobotLinkOptions& o) -> std::unique_ptr<RobotLink> { return std::make_unique<DdsLink>(o); }});
+    return r;
+  }();
+  return registry;
+}
+
 std::unique_ptr<RobotLink> makeRobotLink(const RobotLinkOptions& options) {
-  if (options.link == "none") return std::make_unique<NoRobotLink>();
-  if (options.link == "dds") return std::make_unique<DdsLink>(options);
-  throw Error(Code::invalid_config, "robot.link must be one of: none, dds (got '" + options.link + "')", "robot.link");
+  return linkRegistry().create(options.link, options);
 }
 
 }  // namespace okrobot::robot

@@ -17,16 +17,15 @@
 
 #include <Eigen/Geometry>
 
+#include "engine/core/pose2d.h"
+#include "engine/core/rgbd_image.h"
+#include "engine/core/registry.h"
 #include "engine/core/thread_pool.h"
 
 namespace okrobot::robot {
 
-/// A planar pose: position in metres, yaw in radians (counter-clockwise from +x).
-struct Pose2D {
-  double x = 0;
-  double y = 0;
-  double yaw = 0;
-};
+/// A planar pose (engine/core/pose2d.h); robot poses are in the odom frame unless named otherwise.
+using okrobot::Pose2D;
 
 /// One joint as reported by the robot (joint_states): metres for prismatic joints, radians for
 /// revolute ones; velocity per second; effort in the driver's units (unitless for Stretch).
@@ -111,7 +110,13 @@ struct CameraFrame {
   Pose2D odom_pose;                    ///< base pose in odom when the frame was taken
 };
 
-/// Options for driveTo: simple turn-drive-turn control on odometry in navigation mode.
+/// The frame as the engine-wide camera-frame type: depth converted to metres (0 stays "no
+/// reading"), intrinsics at the (aligned) depth resolution, T_world_camera = camera -> odom
+/// (odom_pose composed with T_base_camera), ids kept when the simulator sent them.
+RgbdImage toRgbdImage(const CameraFrame& frame);
+
+/// Options for driveTo: turn-drive-turn control on odometry in navigation mode (the controller
+/// is planning::BaseController; its gains are planning::BaseControllerGains).
 struct DriveOptions {
   double max_linear_mps = 0.3;
   double max_angular_radps = 0.6;
@@ -186,8 +191,13 @@ class RobotLink {
   virtual CameraFrame cameraFrame(double timeout_s) = 0;
 };
 
-/// Builds the link named by `options.link` ("none" | "dds"); throws Error(Code::invalid_config)
-/// naming the valid links for anything else.
+/// The robot links by name (config key robot.link): "none" and "dds", each with the config keys
+/// it reads. Built once; read-only and thread-safe afterwards.
+using LinkRegistry = Registry<RobotLink, const RobotLinkOptions&>;
+const LinkRegistry& linkRegistry();
+
+/// Builds the link named by `options.link` from linkRegistry(); throws Error(Code::invalid_config)
+/// listing the registered links for anything else.
 std::unique_ptr<RobotLink> makeRobotLink(const RobotLinkOptions& options);
 
 }  // namespace okrobot::robot

@@ -31,11 +31,11 @@ ShapeRegistry shapes() {
   return r;
 }
 
-TEST(Registry, CreatesByNameAndListsSortedNames) {
+TEST(Registry, CreatesByNameAndListsNamesInRegistrationOrder) {
   const ShapeRegistry r = shapes();
   EXPECT_DOUBLE_EQ(r.create("square", 2.0)->area(), 4.0);
   EXPECT_DOUBLE_EQ(r.create("circle", 1.0)->area(), 3.0);
-  EXPECT_EQ(r.names(), (std::vector<std::string>{"circle", "square"}));
+  EXPECT_EQ(r.names(), (std::vector<std::string>{"square", "circle"}));
   EXPECT_EQ(r.choice().config_key, "geometry.shape");
   EXPECT_EQ(r.at("square").summary, "four equal sides");
 }
@@ -48,7 +48,7 @@ TEST(Registry, UnknownNameIsAConfigErrorListingValidNames) {
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), Code::invalid_config);
     EXPECT_EQ(e.field(), "geometry.shape");
-    EXPECT_NE(std::string(e.what()).find("'triangle' is not one of: circle, square"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'triangle' is not one of: square, circle"), std::string::npos) << e.what();
   }
 }
 
