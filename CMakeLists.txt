@@ -74,10 +74,11 @@ okrobot_stage(scan)
 target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
 
+# The synthetic world: scenes, renderer, sensor model, trajectories, synth, tasks, ground truth.
+# No DDS and no robot library, so mapping and planning tests link it cheaply.
 okrobot_stage(sim)
-target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen okrobot_robot
-  okrobot_dds_types CycloneDDS::ddsc PRIVATE libzip::zip libjpeg-turbo::turbojpeg
-  opencv_core opencv_imgcodecs opencv_imgproc)
+target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
+  PRIVATE libzip::zip libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
 
 # Motion planning and control (base controller today; A*, OMPL next). Pure algorithms: core only.
 okrobot_stage(planning)
@@ -88,6 +89,11 @@ okrobot_stage(robot)
 target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types CycloneDDS::ddsc
   PRIVATE okrobot_planning urdfdom::urdfdom_model)
 
+# The simulated Stretch (`okrobot sim`): the robot side of stretch_driver's DDS interface over
+# the synthetic world.
+okrobot_stage(sim_robot)
+target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types CycloneDDS::ddsc)
+
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
 list(FILTER server_srcs EXCLUDE REGEX ".*/main\\.cpp$")
@@ -95,8 +101,8 @@ add_library(okrobot_server STATIC ${server_srcs})
 target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_robot
-  okrobot_planning
+target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
+  okrobot_robot okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg opencv_core opencv_imgcodecs opencv_imgproc)
 

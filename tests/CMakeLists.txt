@@ -22,7 +22,7 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     OKROBOT_SHARED_DIR="${OKROBOT_SHARED_DIR}" OKROBOT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     OKROBOT_BINARY="$<TARGET_FILE:okrobot>")
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  if(stage STREQUAL "robot" OR stage STREQUAL "sim")
+  if(stage STREQUAL "robot" OR stage STREQUAL "sim" OR stage STREQUAL "sim_robot")
     # These spawn `okrobot sim` or render frames against wall-clock deadlines: run them alone.
     gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit RUN_SERIAL TRUE)
   else()

@@ -1,4 +1,4 @@
-// `okrobot sim`: the simulated Stretch on DDS (engine/sim/sim_stretch.h), serving the same
+// `okrobot sim`: the simulated Stretch on DDS (engine/sim_robot/sim_stretch.h), serving the same
 // topics, services and action as stretch_driver until SIGINT / SIGTERM (or --duration).
 #include <csignal>
 #include <cstdio>
@@ -12,7 +12,7 @@
 #include "engine/scan/archive.h"
 #include "engine/scan/scan.h"
 #include "engine/sim/scene_generator.h"
-#include "engine/sim/sim_stretch.h"
+#include "engine/sim_robot/sim_stretch.h"
 #include "server/cli/commands.h"
 
 namespace okrobot::cli {

@@ -1,4 +1,4 @@
-#include "engine/sim/sim_stretch.h"
+#include "engine/sim_robot/sim_stretch.h"
 
 #include <algorithm>
 #include <array>
@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <deque>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -21,6 +22,7 @@
 #include "api/dds/std_msgs.h"
 #include "api/dds/std_srvs.h"
 #include "engine/core/error.h"
+#include "engine/core/pose2d.h"
 #include "engine/robot/dds_wire.h"
 #include "engine/robot/stretch_model.h"
 #include "engine/robot/stretch_names.h"
@@ -66,11 +68,6 @@ int jointIndex(const std::string& name) {
   return -100;
 }
 
-double wrapAngle(double a) {
-  while (a > M_PI) a -= 2 * M_PI;
-  while (a < -M_PI) a += 2 * M_PI;
-  return a;
-}
 
 double approach(double current, double target, double max_step) {
   return current + std::clamp(target - current, -max_step, max_step);
@@ -186,6 +183,10 @@ struct SimStretch::Impl {
 
   // ---- simulated state (guarded by mutex; the control thread writes, the camera thread reads) ----
   mutable std::mutex mutex;
+  // DDS writes queued while `mutex` is held (samples and replies built from copies of the
+  // state), run by the control thread after it unlocks, in order: no subscriber or slow
+  // transport ever holds up the state lock. Guarded by `mutex`.
+  std::vector<std::function<void()>> outbox;
   Scene scene;
   std::uint64_t scene_version = 1;
   std::uint16_t floor_id = kNoInstance;
@@ -339,6 +340,7 @@ struct SimStretch::Impl {
   void controlLoop() {
     auto next = Clock::now();
     double last_state_pub = -1, last_slow_pub = -1, last_truth_pub = -1, last_feedback = -1;
+    std::vector<std::function<void()>> pending;
     while (running) {
       next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(kTick));
       const double t = now();
@@ -372,10 +374,16 @@ struct SimStretch::Impl {
           }
           if (status_dirty) publishStatus();
         }
+        pending.swap(outbox);
       }
+      for (auto& write : pending) write();  // outside the lock
+      pending.clear();
       std::this_thread::sleep_until(next);
     }
   }
+
+  /// Queue a DDS write (call with `mutex` held; `fn` must own copies of what it sends).
+  void send(std::function<void()> fn) { outbox.push_back(std::move(fn)); }
 
   void engageRunstop() {
     runstopped = true;
@@ -393,22 +401,25 @@ struct SimStretch::Impl {
     });
     auto switcher = [&](TriggerServer& srv, const char* new_mode) {
       srv.server.poll([&](const auto&, const dds::RequestId& id) {
-        if (runstopped) return srv.reply(id, false, "run-stopped");
+        if (runstopped) return send([&srv, id] { srv.reply(id, false, "run-stopped"); });
         mode = new_mode;
         cmd_v = cmd_w = 0;
-        srv.reply(id, true, std::string("Now in ") + new_mode + " mode.");
+        send([&srv, id, msg = std::string("Now in ") + new_mode + " mode."] { srv.reply(id, true, msg); });
       });
     };
     switcher(to_navigation, "navigation");
     switcher(to_position, "position");
     switcher(to_trajectory, "trajectory");
     home_srv.server.poll([&](const auto&, const dds::RequestId& id) {
-      if (runstopped) return home_srv.reply(id, false, "run-stopped");
+      if (runstopped) return send([this, id] { home_srv.reply(id, false, "run-stopped"); });
       if (homing_until < 0) homing_until = t + 2.0;  // homing takes a while on a robot
       home_waiters.push_back(id);
     });
     stow_srv.server.poll([&](const auto&, const dds::RequestId& id) {
-      if (runstopped || !homed) return stow_srv.reply(id, false, runstopped ? "run-stopped" : "not homed");
+      if (runstopped || !homed)
+        return send([this, id, msg = std::string(runstopped ? "run-stopped" : "not homed")] {
+          stow_srv.reply(id, false, msg);
+        });
       Goal g;
       g.internal = true;
       g.joints = {kLift, kArm, kYaw, kPitch, kRoll, kPan, kTilt};
@@ -420,18 +431,19 @@ struct SimStretch::Impl {
     stop_srv.server.poll([&](const auto&, const dds::RequestId& id) {
       cmd_v = cmd_w = 0;
       if (active) finishGoal(5, 0, "stopped");
-      stop_srv.reply(id, true, "Stopped the robot.");
+      send([this, id] { stop_srv.reply(id, true, "Stopped the robot."); });
     });
     runstop_srv.poll([&](const std_srvs_srv_dds__SetBool_Request_& req, const dds::RequestId& id) {
       if (req.data)
         engageRunstop();
       else
         runstopped = false;
-      std_srvs_srv_dds__SetBool_Response_ r{};
-      r.success = true;
-      std::string msg = req.data ? "Run-stop engaged." : "Run-stop released.";
-      r.message = dds::cstr(msg);
-      runstop_srv.reply(id, r);
+      send([this, id, msg = std::string(req.data ? "Run-stop engaged." : "Run-stop released.")] {
+        std_srvs_srv_dds__SetBool_Response_ r{};
+        r.success = true;
+        r.message = dds::cstr(msg);
+        runstop_srv.reply(id, r);
+      });
     });
     send_goal.poll([&](const control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request_& req,
                        const dds::RequestId& id) { onSendGoal(req, id, t); });
@@ -454,28 +466,34 @@ struct SimStretch::Impl {
       Uuid uuid;
       std::memcpy(uuid.data(), req.goal_info.goal_id.uuid, 16);
       const bool all = uuid == Uuid{} && req.goal_info.stamp.sec == 0 && req.goal_info.stamp.nanosec == 0;
-      action_msgs_srv_dds__CancelGoal_Response_ r{};
+      std::int8_t return_code = 0;
       std::vector<action_msgs_msg_dds__GoalInfo_> canceling;
       if (active && !active->internal && (all || active->id == uuid)) {
         action_msgs_msg_dds__GoalInfo_ info{};
         std::memcpy(info.goal_id.uuid, active->id.data(), 16);
         canceling.push_back(info);
         finishGoal(5, 0, "canceled");
-        r.return_code = 0;
+        return_code = 0;
       } else {
-        r.return_code = all ? 0 : 2;  // ERROR_UNKNOWN_GOAL_ID
+        return_code = all ? 0 : 2;  // ERROR_UNKNOWN_GOAL_ID
       }
-      dds::viewSequence(r.goals_canceling, canceling);
-      cancel_goal.reply(id, r);
+      send([this, id, return_code, canceling]() mutable {
+        action_msgs_srv_dds__CancelGoal_Response_ r{};
+        r.return_code = return_code;
+        dds::viewSequence(r.goals_canceling, canceling);
+        cancel_goal.reply(id, r);
+      });
     });
   }
 
   void replyResult(const Goal& g, const dds::RequestId& id) {
-    control_msgs_action_dds__FollowJointTrajectory_GetResult_Response_ r{};
-    r.status = g.status;
-    r.result.error_code = g.error_code;
-    r.result.error_string = dds::cstr(g.error_string);
-    get_result.reply(id, r);
+    send([this, id, status = g.status, code = g.error_code, why = g.error_string] {
+      control_msgs_action_dds__FollowJointTrajectory_GetResult_Response_ r{};
+      r.status = status;
+      r.result.error_code = code;
+      r.result.error_string = dds::cstr(why);
+      get_result.reply(id, r);
+    });
   }
 
   void onSendGoal(const control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request_& req,
@@ -526,17 +544,20 @@ struct SimStretch::Impl {
       g.times.push_back(tt);
       g.points.push_back(std::move(pos));
     }
-    control_msgs_action_dds__FollowJointTrajectory_SendGoal_Response_ r{};
-    dds::toRosTime(dds::wallSeconds(), r.stamp.sec, r.stamp.nanosec);
+    const double stamp_s = dds::wallSeconds();
+    auto answer = [this, id, stamp_s](bool accepted) {
+      control_msgs_action_dds__FollowJointTrajectory_SendGoal_Response_ r{};
+      dds::toRosTime(stamp_s, r.stamp.sec, r.stamp.nanosec);
+      r.accepted = accepted;
+      send_goal.reply(id, r);
+    };
     if (!reason.empty()) {
       ++stats.goals_rejected;
-      r.accepted = false;
-      send_goal.reply(id, r);
+      send([answer] { answer(false); });
       return;
     }
     ++stats.goals_accepted;
-    r.accepted = true;
-    send_goal.reply(id, r);
+    send([answer] { answer(true); });
     if (active) finishGoal(6, -1, "preempted by a new goal");
     startGoal(std::move(g), t);
   }
@@ -563,7 +584,10 @@ struct SimStretch::Impl {
     g.error_string = why;
     if (g.joints.size() == 1 && (g.joints[0] == kTranslate || g.joints[0] == kRotate)) v = w = 0;
     if (g.internal) {
-      if (stow_waiter) stow_srv.reply(*stow_waiter, status == 4, status == 4 ? "Stowed." : why);
+      if (stow_waiter)
+        send([this, id = *stow_waiter, ok = status == 4, msg = status == 4 ? std::string("Stowed.") : why] {
+          stow_srv.reply(id, ok, msg);
+        });
       stow_waiter.reset();
       return;
     }
@@ -596,7 +620,7 @@ struct SimStretch::Impl {
     if (homing_until >= 0 && t >= homing_until) {
       homing_until = -1;
       homed = true;
-      for (const auto& id : home_waiters) home_srv.reply(id, true, "Homed.");
+      for (const auto& id : home_waiters) send([this, id] { home_srv.reply(id, true, "Homed."); });
       home_waiters.clear();
     }
     // base command: cmd_vel (navigation mode, watchdog) or an incremental base goal
@@ -773,16 +797,18 @@ struct SimStretch::Impl {
                                qd[kYaw],  qd[kPitch],   qd[kRoll],    qd[kPan],     qd[kTilt],    qd[kGrip],
                                qd[kGrip], qd[kGrip],    (v - w * kWheelSeparation / 2) / kWheelRadius,
                                (v + w * kWheelSeparation / 2) / kWheelRadius};
-    std::vector<double> eff(pos.size(), 0.0);
-    sensor_msgs_msg_dds__JointState_ js{};
-    stamp(js.header, dds::wallSeconds(), kEmpty);
-    auto& ptrs = const_cast<std::vector<char*>&>(name_ptrs.pointers);
-    dds::viewSequence(js.name, ptrs);
-    dds::viewSequence(js.position, pos);
-    dds::viewSequence(js.velocity, vel);
-    dds::viewSequence(js.effort, eff);
-    joint_states.write(js);
     ++stats.joint_state_msgs;
+    send([this, pos = std::move(pos), vel = std::move(vel)]() mutable {
+      std::vector<double> eff(pos.size(), 0.0);
+      sensor_msgs_msg_dds__JointState_ js{};
+      stamp(js.header, dds::wallSeconds(), kEmpty);
+      auto& ptrs = const_cast<std::vector<char*>&>(name_ptrs.pointers);
+      dds::viewSequence(js.name, ptrs);
+      dds::viewSequence(js.position, pos);
+      dds::viewSequence(js.velocity, vel);
+      dds::viewSequence(js.effort, eff);
+      joint_states.write(js);
+    });
   }
 
   void publishOdom(double) {
@@ -793,32 +819,40 @@ struct SimStretch::Impl {
     const double ox = c * (x - start_x) + s * (y - start_y);
     const double oy = -s * (x - start_x) + c * (y - start_y);
     const double oyaw = wrapAngle(yaw - start_yaw);
-    nav_msgs_msg_dds__Odometry_ o{};
-    stamp(o.header, dds::wallSeconds(), odom_frame);
-    o.child_frame_id = base_frame;
-    o.pose.pose.position.x = ox;
-    o.pose.pose.position.y = oy;
-    o.pose.pose.orientation.z = std::sin(oyaw / 2);
-    o.pose.pose.orientation.w = std::cos(oyaw / 2);
-    o.twist.twist.linear.x = v;
-    o.twist.twist.angular.z = w;
-    odom.write(o);
+    send([this, ox, oy, oyaw, lin = v, ang = w] {
+      nav_msgs_msg_dds__Odometry_ o{};
+      stamp(o.header, dds::wallSeconds(), odom_frame);
+      o.child_frame_id = base_frame;
+      o.pose.pose.position.x = ox;
+      o.pose.pose.position.y = oy;
+      o.pose.pose.orientation.z = std::sin(oyaw / 2);
+      o.pose.pose.orientation.w = std::cos(oyaw / 2);
+      o.twist.twist.linear.x = lin;
+      o.twist.twist.angular.z = ang;
+      odom.write(o);
+    });
   }
 
   void publishSlow(double) {
-    std_msgs_msg_dds__String_ m{};
     std::string current = runstopped ? mode : (homing_until >= 0 ? "homing" : mode);
-    m.data = dds::cstr(current);
-    mode_pub.write(m);
-    std_msgs_msg_dds__Bool_ b{};
-    b.data = homed;
-    homed_pub.write(b);
-    b.data = runstopped;
-    runstop_pub.write(b);
+    send([this, current = std::move(current), is_homed = homed, is_runstopped = runstopped, volts = battery_v] {
+      std_msgs_msg_dds__String_ m{};
+      m.data = dds::cstr(current);
+      mode_pub.write(m);
+      std_msgs_msg_dds__Bool_ b{};
+      b.data = is_homed;
+      homed_pub.write(b);
+      b.data = is_runstopped;
+      runstop_pub.write(b);
+      writeBattery(volts);
+    });
+  }
+
+  void writeBattery(double volts) {
     sensor_msgs_msg_dds__BatteryState_ bat{};
     stamp(bat.header, dds::wallSeconds(), kEmpty);
-    bat.voltage = static_cast<float>(battery_v);
-    bat.percentage = static_cast<float>(std::clamp((battery_v - 10.5) / (12.6 - 10.5), 0.0, 1.0));
+    bat.voltage = static_cast<float>(volts);
+    bat.percentage = static_cast<float>(std::clamp((volts - 10.5) / (12.6 - 10.5), 0.0, 1.0));
     bat.temperature = NAN;
     bat.current = NAN;
     bat.charge = NAN;
@@ -847,15 +881,19 @@ struct SimStretch::Impl {
       }
       error.push_back(desired.back() - actual.back());
     }
-    dds::StringArray ptrs(joint_names);
-    control_msgs_action_dds__FollowJointTrajectory_FeedbackMessage_ fb{};
-    std::memcpy(fb.goal_id.uuid, g.id.data(), 16);
-    stamp(fb.feedback.header, dds::wallSeconds(), kEmpty);
-    dds::viewSequence(fb.feedback.joint_names, ptrs.pointers);
-    dds::viewSequence(fb.feedback.desired.positions, desired);
-    dds::viewSequence(fb.feedback.actual.positions, actual);
-    dds::viewSequence(fb.feedback.error.positions, error);
-    if (!g.internal) feedback_pub.write(fb);
+    if (g.internal) return;
+    send([this, uuid = g.id, joint_names = std::move(joint_names), desired = std::move(desired),
+          actual = std::move(actual), error = std::move(error)]() mutable {
+      dds::StringArray ptrs(joint_names);
+      control_msgs_action_dds__FollowJointTrajectory_FeedbackMessage_ fb{};
+      std::memcpy(fb.goal_id.uuid, uuid.data(), 16);
+      stamp(fb.feedback.header, dds::wallSeconds(), kEmpty);
+      dds::viewSequence(fb.feedback.joint_names, ptrs.pointers);
+      dds::viewSequence(fb.feedback.desired.positions, desired);
+      dds::viewSequence(fb.feedback.actual.positions, actual);
+      dds::viewSequence(fb.feedback.error.positions, error);
+      feedback_pub.write(fb);
+    });
   }
 
   void publishStatus() {
@@ -868,36 +906,44 @@ struct SimStretch::Impl {
     };
     for (const auto& g : finished) add(g);
     if (active && !active->internal) add(*active);
-    action_msgs_msg_dds__GoalStatusArray_ arr{};
-    dds::viewSequence(arr.status_list, list);
-    status_pub.write(arr);
     status_dirty = false;
+    send([this, list = std::move(list)]() mutable {
+      action_msgs_msg_dds__GoalStatusArray_ arr{};
+      dds::viewSequence(arr.status_list, list);
+      status_pub.write(arr);
+    });
   }
 
   void publishTruth(double) {
-    okrobot_sim_msg_dds__GroundTruth_ gt{};
-    stamp(gt.header, dds::wallSeconds(), const_cast<char*>("world"));
-    gt.base_pose.position.x = x;
-    gt.base_pose.position.y = y;
-    gt.base_pose.orientation.z = std::sin(yaw / 2);
-    gt.base_pose.orientation.w = std::cos(yaw / 2);
     std::vector<okrobot_sim_msg_dds__ObjectState_> objs;
+    std::vector<std::string> labels;  // owned by the write below; objs point into it there
     for (const auto& o : scene.objects) {
       if (o.kind != ObjectKind::graspable && o.kind != ObjectKind::receptacle) continue;
       okrobot_sim_msg_dds__ObjectState_ s{};
       s.id = o.id;
-      s.label = dds::cstr(o.label);
       const Eigen::Vector3d p = o.T_world_object.translation();
       const Eigen::Quaterniond qq(o.T_world_object.linear());
       s.pose.position = {p.x(), p.y(), p.z()};
       s.pose.orientation = {qq.x(), qq.y(), qq.z(), qq.w()};
       objs.push_back(s);
+      labels.push_back(o.label);
     }
-    dds::viewSequence(gt.objects, objs);
-    gt.held_object = held == kNoInstance ? -1 : held;
-    gt.collisions = stats.collisions;
-    gt.grasp_failures = grasp_failures;
-    truth_pub.write(gt);
+    send([this, bx = x, by = y, byaw = yaw, objs = std::move(objs), labels = std::move(labels),
+          held_id = held == kNoInstance ? -1 : static_cast<int>(held), collisions = stats.collisions,
+          failures = grasp_failures]() mutable {
+      okrobot_sim_msg_dds__GroundTruth_ gt{};
+      stamp(gt.header, dds::wallSeconds(), const_cast<char*>("world"));
+      gt.base_pose.position.x = bx;
+      gt.base_pose.position.y = by;
+      gt.base_pose.orientation.z = std::sin(byaw / 2);
+      gt.base_pose.orientation.w = std::cos(byaw / 2);
+      for (std::size_t k = 0; k < objs.size(); ++k) objs[k].label = dds::cstr(labels[k]);
+      dds::viewSequence(gt.objects, objs);
+      gt.held_object = held_id;
+      gt.collisions = collisions;
+      gt.grasp_failures = failures;
+      truth_pub.write(gt);
+    });
   }
 
   // ---------------------------------------------------------------- camera
@@ -905,6 +951,7 @@ struct SimStretch::Impl {
     SceneMesh mesh;
     std::uint64_t mesh_version = 0;
     std::vector<std::pair<std::uint16_t, std::string>> labels;
+    std::optional<Scene> changed_scene;
     auto next = Clock::now();
     double render_ms_sum = 0;
     std::uint64_t renders = 0;
@@ -925,14 +972,16 @@ struct SimStretch::Impl {
         dropped = linkDropped(sim_t);
         cam.T_world_camera = worldLink(names::kHeadCameraFrame);
         if (mesh_version != scene_version) {
-          const Scene copy = scene;
+          changed_scene = scene;  // copy under the lock; the mesh is built after unlocking
           mesh_version = scene_version;
-          labels.clear();
-          for (const auto& o : copy.objects) labels.emplace_back(o.id, o.label);
-          // Build outside the lock would be nicer; a copy is cheap and the build is ~1 ms.
-          mesh = buildSceneMesh(copy);
         }
         last_camera = cam;
+      }
+      if (changed_scene) {
+        labels.clear();
+        for (const auto& o : changed_scene->objects) labels.emplace_back(o.id, o.label);
+        mesh = buildSceneMesh(*changed_scene);
+        changed_scene.reset();
       }
       if (!dropped) {
         const double wall = dds::wallSeconds();

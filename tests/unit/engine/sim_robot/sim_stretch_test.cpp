@@ -18,7 +18,7 @@
 #include "engine/robot/robot_link.h"
 #include "engine/sim/renderer.h"
 #include "engine/sim/scene_generator.h"
-#include "engine/sim/sim_stretch.h"
+#include "engine/sim_robot/sim_stretch.h"
 
 namespace okrobot::sim {
 namespace {
