@@ -23,16 +23,21 @@ class SerialExecutor {
 
   /// Queue a task; throws Error(Code::overloaded) when the queue is full; dropped after shutdown.
   void post(std::function<void()> task) { pool_.post(std::move(task)); }
-  void post(ThreadPool::StoppableTask task, StopToken stop = {}) { pool_.post(std::move(task), std::move(stop)); }
+  void post(ThreadPool::StoppableTask task) { pool_.post(std::move(task)); }
+  void post(ThreadPool::StoppableTask task, const StopToken& stop) { pool_.post(std::move(task), stop); }
   /// Like post, returning false when full or shut down.
   bool tryPost(std::function<void()> task) { return pool_.tryPost(std::move(task)); }
-  bool tryPost(ThreadPool::StoppableTask task, StopToken stop = {}) {
-    return pool_.tryPost(std::move(task), std::move(stop));
-  }
-  /// Queue fn() or fn(const StopToken&) and get its result through a future.
+  bool tryPost(ThreadPool::StoppableTask task) { return pool_.tryPost(std::move(task)); }
+  bool tryPost(ThreadPool::StoppableTask task, const StopToken& stop) { return pool_.tryPost(std::move(task), stop); }
+  /// Queue fn() or fn(const StopToken&) (optionally also stopped by `stop`) and get its result
+  /// through a future.
   template <class Fn>
-  auto submit(Fn fn, StopToken stop = {}) {
-    return pool_.submit(std::move(fn), std::move(stop));
+  auto submit(Fn fn) {
+    return pool_.submit(std::move(fn));
+  }
+  template <class Fn>
+  auto submit(Fn fn, const StopToken& stop) {
+    return pool_.submit(std::move(fn), stop);
   }
 
   /// Stop the running task (its token), drop the queued ones, join the worker. Idempotent; not

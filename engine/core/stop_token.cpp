@@ -1,6 +1,7 @@
 #include "engine/core/stop_token.h"
 
 #include <atomic>
+#include <utility>
 
 #include "engine/core/error.h"
 
@@ -8,67 +9,60 @@ namespace okrobot {
 
 struct StopToken::State {
   std::atomic<bool> requested{false};
+  // Fixed at construction (parents never change and deadlines never move), so polling needs no
+  // lock: the flags to check (this token's and every ancestor's) and the nearest deadline of the
+  // whole chain. Polling reads the clock only when some deadline applies.
+  std::vector<std::shared_ptr<const State>> ancestors;
   std::optional<Clock::time_point> deadline;
-  // Parents are immutable once the token exists, so reading them needs no lock. Chains are short
-  // (a task token over the pool's, maybe a deadline on top), so polling walks them directly.
-  std::vector<std::shared_ptr<const State>> parents;
 };
-
-namespace {
-
-StopReason reasonOf(const StopToken::Clock::time_point now, const auto& state) {
-  if (state.requested.load(std::memory_order_acquire)) return StopReason::requested;
-  StopReason found = StopReason::none;
-  for (const auto& parent : state.parents) {
-    const StopReason r = reasonOf(now, *parent);
-    if (r == StopReason::requested) return r;
-    if (r == StopReason::deadline) found = r;
-  }
-  if (found == StopReason::none && state.deadline && now >= *state.deadline) found = StopReason::deadline;
-  return found;
-}
-
-std::optional<StopToken::Clock::time_point> nearestDeadline(const auto& state) {
-  std::optional<StopToken::Clock::time_point> best = state.deadline;
-  for (const auto& parent : state.parents) {
-    const auto d = nearestDeadline(*parent);
-    if (d && (!best || *d < *best)) best = d;
-  }
-  return best;
-}
-
-}  // namespace
 
 StopToken::StopToken() : state_(std::make_shared<State>()) {}
 
-StopToken StopToken::withDeadline(const StopToken& parent, double seconds) {
+std::shared_ptr<StopToken::State> StopToken::derive(std::initializer_list<const StopToken*> parents,
+                                                    std::optional<Clock::time_point> deadline) {
   auto state = std::make_shared<State>();
-  state->parents.push_back(parent.state_);
+  state->deadline = deadline;
+  for (const StopToken* parent : parents) {
+    const auto& p = parent->state_;
+    auto add = [&](const std::shared_ptr<const State>& s) {
+      for (const auto& have : state->ancestors)
+        if (have == s) return;
+      state->ancestors.push_back(s);
+    };
+    add(p);
+    for (const auto& a : p->ancestors) add(a);
+    if (p->deadline && (!state->deadline || *p->deadline < *state->deadline)) state->deadline = p->deadline;
+  }
+  return state;
+}
+
+StopToken StopToken::withDeadline(const StopToken& parent, double seconds) {
   const auto span = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
-  state->deadline = Clock::now() + span;
-  return StopToken(std::move(state));
+  return StopToken(derive({&parent}, Clock::now() + span));
 }
 
 StopToken StopToken::withDeadline(double seconds) {
-  StopToken token = withDeadline(StopToken(), seconds);
-  token.state_->parents.clear();  // the fresh parent can never be stopped; drop it
-  return token;
+  const auto span = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  return StopToken(derive({}, Clock::now() + span));
 }
 
 StopToken StopToken::anyOf(const StopToken& a, const StopToken& b) {
-  auto state = std::make_shared<State>();
-  state->parents = {a.state_, b.state_};
-  return StopToken(std::move(state));
+  return StopToken(derive({&a, &b}, std::nullopt));
 }
 
 void StopToken::requestStop() const noexcept { state_->requested.store(true, std::memory_order_release); }
 
-StopReason StopToken::reason() const noexcept { return reasonOf(Clock::now(), *state_); }
+StopReason StopToken::reason() const noexcept {
+  if (state_->requested.load(std::memory_order_acquire)) return StopReason::requested;
+  for (const auto& a : state_->ancestors)
+    if (a->requested.load(std::memory_order_acquire)) return StopReason::requested;
+  if (state_->deadline && Clock::now() >= *state_->deadline) return StopReason::deadline;
+  return StopReason::none;
+}
 
 std::optional<double> StopToken::secondsLeft() const noexcept {
-  const auto deadline = nearestDeadline(*state_);
-  if (!deadline) return std::nullopt;
-  return std::chrono::duration<double>(*deadline - Clock::now()).count();
+  if (!state_->deadline) return std::nullopt;
+  return std::chrono::duration<double>(*state_->deadline - Clock::now()).count();
 }
 
 void StopToken::throwIfStopped() const {

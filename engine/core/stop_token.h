@@ -4,6 +4,7 @@
 /// or when its deadline has passed ("stop when canceled OR after 2 s").
 
 #include <chrono>
+#include <initializer_list>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -51,6 +52,8 @@ class StopToken {
  private:
   struct State;
   explicit StopToken(std::shared_ptr<State> state) : state_(std::move(state)) {}
+  static std::shared_ptr<State> derive(std::initializer_list<const StopToken*> parents,
+                                       std::optional<Clock::time_point> deadline);
   std::shared_ptr<State> state_;
 };
 

@@ -41,23 +41,19 @@ void ThreadPool::shutdown() {
   });
 }
 
-ThreadPool::Push ThreadPool::push(StoppableTask task, StopToken stop) {
+ThreadPool::Push ThreadPool::push(Queued item) {
   {
     std::lock_guard lock(mutex_);
     if (stopping_) return Push::stopped;
     if (queue_.size() >= queue_limit_) return Push::full;
-    queue_.push_back({std::move(task), StopToken::anyOf(stop, stop_)});
+    queue_.push_back(std::move(item));
   }
   wake_.notify_one();
   return Push::queued;
 }
 
-void ThreadPool::post(std::function<void()> task) {
-  post(StoppableTask([task = std::move(task)](const StopToken&) { task(); }));
-}
-
-void ThreadPool::post(StoppableTask task, StopToken stop) {
-  switch (push(std::move(task), std::move(stop))) {
+void ThreadPool::postOrThrow(Push result) {
+  switch (result) {
     case Push::queued: return;
     case Push::stopped: spdlog::debug("engine pool is shut down: task dropped"); return;
     case Push::full:
@@ -66,12 +62,25 @@ void ThreadPool::post(StoppableTask task, StopToken stop) {
   }
 }
 
-bool ThreadPool::tryPost(std::function<void()> task) {
-  return tryPost(StoppableTask([task = std::move(task)](const StopToken&) { task(); }));
+// A task without a caller token runs with the pool's own token: no allocation per post.
+void ThreadPool::post(std::function<void()> task) {
+  postOrThrow(push({std::move(task), {}, stop_}));
 }
 
-bool ThreadPool::tryPost(StoppableTask task, StopToken stop) {
-  return push(std::move(task), std::move(stop)) == Push::queued;
+void ThreadPool::post(StoppableTask task) { postOrThrow(push({{}, std::move(task), stop_})); }
+
+void ThreadPool::post(StoppableTask task, const StopToken& stop) {
+  postOrThrow(push({{}, std::move(task), StopToken::anyOf(stop, stop_)}));
+}
+
+bool ThreadPool::tryPost(std::function<void()> task) {
+  return push({std::move(task), {}, stop_}) == Push::queued;
+}
+
+bool ThreadPool::tryPost(StoppableTask task) { return push({{}, std::move(task), stop_}) == Push::queued; }
+
+bool ThreadPool::tryPost(StoppableTask task, const StopToken& stop) {
+  return push({{}, std::move(task), StopToken::anyOf(stop, stop_)}) == Push::queued;
 }
 
 std::size_t ThreadPool::queueDepth() const {
@@ -95,7 +104,10 @@ void ThreadPool::workerLoop(std::size_t index) {
     lock.unlock();
     ++busy_;
     try {
-      item.task(item.stop);
+      if (item.plain)
+        item.plain();
+      else
+        item.task(item.stop);
     } catch (const Error& e) {
       if (e.code() == Code::canceled || e.code() == Code::timeout)
         spdlog::debug("engine task stopped: {}", e.what());
@@ -113,11 +125,11 @@ void ThreadPool::workerLoop(std::size_t index) {
 }
 
 void ThreadPool::parallelFor(std::size_t n, const std::function<void(std::size_t)>& fn) {
-  parallelFor(n, [&fn](std::size_t i, std::size_t) { fn(i); }, StopToken());
+  parallelFor(n, [&fn](std::size_t i, std::size_t) { fn(i); }, stop_);
 }
 
 void ThreadPool::parallelFor(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn) {
-  parallelFor(n, fn, StopToken());
+  parallelFor(n, fn, stop_);
 }
 
 void ThreadPool::parallelFor(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn,
@@ -133,7 +145,7 @@ void ThreadPool::parallelFor(std::size_t n, const std::function<void(std::size_t
     std::exception_ptr error;
   };
   auto shared = std::make_shared<Shared>();
-  const StopToken token = StopToken::anyOf(stop, stop_);
+  const StopToken token = StopToken::anyOf(stop, stop_);  // one allocation per call, not per index
   // A helper queued but started only after the call returned finds no index left and never
   // touches `fn` (a reference to the caller's frame).
   auto drain = [this, shared, n, &fn, token] {
@@ -161,7 +173,7 @@ void ThreadPool::parallelFor(std::size_t n, const std::function<void(std::size_t
   // worker; a helper the queue refuses is simply not needed.
   const std::size_t helpers = std::min(worker_count_, n - 1);
   for (std::size_t h = 0; h < helpers; ++h)
-    if (push([drain](const StopToken&) { drain(); }, StopToken()) != Push::queued) break;
+    if (push({drain, {}, stop_}) != Push::queued) break;
   drain();
   std::unique_lock lock(shared->m);
   shared->cv.wait(lock, [&] { return shared->done.load() == n; });

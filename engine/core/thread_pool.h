@@ -53,32 +53,26 @@ class ThreadPool {
   /// (use submit() to get them back). Throws Error(Code::overloaded) when the queue is full.
   /// After shutdown() the task is dropped (logged at debug level).
   void post(std::function<void()> task);
-  /// Same, for a task that polls its token; it stops when `stop` or the pool stops.
-  void post(StoppableTask task, StopToken stop = {});
+  /// Same, for a task that polls its token; it stops when `stop` (if given) or the pool stops.
+  void post(StoppableTask task);
+  void post(StoppableTask task, const StopToken& stop);
 
   /// Like post, but returns false instead of throwing when the queue is full or the pool is
   /// shut down (the server answers 503 with Retry-After).
   bool tryPost(std::function<void()> task);
-  bool tryPost(StoppableTask task, StopToken stop = {});
+  bool tryPost(StoppableTask task);
+  bool tryPost(StoppableTask task, const StopToken& stop);
 
   /// Queue `fn` (callable as fn() or fn(const StopToken&)) and get its result (or its exception)
   /// through a future. Throws Error(Code::overloaded) when the queue is full; a task dropped by
   /// shutdown() leaves the future with std::future_error (broken_promise).
   template <class Fn>
-  auto submit(Fn fn, StopToken stop = {}) {
-    if constexpr (std::is_invocable_v<Fn&, const StopToken&>) {
-      using R = std::invoke_result_t<Fn&, const StopToken&>;
-      auto task = std::make_shared<std::packaged_task<R(const StopToken&)>>(std::move(fn));
-      auto future = task->get_future();
-      post(StoppableTask([task](const StopToken& s) { (*task)(s); }), std::move(stop));
-      return future;
-    } else {
-      using R = std::invoke_result_t<Fn&>;
-      auto task = std::make_shared<std::packaged_task<R()>>(std::move(fn));
-      auto future = task->get_future();
-      post(StoppableTask([task](const StopToken&) { (*task)(); }), std::move(stop));
-      return future;
-    }
+  auto submit(Fn fn) {
+    return submitWith(std::move(fn), nullptr);
+  }
+  template <class Fn>
+  auto submit(Fn fn, const StopToken& stop) {
+    return submitWith(std::move(fn), &stop);
   }
 
   /// Run fn(i, worker) for i in [0, n) across the workers and the calling thread; `worker` is in
@@ -112,12 +106,33 @@ class ThreadPool {
   const StopToken& stopToken() const noexcept { return stop_; }
 
  private:
+  template <class Fn>
+  auto submitWith(Fn fn, const StopToken* stop) {
+    auto queue = [this, stop](StoppableTask t) { stop ? post(std::move(t), *stop) : post(std::move(t)); };
+    if constexpr (std::is_invocable_v<Fn&, const StopToken&>) {
+      using R = std::invoke_result_t<Fn&, const StopToken&>;
+      auto task = std::make_shared<std::packaged_task<R(const StopToken&)>>(std::move(fn));
+      auto future = task->get_future();
+      queue([task](const StopToken& s) { (*task)(s); });
+      return future;
+    } else {
+      using R = std::invoke_result_t<Fn&>;
+      auto task = std::make_shared<std::packaged_task<R()>>(std::move(fn));
+      auto future = task->get_future();
+      queue([task](const StopToken&) { (*task)(); });
+      return future;
+    }
+  }
+
   struct Queued {
-    StoppableTask task;
+    std::function<void()> plain;  // set for post(function<void()>): no wrapper allocation
+    StoppableTask task;           // set otherwise
     StopToken stop;
   };
   enum class Push { queued, full, stopped };
-  Push push(StoppableTask task, StopToken stop);
+  /// Queue `task` with `stop` as its token as given (callers combine with stop_ first).
+  Push push(Queued item);
+  void postOrThrow(Push result);
   void workerLoop(std::size_t index);
   /// This thread's worker index in this pool, or threadCount() when it is not one of ours.
   std::size_t currentWorker() const noexcept;
