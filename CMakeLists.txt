@@ -67,7 +67,7 @@ endfunction()
 
 okrobot_stage(core)
 target_link_libraries(okrobot_core PUBLIC Threads::Threads nlohmann_json::nlohmann_json spdlog::spdlog
-  PRIVATE yaml-cpp)
+  Eigen3::Eigen PRIVATE yaml-cpp)
 
 okrobot_stage(store)
 target_link_libraries(okrobot_store PUBLIC okrobot_core PRIVATE SQLite::SQLite3)
@@ -76,15 +76,26 @@ okrobot_stage(scan)
 target_link_libraries(okrobot_scan PUBLIC okrobot_core Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg PNG::PNG OpenEXR::OpenEXR)
 
+# The synthetic world: scenes, renderer, sensor model, trajectories, synth, tasks, ground truth.
+# No DDS and no robot library, so mapping and planning tests link it cheaply.
 okrobot_stage(sim)
-target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen okrobot_robot
-  okrobot_dds_types okrobot_ddsc_headers PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
+target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
+  PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
+
+# Motion planning and control (base controller today; A*, OMPL next). Pure algorithms: core only.
+okrobot_stage(planning)
+target_link_libraries(okrobot_planning PUBLIC okrobot_core)
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
 target_compile_definitions(okrobot_robot PRIVATE OKROBOT_DDSC_SONAME="$<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc>")
 target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types okrobot_ddsc_headers
-  PRIVATE urdfdom::urdfdom_model)
+  PRIVATE okrobot_planning urdfdom::urdfdom_model)
+
+# The simulated Stretch (`okrobot sim`): the robot side of stretch_driver's DDS interface over
+# the synthetic world. Cyclone is reached through the robot stage's lazy loader, like the link.
+okrobot_stage(sim_robot)
+target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
@@ -93,7 +104,8 @@ add_library(okrobot_server STATIC ${server_srcs})
 target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_robot
+target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
+  okrobot_robot okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 
