@@ -128,7 +128,8 @@ void requireTus(const Request& request) {
 }
 
 Error terminatedError() {
-  return Error(Code::conflict, "the upload was terminated (DELETE) while this PATCH was writing it", "id");
+  return Error(Code::conflict,
+               "this PATCH was ended while writing: the upload was deleted, or a newer PATCH took it over", "id");
 }
 
 /// Streams one PATCH body into an upload's .part file. Holds the upload's lease: one PATCH at a
@@ -167,6 +168,10 @@ class TusPatchSink : public BodySink {
       response.header("X-Scan-Id", scan_id);
     }
     return response;
+  }
+
+  void onInterrupt(std::function<void()> interrupt) override {
+    library_->setInterrupt(*lease_, std::move(interrupt));
   }
 
   void abort() noexcept override {

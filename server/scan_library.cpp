@@ -178,21 +178,45 @@ std::size_t ScanLibrary::cachedBytes() const {
 }
 
 std::shared_ptr<UploadLease> ScanLibrary::leaseUpload(const std::string& upload_id) {
+  std::function<void()> interrupt;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto it = leases_.begin(); it != leases_.end();)
+      it = it->second.expired() ? leases_.erase(it) : std::next(it);
+    const auto held = leases_.find(upload_id);
+    if (held == leases_.end()) {
+      auto lease = std::make_shared<UploadLease>();
+      lease->upload_id = upload_id;
+      leases_[upload_id] = lease;
+      return lease;
+    }
+    if (auto other = held->second.lock()) {
+      other->terminated = true;  // its next write fails; it registers nothing
+      interrupt = other->interrupt;
+    }
+  }
+  if (interrupt) interrupt();  // outside the lock: it only posts to the other connection's strand
+  throw Error(Code::conflict,
+              "another PATCH was writing this upload; it has been stopped: HEAD for the offset and retry", "id");
+}
+
+void ScanLibrary::setInterrupt(UploadLease& lease, std::function<void()> interrupt) {
   std::lock_guard lock(mutex_);
-  for (auto it = leases_.begin(); it != leases_.end();) it = it->second.expired() ? leases_.erase(it) : std::next(it);
-  if (leases_.count(upload_id))
-    throw Error(Code::conflict, "another PATCH is writing this upload; retry when it has finished", "id");
-  auto lease = std::make_shared<UploadLease>();
-  lease->upload_id = upload_id;
-  leases_[upload_id] = lease;
-  return lease;
+  lease.interrupt = std::move(interrupt);
 }
 
 void ScanLibrary::terminateUpload(const std::string& upload_id, const std::function<void()>& remove) {
-  std::lock_guard lock(mutex_);
-  if (auto it = leases_.find(upload_id); it != leases_.end())
-    if (auto lease = it->second.lock()) lease->terminated = true;
-  remove();
+  std::function<void()> interrupt;
+  {
+    std::lock_guard lock(mutex_);
+    if (auto it = leases_.find(upload_id); it != leases_.end())
+      if (auto lease = it->second.lock()) {
+        lease->terminated = true;
+        interrupt = lease->interrupt;
+      }
+    remove();
+  }
+  if (interrupt) interrupt();
 }
 
 bool ScanLibrary::unlessTerminated(const UploadLease& lease, const std::function<void()>& fn) {

@@ -39,6 +39,8 @@ struct ScanLibraryLimits {
 struct UploadLease {
   std::string upload_id;
   std::atomic<bool> terminated{false};
+  /// Ends the PATCH holding the lease (set by its sink; guarded by the library's lock).
+  std::function<void()> interrupt;
 };
 
 class ScanLibrary : public std::enable_shared_from_this<ScanLibrary> {
@@ -66,9 +68,13 @@ class ScanLibrary : public std::enable_shared_from_this<ScanLibrary> {
   /// Bytes of the open readers in the cache.
   std::size_t cachedBytes() const;
 
-  /// The one PATCH allowed on `upload_id` at a time; Error(conflict) while another holds it.
-  /// The lease is given back when the returned pointer is destroyed.
+  /// The one PATCH allowed on `upload_id` at a time. While another PATCH holds it, that one is
+  /// ended (a client that lost its connection retries before the server noticed the old one died)
+  /// and this call fails with Error(conflict): the client asks HEAD for the offset and retries, as
+  /// tus clients do on 409. The lease is given back when the returned pointer is destroyed.
   std::shared_ptr<UploadLease> leaseUpload(const std::string& upload_id);
+  /// Record how to interrupt the PATCH holding `lease`.
+  void setInterrupt(UploadLease& lease, std::function<void()> interrupt);
   /// End the PATCH holding `upload_id` (DELETE): its next write fails and it registers nothing.
   /// Runs `remove` under the library lock so a finishing PATCH cannot register meanwhile.
   void terminateUpload(const std::string& upload_id, const std::function<void()>& remove);

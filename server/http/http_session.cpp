@@ -224,6 +224,13 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
     } catch (const Error& e) {
       return discardThen(problemResponse(e, request_.path, request_.request_id));
     }
+    sink_->onInterrupt([weak = weak_from_this()] {
+      if (auto self = weak.lock())
+        net::post(self->stream_.get_executor(), [self] {
+          beast::error_code ignored;
+          self->stream_.socket().cancel(ignored);  // the pending read ends; the session aborts the sink
+        });
+    });
     continueThen([this] {
       stream_parser_.emplace(std::move(*header_parser_));
       stream_parser_->body_limit(std::numeric_limits<std::uint64_t>::max());
@@ -247,6 +254,13 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
     if (ec == http::error::need_buffer) ec = {};
     if (ec) {
       abortSink();
+      if (ec == net::error::operation_aborted) {  // interrupted (onInterrupt): say why, then close
+        keep_alive_ = false;
+        return send(problemResponse(Code::conflict,
+                                    "this request was ended while its body was streaming: the upload was "
+                                    "deleted, or a newer PATCH took it over",
+                                    "id", request_.path, request_.request_id));
+      }
       if (malformedRequest(ec)) {
         keep_alive_ = false;
         return send(problemResponse(Code::invalid_argument, "malformed request body: " + ec.message(), "body",

@@ -70,6 +70,10 @@ class BodySink {
   virtual Response finish() = 0;
   /// The connection dropped or the body was refused midway: keep what was durably written.
   virtual void abort() noexcept {}
+  /// Called once after creation with a function that interrupts this request's body (closes its
+  /// connection's pending read), callable from any thread; a sink may keep it for others to end
+  /// it (a newer PATCH of the same upload takes over a stalled one).
+  virtual void onInterrupt(std::function<void()> interrupt) { (void)interrupt; }
 };
 
 /// Makes a sink for a streaming route from the request's headers (body empty).

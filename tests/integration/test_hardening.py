@@ -184,8 +184,8 @@ class HardeningTest(unittest.TestCase):
         time.sleep(0.5)
         self.assertAlive()
 
-    def test_concurrent_patch_is_refused_and_delete_ends_a_patch(self):
-        data = self.scan_bytes
+    def start_patch(self, data):
+        """Create an upload and start a PATCH of all of `data` that has sent only 1000 bytes."""
         r = self.server.request("POST", "/api/v1/uploads", headers=dict(AUTH, **TUS, **{"Upload-Length": str(len(data))}))
         self.assertEqual(r.status, 201, r)
         location = r.headers["location"]
@@ -193,29 +193,53 @@ class HardeningTest(unittest.TestCase):
                 "Upload-Offset: 0\r\nContent-Type: application/offset+octet-stream\r\nContent-Length: %d\r\n\r\n"
                 % (location, TOKEN, len(data))).encode()
         a = socket.create_connection(("127.0.0.1", self.server.port), timeout=10)
+        a.sendall(head + data[:1000])
+        time.sleep(0.3)
+        return location, head, a
+
+    def scanIds(self):
+        return {s["id"] for s in self.server.request("GET", "/api/v1/scans", headers=AUTH).json()["scans"]}
+
+    def assertNoTrace(self, location, scans_before):
+        upload_id = location.rsplit("/", 1)[1]
+        self.assertFalse([f for f in os.listdir(os.path.join(self.server.data_dir, "uploads")) if upload_id in f])
+        self.assertEqual(self.scanIds(), scans_before)  # the ended PATCH registered no scan
+
+    def test_a_second_patch_is_refused_and_ends_the_first(self):
+        data = self.scan_bytes
+        location, head, a = self.start_patch(data)
         try:
-            a.sendall(head + data[:1000])  # A is writing and holds the upload
-            time.sleep(0.3)
             # B: the same PATCH while A holds the upload. The answer comes from the headers alone
             # (the body is never read), so send only those.
             b = hostile.raw(self.server, head, timeout=5, read_all=False)
             self.assertProblem(b, 409, "id")
+            # A was ended at once, without sending another byte: it gets a 409, never a 204.
+            a.settimeout(5)
+            self.assertProblem(a.recv(65536), 409, "id")
+        finally:
+            a.close()
+        # The upload is intact at what A wrote; a client resumes it from HEAD's offset.
+        offset = int(self.server.request("HEAD", location, headers=dict(AUTH, **TUS)).headers["upload-offset"])
+        self.assertLessEqual(offset, 1000)
+        r = self.server.request("PATCH", location, body=data[offset:], headers=dict(
+            AUTH, **TUS, **{"Upload-Offset": str(offset), "Content-Type": "application/offset+octet-stream"}))
+        self.assertEqual(r.status, 204, r)
+        self.assertEqual(wait_scan(self.server, r.headers["x-scan-id"])["state"], "ready")
+        self.assertAlive()
+
+    def test_delete_ends_a_running_patch(self):
+        data = self.scan_bytes
+        scans_before = self.scanIds()
+        location, head, a = self.start_patch(data)
+        try:
             d = self.server.request("DELETE", location, headers=dict(AUTH, **TUS))
             self.assertEqual(d.status, 204, d)
-            try:
-                a.sendall(data[1000:])
-                answer = a.recv(4096)
-            except OSError:
-                answer = b""
-            self.assertNotEqual(hostile.status_of(answer), 204, answer[:300])  # A did not complete
+            a.settimeout(5)
+            self.assertProblem(a.recv(65536), 409, "id")
         finally:
             a.close()
         self.assertEqual(self.server.request("GET", location, headers=dict(AUTH, **TUS)).status, 404)
-        upload_id = location.rsplit("/", 1)[1]
-        self.assertFalse([f for f in os.listdir(os.path.join(self.server.data_dir, "uploads")) if upload_id in f])
-        scans = self.server.request("GET", "/api/v1/scans", headers=AUTH).json()["scans"]
-        self.assertFalse([s for s in scans if s["size_bytes"] == len(data) and s["name"] == "scan.r3d"
-                          and s["created"] > time.time() - 5])
+        self.assertNoTrace(location, scans_before)
         self.assertAlive()
 
     def test_robot_stop_without_a_robot_is_503(self):

@@ -156,10 +156,16 @@ class UploadTest(unittest.TestCase):
         time.sleep(0.5)
         sock.close()
         time.sleep(0.3)
-        offset = int(self.server.request("HEAD", location, headers=TUS).headers["upload-offset"])
-        self.assertGreater(offset, 0)
-        self.assertLessEqual(offset, half)
-        r = patch(self.server, location, offset, data[offset:])
+        # As tus clients do: HEAD, PATCH from there, and on 409 (the server had not yet noticed the
+        # old connection died; this PATCH stopped it) HEAD and PATCH once more.
+        for attempt in range(3):
+            offset = int(self.server.request("HEAD", location, headers=TUS).headers["upload-offset"])
+            self.assertGreater(offset, 0)
+            self.assertLessEqual(offset, half)
+            r = patch(self.server, location, offset, data[offset:])
+            if r.status != 409:
+                break
+            time.sleep(0.2)
         self.assertEqual(r.status, 204, r)
         row = wait_scan(self.server, r.headers["x-scan-id"])
         self.assertEqual(row["state"], "ready")
