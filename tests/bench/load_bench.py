@@ -4,7 +4,7 @@ large tus uploads stream in 8 MiB PATCHes and 50 WebSocket clients receive event
 (one worker, `return 200`) measured the same way in the same run, with the same background load.
 Also authenticated list routes. Needs wrk; nginx is optional (skipped when absent).
 
-usage: /usr/bin/python3 tests/bench/load_bench.py [--upload-mib 1024] [--seconds 5]
+usage: /usr/bin/python3 tests/bench/load_bench.py [--upload-mib 1024] [--seconds 5] [--set key=value]...
 prints one JSON object (and a table) with p50/p99 in ms and req/s for each measurement."""
 
 import argparse
@@ -143,10 +143,11 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--upload-mib", type=int, default=1024)
     parser.add_argument("--seconds", type=int, default=5)
+    parser.add_argument("--set", action="append", default=[], help="extra okrobot --set key=value")
     args = parser.parse_args()
     tmp = tempfile.mkdtemp(prefix="okrobot-load-")
     server = harness.ServerProcess(overrides=["auth.tokens=[%s]" % TOKEN, "server.debug_routes=true",
-                                              "uploads.max_bytes=%d" % ((args.upload_mib + 1) << 20)]).start()
+                                              "uploads.max_bytes=%d" % ((args.upload_mib + 1) << 20)] + args.set).start()
     nginx, nginx_port = start_nginx(tmp)
     results = {"cores": os.cpu_count()}
     try:
