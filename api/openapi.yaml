@@ -146,11 +146,13 @@ paths:
         `{"op":"unsubscribe","topics":[...]}`, `{"op":"ping"}`.
         Server -> client: `hello`, `subscribed` (current seq per topic), `event`
         (`topic`, `seq`, `time`, `data`), `error`, `pong`. A client whose queue exceeds
-        `events.client_queue` is closed with code 1008.
+        `events.client_queue` is closed with code 1008. At most 64 subscriptions per connection;
+        messages of at most 64 KiB, nested at most 8 deep. A plain GET (no Upgrade) gets 400.
       parameters:
         - {name: access_token, in: query, schema: {type: string}}
       responses:
         "101": {description: Switching protocols}
+        "400": {$ref: "#/components/responses/Problem"}
         "401": {$ref: "#/components/responses/Problem"}
   /api/v1/uploads:
     options:
@@ -184,6 +186,11 @@ paths:
         "404": {$ref: "#/components/responses/Problem"}
     patch:
       summary: Append bytes at Upload-Offset (streamed to disk)
+      description: |
+        One PATCH per upload at a time. A PATCH that arrives while another is writing ends the other
+        one and answers 409 (so does the ended one): HEAD for the offset and retry, as tus clients do
+        on 409 (this is also how a client resumes before the server noticed its old connection died).
+        A DELETE during a PATCH ends the PATCH with 409; it registers nothing.
       parameters:
         - $ref: "#/components/parameters/TusResumable"
         - {name: Upload-Offset, in: header, required: true, schema: {type: integer}}

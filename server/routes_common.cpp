@@ -45,7 +45,7 @@ void offload(ThreadPool& executor, const Request& request, const Reply& reply, s
     }
   };
   if (!executor.tryPost(std::move(task))) {
-    Response busy = problemResponse(Code::unavailable, "the server is busy (work queue full); retry shortly",
+    Response busy = problemResponse(Code::overloaded, "the server is busy (work queue full); retry shortly",
                                     "engine.queue_limit", request.path, request.request_id);
     busy.header("Retry-After", "1");
     reply(std::move(busy));

@@ -304,7 +304,7 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
     if (!posted) {
       abortSink();
       keep_alive_ = false;
-      Response busy = problemResponse(Code::unavailable, "the server is busy (file queue full); retry shortly", "",
+      Response busy = problemResponse(Code::overloaded, "the server is busy (file queue full); retry shortly", "",
                                       request_.path, request_.request_id);
       busy.header("Retry-After", "1");
       send(std::move(busy));
