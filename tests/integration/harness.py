@@ -147,6 +147,17 @@ def zip_bytes(entries):
     return buf.getvalue()
 
 
+def synth_scan(path, frames=30, seed=3):
+    """Write a synthetic home with `okrobot synth` (a real .r3d) to `path`; return `path`."""
+    p = subprocess.run([BINARY, "synth", "--seed", str(seed), "--frames", str(frames), "--out", path],
+                       capture_output=True, text=True, timeout=300)
+    if p.returncode == 3:
+        raise unittest.SkipTest("okrobot synth is not implemented in this build")
+    if p.returncode != 0:
+        raise RuntimeError("synth failed: " + p.stderr)
+    return path
+
+
 def require_binary(test):
     if not os.path.exists(BINARY):
         raise unittest.SkipTest("okrobot binary not built at " + BINARY)

@@ -25,11 +25,8 @@ TUS = {"Tus-Resumable": "1.0.0"}
 
 
 def synth_scan(path, frames=12, seed=5):
-    p = subprocess.run([harness.BINARY, "synth", "--seed", str(seed), "--frames", str(frames), "--out", path],
-                       capture_output=True, text=True, timeout=300)
-    if p.returncode != 0:
-        raise RuntimeError("synth failed: " + p.stderr)
-    return open(path, "rb").read()
+    with open(harness.synth_scan(path, frames, seed), "rb") as f:
+        return f.read()
 
 
 def wait_scan(server, scan_id, timeout=60):

@@ -23,16 +23,7 @@ import harness  # noqa: E402
 TUS = {"Tus-Resumable": "1.0.0"}
 
 
-def synth_scan(path, frames=30, seed=3):
-    p = subprocess.run([harness.BINARY, "synth", "--seed", str(seed), "--frames", str(frames), "--out", path],
-                       capture_output=True, text=True, timeout=300)
-    if p.returncode == 3:
-        raise unittest.SkipTest("okrobot synth is not implemented in this build")
-    if p.returncode != 0:
-        raise RuntimeError("synth failed: " + p.stderr)
-    return path
-
-
+synth_scan = harness.synth_scan
 wait_scan = harness.wait_scan
 
 
