@@ -236,6 +236,9 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
       stream_parser_->body_limit(std::numeric_limits<std::uint64_t>::max());
       if (stream_parser_->is_done()) return finishSink();
       chunk_.resize(kChunkBytes);
+      // Beast reads at most the read buffer's free capacity per call: without this a body would
+      // arrive 512 bytes per recvmsg (measured: 12 MB/s for a 100 MB upload, 200k syscalls).
+      buffer_.reserve(kChunkBytes);
       readChunk();
     });
   }
@@ -320,6 +323,7 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
   void releaseChunk() {
     chunk_.clear();
     chunk_.shrink_to_fit();
+    if (buffer_.size() == 0) buffer_.shrink_to_fit();
   }
 
   void finishSink() {
