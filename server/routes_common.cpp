@@ -1,6 +1,7 @@
 #include "server/routes_common.h"
 
 #include <charconv>
+#include <filesystem>
 #include <limits>
 
 #include "engine/core/error.h"
@@ -50,6 +51,12 @@ void offload(ThreadPool& executor, const Request& request, const Reply& reply, s
     busy.header("Retry-After", "1");
     reply(std::move(busy));
   }
+}
+
+std::uint64_t fileSizeOrZero(const std::string& path) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  return ec ? 0 : size;
 }
 
 nlohmann::json scanJson(const store::ScanRow& row) {

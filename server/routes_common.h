@@ -29,6 +29,9 @@ std::int64_t parseIntField(const std::string& text, const std::string& field, st
 /// The one helper every route uses for this (no copied post/try/catch blocks).
 void offload(ThreadPool& executor, const Request& request, const Reply& reply, std::function<Response()> fn);
 
+/// Size of the file at `path` in bytes, 0 when it does not exist or cannot be read.
+std::uint64_t fileSizeOrZero(const std::string& path);
+
 /// A scan row as the API shows it (stored info merged in, links).
 nlohmann::json scanJson(const store::ScanRow& row);
 

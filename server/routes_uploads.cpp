@@ -99,11 +99,6 @@ class PartFile {
   int fd_ = -1;
 };
 
-std::uint64_t fileSize(const std::string& path) {
-  std::error_code ec;
-  const auto size = fs::file_size(path, ec);
-  return ec ? 0 : size;
-}
 
 nlohmann::json uploadJson(const store::UploadRow& row) {
   return {{"id", row.id},           {"length", row.length},   {"offset", row.offset},
@@ -313,7 +308,7 @@ void addUploadRoutes(Services& services, const std::shared_ptr<ScanLibrary>& lib
     auto row = services.store.upload(id);
     if (!row) throw Error(Code::not_found, "no upload " + quoteInput(id), "id");
     if (row->scan_id.empty()) {
-      const auto size = std::min(fileSize(row->part_path), row->length);
+      const auto size = std::min(fileSizeOrZero(row->part_path), row->length);
       if (size != row->offset) {
         row->offset = size;
         services.store.setUploadOffset(row->id, size, row->updated);

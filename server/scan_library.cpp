@@ -1,5 +1,7 @@
 #include "server/scan_library.h"
 
+#include "server/routes_common.h"
+
 #include <spdlog/spdlog.h>
 
 #include "engine/core/error.h"
@@ -12,12 +14,6 @@ namespace okrobot::server {
 namespace fs = std::filesystem;
 
 namespace {
-
-std::uint64_t fileSize(const std::string& path) {
-  std::error_code ec;
-  const auto size = fs::file_size(path, ec);
-  return ec ? 0 : size;
-}
 
 int attemptsOf(const store::ScanRow& row) {
   const auto info = nlohmann::json::parse(row.info_json, nullptr, false);
@@ -73,7 +69,7 @@ store::ScanRow ScanLibrary::registerFile(const fs::path& file, const std::string
   std::error_code ec;
   fs::rename(file, row.path, ec);
   if (ec) throw Error(Code::io_error, "cannot move the upload into the library: " + ec.message());
-  row.size_bytes = fileSize(row.path);
+  row.size_bytes = fileSizeOrZero(row.path);
   row.state = "indexing";
   row.info_json = dumpJson({{"index_attempts", 1}});
   row.created = row.updated = store::nowSeconds();

@@ -18,11 +18,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string lower(std::string_view text) {
-  std::string out(text);
-  for (auto& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
 
 Error badRequest(const std::string& detail, const std::string& field) {
   return Error(Code::invalid_argument, detail, field);
@@ -57,7 +52,7 @@ bool safeRequestId(const std::string& id) {
 }
 
 std::string mimeType(const std::string& path) {
-  const auto ext = lower(fs::path(path).extension().string());
+  const auto ext = asciiLower(fs::path(path).extension().string());
   if (ext == ".html" || ext == ".htm") return "text/html; charset=utf-8";
   if (ext == ".js" || ext == ".mjs") return "text/javascript; charset=utf-8";
   if (ext == ".css") return "text/css; charset=utf-8";
@@ -96,6 +91,12 @@ Response staticFile(const Server& server, const Request& request) {
 
 }  // namespace
 
+std::string asciiLower(std::string_view text) {
+  std::string out(text);
+  for (auto& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
 const char* methodLabel(const std::string& method) {
   static constexpr const char* kKnown[] = {"GET",  "HEAD",  "POST",   "PUT",     "DELETE",  "PATCH", "OPTIONS",
                                            "TRACE", "CONNECT", "PROPFIND", "MKCOL", "COPY", "MOVE"};
@@ -107,7 +108,7 @@ const char* methodLabel(const std::string& method) {
 std::optional<Response> buildRequest(const http::request_header<>& header, Request& request) {
   request.method = std::string(header.method_string());
   request.target = std::string(header.target());
-  for (const auto& field : header) request.headers[lower(field.name_string())] = std::string(field.value());
+  for (const auto& field : header) request.headers[asciiLower(field.name_string())] = std::string(field.value());
   const std::string id = request.header("x-request-id");
   request.request_id = safeRequestId(id) ? id : store::newId("req");
   try {
@@ -147,7 +148,7 @@ std::optional<Response> buildRequest(const http::request_header<>& header, Reque
 bool tokenAccepted(const Server& server, const std::string& authorization_header) {
   static constexpr std::string_view kPrefix = "Bearer ";
   if (authorization_header.size() <= kPrefix.size() ||
-      lower(authorization_header.substr(0, kPrefix.size())) != "bearer ")
+      asciiLower(authorization_header.substr(0, kPrefix.size())) != "bearer ")
     return false;
   const std::string_view presented = std::string_view(authorization_header).substr(kPrefix.size());
   bool accepted = false;

@@ -48,6 +48,9 @@ void invokeHandler(const Route& route, Request& request, const Reply& reply);
 /// WebDAV define, "other" for anything else (so clients cannot grow the metric set).
 const char* methodLabel(const std::string& method);
 
+/// `text` with ASCII letters in lower case (header names, header values compared case-insensitively).
+std::string asciiLower(std::string_view text);
+
 /// True when `authorization_header` is "Bearer <t>" for a configured token (constant-time).
 bool tokenAccepted(const Server& server, const std::string& authorization_header);
 

@@ -24,11 +24,6 @@ using Clock = std::chrono::steady_clock;
 constexpr std::size_t kHeaderLimit = 16 * 1024;
 constexpr std::size_t kChunkBytes = 256 * 1024;  // streaming-body buffer, allocated only while streaming
 
-std::string lower(std::string_view text) {
-  std::string out(text);
-  for (auto& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
 
 bool isLoopback(const tcp::endpoint& endpoint) {
   const auto address = endpoint.address();
@@ -151,7 +146,7 @@ class HttpSession : public Closable, public std::enable_shared_from_this<HttpSes
     }
   }
 
-  bool expectsContinue() const { return lower(request_.header("expect")) == "100-continue"; }
+  bool expectsContinue() const { return asciiLower(request_.header("expect")) == "100-continue"; }
 
   // Answer "100 Continue" (when asked) only once the request is known to be acceptable, then go on.
   template <class Next>
