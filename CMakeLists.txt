@@ -82,9 +82,26 @@ okrobot_stage(sim)
 target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
-# Motion planning and control (base controller today; A*, OMPL next). Pure algorithms: core only.
+# Perception: Detector / TextEncoder interfaces and their backends by name (labels, torch, none).
+# LibTorch headers stay inside the torch backend's .cpp files.
+okrobot_stage(perception)
+target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen)
+
+# Mapping: floor + gravity, VoxelMap, ObstacleGrid, map files. PCL (RANSAC plane fit) is private
+# and confined to one .cpp; link pcl_* targets, not ${PCL_LIBRARIES} (keeps VTK out).
+find_package(PCL 1.13 REQUIRED COMPONENTS common sample_consensus)
+okrobot_stage(mapping)
+target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_perception Eigen3::Eigen
+  PRIVATE pcl_common pcl_sample_consensus)
+
+# The Stretch model (kinematics, limits, collision shapes): what planners see instead of a link.
+okrobot_stage(model)
+target_link_libraries(okrobot_model PUBLIC okrobot_core Eigen3::Eigen PRIVATE urdfdom::urdfdom_model)
+
+# Motion planning and control (base controller, A*, placement; OMPL next). Pure algorithms over
+# the grid and the model.
 okrobot_stage(planning)
-target_link_libraries(okrobot_planning PUBLIC okrobot_core)
+target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model)
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
@@ -105,7 +122,7 @@ target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
-  okrobot_robot okrobot_planning
+  okrobot_robot okrobot_perception okrobot_mapping okrobot_model okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 

@@ -59,6 +59,26 @@ robot:
   # Seconds without joint_states before the link counts as lost. 0.05..60
   link_timeout_s: 1.0
 
+perception:
+  # labels: synthetic homes only (ground-truth masks from `okrobot synth` scans, a lexical text
+  #   encoder, realism knobs below); torch: TorchScript OWL-ViT exported by scripts/export_models.py
+  #   into model_dir; none: geometry only (obstacle grid, no semantic queries). labels|torch|none
+  backend: labels
+  # torch: folder with the exported models, tokenizer files and preprocess.json
+  model_dir: ""
+  # torch: cpu|cuda (cuda needs a LibTorch built with CUDA)
+  device: cpu
+  # torch: detections scoring below this are dropped (OK-Robot uses 0.15). 0..1
+  score_threshold: 0.15
+  # labels: probability an instance is left out of a frame. 0..1
+  miss_rate: 0.15
+  # labels: probability a label is swapped for a sibling of its category (mug/cup). 0..1
+  confusion_rate: 0.05
+  # labels: masks are eroded or dilated by 0..this many pixels. 0..8
+  mask_jitter_px: 2
+  # labels: scores are drawn from [1 - score_jitter, 1]. 0..0.9
+  score_jitter: 0.1
+
 uploads:
   # Largest accepted scan upload, bytes (default 8 GiB). Refused with 413 before any byte is stored.
   max_bytes: 8589934592

@@ -109,6 +109,15 @@ const std::vector<KeySpec>& keySpecs() {
       {"robot.link", text(&Config::robot, &RobotConfig::link)},
       {"robot.dds_domain", number(&Config::robot, &RobotConfig::dds_domain, 0, 232)},
       {"robot.link_timeout_s", number(&Config::robot, &RobotConfig::link_timeout_s, 0.05, 60)},
+      // The valid names come from the perception stage's registry (validatePluginChoices).
+      {"perception.backend", text(&Config::perception, &PerceptionConfig::backend)},
+      {"perception.model_dir", text(&Config::perception, &PerceptionConfig::model_dir)},
+      {"perception.device", text(&Config::perception, &PerceptionConfig::device, {"cpu", "cuda"})},
+      {"perception.score_threshold", number(&Config::perception, &PerceptionConfig::score_threshold, 0, 1)},
+      {"perception.miss_rate", number(&Config::perception, &PerceptionConfig::miss_rate, 0, 1)},
+      {"perception.confusion_rate", number(&Config::perception, &PerceptionConfig::confusion_rate, 0, 1)},
+      {"perception.mask_jitter_px", number(&Config::perception, &PerceptionConfig::mask_jitter_px, 0, 8)},
+      {"perception.score_jitter", number(&Config::perception, &PerceptionConfig::score_jitter, 0, 0.9)},
       {"uploads.max_bytes", number(&Config::uploads, &UploadsConfig::max_bytes, 1, 1e13)},
       {"uploads.expire_hours", number(&Config::uploads, &UploadsConfig::expire_hours, 0.001, 24 * 365)},
       {"events.ring_size", number(&Config::events, &EventsConfig::ring_size, 16, 1000000)},
@@ -184,6 +193,7 @@ void validate(const Config& config) {
 // The config value of each key that selects a plugin.
 const std::string* pluginValue(const Config& config, const std::string& key) {
   if (key == "robot.link") return &config.robot.link;
+  if (key == "perception.backend") return &config.perception.backend;
   return nullptr;
 }
 

@@ -52,6 +52,21 @@ struct RobotConfig {
   double link_timeout_s = 1.0;               ///< no joint_states for this long = link lost
 };
 
+/// Perception (engine/perception): which backend detects objects and encodes text.
+struct PerceptionConfig {
+  /// A perception::backendRegistry() name: labels (synthetic homes' ground truth + a lexical text
+  /// encoder), torch (TorchScript OWL-ViT from model_dir), none (geometry only).
+  std::string backend = "labels";
+  std::string model_dir;                     ///< torch: folder written by scripts/export_models.py
+  std::string device = "cpu";                ///< torch: cpu|cuda
+  double score_threshold = 0.15;             ///< torch: detections below this are dropped (OK-Robot: 0.15)
+  // labels backend realism (so the benchmark is not a lookup table); seeded, deterministic.
+  double miss_rate = 0.15;                   ///< probability an instance is dropped from a frame
+  double confusion_rate = 0.05;              ///< probability a label becomes a sibling (mug -> cup)
+  int mask_jitter_px = 2;                    ///< masks eroded or dilated by 0..this many pixels
+  double score_jitter = 0.1;                 ///< scores drawn from [1 - jitter, 1] (0 = always 1)
+};
+
 struct UploadsConfig {
   std::uint64_t max_bytes = 8ull << 30;      ///< largest accepted upload (scan file)
   double expire_hours = 24;                  ///< unfinished uploads older than this are removed
@@ -70,6 +85,7 @@ struct Config {
   EngineConfig engine;
   LogConfig log;
   RobotConfig robot;
+  PerceptionConfig perception;
   UploadsConfig uploads;
   EventsConfig events;
   std::string data_dir = "./data";

@@ -52,7 +52,11 @@ namespace okrobot {
   /* a broken invariant: a bug */                                                                     \
   X(internal, 500, "Internal Server Error")                                                           \
   /* an executor queue is full: retry later (the server adds Retry-After) */                          \
-  X(overloaded, 503, "Service Unavailable")
+  X(overloaded, 503, "Service Unavailable")                                                          \
+  /* the perception backend cannot run on this input (e.g. labels on a scan without ground truth) */   \
+  X(perception_unavailable, 422, "Unprocessable Content")                                             \
+  /* a map was built with another text encoder than the one asked to query it */                      \
+  X(encoder_mismatch, 409, "Conflict")
 
 /// Every failure the engine or server reports (see OKROBOT_ERROR_CODES for status and meaning).
 enum class Code {

@@ -8,7 +8,7 @@ namespace {
 
 // Names indexed by the enum's value; the arrays' sizes are checked against all*States() below.
 constexpr std::array<std::string_view, 3> kScanNames = {"indexing", "ready", "invalid"};
-constexpr std::array<std::string_view, 4> kMapNames = {"building", "ready", "failed", "canceled"};
+constexpr std::array<std::string_view, 5> kMapNames = {"building", "ready", "failed", "canceled", "invalid"};
 constexpr std::array<std::string_view, 6> kJobNames = {"queued",    "executing", "canceling",
                                                        "succeeded", "failed",    "canceled"};
 
@@ -41,10 +41,10 @@ const std::array<ScanState, 3>& allScanStates() {
   return all;
 }
 
-const std::array<MapState, 4>& allMapStates() {
-  static constexpr std::array<MapState, 4> all = {MapState::building, MapState::ready, MapState::failed,
-                                                  MapState::canceled};
-  static_assert(all.size() == kMapNames.size() && static_cast<std::size_t>(MapState::canceled) + 1 == all.size());
+const std::array<MapState, 5>& allMapStates() {
+  static constexpr std::array<MapState, 5> all = {MapState::building, MapState::ready, MapState::failed,
+                                                  MapState::canceled, MapState::invalid};
+  static_assert(all.size() == kMapNames.size() && static_cast<std::size_t>(MapState::invalid) + 1 == all.size());
   return all;
 }
 

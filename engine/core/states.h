@@ -12,8 +12,9 @@ namespace okrobot {
 /// A scan file after upload: indexing (reader runs on the engine pool) -> ready | invalid.
 enum class ScanState { indexing, ready, invalid };
 
-/// A map build: building -> ready | failed | canceled.
-enum class MapState { building, ready, failed, canceled };
+/// A map build: building -> ready | failed | canceled; a ready map whose files are found corrupt
+/// (or missing) at load becomes invalid, with the reason in its error.
+enum class MapState { building, ready, failed, canceled, invalid };
 
 /// A pick-and-drop job: queued -> executing -> succeeded | failed, or -> canceling -> canceled
 /// (a queued job may go straight to canceled).
@@ -31,11 +32,11 @@ std::optional<JobState> parseJobState(std::string_view name);
 
 /// Every value, in declaration order (for validation messages, metrics and tests).
 const std::array<ScanState, 3>& allScanStates();
-const std::array<MapState, 4>& allMapStates();
+const std::array<MapState, 5>& allMapStates();
 const std::array<JobState, 6>& allJobStates();
 
 /// True for states nothing moves out of (ready/invalid, ready/failed/canceled,
-/// succeeded/failed/canceled).
+/// succeeded/failed/canceled; maps: all but building).
 bool isTerminal(ScanState state);
 bool isTerminal(MapState state);
 bool isTerminal(JobState state);
