@@ -92,7 +92,7 @@ target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen)
 find_package(PCL 1.13 REQUIRED COMPONENTS common sample_consensus)
 okrobot_stage(mapping)
 target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_perception Eigen3::Eigen
-  PRIVATE pcl_common pcl_sample_consensus)
+  PRIVATE okrobot_store pcl_common pcl_sample_consensus)
 
 # The Stretch model (kinematics, limits, collision shapes): what planners see instead of a link.
 okrobot_stage(model)

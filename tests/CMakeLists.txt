@@ -22,6 +22,10 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     OKROBOT_SHARED_DIR="${OKROBOT_SHARED_DIR}" OKROBOT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     OKROBOT_BINARY="$<TARGET_FILE:okrobot>")
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(stage STREQUAL "mapping")
+    # The builder's tests map real synthetic scans written by the sim stage.
+    target_link_libraries(${target} PRIVATE okrobot_sim)
+  endif()
   if(stage STREQUAL "robot" OR stage STREQUAL "sim_robot")
     # dds_types_test calls Cyclone functions okrobot's lazy loader does not forward (dds_takecdr).
     target_link_libraries(${target} PRIVATE CycloneDDS::ddsc)

@@ -1,0 +1,417 @@
+// buildMap: select frames, fit the floor on a sample of them, then one parallel pass over the
+// frames (decode, detect, back-project, fuse into per-worker integer accumulators), then merge,
+// and the obstacle grid. Integer sums make the result independent of thread count and order.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+#include "engine/core/error.h"
+#include "engine/mapping/floor.h"
+#include "engine/mapping/map_builder.h"
+#include "engine/mapping/voxel_accumulator.h"
+#include "engine/scan/scan.h"
+
+namespace okrobot::mapping {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr double kPi = 3.14159265358979323846;
+
+double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+void validate(const MapOptions& o) {
+  auto bad = [](const std::string& key, const std::string& why) {
+    throw Error(Code::invalid_argument, "options." + key + ": " + why, "options." + key);
+  };
+  if (o.stride < 1) bad("stride", "must be at least 1");
+  if (o.max_frames < 0) bad("max_frames", "must be >= 0");
+  if (!(o.min_depth > 0) || !(o.max_depth > o.min_depth)) bad("max_depth", "needs 0 < min_depth < max_depth");
+  if (!(o.voxel_size >= 0.01 && o.voxel_size <= 0.5)) bad("voxel_size", "must be within 0.01..0.5 m");
+  if (!(o.cell_size >= 0.02 && o.cell_size <= 1)) bad("cell_size", "must be within 0.02..1 m");
+  if (!(o.obstacle_max_z > o.obstacle_min_z)) bad("obstacle_max_z", "must exceed obstacle_min_z");
+  if (!(o.inflation_radius >= 0 && o.inflation_radius <= 2)) bad("inflation_radius", "must be within 0..2 m");
+}
+
+// Frames to use: every stride-th, minus fast-moving ones, evenly thinned to max_frames.
+std::vector<std::size_t> selectFrames(const scan::ScanInfo& info, const MapOptions& o) {
+  std::vector<std::size_t> out;
+  const std::size_t n = info.frame_count;
+  const double max_turn = o.max_turn_dps * kPi / 180.0;
+  for (std::size_t i = 0; i < n; i += static_cast<std::size_t>(o.stride)) {
+    if (i > 0 && i < info.timestamps.size()) {
+      const double dt = info.timestamps[i] - info.timestamps[i - 1];
+      if (dt > 1e-6) {
+        const auto& a = info.T_world_camera[i - 1];
+        const auto& b = info.T_world_camera[i];
+        const double speed = (b.translation() - a.translation()).norm() / dt;
+        const double turn = Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() / dt;
+        if (speed > o.max_speed_mps || turn > max_turn) continue;
+      }
+    }
+    out.push_back(i);
+  }
+  if (o.max_frames > 0 && out.size() > static_cast<std::size_t>(o.max_frames)) {
+    std::vector<std::size_t> thin;
+    const std::size_t m = static_cast<std::size_t>(o.max_frames);
+    for (std::size_t k = 0; k < m; ++k) thin.push_back(out[k * out.size() / m]);
+    out.swap(thin);
+  }
+  return out;
+}
+
+std::uint8_t minConfidence(ConfidenceFilter c) {
+  switch (c) {
+    case ConfidenceFilter::high: return 2;
+    case ConfidenceFilter::medium: return 1;
+    case ConfidenceFilter::low: return 0;
+  }
+  return 2;
+}
+
+// Which depth pixels pass: range, confidence (or, without confidence, no depth edge nearby:
+// flying pixels between a foreground edge and the background are the usual artefact).
+void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8_t>& ok) {
+  const int w = f.depth_width, h = f.depth_height;
+  ok.assign(static_cast<std::size_t>(w) * h, 0);
+  const float lo = static_cast<float>(o.min_depth), hi = static_cast<float>(o.max_depth);
+  const bool use_conf = !f.confidence.empty();
+  const std::uint8_t need = minConfidence(o.confidence);
+  const float edge = static_cast<float>(o.edge_threshold);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      const float d = f.depth[k];
+      if (!(d >= lo && d <= hi)) continue;
+      if (use_conf) {
+        if (f.confidence[k] < need) continue;
+      } else {
+        bool edge_px = false;
+        const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
+        for (const auto& q : nb) {
+          if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
+          const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
+          if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
+        }
+        if (edge_px) continue;
+      }
+      ok[k] = 1;
+    }
+  }
+}
+
+// Floor samples of one frame: points on a coarse pixel lattice with normals from neighbours.
+void floorSamples(const scan::Frame& f, const MapOptions& o, FloorSamples& out) {
+  std::vector<std::uint8_t> ok;
+  validMask(f, o, ok);
+  const int w = f.depth_width, h = f.depth_height;
+  const double fx = f.K(0, 0), fy = f.K(1, 1), cx = f.K(0, 2), cy = f.K(1, 2);
+  auto point = [&](int u, int v) {
+    const double d = f.depth[static_cast<std::size_t>(v) * w + u];
+    return Eigen::Vector3d((u - cx) / fx * d, (v - cy) / fy * d, d);
+  };
+  auto valid = [&](int u, int v) { return u >= 0 && v >= 0 && u < w && v < h && ok[static_cast<std::size_t>(v) * w + u]; };
+  const int step = 3, r = 2;
+  const Eigen::Matrix3d R = f.T_world_camera.linear();
+  const Eigen::Vector3d t = f.T_world_camera.translation();
+  for (int v = r; v < h - r; v += step) {
+    for (int u = r; u < w - r; u += step) {
+      if (!valid(u, v) || !valid(u - r, v) || !valid(u + r, v) || !valid(u, v - r) || !valid(u, v + r)) continue;
+      const Eigen::Vector3d p = point(u, v);
+      const Eigen::Vector3d du = point(u + r, v) - point(u - r, v);
+      const Eigen::Vector3d dv = point(u, v + r) - point(u, v - r);
+      Eigen::Vector3d n = du.cross(dv);
+      const double len = n.norm();
+      if (len < 1e-12) continue;
+      n /= len;
+      if (n.dot(p) > 0) n = -n;  // face the camera
+      // Skip normals at grazing angles to the ray: they come from depth discontinuities.
+      if (-n.dot(p.normalized()) < 0.15) continue;
+      out.points.push_back((R * p + t).cast<float>());
+      out.normals.push_back((R * n).cast<float>());
+    }
+  }
+}
+
+// Per-worker state of the frame pass.
+struct WorkerState {
+  explicit WorkerState(int dim) : voxels(dim) {}
+  VoxelAccumulator voxels;
+  std::vector<std::uint32_t> floor_count, band_count;  // grid cells
+  std::int64_t points = 0;
+  Clock::duration decode{}, perception{}, fusion{};
+  // scratch
+  std::vector<std::uint8_t> ok;
+  std::vector<std::uint8_t> owner;
+  FlatIndex pairs{1024};
+  std::vector<std::uint32_t> pair_count;
+  std::vector<std::uint64_t> pair_key;
+};
+
+}  // namespace
+
+MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perception::BackendInfo& backend,
+                   const perception::Detector* detector, ThreadPool& pool, const Progress& progress,
+                   const StopToken& caller_stop) {
+  validate(options);
+  const auto t_start = Clock::now();
+  const StopToken stop = StopToken::anyOf(caller_stop, progress.stop);
+  const scan::ScanInfo& info = scan.info();
+  MapResult result;
+  result.options = options;
+  result.perception = backend;
+  result.frames_total = static_cast<int>(info.frame_count);
+  const std::vector<std::size_t> frames = selectFrames(info, options);
+  if (frames.empty())
+    throw Error(Code::corrupt_input, "no usable frames (all skipped by stride or the motion filter)", "frames");
+  result.frames_used = static_cast<int>(frames.size());
+  const int dim = (detector && backend.semantic) ? backend.embedding_dim : 0;
+
+  // 1. Floor and gravity, from up to 48 frames spread over the scan (depth only: cheap).
+  progress(0.0, "floor");
+  const auto t_floor = Clock::now();
+  Eigen::Vector3d up_guess = Eigen::Vector3d::Zero();
+  for (std::size_t i : frames) up_guess -= info.T_world_camera[i].linear().col(1);  // camera up = -y
+  if (up_guess.norm() < 1e-9) up_guess = -info.T_world_camera[frames.front()].linear().col(1);
+  up_guess.normalize();
+  if (options.floor_plane) {
+    result.floor.plane_scan = *options.floor_plane;
+    result.floor.overridden = true;
+    const Eigen::Vector3d n = options.floor_plane->head<3>().normalized();
+    result.floor.tilt_deg = std::acos(std::clamp(n.dot(up_guess), -1.0, 1.0)) * 180.0 / kPi;
+  } else {
+    const std::size_t samples = std::min<std::size_t>(48, frames.size());
+    std::vector<FloorSamples> per(samples);
+    scan::FrameParts depth_only;
+    depth_only.rgb = false;
+    pool.parallelFor(
+        samples,
+        [&](std::size_t k, std::size_t) {
+          const scan::Frame f = scan.frame(frames[k * frames.size() / samples], depth_only);
+          floorSamples(f, options, per[k]);
+        },
+        stop);
+    FloorSamples all;
+    all.up_guess = up_guess;
+    for (auto& s : per) {
+      all.points.insert(all.points.end(), s.points.begin(), s.points.end());
+      all.normals.insert(all.normals.end(), s.normals.begin(), s.normals.end());
+    }
+    result.floor = fitFloor(all);
+  }
+  result.T_scan_map = mapFrameFromFloor(result.floor.plane_scan, info.T_world_camera[frames.front()]);
+  const Eigen::Isometry3d T_map_scan = result.T_scan_map.inverse();
+  result.timing.floor_s = seconds(Clock::now() - t_floor);
+  stop.throwIfStopped();
+
+  // 2. The grid covers every camera position plus the depth range around it.
+  Eigen::Vector2d lo(1e30, 1e30), hi(-1e30, -1e30);
+  for (std::size_t i : frames) {
+    const Eigen::Vector3d c = T_map_scan * info.T_world_camera[i].translation();
+    lo = lo.cwiseMin(c.head<2>());
+    hi = hi.cwiseMax(c.head<2>());
+  }
+  const double margin = options.max_depth + 2 * options.cell_size;
+  ObstacleGrid& grid = result.grid;
+  grid.resolution = options.cell_size;
+  grid.origin = Eigen::Vector2d(std::floor((lo.x() - margin) / grid.resolution) * grid.resolution,
+                                std::floor((lo.y() - margin) / grid.resolution) * grid.resolution);
+  grid.width = static_cast<int>(std::ceil((hi.x() + margin - grid.origin.x()) / grid.resolution));
+  grid.height = static_cast<int>(std::ceil((hi.y() + margin - grid.origin.y()) / grid.resolution));
+  if (static_cast<double>(grid.width) * grid.height > 16e6)
+    throw Error(Code::corrupt_input,
+                "the scan spans " + std::to_string(grid.width) + " x " + std::to_string(grid.height) +
+                    " cells: larger than 16 million (poses far apart?); use a larger options.cell_size",
+                "options.cell_size");
+  const std::size_t cells = static_cast<std::size_t>(grid.width) * grid.height;
+
+  // 3. The frame pass.
+  std::vector<std::unique_ptr<WorkerState>> workers;
+  for (std::size_t w = 0; w < pool.workerSlots(); ++w) workers.push_back(std::make_unique<WorkerState>(dim));
+  scan::FrameParts parts;
+  parts.instance_ids = detector != nullptr;
+  std::atomic<std::size_t> done{0};
+  std::mutex progress_mutex;
+  const auto t_frames = Clock::now();
+  const float vinv = static_cast<float>(1.0 / options.voxel_size);
+  const float ginv = static_cast<float>(1.0 / grid.resolution);
+  const float band_lo = static_cast<float>(options.obstacle_min_z), band_hi = static_cast<float>(options.obstacle_max_z);
+  const float floor_tol = 0.05f;
+  const float gox = static_cast<float>(grid.origin.x()), goy = static_cast<float>(grid.origin.y());
+
+  auto processFrame = [&](std::size_t k, std::size_t worker) {
+    WorkerState& ws = *workers[worker];
+    if (ws.floor_count.empty()) {
+      ws.floor_count.assign(cells, 0);
+      ws.band_count.assign(cells, 0);
+    }
+    const auto t0 = Clock::now();
+    scan::Frame f = scan.frame(frames[k], parts);
+    const auto t1 = Clock::now();
+    ws.decode += t1 - t0;
+    const int w = f.depth_width, h = f.depth_height;
+    const std::size_t n = static_cast<std::size_t>(w) * h;
+
+    // Detections, and which detection owns each depth pixel (the highest score wins).
+    std::vector<perception::Instance> instances;
+    std::vector<std::vector<std::int64_t>> emb_q;
+    std::vector<std::int64_t> weight_q;
+    if (detector) {
+      const RgbdImage image = scan::toRgbdImage(f);
+      instances = detector->detect(image, f.index, stop);
+      if (instances.size() > 254) {
+        std::stable_sort(instances.begin(), instances.end(),
+                         [](const auto& a, const auto& b) { return a.score > b.score; });
+        instances.resize(254);
+      }
+      ws.owner.assign(n, 255);
+      for (std::size_t i = 0; i < instances.size(); ++i) {
+        const auto& inst = instances[i];
+        if (inst.mask.size() != n) continue;
+        for (std::size_t p = 0; p < n; ++p)
+          if (inst.mask[p] && (ws.owner[p] == 255 || instances[ws.owner[p]].score < inst.score))
+            ws.owner[p] = static_cast<std::uint8_t>(i);
+      }
+      for (const auto& inst : instances) {
+        weight_q.push_back(std::max<std::int64_t>(1, std::llround(std::clamp(inst.score, 0.0f, 1.0f) * kScoreScale)));
+        std::vector<std::int64_t> q(static_cast<std::size_t>(dim), 0);
+        if (static_cast<int>(inst.embedding.size()) == dim)
+          for (int c = 0; c < dim; ++c) q[c] = std::llround(inst.embedding[c] * kEmbeddingScale);
+        emb_q.push_back(std::move(q));
+      }
+    }
+    const auto t2 = Clock::now();
+    ws.perception += t2 - t1;
+
+    // Back-project and fuse.
+    validMask(f, options, ws.ok);
+    const Eigen::Isometry3d T_map_camera = T_map_scan * f.T_world_camera;
+    const Eigen::Matrix3f R = T_map_camera.linear().cast<float>();
+    const Eigen::Vector3f t = T_map_camera.translation().cast<float>();
+    const float fx = static_cast<float>(f.K(0, 0)), fy = static_cast<float>(f.K(1, 1));
+    const float cx = static_cast<float>(f.K(0, 2)), cy = static_cast<float>(f.K(1, 2));
+    const bool has_rgb = !f.rgb.empty();
+    const double sx = has_rgb ? static_cast<double>(f.rgb_width) / w : 0, sy = has_rgb ? static_cast<double>(f.rgb_height) / h : 0;
+    ws.pairs.clear();
+    ws.pair_count.clear();
+    ws.pair_key.clear();
+    std::uint64_t last_key = FlatIndex::kEmpty;
+    std::uint32_t last_voxel = 0;
+    for (int v = 0; v < h; ++v) {
+      const float yn = (static_cast<float>(v) - cy) / fy;
+      const int rv = has_rgb ? std::min(f.rgb_height - 1, static_cast<int>((v + 0.5) * sy)) : 0;
+      for (int u = 0; u < w; ++u) {
+        const std::size_t p = static_cast<std::size_t>(v) * w + u;
+        if (!ws.ok[p]) continue;
+        const float d = f.depth[p];
+        const Eigen::Vector3f pc((static_cast<float>(u) - cx) / fx * d, yn * d, d);
+        const Eigen::Vector3f pm = R * pc + t;
+        const std::uint64_t key = packVoxelKey(static_cast<std::int64_t>(std::floor(pm.x() * vinv)),
+                                               static_cast<std::int64_t>(std::floor(pm.y() * vinv)),
+                                               static_cast<std::int64_t>(std::floor(pm.z() * vinv)));
+        if (key == FlatIndex::kEmpty) continue;
+        if (key != last_key) {
+          last_voxel = ws.voxels.voxel(key);
+          last_key = key;
+        }
+        const std::uint8_t* rgb = nullptr;
+        if (has_rgb) {
+          const int ru = std::min(f.rgb_width - 1, static_cast<int>((u + 0.5) * sx));
+          rgb = &f.rgb[(static_cast<std::size_t>(rv) * f.rgb_width + ru) * 3];
+        }
+        ws.voxels.addPoint(last_voxel, pm, rgb);
+        ++ws.points;
+        if (detector && ws.owner[p] != 255) {
+          bool inserted = false;
+          const std::uint64_t pk = static_cast<std::uint64_t>(last_voxel) << 8 | ws.owner[p];
+          const std::uint32_t slot = ws.pairs.findOrInsert(pk, static_cast<std::uint32_t>(ws.pair_count.size()), inserted);
+          if (inserted) {
+            ws.pair_count.push_back(0);
+            ws.pair_key.push_back(pk);
+          }
+          ++ws.pair_count[slot];
+        }
+        const int gi = static_cast<int>(std::floor((pm.x() - gox) * ginv));
+        const int gj = static_cast<int>(std::floor((pm.y() - goy) * ginv));
+        if (gi < 0 || gj < 0 || gi >= grid.width || gj >= grid.height) continue;
+        const std::size_t cell = static_cast<std::size_t>(gj) * grid.width + gi;
+        if (std::abs(pm.z()) <= floor_tol) ++ws.floor_count[cell];
+        else if (pm.z() >= band_lo && pm.z() <= band_hi) ++ws.band_count[cell];
+      }
+    }
+    for (std::size_t s = 0; s < ws.pair_key.size(); ++s) {
+      const auto voxel = static_cast<std::uint32_t>(ws.pair_key[s] >> 8);
+      const auto inst = static_cast<std::size_t>(ws.pair_key[s] & 0xff);
+      const auto& in = instances[inst];
+      BestView best;
+      best.frame = static_cast<std::int32_t>(f.index);
+      best.score = in.score;
+      best.box = {in.box.x0, in.box.y0, in.box.x1, in.box.y1};
+      ws.voxels.addDetection(voxel, ws.pair_count[s], weight_q[inst], dim > 0 ? emb_q[inst].data() : nullptr, best);
+    }
+    ws.fusion += Clock::now() - t2;
+
+    const std::size_t finished = ++done;
+    if (finished % 16 == 0 || finished == frames.size()) {
+      std::lock_guard lock(progress_mutex);
+      const double elapsed = seconds(Clock::now() - t_frames);
+      const double eta = elapsed / static_cast<double>(finished) * static_cast<double>(frames.size() - finished);
+      progress(0.05 + 0.85 * static_cast<double>(finished) / frames.size(),
+               "frames " + std::to_string(finished) + "/" + std::to_string(frames.size()) + ", eta " +
+                   std::to_string(static_cast<int>(std::ceil(eta))) + " s");
+    }
+  };
+  pool.parallelFor(frames.size(), processFrame, stop);
+
+  // 4. Merge (integer sums: the order does not matter) and finish the voxels.
+  progress(0.9, "grid");
+  const auto t_merge = Clock::now();
+  VoxelAccumulator& total = workers.front()->voxels;
+  std::vector<std::uint32_t> floor_count(cells, 0), band_count(cells, 0);
+  for (std::size_t w = 0; w < workers.size(); ++w) {
+    WorkerState& ws = *workers[w];
+    if (w > 0) total.merge(ws.voxels);
+    result.points_used += ws.points;
+    result.timing.decode_s += seconds(ws.decode);
+    result.timing.perception_s += seconds(ws.perception);
+    result.timing.fusion_s += seconds(ws.fusion);
+    if (ws.floor_count.empty()) continue;
+    for (std::size_t c = 0; c < cells; ++c) {
+      floor_count[c] += ws.floor_count[c];
+      band_count[c] += ws.band_count[c];
+    }
+  }
+  stop.throwIfStopped();
+  result.voxels = total.finish(options.voxel_size, options.float16);
+  workers.clear();
+
+  // 5. Obstacle grid. The point threshold scales with the sampling density: points per cell grow
+  // with frames used and depth pixels per frame. Reference: 20 points for 1800 frames at
+  // 192 x 256 (a 60 s LiDAR scan), never fewer than 3.
+  if (options.min_obstacle_points > 0) {
+    result.min_obstacle_points = options.min_obstacle_points;
+  } else {
+    const double density = static_cast<double>(frames.size()) / 1800.0 *
+                           static_cast<double>(info.depth_width) * info.depth_height / (192.0 * 256.0) *
+                           (grid.resolution * grid.resolution) / (0.1 * 0.1);
+    result.min_obstacle_points = std::max(3, static_cast<int>(std::lround(20.0 * density)));
+  }
+  const std::uint32_t need = static_cast<std::uint32_t>(result.min_obstacle_points);
+  const std::uint32_t need_floor = std::max<std::uint32_t>(1, need / 4);
+  grid.cells.assign(cells, CellState::unexplored);
+  for (std::size_t c = 0; c < cells; ++c) {
+    if (band_count[c] >= need) grid.cells[c] = CellState::obstacle;
+    else if (floor_count[c] >= need_floor) grid.cells[c] = CellState::free;
+  }
+  grid.inflation_radius = options.inflation_radius;
+  grid.inflated = inflateObstacles(grid, options.inflation_radius);
+  grid.largest_free_region_cells = largestFreeRegion(grid.inflated, grid.width, grid.height);
+  result.timing.grid_s = seconds(Clock::now() - t_merge);
+  result.timing.total_s = seconds(Clock::now() - t_start);
+  progress(1.0, "done");
+  return result;
+}
+
+}  // namespace okrobot::mapping

@@ -1,0 +1,97 @@
+#pragma once
+/// Fusion state of a map build: integer (fixed-point) sums per voxel, so that adding observations
+/// in any order, on any number of threads, gives bit-identical results. One accumulator per
+/// worker; merged at the end. Internal to the mapping stage.
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "engine/mapping/voxel_map.h"
+
+namespace okrobot::mapping {
+
+/// Open-addressing hash map uint64 key -> uint32 value (linear probing, power-of-two capacity).
+/// Key ~0 is reserved (never a valid packed voxel key).
+class FlatIndex {
+ public:
+  static constexpr std::uint64_t kEmpty = ~0ull;
+  static constexpr std::uint32_t kNone = ~0u;
+
+  explicit FlatIndex(std::size_t initial_capacity = 1024);
+  /// The value for `key`, inserting `next_value` when absent (then `inserted` is true).
+  std::uint32_t findOrInsert(std::uint64_t key, std::uint32_t next_value, bool& inserted);
+  /// The value for `key`, or kNone.
+  std::uint32_t find(std::uint64_t key) const;
+  std::size_t size() const noexcept { return size_; }
+  /// Remove every entry (cost proportional to the entries, not the capacity).
+  void clear();
+
+ private:
+  void grow();
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint32_t> values_;
+  std::vector<std::uint32_t> used_;  // slots in use, for clear()
+  std::size_t size_ = 0;
+  std::uint64_t mask_ = 0;
+};
+
+/// Fixed-point scales of the sums.
+inline constexpr double kPositionScale = 1 << 20;  ///< metres -> ~1 micrometre units
+inline constexpr double kScoreScale = 4096;        ///< detection score -> integer weight
+inline constexpr double kEmbeddingScale = 65536;   ///< embedding component -> integer
+
+/// Packs a voxel's integer coordinates (each within +-2^20) so that sorting the keys orders
+/// voxels by (iz, iy, ix). Returns FlatIndex::kEmpty for coordinates out of range.
+std::uint64_t packVoxelKey(std::int64_t ix, std::int64_t iy, std::int64_t iz) noexcept;
+
+/// Sums for many voxels (structure of arrays).
+class VoxelAccumulator {
+ public:
+  explicit VoxelAccumulator(int embedding_dim) : dim_(embedding_dim) {}
+
+  /// Index of the voxel `key`, created empty on first use.
+  std::uint32_t voxel(std::uint64_t key);
+  /// One point at `p_map` (metres) with colour `rgb`.
+  void addPoint(std::uint32_t v, const Eigen::Vector3f& p_map, const std::uint8_t* rgb) {
+    sum_x_[v] += static_cast<std::int64_t>(std::llround(p_map.x() * kPositionScale));
+    sum_y_[v] += static_cast<std::int64_t>(std::llround(p_map.y() * kPositionScale));
+    sum_z_[v] += static_cast<std::int64_t>(std::llround(p_map.z() * kPositionScale));
+    if (rgb) {
+      sum_r_[v] += rgb[0];
+      sum_g_[v] += rgb[1];
+      sum_b_[v] += rgb[2];
+      ++colored_[v];
+    }
+    ++points_[v];
+  }
+  /// `count` points of one detection (integer weight `weight_q` each, embedding `embedding_q`
+  /// already scaled by kEmbeddingScale) fell in voxel `v`; `best` is that detection's view.
+  void addDetection(std::uint32_t v, std::uint32_t count, std::int64_t weight_q, const std::int64_t* embedding_q,
+                    const BestView& best);
+  /// Add everything of `other` (any order of merges gives the same sums).
+  void merge(const VoxelAccumulator& other);
+  std::size_t size() const noexcept { return keys_.size(); }
+
+  /// The finished map: voxels sorted by key, positions and colours averaged, embeddings
+  /// normalised and stored as float16 or float32.
+  VoxelMap finish(double voxel_size, bool float16) const;
+
+ private:
+  static bool better(const BestView& a, const BestView& b) {
+    return a.score > b.score || (a.score == b.score && a.frame >= 0 && (b.frame < 0 || a.frame < b.frame));
+  }
+  int dim_;
+  FlatIndex index_{4096};
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::int64_t> sum_x_, sum_y_, sum_z_;
+  std::vector<std::uint64_t> sum_r_, sum_g_, sum_b_;
+  std::vector<std::uint32_t> points_, colored_;
+  std::vector<std::int64_t> weight_q_;
+  std::vector<std::int32_t> emb_row_;
+  std::vector<std::int64_t> emb_sum_;  // rows * dim_
+  std::vector<BestView> best_;
+};
+
+}  // namespace okrobot::mapping

@@ -1,0 +1,198 @@
+// buildMap on a real synthetic scan (written by engine/sim as a .r3d, read back by engine/scan):
+// floor and gravity against the scene's ground truth, thread-count independence, map files.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "engine/core/error.h"
+#include "engine/mapping/map_builder.h"
+#include "engine/mapping/map_file.h"
+#include "engine/scan/scan.h"
+#include "engine/sim/ground_truth.h"
+#include "engine/sim/scene_generator.h"
+#include "engine/sim/synth.h"
+#include "engine/sim/trajectory.h"
+
+namespace okrobot::mapping {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct SynthHome {
+  fs::path dir;
+  fs::path scan_path;
+  sim::Scene scene;
+  Eigen::Isometry3d T_world_file;
+};
+
+// One small home for every test of this file (synthesis takes seconds).
+const SynthHome& home() {
+  static const SynthHome h = [] {
+    SynthHome out;
+    out.dir = fs::temp_directory_path() / ("okrobot_map_test_" + std::to_string(::getpid()));
+    fs::create_directories(out.dir);
+    sim::SynthOptions o;
+    o.seed = 3;
+    o.rooms = 1;
+    o.frames = 240;
+    out.scan_path = out.dir / "home.r3d";
+    sim::synthesizeScan(o, out.scan_path);
+    sim::SceneOptions so;
+    so.seed = o.seed;
+    so.rooms = o.rooms;
+    out.scene = sim::generateScene(so);
+    sim::TrajectoryOptions to;
+    to.seed = o.seed;
+    to.frames = o.frames;
+    to.fps = o.fps;
+    out.T_world_file = sim::fileFrame(sim::planScanTrajectory(out.scene, to));
+    return out;
+  }();
+  return h;
+}
+
+const perception::BackendInfo kGeometry{"none", "", 0, false};
+
+MapResult build(std::size_t threads, const MapOptions& options = {}) {
+  const auto scan = scan::openScan(home().scan_path);
+  ThreadPool pool(threads);
+  return buildMap(*scan, options, kGeometry, nullptr, pool);
+}
+
+TEST(MapBuilder, FloorIsLevelAndAtZeroInTheSceneWorld) {
+  const MapResult m = build(2);
+  const Eigen::Isometry3d T_world_map = home().T_world_file * m.T_scan_map;
+  // The map's z axis is the world's up.
+  const double tilt_deg = std::acos(std::clamp(T_world_map.linear().col(2).dot(Eigen::Vector3d::UnitZ()), -1.0, 1.0)) *
+                          180.0 / 3.14159265358979;
+  EXPECT_LT(tilt_deg, 1.0);
+  // Map z = 0 is the world floor, over the whole home.
+  const auto bounds = home().scene.bounds();
+  for (double x : {bounds.min.x(), bounds.max.x()})
+    for (double y : {bounds.min.y(), bounds.max.y()}) {
+      const Eigen::Vector3d p_map = T_world_map.inverse() * Eigen::Vector3d(x, y, 0);
+      EXPECT_LT(std::abs(p_map.z()), 0.02) << x << "," << y;
+    }
+  EXPECT_GT(m.floor.inliers, 1000);
+  EXPECT_LT(m.floor.residual_m, 0.02);
+  // The first camera is not level (a phone looks down), so the fit had work to do.
+  EXPECT_GT(m.floor.tilt_deg, 0.0);
+  EXPECT_GT(m.voxels.voxels.size(), 1000u);
+  EXPECT_EQ(m.frames_used, 240);
+}
+
+TEST(MapBuilder, ObstaclesAgreeWithGroundTruth) {
+  const MapResult m = build(2);
+  const Eigen::Isometry3d T_world_map = home().T_world_file * m.T_scan_map;
+  const sim::OccupancyGrid truth = sim::groundTruthGrid(home().scene);
+  // Every map obstacle cell has a true obstacle within one cell (10 cm tolerance).
+  int obstacles = 0, right = 0;
+  for (int j = 0; j < m.grid.height; ++j)
+    for (int i = 0; i < m.grid.width; ++i) {
+      if (m.grid.at(i, j) != CellState::obstacle) continue;
+      ++obstacles;
+      const Eigen::Vector2d c = m.grid.center(i, j);
+      const Eigen::Vector3d w = T_world_map * Eigen::Vector3d(c.x(), c.y(), 0.5);
+      const Eigen::Vector2i t = truth.cellOf(w.head<2>());
+      bool near = false;
+      for (int dj = -1; dj <= 1 && !near; ++dj)
+        for (int di = -1; di <= 1 && !near; ++di)
+          near = truth.inside(t.x() + di, t.y() + dj) && truth.at(t.x() + di, t.y() + dj) == sim::Cell::occupied;
+      right += near;
+    }
+  ASSERT_GT(obstacles, 50);
+  EXPECT_GE(static_cast<double>(right) / obstacles, 0.95);
+  EXPECT_GT(m.grid.largest_free_region_cells, 100);
+}
+
+TEST(MapBuilder, SameResultForAnyThreadCount) {
+  const MapResult a = build(0), b = build(1), c = build(3);
+  for (const MapResult* m : {&b, &c}) {
+    ASSERT_EQ(a.voxels.voxels.size(), m->voxels.voxels.size());
+    for (std::size_t i = 0; i < a.voxels.voxels.size(); ++i) {
+      const Voxel &x = a.voxels.voxels[i], &y = m->voxels.voxels[i];
+      ASSERT_EQ(std::memcmp(x.position.data(), y.position.data(), 12), 0) << i;
+      ASSERT_EQ(x.rgb, y.rgb);
+      ASSERT_EQ(x.points, y.points);
+    }
+    EXPECT_EQ(a.grid.cells, m->grid.cells);
+    EXPECT_EQ(a.T_scan_map.matrix(), m->T_scan_map.matrix());
+  }
+}
+
+TEST(MapBuilder, FloorOverrideAndBadOptions) {
+  MapOptions o;
+  o.floor_plane = Eigen::Vector4d(0, 0, 1, 0);  // deliberately wrong: the scan's frame is not level
+  const MapResult m = build(1, o);
+  EXPECT_TRUE(m.floor.overridden);
+  EXPECT_EQ(m.floor.plane_scan, Eigen::Vector4d(0, 0, 1, 0));
+  MapOptions bad;
+  bad.voxel_size = 2;
+  try {
+    build(1, bad);
+    FAIL() << "voxel_size 2 accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "options.voxel_size");
+  }
+}
+
+TEST(MapBuilder, CancelStopsTheBuild) {
+  const auto scan = scan::openScan(home().scan_path);
+  ThreadPool pool(1);
+  StopToken stop;
+  stop.requestStop();
+  try {
+    buildMap(*scan, {}, kGeometry, nullptr, pool, {}, stop);
+    FAIL() << "not canceled";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), Code::canceled);
+  }
+}
+
+TEST(MapFile, RoundTripAndCorruption) {
+  const MapResult m = build(2);
+  const fs::path dir = home().dir / "map";
+  writeMapFile(dir, m);
+  const MapResult r = readMapFile(dir);
+  EXPECT_EQ(r.voxels.voxels.size(), m.voxels.voxels.size());
+  EXPECT_EQ(r.grid.cells, m.grid.cells);
+  EXPECT_EQ(r.grid.inflated, m.grid.inflated);
+  EXPECT_TRUE(r.T_scan_map.matrix().isApprox(m.T_scan_map.matrix(), 1e-12));
+  EXPECT_EQ(mapSummaryJson(r), mapSummaryJson(m));
+
+  const fs::path file = dir / kMapFileName;
+  std::vector<char> bytes(fs::file_size(file));
+  std::ifstream(file, std::ios::binary).read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  auto expectCorrupt = [&](const std::vector<char>& data, const std::string& section) {
+    std::ofstream(file, std::ios::binary | std::ios::trunc).write(data.data(), static_cast<std::streamsize>(data.size()));
+    try {
+      readMapFile(dir);
+      ADD_FAILURE() << "accepted a corrupt file (" << section << ")";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), Code::corrupt_input);
+      EXPECT_EQ(e.field(), section) << e.what();
+    }
+  };
+  auto flipped = bytes;
+  flipped[bytes.size() - 3] ^= 0x5a;  // inside the last section (GINF)
+  expectCorrupt(flipped, "GINF");
+  auto version = bytes;
+  version[8] = 9;
+  expectCorrupt(version, "header");
+  expectCorrupt(std::vector<char>(bytes.begin(), bytes.begin() + static_cast<long>(bytes.size() / 2)),
+                bytes.size() / 2 > 200 ? "VOXL" : "META");
+  expectCorrupt({}, "header");
+  fs::remove(file);
+  try {
+    readMapFile(dir);
+    ADD_FAILURE() << "missing file accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), Code::not_found);
+  }
+}
+
+}  // namespace
+}  // namespace okrobot::mapping
