@@ -2,6 +2,7 @@
 #include "engine/mapping/floor.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
@@ -140,6 +141,46 @@ Eigen::Isometry3d mapFrameFromFloor(const Eigen::Vector4d& plane_scan, const Eig
   T.linear().col(2) = n;
   T.translation() = origin;
   return T;
+}
+
+double dominantWallYaw(const FloorSamples& s, const Eigen::Isometry3d& T_map_scan) {
+  const Eigen::Matrix3d R = T_map_scan.linear();
+  const double max_vertical = std::sin(6.0 * kPi / 180.0);
+  // Angles modulo 90 degrees, in 1-degree bins; the angle times four wraps them onto a circle.
+  std::vector<double> angles;
+  std::array<int, 90> hist{};
+  for (const auto& nf : s.normals) {
+    const Eigen::Vector3d n = R * nf.cast<double>();
+    if (std::abs(n.z()) > max_vertical) continue;
+    double a = std::fmod(std::atan2(n.y(), n.x()), kPi / 2);
+    if (a < 0) a += kPi / 2;
+    angles.push_back(a);
+    ++hist[std::min(89, static_cast<int>(a * 180.0 / kPi))];
+  }
+  if (angles.size() < 300) return 0.0;
+  int peak = 0, peak_count = -1, total = 0;
+  for (int b = 0; b < 90; ++b) {
+    int c = 0;
+    for (int k = -2; k <= 2; ++k) c += hist[(b + k + 90) % 90];
+    total += hist[b];
+    if (c > peak_count) {
+      peak_count = c;
+      peak = b;
+    }
+  }
+  // A clear peak: the 5-degree window around it holds at least three times its uniform share.
+  if (peak_count * 90 < 3 * 5 * total) return 0.0;
+  const double centre = (peak + 0.5) * kPi / 180.0;
+  double sx = 0, sy = 0;
+  for (double a : angles) {
+    double diff = std::remainder(a - centre, kPi / 2);
+    if (std::abs(diff) > 4.0 * kPi / 180.0) continue;
+    sx += std::cos(4 * a);
+    sy += std::sin(4 * a);
+  }
+  double yaw = std::atan2(sy, sx) / 4;  // in (-pi/4, pi/4]
+  if (yaw >= kPi / 4) yaw -= kPi / 2;
+  return yaw;
 }
 
 }  // namespace okrobot::mapping

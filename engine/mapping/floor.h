@@ -33,4 +33,10 @@ FloorFit fitFloor(const FloorSamples& samples);
 /// onto the floor (so the map's x points where the scan started looking).
 Eigen::Isometry3d mapFrameFromFloor(const Eigen::Vector4d& plane_scan, const Eigen::Isometry3d& T_scan_camera0);
 
+/// The turn (radians, in [-pi/4, pi/4)) about the map's z axis that brings the dominant wall
+/// directions onto the map's x and y axes: wall points (normals within 6 degrees of horizontal)
+/// vote with their normal's angle modulo 90 degrees. Returns 0 when fewer than 300 wall points
+/// exist or no direction stands out (a round room, a scan of one table).
+double dominantWallYaw(const FloorSamples& samples, const Eigen::Isometry3d& T_map_scan);
+
 }  // namespace okrobot::mapping

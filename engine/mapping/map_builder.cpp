@@ -22,6 +22,12 @@ constexpr double kPi = 3.14159265358979323846;
 
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
+// floor() without a libm call (baseline x86-64 has no SSE4.1 round instruction).
+inline std::int64_t floorToInt(float x) {
+  const auto i = static_cast<std::int64_t>(x);
+  return i - (static_cast<float>(i) > x);
+}
+
 void validate(const MapOptions& o) {
   auto bad = [](const std::string& key, const std::string& why) {
     throw Error(Code::invalid_argument, "options." + key + ": " + why, "options." + key);
@@ -73,12 +79,14 @@ std::uint8_t minConfidence(ConfidenceFilter c) {
 
 // Which depth pixels pass: range, confidence (or, without confidence, no depth edge nearby:
 // flying pixels between a foreground edge and the background are the usual artefact).
+// ok[k]: 0 = dropped, 1 = obstacle grid only (passes grid_confidence), 2 = map and grid.
 void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8_t>& ok) {
   const int w = f.depth_width, h = f.depth_height;
   ok.assign(static_cast<std::size_t>(w) * h, 0);
   const float lo = static_cast<float>(o.min_depth), hi = static_cast<float>(o.max_depth);
   const bool use_conf = !f.confidence.empty();
   const std::uint8_t need = minConfidence(o.confidence);
+  const std::uint8_t need_grid = std::min(need, minConfidence(o.grid_confidence));
   const float edge = static_cast<float>(o.edge_threshold);
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
@@ -86,7 +94,10 @@ void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8
       const float d = f.depth[k];
       if (!(d >= lo && d <= hi)) continue;
       if (use_conf) {
-        if (f.confidence[k] < need) continue;
+        const std::uint8_t c = f.confidence[k];
+        if (c < need_grid) continue;
+        ok[k] = c >= need ? 2 : 1;
+        continue;
       } else {
         bool edge_px = false;
         const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
@@ -97,7 +108,7 @@ void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8
         }
         if (edge_px) continue;
       }
-      ok[k] = 1;
+      ok[k] = 2;
     }
   }
 }
@@ -112,8 +123,9 @@ void floorSamples(const scan::Frame& f, const MapOptions& o, FloorSamples& out) 
     const double d = f.depth[static_cast<std::size_t>(v) * w + u];
     return Eigen::Vector3d((u - cx) / fx * d, (v - cy) / fy * d, d);
   };
-  auto valid = [&](int u, int v) { return u >= 0 && v >= 0 && u < w && v < h && ok[static_cast<std::size_t>(v) * w + u]; };
-  const int step = 3, r = 2;
+  auto valid = [&](int u, int v) { return u >= 0 && v >= 0 && u < w && v < h && ok[static_cast<std::size_t>(v) * w + u] == 2; };
+  // Normals from neighbours 6 px apart (about 13 cm at 2 m): closer ones drown in depth noise.
+  const int step = 3, r = 6;
   const Eigen::Matrix3d R = f.T_world_camera.linear();
   const Eigen::Vector3d t = f.T_world_camera.translation();
   for (int v = r; v < h - r; v += step) {
@@ -148,6 +160,8 @@ struct WorkerState {
   FlatIndex pairs{1024};
   std::vector<std::uint32_t> pair_count;
   std::vector<std::uint64_t> pair_key;
+  std::vector<float> xn;       // (u - cx) / fx per column
+  std::vector<int> rgb_col;    // RGB column of each depth column
 };
 
 }  // namespace
@@ -176,32 +190,39 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
   for (std::size_t i : frames) up_guess -= info.T_world_camera[i].linear().col(1);  // camera up = -y
   if (up_guess.norm() < 1e-9) up_guess = -info.T_world_camera[frames.front()].linear().col(1);
   up_guess.normalize();
+  FloorSamples samples;
+  samples.up_guess = up_guess;
+  if (!options.floor_plane || options.align_walls) {
+    const std::size_t count = std::min<std::size_t>(48, frames.size());
+    std::vector<FloorSamples> per(count);
+    scan::FrameParts depth_only;
+    depth_only.rgb = false;
+    pool.parallelFor(
+        count,
+        [&](std::size_t k, std::size_t) {
+          const scan::Frame f = scan.frame(frames[k * frames.size() / count], depth_only);
+          floorSamples(f, options, per[k]);
+        },
+        stop);
+    for (auto& s : per) {
+      samples.points.insert(samples.points.end(), s.points.begin(), s.points.end());
+      samples.normals.insert(samples.normals.end(), s.normals.begin(), s.normals.end());
+    }
+  }
   if (options.floor_plane) {
     result.floor.plane_scan = *options.floor_plane;
     result.floor.overridden = true;
     const Eigen::Vector3d n = options.floor_plane->head<3>().normalized();
     result.floor.tilt_deg = std::acos(std::clamp(n.dot(up_guess), -1.0, 1.0)) * 180.0 / kPi;
   } else {
-    const std::size_t samples = std::min<std::size_t>(48, frames.size());
-    std::vector<FloorSamples> per(samples);
-    scan::FrameParts depth_only;
-    depth_only.rgb = false;
-    pool.parallelFor(
-        samples,
-        [&](std::size_t k, std::size_t) {
-          const scan::Frame f = scan.frame(frames[k * frames.size() / samples], depth_only);
-          floorSamples(f, options, per[k]);
-        },
-        stop);
-    FloorSamples all;
-    all.up_guess = up_guess;
-    for (auto& s : per) {
-      all.points.insert(all.points.end(), s.points.begin(), s.points.end());
-      all.normals.insert(all.normals.end(), s.normals.begin(), s.normals.end());
-    }
-    result.floor = fitFloor(all);
+    result.floor = fitFloor(samples);
   }
   result.T_scan_map = mapFrameFromFloor(result.floor.plane_scan, info.T_world_camera[frames.front()]);
+  if (options.align_walls) {
+    const double yaw = dominantWallYaw(samples, result.T_scan_map.inverse());
+    result.T_scan_map = result.T_scan_map * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ());
+    result.floor.wall_yaw_deg = yaw * 180.0 / kPi;
+  }
   const Eigen::Isometry3d T_map_scan = result.T_scan_map.inverse();
   result.timing.floor_s = seconds(Clock::now() - t_floor);
   stop.throwIfStopped();
@@ -241,6 +262,14 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
   const float floor_tol = 0.05f;
   const float gox = static_cast<float>(grid.origin.x()), goy = static_cast<float>(grid.origin.y());
 
+  auto countCell = [&](WorkerState& ws, const Eigen::Vector3f& pm) {
+    const auto gi = floorToInt((pm.x() - gox) * ginv);
+    const auto gj = floorToInt((pm.y() - goy) * ginv);
+    if (gi < 0 || gj < 0 || gi >= grid.width || gj >= grid.height) return;
+    const std::size_t cell = static_cast<std::size_t>(gj) * grid.width + gi;
+    if (std::abs(pm.z()) <= floor_tol) ++ws.floor_count[cell];
+    else if (pm.z() >= band_lo && pm.z() <= band_hi) ++ws.band_count[cell];
+  };
   auto processFrame = [&](std::size_t k, std::size_t worker) {
     WorkerState& ws = *workers[worker];
     if (ws.floor_count.empty()) {
@@ -299,28 +328,35 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     ws.pair_key.clear();
     std::uint64_t last_key = FlatIndex::kEmpty;
     std::uint32_t last_voxel = 0;
+    // Per-column factors, computed once per frame.
+    ws.xn.resize(static_cast<std::size_t>(w));
+    ws.rgb_col.resize(static_cast<std::size_t>(w));
+    for (int u = 0; u < w; ++u) {
+      ws.xn[u] = (static_cast<float>(u) - cx) / fx;
+      ws.rgb_col[u] = has_rgb ? std::min(f.rgb_width - 1, static_cast<int>((u + 0.5) * sx)) : 0;
+    }
     for (int v = 0; v < h; ++v) {
       const float yn = (static_cast<float>(v) - cy) / fy;
       const int rv = has_rgb ? std::min(f.rgb_height - 1, static_cast<int>((v + 0.5) * sy)) : 0;
+      const Eigen::Vector3f row_base = R.col(1) * yn + R.col(2);  // R * (0, yn, 1)
       for (int u = 0; u < w; ++u) {
         const std::size_t p = static_cast<std::size_t>(v) * w + u;
-        if (!ws.ok[p]) continue;
+        const std::uint8_t grade = ws.ok[p];
+        if (!grade) continue;
         const float d = f.depth[p];
-        const Eigen::Vector3f pc((static_cast<float>(u) - cx) / fx * d, yn * d, d);
-        const Eigen::Vector3f pm = R * pc + t;
-        const std::uint64_t key = packVoxelKey(static_cast<std::int64_t>(std::floor(pm.x() * vinv)),
-                                               static_cast<std::int64_t>(std::floor(pm.y() * vinv)),
-                                               static_cast<std::int64_t>(std::floor(pm.z() * vinv)));
+        const Eigen::Vector3f pm = (R.col(0) * ws.xn[u] + row_base) * d + t;
+        if (grade == 1) {  // obstacle grid only
+          countCell(ws, pm);
+          continue;
+        }
+        const std::uint64_t key = packVoxelKey(floorToInt(pm.x() * vinv), floorToInt(pm.y() * vinv), floorToInt(pm.z() * vinv));
         if (key == FlatIndex::kEmpty) continue;
         if (key != last_key) {
           last_voxel = ws.voxels.voxel(key);
           last_key = key;
         }
         const std::uint8_t* rgb = nullptr;
-        if (has_rgb) {
-          const int ru = std::min(f.rgb_width - 1, static_cast<int>((u + 0.5) * sx));
-          rgb = &f.rgb[(static_cast<std::size_t>(rv) * f.rgb_width + ru) * 3];
-        }
+        if (has_rgb) rgb = &f.rgb[(static_cast<std::size_t>(rv) * f.rgb_width + ws.rgb_col[u]) * 3];
         ws.voxels.addPoint(last_voxel, pm, rgb);
         ++ws.points;
         if (detector && ws.owner[p] != 255) {
@@ -333,12 +369,7 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
           }
           ++ws.pair_count[slot];
         }
-        const int gi = static_cast<int>(std::floor((pm.x() - gox) * ginv));
-        const int gj = static_cast<int>(std::floor((pm.y() - goy) * ginv));
-        if (gi < 0 || gj < 0 || gi >= grid.width || gj >= grid.height) continue;
-        const std::size_t cell = static_cast<std::size_t>(gj) * grid.width + gi;
-        if (std::abs(pm.z()) <= floor_tol) ++ws.floor_count[cell];
-        else if (pm.z() >= band_lo && pm.z() <= band_hi) ++ws.band_count[cell];
+        countCell(ws, pm);
       }
     }
     for (std::size_t s = 0; s < ws.pair_key.size(); ++s) {

@@ -33,6 +33,10 @@ struct MapOptions {
   double max_turn_dps = 120;        ///< ... or turns faster, degrees/s
   // Depth filters.
   ConfidenceFilter confidence = ConfidenceFilter::high;  ///< scans without confidence: depth-edge filter
+  /// The confidence the obstacle grid accepts (it may take more than the VoxelMap: walls seen at
+  /// a slant come back with medium confidence, and a robot must know about them; at <= max_depth
+  /// their error stays well under a 10 cm cell).
+  ConfidenceFilter grid_confidence = ConfidenceFilter::medium;
   double min_depth = 0.1;           ///< metres
   double max_depth = 3.0;           ///< metres
   double edge_threshold = 0.05;     ///< depth-edge filter: relative depth jump to a neighbour that drops a pixel
@@ -51,6 +55,9 @@ struct MapOptions {
   /// The floor plane in the scan's frame (n.x, n.y, n.z, d with n.p + d = 0, n pointing up); when
   /// set, no fit is made. (A user who knows better: a scan that never saw enough floor.)
   std::optional<Eigen::Vector4d> floor_plane;
+  /// Turn the map about z so the dominant wall directions run along x and y (homes are mostly
+  /// rectangular: grid cells then line up with walls, and the occupancy image reads naturally).
+  bool align_walls = true;
   // Perception.
   std::vector<std::string> labels;  ///< detector prompts; empty = the backend's default list
   std::uint64_t seed = 1;           ///< labels backend realism
@@ -69,6 +76,8 @@ struct FloorFit {
   double tilt_deg = 0;          ///< angle between the scan's up guess and the floor normal
   std::int64_t inliers = 0;     ///< floor points that support the plane
   bool overridden = false;      ///< the plane came from MapOptions::floor_plane
+  /// The turn about the floor normal applied by align_walls (0 when off or no clear walls).
+  double wall_yaw_deg = 0;
 };
 
 /// Wall time per phase (seconds, summed over threads for the per-frame phases' CPU share is not

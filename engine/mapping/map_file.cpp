@@ -73,7 +73,7 @@ json summary(const MapResult& m) {
       {"bounds", {{"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}}},
       {"floor", {{"plane_scan", {m.floor.plane_scan[0], m.floor.plane_scan[1], m.floor.plane_scan[2], m.floor.plane_scan[3]}},
                  {"residual_m", m.floor.residual_m}, {"tilt_deg", m.floor.tilt_deg}, {"inliers", m.floor.inliers},
-                 {"overridden", m.floor.overridden}}},
+                 {"overridden", m.floor.overridden}, {"wall_yaw_deg", m.floor.wall_yaw_deg}}},
       {"T_scan_map", matrixJson(m.T_scan_map.matrix())},
       {"grid", {{"resolution", g.resolution}, {"origin", {g.origin.x(), g.origin.y()}}, {"width", g.width},
                 {"height", g.height}, {"inflation_radius", g.inflation_radius},
@@ -195,6 +195,7 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     m.floor.tilt_deg = f.at("tilt_deg").get<double>();
     m.floor.inliers = f.at("inliers").get<std::int64_t>();
     m.floor.overridden = f.at("overridden").get<bool>();
+    m.floor.wall_yaw_deg = f.at("wall_yaw_deg").get<double>();
     m.T_scan_map.matrix() = matrixFrom(meta.at("T_scan_map"));
     const auto& g = meta.at("grid");
     m.grid.resolution = g.at("resolution").get<double>();

@@ -61,22 +61,27 @@ Key numberKey(const char* name, T MapOptions::*field, double lo, double hi) {
           [=](const MapOptions& o) { return json(o.*field); }};
 }
 
+Key confidenceKey(const char* name, ConfidenceFilter MapOptions::*field) {
+  return {name,
+          [=](MapOptions& o, const json& v, const std::string& k) {
+            if (!v.is_string()) bad(k, "expected one of high|medium|low");
+            const auto s = v.get<std::string>();
+            if (s == "high") o.*field = ConfidenceFilter::high;
+            else if (s == "medium") o.*field = ConfidenceFilter::medium;
+            else if (s == "low") o.*field = ConfidenceFilter::low;
+            else bad(k, "value " + quoteInput(s) + " is not one of high|medium|low");
+          },
+          [=](const MapOptions& o) { return json(confidenceName(o.*field)); }};
+}
+
 const std::vector<Key>& keys() {
   static const std::vector<Key> table = {
       numberKey("stride", &MapOptions::stride, 1, 1000),
       numberKey("max_frames", &MapOptions::max_frames, 0, 1000000),
       numberKey("max_speed_mps", &MapOptions::max_speed_mps, 0.01, 100),
       numberKey("max_turn_dps", &MapOptions::max_turn_dps, 1, 10000),
-      {"confidence",
-       [](MapOptions& o, const json& v, const std::string& k) {
-         if (!v.is_string()) bad(k, "expected one of high|medium|low");
-         const auto s = v.get<std::string>();
-         if (s == "high") o.confidence = ConfidenceFilter::high;
-         else if (s == "medium") o.confidence = ConfidenceFilter::medium;
-         else if (s == "low") o.confidence = ConfidenceFilter::low;
-         else bad(k, "value " + quoteInput(s) + " is not one of high|medium|low");
-       },
-       [](const MapOptions& o) { return json(confidenceName(o.confidence)); }},
+      confidenceKey("confidence", &MapOptions::confidence),
+      confidenceKey("grid_confidence", &MapOptions::grid_confidence),
       numberKey("min_depth", &MapOptions::min_depth, 0.01, 20),
       numberKey("max_depth", &MapOptions::max_depth, 0.1, 20),
       numberKey("edge_threshold", &MapOptions::edge_threshold, 0.001, 1),
@@ -110,6 +115,12 @@ const std::vector<Key>& keys() {
          const auto& p = *o.floor_plane;
          return json::array({p[0], p[1], p[2], p[3]});
        }},
+      {"align_walls",
+       [](MapOptions& o, const json& v, const std::string& k) {
+         if (!v.is_boolean()) bad(k, "expected true or false");
+         o.align_walls = v.get<bool>();
+       },
+       [](const MapOptions& o) { return json(o.align_walls); }},
       {"labels",
        [](MapOptions& o, const json& v, const std::string& k) {
          if (!v.is_array()) bad(k, "expected a list of strings");

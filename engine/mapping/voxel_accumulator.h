@@ -55,9 +55,10 @@ class VoxelAccumulator {
   std::uint32_t voxel(std::uint64_t key);
   /// One point at `p_map` (metres) with colour `rgb`.
   void addPoint(std::uint32_t v, const Eigen::Vector3f& p_map, const std::uint8_t* rgb) {
-    sum_x_[v] += static_cast<std::int64_t>(std::llround(p_map.x() * kPositionScale));
-    sum_y_[v] += static_cast<std::int64_t>(std::llround(p_map.y() * kPositionScale));
-    sum_z_[v] += static_cast<std::int64_t>(std::llround(p_map.z() * kPositionScale));
+    // Truncation, not rounding: a half-micrometre bias nobody sees, and no libm call per point.
+    sum_x_[v] += static_cast<std::int64_t>(static_cast<double>(p_map.x()) * kPositionScale);
+    sum_y_[v] += static_cast<std::int64_t>(static_cast<double>(p_map.y()) * kPositionScale);
+    sum_z_[v] += static_cast<std::int64_t>(static_cast<double>(p_map.z()) * kPositionScale);
     if (rgb) {
       sum_r_[v] += rgb[0];
       sum_g_[v] += rgb[1];

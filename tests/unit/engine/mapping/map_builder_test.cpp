@@ -82,6 +82,11 @@ TEST(MapBuilder, FloorIsLevelAndAtZeroInTheSceneWorld) {
   EXPECT_GT(m.floor.tilt_deg, 0.0);
   EXPECT_GT(m.voxels.voxels.size(), 1000u);
   EXPECT_EQ(m.frames_used, 240);
+  // align_walls: the synthetic home's walls run along world x and y, so the map's x axis lies
+  // along one of them (a multiple of 90 degrees).
+  const Eigen::Vector3d x_world = T_world_map.linear().col(0);
+  const double yaw = std::atan2(x_world.y(), x_world.x());
+  EXPECT_LT(std::abs(std::remainder(yaw, 3.14159265358979 / 2)) * 180 / 3.14159265358979, 1.0) << yaw << " wall yaw " << m.floor.wall_yaw_deg;
 }
 
 TEST(MapBuilder, ObstaclesAgreeWithGroundTruth) {

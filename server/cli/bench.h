@@ -1,0 +1,21 @@
+#pragma once
+/// `okrobot bench <what>`: the timing and quality harnesses. Each lives in its own
+/// server/cli/<what>_bench.cpp; bench_command.cpp dispatches and holds the shared argument parsing.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace okrobot::cli {
+
+/// `okrobot bench map ...` (server/cli/map_bench.cpp).
+int runMapBench(const std::vector<std::string>& args);
+
+/// "A-B" (or "A") with 1 <= A <= B <= 1e6 -> [lo, hi]; false when malformed.
+bool parseSeedRange(const std::string& text, std::uint64_t& lo, std::uint64_t& hi);
+/// A decimal integer within [lo, hi]; false otherwise.
+bool parseBenchInt(const std::string& text, long long lo, long long hi, long long& out);
+/// "1,2,4": thread counts, each 1..256; false when malformed or empty.
+bool parseThreadList(const std::string& text, std::vector<std::size_t>& out);
+
+}  // namespace okrobot::cli

@@ -1,0 +1,80 @@
+// `okrobot bench`: dispatch to the harness named by the first argument.
+#include <charconv>
+#include <cstdio>
+
+#include "server/cli/bench.h"
+#include "server/cli/commands.h"
+
+namespace okrobot::cli {
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: okrobot bench map   [--seeds A-B] [--frames F] [--threads LIST] [--json]   map quality and speed\n"
+    "       okrobot bench query|plan|grasp|tasks                                         (later issues)\n"
+    "\n"
+    "Run `okrobot bench <what> --help` for the options of one harness. With --json each prints one\n"
+    "JSON object whose keys the README documents.\n";
+
+struct Harness {
+  const char* name;
+  int (*run)(const std::vector<std::string>&);
+};
+
+int notYet(const char* name) {
+  std::fprintf(stderr, "okrobot bench %s: not_implemented (arrives with a later issue)\n", name);
+  return 3;
+}
+
+}  // namespace
+
+bool parseBenchInt(const std::string& text, long long lo, long long hi, long long& out) {
+  long long v = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size() || v < lo || v > hi) return false;
+  out = v;
+  return true;
+}
+
+bool parseSeedRange(const std::string& text, std::uint64_t& lo, std::uint64_t& hi) {
+  const auto dash = text.find('-');
+  long long a = 0, b = 0;
+  if (!parseBenchInt(text.substr(0, dash), 1, 1000000, a)) return false;
+  b = a;
+  if (dash != std::string::npos && !parseBenchInt(text.substr(dash + 1), 1, 1000000, b)) return false;
+  if (b < a) return false;
+  lo = static_cast<std::uint64_t>(a);
+  hi = static_cast<std::uint64_t>(b);
+  return true;
+}
+
+bool parseThreadList(const std::string& text, std::vector<std::size_t>& out) {
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const auto comma = text.find(',', start);
+    const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    long long v = 0;
+    if (!parseBenchInt(item, 1, 256, v)) return false;
+    out.push_back(static_cast<std::size_t>(v));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return !out.empty();
+}
+
+int runBench(const std::vector<std::string>& args) {
+  static const Harness harnesses[] = {{"map", runMapBench}};
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    std::fputs(kUsage, args.empty() ? stderr : stdout);
+    return args.empty() ? 2 : 0;
+  }
+  const std::vector<std::string> rest(args.begin() + 1, args.end());
+  for (const auto& h : harnesses)
+    if (args[0] == h.name) return h.run(rest);
+  for (const char* later : {"query", "plan", "grasp", "tasks"})
+    if (args[0] == later) return notYet(later);
+  std::fprintf(stderr, "okrobot bench: unknown harness '%s'\n%s", args[0].c_str(), kUsage);
+  return 2;
+}
+
+}  // namespace okrobot::cli

@@ -1,0 +1,439 @@
+// `okrobot bench map`: map quality on synthetic homes, scored in the scene's world frame against
+// the true occupancy, and build speed next to decode-only time of the same frames in the same run.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "engine/core/error.h"
+#include "engine/core/json_io.h"
+#include "engine/mapping/map_builder.h"
+#include "engine/perception/perception.h"
+#include "engine/scan/scan.h"
+#include "engine/sim/ground_truth.h"
+#include "engine/sim/renderer.h"
+#include "engine/sim/scene_generator.h"
+#include "engine/sim/scene_mesh.h"
+#include "engine/sim/synth.h"
+#include "engine/sim/trajectory.h"
+#include "server/cli/bench.h"
+
+namespace okrobot::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+constexpr double kPi = 3.14159265358979323846;
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// A synthetic home as the bench needs it: the scan file plus the ground truth to score against.
+struct Home {
+  fs::path scan_path;
+  sim::Scene scene;
+  sim::Trajectory trajectory;  ///< true poses, scene world
+  Eigen::Isometry3d T_world_file = Eigen::Isometry3d::Identity();
+  sim::SynthOptions synth;
+};
+
+Home prepareHome(std::uint64_t seed, int frames, const fs::path& cache, bool quiet) {
+  Home h;
+  h.synth.seed = seed;
+  h.synth.frames = frames;
+  sim::SceneOptions so;
+  so.seed = seed;
+  so.rooms = h.synth.rooms;
+  h.scene = sim::generateScene(so);
+  sim::TrajectoryOptions to;
+  to.seed = seed;
+  to.frames = frames;
+  to.fps = h.synth.fps;
+  h.trajectory = sim::planScanTrajectory(h.scene, to);
+  h.T_world_file = sim::fileFrame(h.trajectory);
+  fs::create_directories(cache);
+  h.scan_path = cache / ("home-" + std::to_string(seed) + "-" + std::to_string(frames) + ".r3d");
+  if (!fs::exists(h.scan_path)) {
+    if (!quiet) std::fprintf(stderr, "bench map: synthesizing seed %llu (%d frames) into %s\n",
+                             static_cast<unsigned long long>(seed), frames, h.scan_path.string().c_str());
+    sim::synthesizeScan(h.synth, h.scan_path);
+  }
+  return h;
+}
+
+/// What the scan could see: true obstacle cells hit by ground-truth depth (rendered along the
+/// true poses, within the map's depth range) in the obstacle band, and the objects seen.
+struct Visibility {
+  std::vector<std::uint8_t> obstacle_seen;  ///< per truth cell
+  std::vector<std::uint16_t> objects_seen;  ///< ids with at least 30 pixels in range
+};
+
+Visibility renderVisibility(const Home& h, const sim::OccupancyGrid& truth, const mapping::MapOptions& mo,
+                            ThreadPool& pool) {
+  const sim::SceneMesh mesh = sim::buildSceneMesh(h.scene);
+  const std::size_t n = h.trajectory.T_world_camera.size();
+  const std::size_t step = 5;
+  const std::size_t count = (n + step - 1) / step;
+  std::vector<std::vector<std::uint32_t>> hits(pool.workerSlots());
+  std::vector<std::vector<std::uint32_t>> id_pixels(pool.workerSlots());
+  pool.parallelFor(count, [&](std::size_t k, std::size_t worker) {
+    auto& seen = hits[worker];
+    auto& ids = id_pixels[worker];
+    if (seen.empty()) seen.assign(truth.cells.size(), 0);
+    if (ids.empty()) ids.assign(65536, 0);
+    const sim::Camera rgb = sim::phoneCamera(h.synth, h.trajectory.T_world_camera[k * step]);
+    const sim::Camera cam = rgb.scaledTo(h.synth.depth_width, h.synth.depth_height);
+    sim::RenderRequest req;
+    req.rgb = false;
+    const sim::RenderResult r = sim::render(mesh, cam, req);
+    for (int v = 0; v < r.height; ++v)
+      for (int u = 0; u < r.width; ++u) {
+        const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
+        const double d = r.depth_m[p];
+        if (!(d >= mo.min_depth && d <= mo.max_depth)) continue;
+        ++ids[r.instance_id[p]];
+        const Eigen::Vector3d pw = cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d);
+        if (pw.z() < mo.obstacle_min_z || pw.z() > mo.obstacle_max_z) continue;
+        const Eigen::Vector2i c = truth.cellOf(pw.head<2>());
+        if (truth.inside(c.x(), c.y())) seen[static_cast<std::size_t>(c.y()) * truth.width + c.x()] = 1;
+      }
+  });
+  Visibility vis;
+  vis.obstacle_seen.assign(truth.cells.size(), 0);
+  std::vector<std::uint64_t> ids(65536, 0);
+  for (std::size_t w = 0; w < hits.size(); ++w) {
+    for (std::size_t c = 0; c < hits[w].size(); ++c)
+      if (hits[w][c] && truth.cells[c] == sim::Cell::occupied) vis.obstacle_seen[c] = 1;
+    for (std::size_t i = 0; i < id_pixels[w].size(); ++i) ids[i] += id_pixels[w][i];
+  }
+  for (std::size_t i = 1; i < ids.size(); ++i)
+    if (ids[i] >= 30) vis.objects_seen.push_back(static_cast<std::uint16_t>(i));
+  return vis;
+}
+
+struct Quality {
+  double precision = 0, recall = 0, free_false_rate = 0, iou = 0;
+  double floor_error_m = 0, tilt_error_deg = 0;
+  double object_center_error_m = -1;  ///< max over seen graspable objects; -1 when not semantic
+  int objects_scored = 0;
+  std::vector<std::pair<std::string, double>> object_errors;
+};
+
+bool anyNear(const std::function<bool(int, int)>& pred, int i, int j) {
+  for (int dj = -1; dj <= 1; ++dj)
+    for (int di = -1; di <= 1; ++di)
+      if (pred(i + di, j + dj)) return true;
+  return false;
+}
+
+Quality score(const Home& h, const mapping::MapResult& m, const sim::OccupancyGrid& truth, const Visibility& vis,
+              const perception::Backend& backend) {
+  Quality q;
+  const Eigen::Isometry3d T_world_map = h.T_world_file * m.T_scan_map;
+  const Eigen::Isometry3d T_map_world = T_world_map.inverse();
+  const auto& g = m.grid;
+  auto truthOccupied = [&](int i, int j) { return truth.inside(i, j) && truth.at(i, j) == sim::Cell::occupied; };
+  auto truthFree = [&](int i, int j) { return truth.inside(i, j) && truth.at(i, j) == sim::Cell::free; };
+  auto mapObstacle = [&](int i, int j) { return g.inside(i, j) && g.at(i, j) == mapping::CellState::obstacle; };
+  auto toTruth = [&](const Eigen::Vector2d& xy_map) {
+    return truth.cellOf((T_world_map * Eigen::Vector3d(xy_map.x(), xy_map.y(), 0)).head<2>());
+  };
+  auto toMap = [&](const Eigen::Vector2d& xy_world) {
+    return g.cellOf((T_map_world * Eigen::Vector3d(xy_world.x(), xy_world.y(), 0)).head<2>());
+  };
+  // Precision and the free-space false rate, over map cells.
+  std::int64_t obstacles = 0, right = 0, free_cells = 0, free_wrong = 0;
+  for (int j = 0; j < g.height; ++j)
+    for (int i = 0; i < g.width; ++i) {
+      const auto state = g.at(i, j);
+      if (state == mapping::CellState::unexplored) continue;
+      const Eigen::Vector2i t = toTruth(g.center(i, j));
+      if (state == mapping::CellState::obstacle) {
+        ++obstacles;
+        right += anyNear(truthOccupied, t.x(), t.y());
+      } else {
+        ++free_cells;
+        // Wrong only when deep inside a true obstacle (no true free cell within one cell).
+        if (truthOccupied(t.x(), t.y()) && !anyNear(truthFree, t.x(), t.y())) ++free_wrong;
+      }
+    }
+  // Recall over the true obstacle cells the scan saw; strict IoU over truth cells, the map read at
+  // each truth cell's centre.
+  std::int64_t seen = 0, found = 0, inter = 0, uni = 0;
+  for (int j = 0; j < truth.height; ++j)
+    for (int i = 0; i < truth.width; ++i) {
+      const std::size_t k = static_cast<std::size_t>(j) * truth.width + i;
+      const Eigen::Vector2i c = toMap(truth.center(i, j));
+      const bool map_here = mapObstacle(c.x(), c.y());
+      const bool true_here = vis.obstacle_seen[k] != 0;
+      if (true_here) {
+        ++seen;
+        found += anyNear(mapObstacle, c.x(), c.y());
+      }
+      inter += map_here && true_here;
+      uni += map_here || true_here;
+    }
+  q.precision = obstacles ? static_cast<double>(right) / obstacles : 0;
+  q.recall = seen ? static_cast<double>(found) / seen : 0;
+  q.free_false_rate = free_cells ? static_cast<double>(free_wrong) / free_cells : 0;
+  q.iou = uni ? static_cast<double>(inter) / uni : 0;
+  // Floor: height of the true floor in the map over the home's extent, and the tilt of map z.
+  const auto b = h.scene.bounds();
+  for (double x : {b.min.x(), b.max.x()})
+    for (double y : {b.min.y(), b.max.y()})
+      q.floor_error_m = std::max(q.floor_error_m, std::abs((T_map_world * Eigen::Vector3d(x, y, 0)).z()));
+  q.tilt_error_deg = std::acos(std::clamp(T_world_map.linear().col(2).z(), -1.0, 1.0)) * 180.0 / kPi;
+
+  // Objects: the score-weighted centre of the voxels near each seen graspable object whose
+  // embedding matches its label best among the home's labels.
+  const perception::TextEncoder* enc = backend.textEncoder();
+  if (!enc || m.voxels.embedding_dim == 0) return q;
+  std::vector<std::string> labels;
+  for (const auto& o : h.scene.objects)
+    if (o.kind != sim::ObjectKind::structure && std::find(labels.begin(), labels.end(), o.label) == labels.end())
+      labels.push_back(o.label);
+  std::vector<std::vector<float>> text;
+  for (const auto& l : labels) text.push_back(enc->encode(l));
+  std::vector<int> best_label(m.voxels.voxels.size(), -1);
+  for (std::size_t v = 0; v < m.voxels.voxels.size(); ++v) {
+    const auto& vox = m.voxels.voxels[v];
+    if (vox.embedding_row < 0) continue;
+    const std::vector<float> e = m.voxels.embedding(static_cast<std::size_t>(vox.embedding_row));
+    float best = -2;
+    for (std::size_t l = 0; l < text.size(); ++l) {
+      const float s = perception::similarity(e, text[l]);
+      if (s > best) {
+        best = s;
+        best_label[v] = static_cast<int>(l);
+      }
+    }
+  }
+  q.object_center_error_m = 0;
+  for (const auto& o : h.scene.objects) {
+    if (o.kind != sim::ObjectKind::graspable) continue;
+    if (!std::binary_search(vis.objects_seen.begin(), vis.objects_seen.end(), o.id)) continue;
+    const int label = static_cast<int>(std::find(labels.begin(), labels.end(), o.label) - labels.begin());
+    const sim::Aabb box = sim::objectBounds(o);
+    const Eigen::Vector3d centre_world = 0.5 * (box.min + box.max);
+    const Eigen::Vector3f centre = (T_map_world * centre_world).cast<float>();
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double weight = 0;
+    for (std::size_t v = 0; v < m.voxels.voxels.size(); ++v) {
+      const auto& vox = m.voxels.voxels[v];
+      if (best_label[v] != label || (vox.position - centre).norm() > 0.3f) continue;
+      sum += vox.weight * vox.position.cast<double>();
+      weight += vox.weight;
+    }
+    const double err = weight > 0 ? (sum / weight - centre.cast<double>()).norm() : 99.0;
+    q.object_errors.emplace_back(o.label + "#" + std::to_string(o.id), err);
+    q.object_center_error_m = std::max(q.object_center_error_m, err);
+    ++q.objects_scored;
+  }
+  return q;
+}
+
+struct Speed {
+  std::size_t threads = 0;
+  double decode_only_s = 0, build_s = 0;
+  mapping::MapTimings timing;
+  int frames = 0;
+};
+
+// Run `fn` on a pool of `threads` workers from inside a worker, so exactly `threads` threads work.
+template <class Fn>
+auto onPool(std::size_t threads, Fn fn) {
+  ThreadPool pool(threads);
+  return pool.submit([&pool, &fn] { return fn(pool); }).get();
+}
+
+int usage(const char* why) {
+  if (why) std::fprintf(stderr, "okrobot bench map: %s\n", why);
+  std::fprintf(why ? stderr : stdout,
+               "usage: okrobot bench map [--seeds A-B] [--frames F] [--threads LIST] [--backend B]\n"
+               "                         [--cache DIR] [--json] [--quiet]\n"
+               "\n"
+               "Builds the map of each synthetic home (okrobot synth, cached in DIR) and scores it in\n"
+               "the scene's world frame against the true 10 cm occupancy, with a one-cell tolerance:\n"
+               "obstacle precision, recall (over true obstacle cells the scan saw within the map's\n"
+               "depth range), free cells inside true obstacles, strict cell IoU, floor height and tilt\n"
+               "error, and each seen object's voxel centre error. Then times the build of the first\n"
+               "home at each thread count next to decoding the same frames alone.\n"
+               "\n"
+               "  --seeds A-B      homes (default 1-5)\n"
+               "  --frames F       frames per scan (default 1800 = 60 s)\n"
+               "  --threads LIST   thread counts to time, comma-separated (default 1,2)\n"
+               "  --backend B      perception backend: labels (default) or none\n"
+               "  --options JSON   map options (as in POST /api/v1/maps), e.g. '{\"stride\":2}'\n"
+               "  --cache DIR      where synthetic scans are kept (default /tmp/okrobot-bench)\n"
+               "  --json           one JSON object on stdout (keys documented in the README)\n");
+  return why ? 2 : 0;
+}
+
+}  // namespace
+
+int runMapBench(const std::vector<std::string>& args) {
+  std::uint64_t seed_lo = 1, seed_hi = 5;
+  int frames = 1800;
+  std::vector<std::size_t> thread_counts = {1, 2};
+  std::string backend_name = "labels";
+  fs::path cache = "/tmp/okrobot-bench";
+  bool as_json = false, quiet = false;
+  std::string options_json;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    auto value = [&]() -> const std::string* { return i + 1 < args.size() ? &args[++i] : nullptr; };
+    if (a == "--help" || a == "-h") return usage(nullptr);
+    if (a == "--json") {
+      as_json = true;
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (a == "--seeds") {
+      const std::string* v = value();
+      if (!v || !parseSeedRange(*v, seed_lo, seed_hi)) return usage("--seeds expects A-B with 1 <= A <= B");
+    } else if (a == "--frames") {
+      const std::string* v = value();
+      long long f = 0;
+      if (!v || !parseBenchInt(*v, 10, 100000, f)) return usage("--frames expects 10..100000");
+      frames = static_cast<int>(f);
+    } else if (a == "--threads") {
+      const std::string* v = value();
+      thread_counts.clear();
+      if (!v || !parseThreadList(*v, thread_counts)) return usage("--threads expects e.g. 1,2");
+    } else if (a == "--backend") {
+      const std::string* v = value();
+      if (!v) return usage("--backend expects a name");
+      backend_name = *v;
+    } else if (a == "--options") {
+      const std::string* v = value();
+      if (!v) return usage("--options expects a JSON object of map options");
+      options_json = *v;
+    } else if (a == "--cache") {
+      const std::string* v = value();
+      if (!v) return usage("--cache expects a folder");
+      cache = *v;
+    } else {
+      return usage(("unknown argument " + quoteInput(a)).c_str());
+    }
+  }
+  try {
+    PerceptionConfig pc;
+    pc.backend = backend_name;
+    const auto backend = perception::makeBackend(pc);
+    const mapping::MapOptions options = mapping::mapOptionsFromJson(options_json);
+    json per_seed = json::array();
+    double sum_p = 0, sum_r = 0, sum_f = 0, sum_iou = 0, max_floor = 0, max_tilt = 0, max_obj = -1;
+    double build_s = 0;
+    int homes = 0;
+    ThreadPool pool(0);
+    for (std::uint64_t seed = seed_lo; seed <= seed_hi; ++seed) {
+      const Home h = prepareHome(seed, frames, cache, quiet);
+      const auto scan = scan::openScan(h.scan_path);
+      perception::DetectorContext ctx;
+      ctx.seed = seed;
+      const auto extras = scan->extraEntries();
+      if (std::find(extras.begin(), extras.end(), "okrobot/scene.json") != extras.end()) {
+        const auto bytes = scan->readExtraEntry("okrobot/scene.json");
+        ctx.scene_json.assign(bytes.begin(), bytes.end());
+      }
+      const auto detector = backend->makeDetector(ctx);
+      const auto t0 = Clock::now();
+      const mapping::MapResult m = buildMap(*scan, options, backend->info(), detector.get(), pool);
+      const double seconds = since(t0);
+      const sim::OccupancyGrid truth = sim::groundTruthGrid(h.scene);
+      const Visibility vis = renderVisibility(h, truth, options, pool);
+      const Quality q = score(h, m, truth, vis, *backend);
+      json objects = json::object();
+      for (const auto& [name, err] : q.object_errors) objects[name] = err;
+      per_seed.push_back({{"seed", seed}, {"obstacle_precision", q.precision}, {"obstacle_recall", q.recall},
+                          {"free_false_rate", q.free_false_rate}, {"obstacle_iou", q.iou},
+                          {"floor_error_m", q.floor_error_m}, {"tilt_error_deg", q.tilt_error_deg},
+                          {"object_center_error_m", q.object_center_error_m < 0 ? json(nullptr) : json(q.object_center_error_m)},
+                          {"objects_scored", q.objects_scored}, {"object_errors_m", objects},
+                          {"build_s", seconds}, {"voxels", m.voxels.voxels.size()},
+                          {"memory_bytes", m.voxels.memoryBytes()}, {"frames_used", m.frames_used},
+                          {"wall_yaw_deg", m.floor.wall_yaw_deg}, {"min_obstacle_points", m.min_obstacle_points}});
+      if (!quiet && !as_json)
+        std::printf("seed %llu: precision %.3f recall %.3f free-false %.4f IoU %.3f floor %.3f m tilt %.2f deg "
+                    "objects %d max-centre-error %.3f m, build %.1f s\n",
+                    static_cast<unsigned long long>(seed), q.precision, q.recall, q.free_false_rate, q.iou,
+                    q.floor_error_m, q.tilt_error_deg, q.objects_scored, q.object_center_error_m, seconds);
+      sum_p += q.precision;
+      sum_r += q.recall;
+      sum_f += q.free_false_rate;
+      sum_iou += q.iou;
+      max_floor = std::max(max_floor, q.floor_error_m);
+      max_tilt = std::max(max_tilt, q.tilt_error_deg);
+      if (q.object_center_error_m >= 0) max_obj = std::max(max_obj, q.object_center_error_m);
+      build_s += seconds;
+      ++homes;
+    }
+
+    // Speed: the first home at each thread count, next to decoding the same frames alone.
+    const Home h = prepareHome(seed_lo, frames, cache, true);
+    const auto scan = scan::openScan(h.scan_path);
+    perception::DetectorContext ctx;
+    ctx.seed = seed_lo;
+    {
+      const auto bytes = scan->readExtraEntry("okrobot/scene.json");
+      ctx.scene_json.assign(bytes.begin(), bytes.end());
+    }
+    const auto detector = backend->makeDetector(ctx);
+    std::vector<Speed> speeds;
+    for (std::size_t t : thread_counts) {
+      Speed s;
+      s.threads = t;
+      scan::FrameParts parts;
+      parts.instance_ids = detector != nullptr;
+      s.decode_only_s = onPool(t, [&](ThreadPool& p) {
+        const auto t0 = Clock::now();
+        p.parallelFor(scan->info().frame_count, [&](std::size_t i) { (void)scan->frame(i, parts); });
+        return since(t0);
+      });
+      const mapping::MapResult m = onPool(t, [&](ThreadPool& p) {
+        return buildMap(*scan, options, backend->info(), detector.get(), p);
+      });
+      s.build_s = m.timing.total_s;
+      s.timing = m.timing;
+      s.frames = m.frames_used;
+      speeds.push_back(s);
+      if (!quiet && !as_json)
+        std::printf("speed, %zu thread(s), %d frames: decode-only %.2f s, build %.2f s (%.2fx); per frame: "
+                    "decode %.2f ms, perception %.2f ms, fusion %.2f ms; floor %.2f s, grid %.2f s\n",
+                    t, s.frames, s.decode_only_s, s.build_s, s.build_s / s.decode_only_s,
+                    1e3 * m.timing.decode_s / s.frames, 1e3 * m.timing.perception_s / s.frames,
+                    1e3 * m.timing.fusion_s / s.frames, m.timing.floor_s, m.timing.grid_s);
+    }
+    const Speed& last = speeds.back();
+    json speed_rows = json::array();
+    for (const auto& s : speeds)
+      speed_rows.push_back({{"threads", s.threads}, {"decode_only_s", s.decode_only_s}, {"build_s", s.build_s},
+                            {"ratio", s.build_s / s.decode_only_s},
+                            {"per_frame_ms", {{"decode", 1e3 * s.timing.decode_s / s.frames},
+                                              {"perception", 1e3 * s.timing.perception_s / s.frames},
+                                              {"fusion", 1e3 * s.timing.fusion_s / s.frames}}},
+                            {"floor_s", s.timing.floor_s}, {"grid_s", s.timing.grid_s}});
+    const json out = {
+        {"obstacle_precision", sum_p / homes}, {"obstacle_recall", sum_r / homes},
+        {"free_false_rate", sum_f / homes},    {"obstacle_iou", sum_iou / homes},
+        {"floor_error_m", max_floor},          {"tilt_error_deg", max_tilt},
+        {"object_center_error_m", max_obj < 0 ? json(nullptr) : json(max_obj)},
+        {"build_s", last.build_s},             {"decode_only_s", last.decode_only_s},
+        {"threads", last.threads},             {"frames", frames},
+        {"backend", backend->info().backend},  {"seeds", {seed_lo, seed_hi}},
+        {"mean_build_s", build_s / homes},     {"speed", speed_rows},
+        {"per_seed", per_seed},
+    };
+    if (as_json) std::printf("%s\n", dumpJson(out).c_str());
+    return 0;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "okrobot bench map: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace okrobot::cli
