@@ -94,6 +94,10 @@ okrobot_stage(mapping)
 target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_perception Eigen3::Eigen
   PRIVATE okrobot_store pcl_common pcl_sample_consensus)
 
+# Query: text -> ranked candidates over a VoxelMap (similarity, colour, relations).
+okrobot_stage(query)
+target_link_libraries(okrobot_query PUBLIC okrobot_core okrobot_mapping okrobot_perception)
+
 # The Stretch model (kinematics, limits, collision shapes): what planners see instead of a link.
 okrobot_stage(model)
 target_link_libraries(okrobot_model PUBLIC okrobot_core Eigen3::Eigen PRIVATE urdfdom::urdfdom_model)
@@ -122,7 +126,7 @@ target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
-  okrobot_robot okrobot_perception okrobot_mapping okrobot_model okrobot_planning
+  okrobot_robot okrobot_perception okrobot_mapping okrobot_query okrobot_model okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 
