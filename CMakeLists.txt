@@ -83,9 +83,11 @@ target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
 # Perception: Detector / TextEncoder interfaces and their backends by name (labels, torch, none).
-# LibTorch headers stay inside the torch backend's .cpp files.
+# LibTorch (Debian libtorch-dev) is private: its headers are included by torch_backend.cpp only,
+# so no other stage (nor the perception headers) sees them.
+find_package(Torch REQUIRED)
 okrobot_stage(perception)
-target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen)
+target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen PRIVATE ${TORCH_LIBRARIES})
 
 # Mapping: floor + gravity, VoxelMap, ObstacleGrid, map files. PCL (RANSAC plane fit) is private
 # and confined to one .cpp; link pcl_* targets, not ${PCL_LIBRARIES} (keeps VTK out).

@@ -26,6 +26,10 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     # dds_types_test calls Cyclone functions okrobot's lazy loader does not forward (dds_takecdr).
     target_link_libraries(${target} PRIVATE CycloneDDS::ddsc)
   endif()
+  if(stage STREQUAL "perception")
+    # The labels backend is checked on real synthetic scans: engine/sim writes them, engine/scan reads them.
+    target_link_libraries(${target} PRIVATE okrobot_sim okrobot_scan)
+  endif()
   if(stage STREQUAL "robot" OR stage STREQUAL "sim" OR stage STREQUAL "sim_robot")
     # These spawn `okrobot sim` or render frames against wall-clock deadlines: run them alone.
     gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit RUN_SERIAL TRUE)
