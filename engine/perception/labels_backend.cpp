@@ -53,35 +53,46 @@ struct Extent {
 
 // Square (Chebyshev) erosion or dilation by `r` pixels of the 0/1 `mask` (w x h), confined to the
 // rectangle `e` grown by r (nothing outside it can change). Windows are clamped at the image
-// border, so an object cut by the border is not eroded from the border side.
+// border, so an object cut by the border is not eroded from the border side. Separable: a
+// horizontal pass into `tmp`, a vertical one back; each window stops at the first pixel that
+// decides it (a 1 for dilation, a 0 for erosion).
 void morph(std::vector<std::uint8_t>& mask, int w, int h, Extent e, int r, bool dilate) {
   const int x0 = std::max(0, e.x0 - r), x1 = std::min(w - 1, e.x1 + r);
   const int y0 = std::max(0, e.y0 - r), y1 = std::min(h - 1, e.y1 + r);
-  const int rw = x1 - x0 + 1, rh = y1 - y0 + 1;
-  std::vector<std::uint8_t> tmp(static_cast<std::size_t>(rw) * rh);
-  // Horizontal pass into tmp, vertical pass back into mask (separable min/max).
-  for (int y = y0; y <= y1; ++y)
+  const int rw = x1 - x0 + 1;
+  const std::uint8_t decisive = dilate ? 1 : 0;
+  std::vector<std::uint8_t> tmp(static_cast<std::size_t>(rw) * (y1 - y0 + 1));
+  for (int y = y0; y <= y1; ++y) {
+    const std::uint8_t* row = mask.data() + static_cast<std::size_t>(y) * w;
+    std::uint8_t* out = tmp.data() + static_cast<std::size_t>(y - y0) * rw;
     for (int x = x0; x <= x1; ++x) {
-      const int a = std::max(0, x - r), b = std::min(w - 1, x + r);
-      std::uint8_t v = dilate ? 0 : 1;
-      for (int k = a; k <= b; ++k) {
-        const std::uint8_t m = mask[static_cast<std::size_t>(y) * w + k];
-        v = dilate ? std::max(v, m) : std::min(v, m);
-      }
-      tmp[static_cast<std::size_t>(y - y0) * rw + (x - x0)] = v;
+      const int b = std::min(w - 1, x + r);
+      std::uint8_t v = 1 - decisive;
+      for (int k = std::max(0, x - r); k <= b; ++k)
+        if (row[k] == decisive) {
+          v = decisive;
+          break;
+        }
+      out[x - x0] = v;
     }
-  for (int y = y0; y <= y1; ++y)
+  }
+  // Rows of the window outside [y0, y1] lie beyond e grown by r and hold only zeros (or the window
+  // is clamped at the image border there).
+  for (int y = y0; y <= y1; ++y) {
+    const int a = std::max(0, y - r), b = std::min(h - 1, y + r);
+    std::uint8_t* out = mask.data() + static_cast<std::size_t>(y) * w;
     for (int x = x0; x <= x1; ++x) {
-      // Rows outside [y0, y1] hold only zeros (they are beyond e grown by r), except when clamped
-      // at the image border, where the window is clamped too.
-      const int a = std::max(0, y - r), b = std::min(h - 1, y + r);
-      std::uint8_t v = dilate ? 0 : 1;
+      std::uint8_t v = 1 - decisive;
       for (int k = a; k <= b; ++k) {
         const std::uint8_t m = (k >= y0 && k <= y1) ? tmp[static_cast<std::size_t>(k - y0) * rw + (x - x0)] : 0;
-        v = dilate ? std::max(v, m) : std::min(v, m);
+        if (m == decisive) {
+          v = decisive;
+          break;
+        }
       }
-      mask[static_cast<std::size_t>(y) * w + x] = v;
+      out[x] = v;
     }
+  }
 }
 
 }  // namespace

@@ -70,8 +70,9 @@ class Detector {
 
 /// What a detector may use besides the images.
 struct DetectorContext {
-  /// Labels to look for. Empty = the backend's default list (torch: a ScanNet-200-style household
-  /// list; labels: every label of the scene).
+  /// Labels to look for. Empty = the backend's default list (torch: preprocess.json's
+  /// default_prompts, else a ScanNet-200-style household list; labels: every label of the scene
+  /// plus the siblings it may be confused with).
   std::vector<std::string> prompts;
   /// The text of a synthetic scan's `okrobot/scene.json` (ground truth: instance id -> label), or
   /// empty for real scans. Only the labels backend reads it.

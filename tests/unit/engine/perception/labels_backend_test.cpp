@@ -6,6 +6,9 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <chrono>
+#include <ctime>
+#include <cstdio>
 #include <thread>
 
 #include "engine/core/error.h"
@@ -362,6 +365,26 @@ TEST_F(LabelsOnSynthScan, ScanWithoutGroundTruthIsRefused) {
     FAIL() << "expected perception_unavailable";
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), Code::perception_unavailable);
+  }
+}
+
+// Per-frame time of the labels detector with its realism on (defaults), 192 x 256 depth: printed
+// for the README; mapping's budget for perception is a fraction of a frame's decode (~2.7 ms).
+TEST_F(LabelsOnSynthScan, PerFrameTime) {
+  for (const bool realism : {false, true}) {
+    const auto det = detector(realism ? PerceptionConfig{} : exactConfig());
+    std::size_t instances = 0;
+    const int rounds = 20;
+    const std::clock_t c0 = std::clock();
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int r = 0; r < rounds; ++r)
+      for (std::size_t n = 0; n < images_->size(); ++n) instances += det->detect((*images_)[n], r * 100 + n).size();
+    const double frames = static_cast<double>(rounds * images_->size());
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / frames;
+    const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC / frames;
+    std::printf("[ perf     ] labels backend, 192x256 ids, %.1f instances/frame, realism %s: %.3f ms/frame CPU (%.3f wall)\n",
+                instances / frames, realism ? "on " : "off", cpu_ms, wall_ms);
+    EXPECT_LT(cpu_ms, 50.0);
   }
 }
 

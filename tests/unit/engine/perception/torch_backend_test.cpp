@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -335,10 +336,13 @@ TEST(TorchBackend, PerFrameCpuTime) {
   const RgbdImage image = testImage();
   det->detect(image, 0);  // warm up (first run optimises the TorchScript graphs)
   const int frames = 50;
+  const std::clock_t c0 = std::clock();
   const auto t0 = std::chrono::steady_clock::now();
   for (int i = 0; i < frames; ++i) det->detect(image, static_cast<std::uint64_t>(i));
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / frames;
-  std::printf("[ perf     ] torch backend, tiny models, 96x72 RGB -> 64x64 input, 16 boxes, 3 prompts, SAM: %.3f ms/frame\n", ms);
+  const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC / frames;
+  std::printf("[ perf     ] torch backend, tiny models, 96x72 RGB -> 64x64 input, 16 boxes, 3 prompts, SAM: "
+              "%.3f ms/frame CPU, all threads (%.3f wall)\n", cpu_ms, ms);
   EXPECT_LT(ms, 1000.0);
 }
 
