@@ -21,16 +21,16 @@ namespace okrobot::perception {
 struct ClipTokenizerOptions {
   int max_length = 16;          ///< output length: truncate (keeping <|endoftext|>) and pad to this
   std::int64_t pad_token_id = 0;  ///< id written after the end token (OWL-ViT's tokenizer pads with "!", id 0)
-  std::string bos_token = "<|startoftext|>";
-  std::string eos_token = "<|endoftext|>";
+  std::string bos_token = "<|startoftext|>";  ///< start token (must be in vocab.json)
+  std::string eos_token = "<|endoftext|>";    ///< end token (must be in vocab.json)
 };
 
 /// Token ids of a batch of texts, each exactly max_length long.
 struct TokenizedBatch {
   std::vector<std::int64_t> input_ids;       ///< texts x max_length, row-major
   std::vector<std::int64_t> attention_mask;  ///< 1 for real tokens (start and end included), 0 for padding
-  int rows = 0;
-  int max_length = 0;
+  int rows = 0;        ///< number of texts
+  int max_length = 0;  ///< ids per text
 };
 
 /// A loaded tokenizer. Immutable after construction, so encode() is thread-safe.
@@ -59,7 +59,9 @@ class ClipTokenizer {
   /// The words CLIP's pattern splits lower-cased `text` into (exposed for tests).
   static std::vector<std::string> splitWords(std::string_view text);
 
+  /// The options it was built with.
   const ClipTokenizerOptions& options() const noexcept { return options_; }
+  /// Entries of vocab.json.
   std::size_t vocabSize() const noexcept { return vocab_.size(); }
 
  private:

@@ -22,7 +22,7 @@ struct DecodeOptions {
   float score_threshold = 0.15f;  ///< keep boxes scoring strictly above this (perception.score_threshold)
   float nms_iou = 0.3f;           ///< drop a box overlapping a better kept one by IoU > this; >= 1 = no NMS
   int image_width = 0;            ///< original image size the normalised boxes are scaled to, pixels
-  int image_height = 0;
+  int image_height = 0;           ///< (height of that image)
 };
 
 /// Intersection over union of two boxes (0 when either is empty).

@@ -35,7 +35,7 @@ struct ImagePreprocessing {
   /// ... or, when longest_edge > 0, so that the longer side is longest_edge, aspect kept, each side
   /// int(side * scale + 0.5) (SAM).
   int longest_edge = 0;
-  ResampleFilter filter = ResampleFilter::bicubic;
+  ResampleFilter filter = ResampleFilter::bicubic;  ///< PIL filter of the resize
   int crop_width = 0, crop_height = 0;  ///< centre crop after resizing; 0 = none
   double rescale_factor = 1.0;          ///< pixel values are multiplied by this (1/255), 1 = none
   std::array<double, 3> mean{0, 0, 0};  ///< per channel, subtracted after rescaling
@@ -46,7 +46,7 @@ struct ImagePreprocessing {
 /// A preprocessed image: float32, channels first (3 x height x width), and where the original
 /// image lies in it.
 struct PixelValues {
-  std::vector<float> chw;
+  std::vector<float> chw;  ///< 3 * height * width values, channel planes R, G, B
   int width = 0, height = 0;                  ///< of the tensor (after crop and padding)
   int content_width = 0, content_height = 0;  ///< the resized image inside it (before padding)
   double scale_x = 1, scale_y = 1;            ///< resized / original size, per axis

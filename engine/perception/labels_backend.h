@@ -49,6 +49,7 @@ class LabelsDetector final : public Detector {
   /// for an id that scene.json does not list, Error(Code::canceled/timeout) when `stop` is set.
   std::vector<Instance> detect(const RgbdImage& image, std::uint64_t frame_key,
                                const StopToken& stop = {}) const override;
+  /// The prompts instances refer to by label_index (the constructor's, or the default list).
   const std::vector<std::string>& prompts() const override { return prompts_; }
 
  private:
@@ -65,7 +66,9 @@ class LabelsBackend final : public Backend {
  public:
   /// Reads the realism knobs (LabelsRealism::fromConfig).
   explicit LabelsBackend(const PerceptionConfig& config);
+  /// {"labels", "lexical-ngram-v1", 256, true}.
   BackendInfo info() const override { return encoder_.info(); }
+  /// The lexical encoder (lives as long as the backend).
   const TextEncoder* textEncoder() const override { return &encoder_; }
   /// A LabelsDetector over context.scene_json. Throws Error(Code::perception_unavailable) when
   /// scene_json is empty (a real scan) naming the backends that work there (torch, none), and

@@ -26,6 +26,7 @@ class LexicalEncoder final : public TextEncoder {
   /// BackendInfo::model_id of this encoder; part of every map built with it.
   static constexpr const char* kModelId = "lexical-ngram-v1";
 
+  /// kDim floats, L2-normalised (all zeros for a text without words).
   std::vector<float> encode(std::string_view text) const override;
   /// backend "labels", model_id kModelId, embedding_dim kDim, semantic true.
   BackendInfo info() const override;

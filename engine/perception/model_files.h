@@ -37,24 +37,24 @@ inline constexpr const char* kPreprocessJson = "preprocess.json";
 /// The optional box -> mask model.
 struct SamFiles {
   std::filesystem::path model;   ///< TorchScript file (absolute)
-  ImagePreprocessing image;
+  ImagePreprocessing image;      ///< its input: longest edge, ImageNet mean/std, padding
   float mask_threshold = 0.0f;   ///< mask logit above this = object
 };
 
 /// Everything in preprocess.json, with file names resolved against the folder.
 struct ModelFiles {
-  std::filesystem::path dir;
-  std::string model_id;
-  int embedding_dim = 0;
+  std::filesystem::path dir;            ///< perception.model_dir
+  std::string model_id;                 ///< BackendInfo::model_id, e.g. "google/owlvit-base-patch32"
+  int embedding_dim = 0;                ///< D of text_embeds and class_embeds
   std::string prompt_template;          ///< contains "{}"
   std::vector<std::string> default_prompts;  ///< may be empty
   std::filesystem::path detector;       ///< TorchScript image + class/box heads
-  ImagePreprocessing detector_image;
-  float nms_iou = 0.3f;
+  ImagePreprocessing detector_image;    ///< the detector's input preprocessing
+  float nms_iou = 0.3f;                 ///< class-agnostic NMS threshold
   std::filesystem::path text;           ///< TorchScript text encoder
-  std::filesystem::path vocab, merges;
-  ClipTokenizerOptions tokenizer;
-  std::optional<SamFiles> sam;
+  std::filesystem::path vocab, merges;  ///< the tokenizer's files
+  ClipTokenizerOptions tokenizer;       ///< max_length, pad id, special tokens
+  std::optional<SamFiles> sam;          ///< absent: masks are the boxes
 
   /// The prompt for one label: prompt_template with "{}" replaced by `label`.
   std::string prompt(const std::string& label) const;

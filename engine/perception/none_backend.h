@@ -9,6 +9,7 @@ namespace okrobot::perception {
 /// Works on any scan. Stateless and thread-safe.
 class NoneBackend final : public Backend {
  public:
+  /// {"none", "", 0, false}.
   BackendInfo info() const override;
   /// Always nullptr.
   const TextEncoder* textEncoder() const override { return nullptr; }

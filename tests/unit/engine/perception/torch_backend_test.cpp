@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <thread>
 #include <cmath>
 #include <cstdlib>
 #include <ctime>
@@ -326,6 +328,34 @@ TEST(TorchBackend, BadModelFoldersAreInvalidConfigNamingTheProblem) {
   std::ofstream(bad / "preprocess.json") << "{";
   expectBad(c, "perception.model_dir", "not JSON");
   fs::remove_all(bad);
+}
+
+// Detectors and the text encoder are used from many engine threads at once.
+TEST(TorchBackend, ConcurrentCallsGiveTheSequentialResults) {
+  REQUIRE_TINY_MODELS();
+  const auto backend = makeBackend(torchConfig(0.0));
+  const auto det = backend->makeDetector({});
+  RgbdImage a = testImage(), b = testImage();
+  for (std::size_t i = 0; i < b.rgb.size(); ++i) b.rgb[i] = static_cast<std::uint8_t>(255 - b.rgb[i]);
+  const auto ref_a = det->detect(a, 0), ref_b = det->detect(b, 1);
+  const auto ref_text = backend->textEncoder()->encode("mug");
+  std::vector<std::thread> threads;
+  std::atomic<int> mismatches{0};
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < 10; ++i) {
+        const auto& img = (t + i) % 2 ? b : a;
+        const auto& ref = (t + i) % 2 ? ref_b : ref_a;
+        const auto got = det->detect(img, static_cast<std::uint64_t>(i));
+        bool same = got.size() == ref.size();
+        for (std::size_t k = 0; same && k < got.size(); ++k)
+          same = got[k].score == ref[k].score && got[k].label_index == ref[k].label_index && got[k].mask == ref[k].mask;
+        if (!same || backend->textEncoder()->encode("mug") != ref_text) ++mismatches;
+      }
+    });
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(mismatches.load(), 0);
+  EXPECT_GT(ref_a.size(), 5u) << "threshold 0: only NMS removes boxes";
 }
 
 // Per-frame CPU time of the whole torch path (preprocess, detector, decode, SAM, masks) on the
