@@ -376,5 +376,34 @@ TEST(TorchBackend, PerFrameCpuTime) {
   EXPECT_LT(ms, 1000.0);
 }
 
+// Optional: the same timing on an OWL-ViT-B/32-sized stand-in (make_b32_sized_models.py writes
+// one: 768x768 input, ViT-B, 576 boxes, random weights) at a phone scan's 720x960 RGB, when
+// OKROBOT_TORCH_BENCH_DIR names its folder. Not run by default (the files are ~500 MB).
+TEST(TorchBackend, PerFrameCpuTimeB32Sized) {
+  const char* dir = std::getenv("OKROBOT_TORCH_BENCH_DIR");
+  if (!dir || !*dir) GTEST_SKIP() << "set OKROBOT_TORCH_BENCH_DIR to a make_b32_sized_models.py folder";
+  PerceptionConfig c;
+  c.backend = "torch";
+  c.model_dir = dir;
+  const auto backend = makeBackend(c);
+  const auto det = backend->makeDetector({});
+  RgbdImage image;
+  image.rgb_width = 720;
+  image.rgb_height = 960;
+  image.rgb.resize(720u * 960u * 3u);
+  for (std::size_t i = 0; i < image.rgb.size(); ++i) image.rgb[i] = static_cast<std::uint8_t>((i * 2654435761u) >> 24);
+  image.intrinsics = {200, 200, 96, 128, 192, 256};
+  image.depth.assign(image.depthPixels(), 1.0f);
+  det->detect(image, 0);
+  const int frames = 3;
+  const std::clock_t c0 = std::clock();
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < frames; ++i) det->detect(image, static_cast<std::uint64_t>(i));
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / frames;
+  const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC / frames;
+  std::printf("[ perf     ] torch backend, B/32-sized stand-in, 720x960 RGB -> 768x768, 576 boxes, 3 prompts, no SAM: "
+              "%.1f ms/frame CPU, all threads (%.1f wall)\n", cpu_ms, ms);
+}
+
 }  // namespace
 }  // namespace okrobot::perception
