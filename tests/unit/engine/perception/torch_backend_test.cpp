@@ -26,20 +26,34 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The tiny model folder, made once per test process; empty when Python cannot make it.
+// The tiny model folder, made once for a given generator script and shared by test processes
+// (ctest runs each test in its own process): written to a private folder, then renamed into place.
 const fs::path& tinyModels() {
-  static const fs::path dir = [] {
-    const fs::path out = fs::temp_directory_path() / ("okrobot_tiny_models_" + std::to_string(::getpid()));
-    if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") != 0) return fs::path();
-    const std::string cmd = std::string("/usr/bin/python3 ") + OKROBOT_SOURCE_DIR +
-                            "/tests/unit/engine/perception/make_tiny_models.py " + out.string();
-    if (std::system(cmd.c_str()) != 0) return fs::path();
-    std::atexit([] {
-      std::error_code ec;
-      fs::remove_all(fs::temp_directory_path() / ("okrobot_tiny_models_" + std::to_string(::getpid())), ec);
-    });
-    return out;
+  static const fs::path dir = []() -> fs::path {
+    if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") != 0) return {};
+    const std::string script = std::string(OKROBOT_SOURCE_DIR) + "/tests/unit/engine/perception/make_tiny_models.py";
+    std::ifstream in(script, std::ios::binary);
+    const std::string text{std::istreambuf_iterator<char>(in), {}};
+    std::uint64_t h = 0xcbf29ce484222325ull;
+    for (const char c : text) h = (h ^ static_cast<std::uint8_t>(c)) * 0x100000001b3ull;
+    const fs::path out = fs::temp_directory_path() / ("okrobot_tiny_models_" + std::to_string(h));
+    if (fs::exists(out / "expected.json")) return out;
+    const fs::path tmp = out.string() + ".tmp" + std::to_string(::getpid());
+    if (std::system(("/usr/bin/python3 " + script + " " + tmp.string()).c_str()) != 0) return {};
+    std::error_code ec;
+    fs::rename(tmp, out, ec);
+    if (ec) fs::remove_all(tmp, ec);  // another process won the race: use its folder
+    return fs::exists(out / "expected.json") ? out : fs::path();
   }();
+  return dir;
+}
+
+// A scratch copy of the tiny models, private to this process.
+fs::path scratchCopy(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("okrobot_tiny_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  for (const auto& f : fs::directory_iterator(tinyModels())) fs::copy_file(f.path(), dir / f.path().filename());
   return dir;
 }
 
@@ -248,9 +262,7 @@ TEST(TorchBackend, ThresholdsAndPromptsAndBoxMasksWithoutSam) {
   for (const auto& inst : tv->detect(image, 0)) EXPECT_EQ(inst.label_index, 0);
 
   // Without SAM the mask is the box rasterised at depth resolution, exactly.
-  const fs::path no_sam = tinyModels().string() + "_nosam";
-  fs::create_directories(no_sam);
-  for (const auto& f : fs::directory_iterator(tinyModels())) fs::copy_file(f.path(), no_sam / f.path().filename(), fs::copy_options::overwrite_existing);
+  const fs::path no_sam = scratchCopy("nosam");
   nlohmann::json manifest = nlohmann::json::parse(std::ifstream(no_sam / "preprocess.json"));
   manifest["sam"] = nullptr;
   std::ofstream(no_sam / "preprocess.json") << manifest.dump();
@@ -293,11 +305,9 @@ TEST(TorchBackend, BadModelFoldersAreInvalidConfigNamingTheProblem) {
   c.device = "cuda";
   expectBad(c, "perception.device", "CUDA");  // Debian's LibTorch is CPU-only
 
-  const fs::path bad = tinyModels().string() + "_bad";
+  const fs::path bad = scratchCopy("bad");
   auto fresh = [&] {
-    fs::remove_all(bad);
-    fs::create_directories(bad);
-    for (const auto& f : fs::directory_iterator(tinyModels())) fs::copy_file(f.path(), bad / f.path().filename());
+    scratchCopy("bad");
     return nlohmann::json::parse(std::ifstream(bad / "preprocess.json"));
   };
   c.device = "cpu";
