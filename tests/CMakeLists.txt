@@ -45,6 +45,21 @@ foreach(script ${integration_tests})
     ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SHARED_DIR=${OKROBOT_SHARED_DIR}")
 endforeach()
 
+# Browser tests (tests/browser): playwright-core from web/node_modules drives Debian's chromium
+# against the real server + sim. A test prints "SKIP: <why>" and exits 77 when chromium,
+# web/node_modules or web/dist is missing. Screenshots go to <build>/screenshots.
+find_program(OKROBOT_NODE node)
+foreach(size desktop phone)
+  if(OKROBOT_NODE)
+    add_test(NAME browser.${size} COMMAND ${OKROBOT_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/app_test.mjs ${size})
+  else()
+    add_test(NAME browser.${size} COMMAND ${CMAKE_COMMAND} -E echo "SKIP: node not found (scripts/deps installs it)")
+  endif()
+  set_tests_properties(browser.${size} PROPERTIES LABELS browser TIMEOUT 600 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
+    SKIP_REGULAR_EXPRESSION "^SKIP: "
+    ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SCREENSHOTS=${CMAKE_BINARY_DIR}/screenshots")
+endforeach()
+
 # Benchmarks (Google Benchmark): one executable per file in tests/bench.
 find_package(benchmark REQUIRED)
 file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)

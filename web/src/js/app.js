@@ -55,6 +55,7 @@ function pill(id, text, kind) {
   node.className = 'pill' + (kind ? ' ' + kind : '');
 }
 
+ctx.events.has = (route) => ctx.has(route);
 ctx.events.onstate = (state) => {
   const kind = state === 'live' ? 'ok' : state === 'unauthorized' ? 'bad' : 'warn';
   pill('st-live', state === 'live' ? 'live' : state, kind);

@@ -13,6 +13,7 @@ export class EventStream {
     this.onstate = () => {};
     this.state = 'offline';
     this.timer = null;
+    this.has = null;  // route check (set by the app once it read GET /api/v1)
   }
 
   /** Call `fn(data, message)` for every event on `topic`; returns an unsubscribe function. */
@@ -43,6 +44,8 @@ export class EventStream {
   }
 
   async subprotocols() {
+    // A server without tickets (older than this page): the token as a subprotocol, or nothing.
+    if (this.has && !this.has('POST /api/v1/events/ticket')) return getToken() ? ['okrobot.v1', 'bearer.' + getToken()] : [];
     try {
       const t = await api('/api/v1/events/ticket', { method: 'POST' });
       return t.subprotocols;

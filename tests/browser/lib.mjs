@@ -1,0 +1,149 @@
+// Helpers for the browser tests: start the real `okrobot serve` (+ `okrobot sim` on loopback DDS)
+// on free ports with a temp data dir, write a synthetic home with `okrobot synth`, and launch
+// Debian's chromium through playwright-core. Exit code 77 = skipped (ctest SKIP_RETURN_CODE).
+import { spawn, spawnSync } from 'node:child_process';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { dirname, join, resolve } from 'node:path';
+import { createInterface } from 'node:readline';
+import { fileURLToPath } from 'node:url';
+
+const here = dirname(fileURLToPath(import.meta.url));
+export const SOURCE_DIR = resolve(process.env.OKROBOT_SOURCE_DIR || join(here, '../..'));
+export const BINARY = resolve(process.env.OKROBOT_BINARY || join(SOURCE_DIR, 'build/bin/okrobot'));
+export const CHROMIUM = process.env.OKROBOT_CHROMIUM || '/usr/bin/chromium';
+export const WEB_DIST = join(SOURCE_DIR, 'web/dist');
+export const SCREENSHOTS = resolve(process.env.OKROBOT_SCREENSHOTS || join(SOURCE_DIR, 'build/screenshots'));
+const PLAYWRIGHT = join(SOURCE_DIR, 'web/node_modules/playwright-core/index.mjs');
+
+export const LOOPBACK_DDS =
+  '<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces>' +
+  '<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>' +
+  '<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers>' +
+  '</Discovery></Domain></CycloneDDS>';
+
+export function skip(why) {
+  console.log('SKIP: ' + why);
+  process.exit(77);
+}
+
+/** Skip (exit 77) with a clear message unless chromium, node_modules, web/dist and the binary are there. */
+export async function requirements() {
+  if (!existsSync(CHROMIUM)) skip(`${CHROMIUM} not found: install Debian's chromium (scripts/deps)`);
+  if (!existsSync(PLAYWRIGHT)) skip('web/node_modules/playwright-core missing: run scripts/deps (npm ci in web/)');
+  if (!existsSync(join(WEB_DIST, 'index.html'))) skip('web/dist not built: run scripts/build (node web/build.mjs)');
+  if (!existsSync(BINARY)) skip(`okrobot binary not built at ${BINARY}`);
+  return import(PLAYWRIGHT);
+}
+
+function readyLine(proc, prefix, timeout_ms, what) {
+  return new Promise((resolvePromise, reject) => {
+    const lines = createInterface({ input: proc.stdout });
+    const timer = setTimeout(() => reject(new Error(`${what} did not print "${prefix}" in ${timeout_ms} ms`)), timeout_ms);
+    lines.on('line', (line) => {
+      if (line.startsWith(prefix)) { clearTimeout(timer); resolvePromise(line); }
+    });
+    proc.on('exit', (code) => { clearTimeout(timer); reject(new Error(`${what} exited with ${code}`)); });
+  });
+}
+
+export class Stack {
+  constructor({ token, domain }) {
+    this.token = token;
+    this.domain = domain;
+    this.dir = mkdtempSync(join(tmpdir(), 'okrobot-browser-'));
+    this.procs = [];
+    this.env = { ...process.env, CYCLONEDDS_URI: LOOPBACK_DDS };
+  }
+
+  synth(name = 'home_seed3.r3d', frames = 30, seed = 3) {
+    const out = join(this.dir, name);
+    const r = spawnSync(BINARY, ['synth', '--seed', String(seed), '--frames', String(frames), '--out', out],
+      { encoding: 'utf8', timeout: 300000 });
+    if (r.status === 3) skip('okrobot synth is not implemented in this build');
+    if (r.status !== 0) throw new Error('synth failed: ' + r.stderr);
+    return out;
+  }
+
+  async startSim() {
+    const proc = spawn(BINARY, ['sim', '--seed', '1', '--domain', String(this.domain)],
+      { env: this.env, stdio: ['ignore', 'pipe', 'pipe'] });
+    this.procs.push(proc);
+    proc.stderr.on('data', () => {});
+    await readyLine(proc, 'okrobot sim: ready', 30000, 'okrobot sim');
+    this.sim = proc;
+  }
+
+  async startServer() {
+    const data = join(this.dir, 'data');
+    mkdirSync(data, { recursive: true });
+    const args = ['serve', '--listen', '127.0.0.1:0', '--data', data, '--config', join(SOURCE_DIR, 'config/okrobot.yaml'),
+      '--set', `auth.tokens=[${this.token}]`, '--set', `server.web_root=${WEB_DIST}`,
+      '--set', 'robot.link=dds', '--set', `robot.dds_domain=${this.domain}`];
+    const proc = spawn(BINARY, args, { env: this.env, stdio: ['ignore', 'pipe', 'pipe'] });
+    this.procs.push(proc);
+    this.serverLog = '';
+    proc.stderr.on('data', (d) => { this.serverLog = (this.serverLog + d).slice(-8000); });
+    const line = await readyLine(proc, 'listening on http://', 30000, 'okrobot serve');
+    this.url = line.trim().replace('listening on ', '');
+    return this.url;
+  }
+
+  async api(path, { method = 'GET', body } = {}) {
+    const r = await fetch(this.url + path, {
+      method, headers: { Authorization: 'Bearer ' + this.token, ...(body ? { 'Content-Type': 'application/json' } : {}) },
+      body: body ? JSON.stringify(body) : undefined,
+    });
+    const text = await r.text();
+    try { return { status: r.status, json: JSON.parse(text) }; } catch { return { status: r.status, text }; }
+  }
+
+  async stop() {
+    for (const p of this.procs.reverse()) {
+      if (p.exitCode === null) {
+        p.kill('SIGTERM');
+        await Promise.race([new Promise((r) => p.on('exit', r)), new Promise((r) => setTimeout(r, 8000))]);
+        if (p.exitCode === null) p.kill('SIGKILL');
+      }
+    }
+    rmSync(this.dir, { recursive: true, force: true });
+  }
+}
+
+export async function launch(playwright) {
+  return playwright.chromium.launch({
+    executablePath: CHROMIUM,
+    headless: true,
+    args: ['--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update',
+      '--disable-sync'],
+  });
+}
+
+/**
+ * Collect console errors and page errors. `expect(statuses)` allows the browser's own
+ * "Failed to load resource: ... status of N" lines for answers the step provokes on purpose
+ * (401 for a wrong token, 501 for what the server cannot do yet); everything else fails.
+ */
+export function watchConsole(page) {
+  const errors = [];
+  let allowed = new Set();
+  page.on('console', (m) => {
+    if (m.type() !== 'error') return;
+    const status = (m.text().match(/status of (\d{3})/) || [])[1];
+    if (status && allowed.has(Number(status))) return;
+    errors.push(m.text() + ' @ ' + (m.location()?.url || ''));
+  });
+  page.on('pageerror', (e) => errors.push('pageerror: ' + e.message));
+  return {
+    errors,
+    expect(statuses) { allowed = new Set(statuses); },
+  };
+}
+
+export function check(cond, message) {
+  if (!cond) throw new Error('check failed: ' + message);
+}
+
+export function uniqueDomain(salt) { return 100 + ((process.pid * 7 + salt) % 130); }
+
+export { readFileSync };
