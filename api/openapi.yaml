@@ -141,7 +141,13 @@ paths:
     get:
       summary: WebSocket event stream (see api/events.md)
       description: |
-        Upgrade to WebSocket. Auth by `Authorization` header or `?access_token=` (browsers).
+        Upgrade to WebSocket. Auth (when tokens are configured) by any one of:
+        `Authorization: Bearer <token>` (scripts); the subprotocols
+        `Sec-WebSocket-Protocol: okrobot.v1, bearer.<token>` (browsers; the token must be made of
+        RFC 7230 token characters); or `okrobot.v1, ticket.<ticket>` with a single-use ticket from
+        `POST /api/v1/events/ticket`. The server answers `Sec-WebSocket-Protocol: okrobot.v1` when the
+        client offered it and never echoes a credential. `?access_token=` is no longer accepted
+        (401; it is redacted from logs): tokens in URLs end up in logs and history.
         Client -> server: `{"op":"subscribe","topics":[...],"since":N|{topic:N}}`,
         `{"op":"unsubscribe","topics":[...]}`, `{"op":"ping"}`.
         Server -> client: `hello`, `subscribed` (current seq per topic), `event`
@@ -149,10 +155,31 @@ paths:
         `events.client_queue` is closed with code 1008. At most 64 subscriptions per connection;
         messages of at most 64 KiB, nested at most 8 deep. A plain GET (no Upgrade) gets 400.
       parameters:
-        - {name: access_token, in: query, schema: {type: string}}
+        - {name: Sec-WebSocket-Protocol, in: header, schema: {type: string},
+           description: "`okrobot.v1, bearer.<token>` or `okrobot.v1, ticket.<ticket>`"}
       responses:
-        "101": {description: Switching protocols}
+        "101": {description: "Switching protocols (`Sec-WebSocket-Protocol: okrobot.v1` when offered)"}
         "400": {$ref: "#/components/responses/Problem"}
+        "401": {$ref: "#/components/responses/Problem"}
+  /api/v1/events/ticket:
+    post:
+      summary: A single-use ticket that opens one WebSocket on /api/v1/events within 30 s
+      description: |
+        For browsers, which cannot set `Authorization` on a WebSocket upgrade. Offer
+        `subprotocols` from the answer as they are (`new WebSocket(url, body.subprotocols)`).
+        A ticket is used up by the upgrade that presents it, whether or not the upgrade then
+        succeeds; an expired or unknown ticket gets 401.
+      responses:
+        "201":
+          description: The ticket (`Cache-Control: no-store`)
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  ticket: {type: string, description: 32 hex digits}
+                  expires_in_s: {type: number, example: 30}
+                  subprotocols: {type: array, items: {type: string}, example: ["okrobot.v1", "ticket.0123..."]}
         "401": {$ref: "#/components/responses/Problem"}
   /api/v1/uploads:
     options:

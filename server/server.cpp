@@ -70,6 +70,7 @@ Server::Server(Config config) : config_(std::move(config)) {
       .metrics = metrics_,
       .router = router_,
       .robot = *robot_,
+      .tickets = tickets_,
       .stopping = [this] { return stopping_.load(); },
       .on_shutdown = [this](std::function<void()> fn) { shutdown_hooks_.push_back(std::move(fn)); },
   });

@@ -43,6 +43,7 @@ class Server {
   Metrics& metrics() { return metrics_; }
   Router& router() { return router_; }
   EventHub& hub() { return *hub_; }
+  EventTickets& tickets() { return tickets_; }
   bool stopping() const { return stopping_.load(); }
   /// Folder served at "/".
   const std::string& webRoot() const { return web_root_; }
@@ -63,6 +64,7 @@ class Server {
   std::unique_ptr<EventHub> hub_;
   Metrics metrics_;
   Router router_;
+  EventTickets tickets_;
   std::unique_ptr<robot::RobotLink> robot_;
   std::unique_ptr<Services> services_;
   std::string web_root_;

@@ -13,6 +13,7 @@
 #include "engine/store/store.h"
 #include "server/event_hub.h"
 #include "server/http/router.h"
+#include "server/http/ws_auth.h"
 #include "server/metrics.h"
 
 namespace okrobot::server {
@@ -32,6 +33,8 @@ struct Services {
   Router& router;
   /// The link chosen by `robot.link` (never null; "none" reports connected=false).
   robot::RobotLink& robot;
+  /// Single-use tickets for browser WebSocket upgrades (POST /api/v1/events/ticket).
+  EventTickets& tickets;
   /// True once shutdown began.
   std::function<bool()> stopping;
   /// Register `fn` to run once during shutdown, after the I/O threads stopped and before the

@@ -9,6 +9,7 @@
 #include "engine/core/json_io.h"
 #include "engine/store/store.h"
 #include "server/http/problem.h"
+#include "server/http/ws_auth.h"
 #include "server/server.h"
 
 namespace okrobot::server {
@@ -128,6 +129,8 @@ std::optional<Response> buildRequest(const http::request_header<>& header, Reque
       start = end + 1;
     }
     if (question != std::string::npos) parseQuery(request.target.substr(question + 1), request.query);
+    // The target is logged: never keep a credential someone put in the URL.
+    if (request.query.count("access_token")) request.target = request.target.substr(0, question) + "?access_token=REDACTED";
     for (const auto& field : header) {
       if (!validUtf8(field.value()))
         throw badRequest("header " + std::string(field.name_string()) + " is not valid UTF-8: " +
@@ -170,10 +173,19 @@ bool requestAuthorized(const Server& server, const Request& request) {
   const auto& auth = server.config().auth;
   if (auth.tokens.empty()) return true;
   if (request.remote_loopback && !auth.required_for_loopback) return true;
-  if (tokenAccepted(server, request.header("authorization"))) return true;
-  // Browsers cannot set headers on WebSocket upgrades: accept ?access_token= there only.
-  return request.path == "/api/v1/events" && request.query.count("access_token") &&
-         tokenAccepted(server, "Bearer " + request.query.at("access_token"));
+  return tokenAccepted(server, request.header("authorization"));
+}
+
+bool upgradeAuthorized(Server& server, const Request& request) {
+  if (requestAuthorized(server, request)) return true;
+  // Browsers cannot set headers on WebSocket upgrades: they offer credentials as subprotocols
+  // (server/http/ws_auth.h). `?access_token=` is no longer accepted (it ended up in logs).
+  const auto offered = splitSubprotocols(request.header("sec-websocket-protocol"));
+  if (const auto token = subprotocolValue(offered, kBearerSubprotocolPrefix))
+    if (tokenAccepted(server, "Bearer " + *token)) return true;
+  if (const auto ticket = subprotocolValue(offered, kTicketSubprotocolPrefix))
+    if (server.tickets().redeem(*ticket)) return true;
+  return false;
 }
 
 Dispatch dispatchRequest(Server& server, Request& request, bool upgrade) {
@@ -189,8 +201,14 @@ Dispatch dispatchRequest(Server& server, Request& request, bool upgrade) {
       return problem(Code::not_found, "no WebSocket endpoint at " + quoteInput(request.path), "path");
     out.route_name = match.route->pattern;
     request.route = match.route->pattern;
-    if (!requestAuthorized(server, request))
-      return problem(Code::unauthorized, "missing or invalid bearer token", "Authorization");
+    if (!upgradeAuthorized(server, request))
+      return problem(Code::unauthorized,
+                     request.query.count("access_token")
+                         ? "?access_token= is no longer accepted (tokens in URLs end up in logs): offer the "
+                           "subprotocols okrobot.v1 and bearer.<token>, or ticket.<t> from POST "
+                           "/api/v1/events/ticket (api/events.md)"
+                         : "missing or invalid bearer token, bearer.<token> subprotocol or ticket",
+                     "Authorization");
     out.kind = Dispatch::Kind::websocket;
     return out;
   }

@@ -57,4 +57,8 @@ bool tokenAccepted(const Server& server, const std::string& authorization_header
 /// True when the request may use /api/v1 (tokens configured and presented, or auth not needed).
 bool requestAuthorized(const Server& server, const Request& request);
 
+/// True when a WebSocket upgrade may proceed: requestAuthorized, or a `bearer.<token>` subprotocol
+/// naming a configured token, or a `ticket.<t>` subprotocol redeeming a ticket (it is used up).
+bool upgradeAuthorized(Server& server, const Request& request);
+
 }  // namespace okrobot::server

@@ -4,9 +4,11 @@
 
 #include <boost/beast/websocket.hpp>
 
+#include <algorithm>
 #include <deque>
 
 #include "engine/core/json_io.h"
+#include "server/http/ws_auth.h"
 #include "server/http/ws_protocol.h"
 #include "server/server.h"
 
@@ -29,8 +31,14 @@ class WsSession : public EventSubscriber, public Closable, public std::enable_sh
 
   void run(http::request<http::empty_body> request) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
-    ws_.set_option(websocket::stream_base::decorator(
-        [](websocket::response_type& res) { res.set(http::field::server, "okrobot"); }));
+    // Browsers fail the connection unless the server picks one of the subprotocols they offered:
+    // pick okrobot.v1 when offered, never a credential entry (server/http/ws_auth.h).
+    const auto offered = splitSubprotocols(request[http::field::sec_websocket_protocol]);
+    const bool speaks_v1 = std::find(offered.begin(), offered.end(), kEventsSubprotocol) != offered.end();
+    ws_.set_option(websocket::stream_base::decorator([speaks_v1](websocket::response_type& res) {
+      res.set(http::field::server, "okrobot");
+      if (speaks_v1) res.set(http::field::sec_websocket_protocol, kEventsSubprotocol);
+    }));
     ws_.read_message_max(64 * 1024);
     ws_.async_accept(request, [self = shared_from_this()](beast::error_code ec) {
       self->step("websocket accept", [&] {

@@ -19,9 +19,9 @@ import websockets  # noqa: E402
 TOKEN = "t0k"
 
 
-async def ws_collect(url, subscribe, count, headers=None, timeout=20):
+async def ws_collect(url, subscribe, count, headers=None, timeout=20, subprotocols=None):
     """Subscribe and return (ack, first `count` events)."""
-    async with websockets.connect(url, extra_headers=headers or {}, max_size=None) as ws:
+    async with websockets.connect(url, extra_headers=headers or {}, max_size=None, subprotocols=subprotocols) as ws:
         hello = json.loads(await asyncio.wait_for(ws.recv(), timeout))
         assert hello["op"] == "hello", hello
         await ws.send(json.dumps(subscribe))
@@ -161,9 +161,11 @@ class ServerCoreTest(unittest.TestCase):
             ack, events = await ws_collect(self.server.ws_url(), {"op": "subscribe", "topics": [topic],
                                                                   "since": base + 3}, 2, auth)
             self.assertEqual([e["seq"] for e in events], [base + 4, base + 5])
-            # Token in the query (browsers cannot set headers on a WebSocket upgrade).
-            url = self.server.ws_url("/api/v1/events?access_token=" + TOKEN)
-            ack, events = await ws_collect(url, {"op": "subscribe", "topics": [topic], "since": {topic: base}}, 5)
+            # Token as a subprotocol (browsers cannot set headers on a WebSocket upgrade; see
+            # test_ws_auth.py for tickets and the refused ?access_token=).
+            ack, events = await ws_collect(self.server.ws_url(), {"op": "subscribe", "topics": [topic],
+                                                                  "since": {topic: base}}, 5,
+                                           subprotocols=["okrobot.v1", "bearer." + TOKEN])
             self.assertEqual(len(events), 5)
         asyncio.run(run())
 
