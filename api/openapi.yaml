@@ -171,7 +171,7 @@ paths:
         succeeds; an expired or unknown ticket gets 401.
       responses:
         "201":
-          description: The ticket (`Cache-Control: no-store`)
+          description: "The ticket (`Cache-Control: no-store`)"
           content:
             application/json:
               schema:

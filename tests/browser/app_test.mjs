@@ -68,11 +68,11 @@ try {
   // Uploads: small chunks and a slow server so the reload lands mid-upload.
   const patchOffsets = [];
   await step('upload through the page, reload mid-upload, resume from the server offset', async () => {
-    await page.evaluate(() => localStorage.setItem('okrobot.chunkBytes', String(128 * 1024)));
+    await page.evaluate(() => localStorage.setItem('okrobot.chunkBytes', String(256 * 1024)));
     await page.route('**/api/v1/uploads/*', async (route) => {
       if (route.request().method() === 'PATCH') {
         patchOffsets.push(Number(route.request().headers()['upload-offset']));
-        await new Promise((r) => setTimeout(r, 120));
+        await new Promise((r) => setTimeout(r, 100));
       }
       await route.continue();
     });

@@ -128,9 +128,11 @@ export function startUpload(file) {
 }
 
 /** After a reload: say which uploads are unfinished and how to continue them. */
+let rememberedGeneration = 0;
 async function renderRemembered() {
+  const generation = ++rememberedGeneration;
   const box = document.getElementById('uploads');
-  box.querySelectorAll('.remembered').forEach((n) => n.remove());
+  const rows = [];
   for (const r of rememberedUploads()) {
     const name = r.metadata?.filename || 'upload';
     if (active.has(name + ':' + r.size)) continue;
@@ -159,8 +161,11 @@ async function renderRemembered() {
         ? `${fmtBytes(offset)} of ${fmtBytes(r.size)} are on the server. Choose the same file to continue.`
         : `Choose the same file to continue (${fmtBytes(r.size)}).` }),
       el('div', { class: 'row' }, pick, discard));
-    box.prepend(row);
+    rows.push(row);
   }
+  if (generation !== rememberedGeneration) return;  // a newer call is drawing
+  box.querySelectorAll('.remembered').forEach((n) => n.remove());
+  box.prepend(...rows);
 }
 
 function scanCard(scan) {
