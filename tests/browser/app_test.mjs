@@ -172,6 +172,7 @@ try {
 
   await step('keyboard: skip link first, nav reachable by Tab, focus visible', async () => {
     await page.goto(stack.url + '/#/scans');
+    await page.reload();  // a fresh document: focus starts at the top
     await page.waitForSelector('body[data-ready="1"]');
     await page.keyboard.press('Tab');
     check((await page.evaluate(() => document.activeElement.className)) === 'skip', 'skip link first');
