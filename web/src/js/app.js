@@ -70,10 +70,11 @@ export function showRobotStatus(s) {
     pill('st-robot', 'robot: ' + (s.mode || 'connected'), s.homed ? 'ok' : 'warn');
   }
   pill('st-runstop', s.runstopped ? 'RUN-STOPPED' : 'run-stop: off', s.runstopped ? 'bad' : s.connected ? 'ok' : '');
-  const pct = s.battery?.percentage;
+  const fraction = s.battery?.percentage;  // 0..1 (sensor_msgs/BatteryState), null when unknown
   const volts = s.battery?.voltage;
-  const text = pct !== null && pct !== undefined ? Math.round(pct) + '%' : volts ? volts.toFixed(1) + ' V' : '?';
-  pill('st-battery', 'battery: ' + text, pct !== null && pct !== undefined && pct < 20 ? 'bad' : '');
+  const known = fraction !== null && fraction !== undefined;
+  const text = known ? Math.round(fraction * 100) + '%' : volts ? volts.toFixed(1) + ' V' : '?';
+  pill('st-battery', 'battery: ' + text, known && fraction < 0.2 ? 'bad' : '');
 }
 ctx.showRobotStatus = showRobotStatus;
 

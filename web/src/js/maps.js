@@ -139,6 +139,11 @@ async function loadLayers(m) {
   try {
     const response = await api(`/api/v1/maps/${m.id}/points`, { as: 'response' });
     const buffer = await response.arrayBuffer();
+    const probe = document.createElement('canvas');
+    if (!probe.getContext('webgl2') && !probe.getContext('webgl')) {
+      out.textContent = `The 3-D view needs WebGL, which this browser has switched off (${(buffer.byteLength / 1e6).toFixed(1)} MB of points received).`;
+      return;
+    }
     const { PointsView } = await import('./points3d.js');
     points?.dispose();
     points = new PointsView(document.getElementById('points-view'));

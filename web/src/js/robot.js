@@ -13,7 +13,7 @@ function render(s) {
     ['run-stop', s.runstopped ? 'RUN-STOPPED (motion refused)' : 'off'],
     ['homed', s.homed ? 'yes' : 'no (motion refused until homed)'],
     ['battery', s.battery?.percentage !== null && s.battery?.percentage !== undefined
-      ? `${Math.round(s.battery.percentage)}%` + (s.battery.voltage ? ` (${s.battery.voltage.toFixed(2)} V)` : '')
+      ? `${Math.round(s.battery.percentage * 100)}%` + (s.battery.voltage ? ` (${s.battery.voltage.toFixed(2)} V)` : '')
       : s.battery?.voltage ? s.battery.voltage.toFixed(2) + ' V' : '—'],
     ['pose (odom)', s.pose ? `x ${s.pose.x.toFixed(2)} m, y ${s.pose.y.toFixed(2)} m, yaw ${(s.pose.yaw * 180 / Math.PI).toFixed(0)}°` : '—'],
     ['velocity', s.velocity ? `${s.velocity.linear.toFixed(2)} m/s, ${s.velocity.angular.toFixed(2)} rad/s` : '—'],
