@@ -49,13 +49,19 @@ endforeach()
 # against the real server + sim. A test prints "SKIP: <why>" and exits 77 when chromium,
 # web/node_modules or web/dist is missing. Screenshots go to <build>/screenshots.
 find_program(OKROBOT_NODE node)
-foreach(size desktop phone)
-  if(OKROBOT_NODE)
-    add_test(NAME browser.${size} COMMAND ${OKROBOT_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/app_test.mjs ${size})
+# browser.contract checks Maps/Find/Jobs against the specified shapes of APIs still to come.
+foreach(name desktop phone contract)
+  if(name STREQUAL "contract")
+    set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/contract_test.mjs)
   else()
-    add_test(NAME browser.${size} COMMAND ${CMAKE_COMMAND} -E echo "SKIP: node not found (scripts/deps installs it)")
+    set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/app_test.mjs ${name})
   endif()
-  set_tests_properties(browser.${size} PROPERTIES LABELS browser TIMEOUT 600 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
+  if(OKROBOT_NODE)
+    add_test(NAME browser.${name} COMMAND ${OKROBOT_NODE} ${args})
+  else()
+    add_test(NAME browser.${name} COMMAND ${CMAKE_COMMAND} -E echo "SKIP: node not found (scripts/deps installs it)")
+  endif()
+  set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 600 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
     SKIP_REGULAR_EXPRESSION "^SKIP: "
     ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SCREENSHOTS=${CMAKE_BINARY_DIR}/screenshots")
 endforeach()

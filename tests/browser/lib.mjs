@@ -7,6 +7,7 @@ import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { createInterface } from 'node:readline';
 import { fileURLToPath } from 'node:url';
+import zlib from 'node:zlib';
 
 const here = dirname(fileURLToPath(import.meta.url));
 export const SOURCE_DIR = resolve(process.env.OKROBOT_SOURCE_DIR || join(here, '../..'));
@@ -74,12 +75,12 @@ export class Stack {
     this.sim = proc;
   }
 
-  async startServer() {
+  async startServer({ link = 'dds', overrides = [] } = {}) {
     const data = join(this.dir, 'data');
     mkdirSync(data, { recursive: true });
     const args = ['serve', '--listen', '127.0.0.1:0', '--data', data, '--config', join(SOURCE_DIR, 'config/okrobot.yaml'),
       '--set', `auth.tokens=[${this.token}]`, '--set', `server.web_root=${WEB_DIST}`,
-      '--set', 'robot.link=dds', '--set', `robot.dds_domain=${this.domain}`];
+      '--set', `robot.link=${link}`, '--set', `robot.dds_domain=${this.domain}`, ...overrides.flatMap((o) => ['--set', o])];
     const proc = spawn(BINARY, args, { env: this.env, stdio: ['ignore', 'pipe', 'pipe'] });
     this.procs.push(proc);
     this.serverLog = '';
@@ -89,10 +90,11 @@ export class Stack {
     return this.url;
   }
 
-  async api(path, { method = 'GET', body } = {}) {
+  async api(path, { method = 'GET', body, raw } = {}) {
     const r = await fetch(this.url + path, {
-      method, headers: { Authorization: 'Bearer ' + this.token, ...(body ? { 'Content-Type': 'application/json' } : {}) },
-      body: body ? JSON.stringify(body) : undefined,
+      method, headers: { Authorization: 'Bearer ' + this.token, ...(body ? { 'Content-Type': 'application/json' } : {}),
+        ...(raw ? { 'Content-Type': 'application/octet-stream' } : {}) },
+      body: raw || (body ? JSON.stringify(body) : undefined),
     });
     const text = await r.text();
     try { return { status: r.status, json: JSON.parse(text) }; } catch { return { status: r.status, text }; }
@@ -145,5 +147,32 @@ export function check(cond, message) {
 }
 
 export function uniqueDomain(salt) { return 100 + ((process.pid * 7 + salt) % 130); }
+
+/** A minimal RGB PNG (no filter, one zlib stream) for test images. */
+export function png(width, height, pixel) {
+  const crcTable = Array.from({ length: 256 }, (_, n) => {
+    let c = n;
+    for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1;
+    return c >>> 0;
+  });
+  const crc = (buf) => { let c = 0xffffffff; for (const b of buf) c = crcTable[(c ^ b) & 0xff] ^ (c >>> 8); return (c ^ 0xffffffff) >>> 0; };
+  const chunk = (type, data) => {
+    const out = Buffer.alloc(12 + data.length);
+    out.writeUInt32BE(data.length, 0);
+    out.write(type, 4, 'ascii');
+    data.copy(out, 8);
+    out.writeUInt32BE(crc(out.subarray(4, 8 + data.length)), 8 + data.length);
+    return out;
+  };
+  const raw = Buffer.alloc((width * 3 + 1) * height);
+  for (let y = 0; y < height; y++) {
+    for (let x = 0; x < width; x++) raw.set(pixel(x, y), y * (width * 3 + 1) + 1 + x * 3);
+  }
+  const header = Buffer.alloc(13);
+  header.writeUInt32BE(width, 0); header.writeUInt32BE(height, 4);
+  header.set([8, 2, 0, 0, 0], 8);
+  return Buffer.concat([Buffer.from([137, 80, 78, 71, 13, 10, 26, 10]), chunk('IHDR', header),
+    chunk('IDAT', zlib.deflateSync(raw)), chunk('IEND', Buffer.alloc(0))]);
+}
 
 export { readFileSync };

@@ -81,7 +81,7 @@ async function refreshList() {
 function renderProgress(m) {
   const box = document.getElementById('map-progress');
   const pr = progressText(m);
-  const children = [el('p', {}, el('span', { class: 'state ' + m.state, text: m.state }), ' ', pr.text)];
+  const children = [el('p', {}, el('span', { class: 'state ' + m.state, text: m.state }), ' ', m.state === 'building' ? pr.text : '')];
   if (m.state === 'building') {
     children.push(el('progress', { max: 1, value: pr.fraction ?? 0, 'aria-label': 'Map build progress' }));
     if (ctxRef.has(ROUTES.cancel)) {
