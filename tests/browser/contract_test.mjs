@@ -207,6 +207,7 @@ try {
     }
     await page.waitForFunction(() => document.querySelectorAll('#job-live .timeline li').length >= 2);
     check(/2\.5 m to go/.test(await page.textContent('#job-live .timeline')), 'distance remaining shown');
+    check(!/null|undefined|NaN/.test(await page.textContent('#job-live')), 'no null/undefined/NaN in the job view');
     await page.screenshot({ path: join(SCREENSHOTS, 'contract-job-running.png') });
     await page.click('#job-live button:has-text("Cancel job")');
     for (let i = 0; i < 50 && !jobRequests.some((r) => r.what === 'POST /api/v1/jobs/job_contract/cancel'); i++) await page.waitForTimeout(100);

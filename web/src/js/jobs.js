@@ -78,9 +78,9 @@ function watch(job) {
       el('h2', { text: `Job ${job.id}: ${job.pick} → ${job.place}` }),
       el('p', {}, el('span', { class: 'state ' + job.state, text: job.state }), ' ', job.phase || ''),
       el('progress', { max: 1, value: job.progress || 0, 'aria-label': 'Job progress' }),
-      job.state === 'failed' ? el('p', { class: 'error', text: reasonText(job) }) : null,
+      job.state === 'failed' ? el('p', { class: 'error', text: reasonText(job) }) : '',
       !done && ctxRef.has('POST /api/v1/jobs/{id}/cancel')
-        ? el('button', { type: 'button', class: 'danger', text: 'Cancel job', onclick: () => cancel(job.id) }) : null);
+        ? el('button', { type: 'button', class: 'danger', text: 'Cancel job', onclick: () => cancel(job.id) }) : '');
   };
   update(job);
   box.replaceChildren(el('div', { class: 'card' }, head, timeline));
