@@ -173,6 +173,9 @@ try {
           { n: 1, score: 0.30, center: { x: -0.5, y: 1.1, z: 0.9 }, thumbnail_url: '/api/v1/maps/map_contract/candidates/1.jpg' }] } });
       }
       if (path === '/api/v1/maps') return route.fulfill({ json: { maps: [map] } });
+      if (path.endsWith('/occupancy.png')) return route.fulfill({ status: 200, contentType: 'image/png', body: picture });
+      if (path.endsWith('/grid')) return route.fulfill({ json: grid });
+      if (path.includes('/candidates/')) return route.fulfill({ contentType: 'image/png', body: thumb });
       return route.fulfill({ json: map });
     });
     await page.goto(stack.url + '/#/find');
@@ -206,6 +209,13 @@ try {
       await stack.api('/api/v1/debug/publish', { method: 'POST', body: { topic: 'jobs/job_contract', data: { event: 'progress', ...data } } });
     }
     await page.waitForFunction(() => document.querySelectorAll('#job-live .timeline li').length >= 2);
+    await page.waitForSelector('#job-live canvas.map-canvas');
+    await page.waitForTimeout(300);
+    const plain = await page.evaluate(() => document.querySelector('#job-live canvas').toDataURL());
+    await stack.api('/api/v1/debug/publish', { method: 'POST', body: { topic: 'jobs/job_contract', data: { event: 'progress',
+      state: 'executing', phase: 'grasping', progress: 0.55, attempts: 1,
+      plan: { path: [{ x: -1, y: -1 }, { x: 0, y: 0 }, { x: 1.2, y: 0.4 }] }, pose_map: { x: 0, y: 0, yaw: 0.7 } } } });
+    await page.waitForFunction((p) => document.querySelector('#job-live canvas').toDataURL() !== p, plain);
     check(/2\.5 m to go/.test(await page.textContent('#job-live .timeline')), 'distance remaining shown');
     check(!/null|undefined|NaN/.test(await page.textContent('#job-live')), 'no null/undefined/NaN in the job view');
     await page.screenshot({ path: join(SCREENSHOTS, 'contract-job-running.png') });

@@ -3,6 +3,8 @@
 import { api, describe, el, fmtDuration, fmtTime, isUnavailable, setResult } from './api.js';
 import { fillMapSelect } from './find.js';
 import { unavailableNote } from './maps.js';
+import { MapView } from './mapview.js';
+import { api as apiCall, imageUrl } from './api.js';
 
 const SUBMIT = 'POST /api/v1/jobs';
 let ctxRef;
@@ -84,10 +86,12 @@ function watch(job) {
   };
   update(job);
   box.replaceChildren(el('div', { class: 'card' }, head, timeline));
+  const mapView = showJobMap(job, box.firstChild);
   let lastPhase = '';
   liveOff = ctxRef.events.on('jobs/' + job.id, (data) => {
     const j = data.job || data;
     update(j);
+    mapView?.then((v) => { if (v && drawJob(v, j)) v.draw(); });
     const phase = j.phase || '';
     if (phase !== lastPhase || j.state !== undefined) {
       lastPhase = phase;
@@ -97,6 +101,38 @@ function watch(job) {
     }
     if (['succeeded', 'failed', 'canceled'].includes(job.state)) refreshList();
   });
+}
+
+const xy = (p) => (Array.isArray(p) ? { x: p[0], y: p[1], yaw: p[2] } : p);
+
+/** Put the job's path and the robot's map pose (when the event carries them) on `view`. */
+function drawJob(view, j) {
+  let changed = false;
+  const path = j.plan?.path || j.path;
+  if (Array.isArray(path)) { view.path = path.map(xy); changed = true; }
+  const pose = j.pose_map || j.robot_pose || j.pose;
+  if (pose && pose.x !== undefined) { view.robot = xy(pose); changed = true; }
+  return changed;
+}
+
+/** A small map under the timeline, when the server has the map picture: path and robot drawn live. */
+async function showJobMap(job, card) {
+  if (!job.map_id || !ctxRef.has('GET /api/v1/maps/{id}/grid')) return null;
+  const canvas = el('canvas', { class: 'map-canvas', tabindex: '0', 'aria-label': 'Map with the job\'s path and the robot' });
+  card.append(canvas);
+  const view = new MapView(canvas);
+  try {
+    const [png, grid] = await Promise.all([
+      ctxRef.has('GET /api/v1/maps/{id}/occupancy.png') ? imageUrl(`/api/v1/maps/${job.map_id}/occupancy.png`) : null,
+      apiCall(`/api/v1/maps/${job.map_id}/grid`)]);
+    await view.setMap({ pngUrl: png, grid });
+    drawJob(view, job);
+    view.draw();
+    return view;
+  } catch (err) {
+    canvas.replaceWith(el('p', { class: 'error', text: describe(err) }));
+    return null;
+  }
 }
 
 export function init(ctx) {

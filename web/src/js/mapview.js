@@ -18,6 +18,8 @@ export class MapView {
     this.frame = null;          // {origin:{x,y}, ppm, height}: image pixel <-> map metres
     this.scale = 1; this.tx = 0; this.ty = 0;
     this.markers = [];          // [{x, y, label, color}]
+    this.path = [];             // [{x, y}] planned or driven path, map frame
+    this.robot = null;          // {x, y, yaw} in the map frame
     this.picks = [];
     this.picker = null;
     this.pointers = new Map();
@@ -132,6 +134,20 @@ export class MapView {
       if (label) { g.font = `${12 / this.scale}px system-ui`; g.fillStyle = '#000'; g.fillText(label, px + r, py - r); }
     };
     for (const m of this.markers) dot(m.x, m.y, m.color || '#d0312d', m.label);
+    if (this.path.length > 1) {
+      g.strokeStyle = '#e07b00'; g.lineWidth = 3 / this.scale;
+      g.beginPath();
+      this.path.forEach((p, k) => { const q = this.toPixel(p.x, p.y); if (k) g.lineTo(q.px, q.py); else g.moveTo(q.px, q.py); });
+      g.stroke();
+    }
+    if (this.robot) {
+      const q = this.toPixel(this.robot.x, this.robot.y);
+      const len = 14 / this.scale;
+      g.strokeStyle = '#1c7c3c'; g.lineWidth = 3 / this.scale;
+      g.beginPath(); g.moveTo(q.px, q.py);
+      g.lineTo(q.px + Math.cos(this.robot.yaw || 0) * len, q.py - Math.sin(this.robot.yaw || 0) * len); g.stroke();
+      dot(this.robot.x, this.robot.y, '#1c7c3c', 'robot');
+    }
     if (this.picks.length) {
       dot(this.picks[0].x, this.picks[0].y, '#1f5fbf', 'robot');
       if (this.picks[1]) {
