@@ -76,7 +76,7 @@ export function startUpload(file) {
     },
     async onSuccess() {
       ui.bar.value = 100;
-      ui.pause.disabled = ui.cancel.disabled = true;
+      ui.pause.hidden = ui.cancel.hidden = true;
       let scanId = '';
       try { scanId = (await api(upload.url.replace(/^https?:\/\/[^/]+/, ''))).scan_id || ''; } catch { /* list shows it */ }
       ui.text.textContent = `Uploaded ${fmtBytes(file.size)}; the server is indexing it.`;
