@@ -19,7 +19,8 @@ std::vector<std::string> splitSubprotocols(std::string_view header_value) {
   return out;
 }
 
-std::optional<std::string> subprotocolValue(const std::vector<std::string>& subprotocols, std::string_view prefix) {
+std::optional<std::string> subprotocolValue(const std::vector<std::string>& subprotocols,
+                                            std::string_view prefix) {
   for (const auto& entry : subprotocols)
     if (entry.size() > prefix.size() && std::string_view(entry).substr(0, prefix.size()) == prefix)
       return entry.substr(prefix.size());
@@ -39,7 +40,8 @@ std::string EventTickets::issue() {
     for (int nibble = 0; nibble < 8; ++nibble, bits >>= 4) ticket.push_back(kHex[bits & 0xf]);
   }
   const auto now = Clock::now();
-  const auto expires = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(ttl_s_));
+  const auto expires =
+      now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(ttl_s_));
   std::lock_guard lock(mutex_);
   dropExpired(now);
   if (expiry_.size() >= max_outstanding_) {

@@ -32,7 +32,8 @@ inline constexpr double kTicketTtlS = 30.0;
 std::vector<std::string> splitSubprotocols(std::string_view header_value);
 
 /// The part after `prefix` of the first entry of `subprotocols` that starts with it, if any.
-std::optional<std::string> subprotocolValue(const std::vector<std::string>& subprotocols, std::string_view prefix);
+std::optional<std::string> subprotocolValue(const std::vector<std::string>& subprotocols,
+                                            std::string_view prefix);
 
 /// Single-use, short-lived WebSocket tickets. Thread-safe; bounded (the oldest outstanding ticket
 /// is dropped when `max_outstanding` are waiting, expired ones are dropped on every call).

@@ -9,7 +9,8 @@ namespace okrobot::server {
 namespace {
 
 TEST(WsAuth, SplitsSubprotocolHeaders) {
-  EXPECT_EQ(splitSubprotocols("okrobot.v1, bearer.abc"), (std::vector<std::string>{"okrobot.v1", "bearer.abc"}));
+  EXPECT_EQ(splitSubprotocols("okrobot.v1, bearer.abc"),
+            (std::vector<std::string>{"okrobot.v1", "bearer.abc"}));
   EXPECT_EQ(splitSubprotocols(" a ,,b,\tc "), (std::vector<std::string>{"a", "b", "c"}));
   EXPECT_TRUE(splitSubprotocols("").empty());
   EXPECT_TRUE(splitSubprotocols(" , ").empty());
