@@ -107,12 +107,13 @@ include(api/dds/dds.cmake)
 okrobot_stage(robot)
 target_compile_definitions(okrobot_robot PRIVATE OKROBOT_DDSC_SONAME="$<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc>")
 target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types okrobot_ddsc_headers
-  PRIVATE okrobot_planning urdfdom::urdfdom_model)
+  PRIVATE okrobot_model okrobot_planning)
 
 # The simulated Stretch (`okrobot sim`): the robot side of stretch_driver's DDS interface over
 # the synthetic world. Cyclone is reached through the robot stage's lazy loader, like the link.
 okrobot_stage(sim_robot)
-target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers)
+target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers
+  PRIVATE okrobot_model)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)

@@ -16,9 +16,9 @@
 #include "api/dds/std_srvs.h"
 #include "engine/core/error.h"
 #include "engine/core/pose2d.h"
+#include "engine/model/stretch_model.h"
 #include "engine/planning/base_controller.h"
 #include "engine/robot/dds_wire.h"
-#include "engine/robot/stretch_model.h"
 #include "engine/robot/stretch_names.h"
 
 namespace okrobot::robot {
@@ -26,6 +26,8 @@ namespace okrobot::robot {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using okrobot::model::JointValues;
+using okrobot::model::StretchModel;
 using TriggerClient = dds::ServiceClient<std_srvs_srv_dds__Trigger_Request_, std_srvs_srv_dds__Trigger_Response_>;
 using SetBoolClient = dds::ServiceClient<std_srvs_srv_dds__SetBool_Request_, std_srvs_srv_dds__SetBool_Response_>;
 using SendGoalClient = dds::ServiceClient<control_msgs_action_dds__FollowJointTrajectory_SendGoal_Request_,

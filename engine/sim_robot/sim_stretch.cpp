@@ -23,8 +23,8 @@
 #include "api/dds/std_srvs.h"
 #include "engine/core/error.h"
 #include "engine/core/pose2d.h"
+#include "engine/model/stretch_model.h"
 #include "engine/robot/dds_wire.h"
-#include "engine/robot/stretch_model.h"
 #include "engine/robot/stretch_names.h"
 #include "engine/sim/scene_mesh.h"
 
@@ -152,7 +152,7 @@ SimFaults parseFaults(const std::string& text) {
 
 struct SimStretch::Impl {
   SimStretchOptions options;
-  rb::StretchModel model;
+  okrobot::model::StretchModel model;
   dds::Participant pp;
 
   // robot-side endpoints
@@ -231,7 +231,7 @@ struct SimStretch::Impl {
 
   Impl(Scene s, const SimStretchOptions& o)
       : options(o),
-        model(rb::StretchModel::load(o.urdf_path.empty() ? rb::StretchModel::defaultUrdfPath() : o.urdf_path)),
+        model(okrobot::model::StretchModel::load(o.urdf_path.empty() ? okrobot::model::StretchModel::defaultUrdfPath() : o.urdf_path)),
         pp(o.domain),
         cmd_vel(pp, geometry_msgs_msg_dds__Twist__desc, names::kCmdVel, dds::QosSpec{false, false, 1}),
         joint_states(pp, sensor_msgs_msg_dds__JointState__desc, names::kJointStates),
@@ -323,7 +323,7 @@ struct SimStretch::Impl {
     return f.drop_link_at_s >= 0 && t >= f.drop_link_at_s && t < f.drop_link_at_s + f.drop_link_for_s;
   }
 
-  rb::JointValues jointValues() const {
+  okrobot::model::JointValues jointValues() const {
     return {{"joint_lift", q[kLift]},       {"joint_arm", q[kArm]},          {"joint_wrist_yaw", q[kYaw]},
             {"joint_wrist_pitch", q[kPitch]}, {"joint_wrist_roll", q[kRoll]}, {"joint_head_pan", q[kPan]},
             {"joint_head_tilt", q[kTilt]}};

@@ -6,12 +6,14 @@
 #include <thread>
 
 #include "api/dds/sensor_msgs.h"
+#include "engine/model/stretch_model.h"
 #include "engine/robot/dds_wire.h"
-#include "engine/robot/stretch_model.h"
 
 namespace {
 
 using namespace okrobot::robot;
+using okrobot::model::JointValues;
+using okrobot::model::StretchModel;
 
 const char* kLoopback =
     "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"

@@ -1,4 +1,4 @@
-#include "engine/robot/stretch_model.h"
+#include "engine/model/stretch_model.h"
 
 #include <unistd.h>
 
@@ -12,7 +12,7 @@
 
 #include "engine/core/error.h"
 
-namespace okrobot::robot {
+namespace okrobot::model {
 
 namespace {
 
@@ -189,4 +189,4 @@ std::optional<std::string> StretchModel::checkLimits(const JointValues& q, doubl
   return std::nullopt;
 }
 
-}  // namespace okrobot::robot
+}  // namespace okrobot::model

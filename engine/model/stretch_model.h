@@ -10,7 +10,7 @@
 
 #include <Eigen/Geometry>
 
-namespace okrobot::robot {
+namespace okrobot::model {
 
 /// Joint positions by URDF joint name (metres / radians). Missing joints count as 0.
 /// The driver's aggregate names are accepted too: `joint_arm` / `wrist_extension` (total
@@ -81,4 +81,4 @@ class StretchModel {
   std::vector<std::string> arm_segments_;              ///< joint_arm_l* present in the model
 };
 
-}  // namespace okrobot::robot
+}  // namespace okrobot::model

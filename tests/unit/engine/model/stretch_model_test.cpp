@@ -5,9 +5,9 @@
 #include <filesystem>
 
 #include "engine/core/error.h"
-#include "engine/robot/stretch_model.h"
+#include "engine/model/stretch_model.h"
 
-namespace okrobot::robot {
+namespace okrobot::model {
 namespace {
 
 const std::string kOwnUrdf = std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf";
@@ -85,4 +85,4 @@ TEST(StretchModel, AgreesWithHelloRobotSe3UrdfOnArmAndHead) {
 }
 
 }  // namespace
-}  // namespace okrobot::robot
+}  // namespace okrobot::model
