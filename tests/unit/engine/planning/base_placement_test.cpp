@@ -1,0 +1,151 @@
+// Base placement: the metric score is 0.1 m times the public code's cell score, the chosen cell
+// is the hand-worked one, only reachable cells are used, and the arm (-y) faces the target
+// with headings wrapped correctly.
+#include "engine/planning/base_placement.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "grid_fixtures.h"
+
+namespace okrobot::planning {
+namespace {
+
+// The public code's score of cell (i, j) for a target cell centre (ti, tj), in cells.
+double publicCellScore(const GridView& v, int i, int j, double ti, double tj) {
+  const double d = std::hypot(i - ti, j - tj);
+  const double s1 = d, s2 = 8 * (4 - std::min(d, 4.0));
+  double s3 = 0;
+  for (int b = j - 1; b <= j + 1; ++b)
+    for (int a = i - 1; a <= i + 1; ++a)
+      if ((a != i || b != j) && v.inside(a, b) && !v.passable(a, b))
+        s3 = std::max(s3, 8 / std::max(std::hypot(a - i, b - j), 1.0));
+  return s1 + s2 + s3;
+}
+
+// The unit vector of base_link's -y axis in the map frame.
+Eigen::Vector2d armDirection(double yaw) { return {std::sin(yaw), -std::cos(yaw)}; }
+
+TEST(BasePlacement, HandWorkedScoreTerms) {
+  auto g = test::openGrid(10, 10);
+  test::setBlocked(g, 4, 4);
+  const GridView v = GridView::inflatedOf(g);
+  // Standing at (5, 5) for a target at the centre of (5, 8): d = 0.3 m, the obstacle at (4, 4) is
+  // diagonal (0.1414 m).
+  const PlacementScore s = placementScore(v, {5, 5}, v.center({5, 8}));
+  EXPECT_NEAR(s.distance_m, 0.3, 1e-12);
+  EXPECT_NEAR(s.standoff, 8 * (0.4 - 0.3), 1e-12);
+  EXPECT_NEAR(s.clearance, 0.08 / std::sqrt(0.02), 1e-12);
+  EXPECT_NEAR(s.total, 0.3 + 0.8 + 0.565685424949238, 1e-9);
+  // The same number as the public code's cells: 3 + 8 + 8/sqrt(2), times 0.1.
+  EXPECT_NEAR(s.total, 0.1 * (3 + 8 + 8 / std::sqrt(2.0)), 1e-9);
+}
+
+TEST(BasePlacement, MetricScoreIsTheCellScoreTimesTheCellSize) {
+  std::mt19937 rng(5);
+  const auto g = test::randomGrid(rng, 25, 25, 0.2);
+  const GridView v = GridView::inflatedOf(g);
+  const Eigen::Vector2d target = v.center({12, 12});
+  for (int j = 0; j < 25; ++j)
+    for (int i = 0; i < 25; ++i)
+      EXPECT_NEAR(placementScore(v, {i, j}, target).total, 0.1 * publicCellScore(v, i, j, 12, 12), 1e-9);
+}
+
+TEST(BasePlacement, StandsAtTheStandoffFacingTheTargetWithTheArm) {
+  auto g = test::openGrid(21, 21);
+  for (int j = 9; j <= 11; ++j)
+    for (int i = 9; i <= 11; ++i) test::setBlocked(g, i, j);  // a table around the target
+  const GridView v = GridView::inflatedOf(g);
+  const Eigen::Vector2d target = v.center({10, 10});  // (1.05, 1.05)
+  const BasePlacement p = placeBase(v, target, {0.05, 0.05, 0});
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  // d + 8 (0.4 - min(d, 0.4)) is smallest (0.4) at d = 0.4, and cells 4 away along an axis are
+  // clear of the table's 3x3 window: (10, 6), (6, 10), (14, 10), (10, 14) tie; lowest (j, i) wins.
+  EXPECT_EQ(p.cell, (GridCell{10, 6}));
+  EXPECT_NEAR(p.score.total, 0.4, 1e-12);
+  EXPECT_NEAR(p.score.clearance, 0.0, 1e-12);
+  EXPECT_NEAR(p.pose.x, 1.05, 1e-12);
+  EXPECT_NEAR(p.pose.y, 0.65, 1e-12);
+  // Target straight ahead in +y: the base faces -x (yaw pi) so its -y side points at +y.
+  EXPECT_NEAR(std::abs(p.pose.yaw), M_PI, 1e-12);
+  EXPECT_GT(armDirection(p.pose.yaw).dot((target - Eigen::Vector2d(p.pose.x, p.pose.y)).normalized()), 1 - 1e-12);
+  EXPECT_GT(p.candidates, 100u);
+}
+
+TEST(BasePlacement, OnlyReachableCellsAreCandidates) {
+  // The target sits against a wall; the good side (x < 5) cannot be reached from the start.
+  auto g = test::gridFromText({
+      ".....#.........",
+      ".....#.........",
+      ".....#.........",
+      ".....#.........",
+      ".....#.........",
+      ".....#.........",
+      ".....#.........",
+  });
+  const GridView v = GridView::inflatedOf(g);
+  const Eigen::Vector2d target = v.center({3, 3});
+  const BasePlacement p = placeBase(v, target, {1.25, 0.35, 0});  // start in cell (12, 3)
+  ASSERT_TRUE(p.ok());
+  EXPECT_GE(p.cell.i, 6);  // on the start's side of the wall
+  const auto reach = reachableFrom(v, v.cellOf({1.25, 0.35}));
+  EXPECT_TRUE(reach[v.index(p.cell.i, p.cell.j)]);
+  EXPECT_FALSE(reach[v.index(3, 6)]);
+  // Hand-worked: the best reachable cell is (7, 3): d = 0.4 exactly; (6, 3) is closer (0.3) but
+  // scores 0.3 + 0.8 + 0.8 (wall beside it); (7, 3) has the wall 2 cells away: outside the window.
+  EXPECT_EQ(p.cell, (GridCell{7, 3}));
+  EXPECT_NEAR(p.score.total, 0.4, 1e-12);
+  // Facing: the target lies at -x (bearing pi), so yaw = pi + pi/2, wrapped to -pi/2; -y of that
+  // yaw is (sin(-pi/2), -cos(-pi/2)) = (-1, 0): towards the target.
+  EXPECT_NEAR(p.pose.yaw, -M_PI / 2, 1e-12);
+}
+
+TEST(BasePlacement, ReasonsInsteadOfCrashes) {
+  auto g = test::gridFromText({
+      "..........#....",
+      "..........#....",
+      "..........#....",
+  });
+  const GridView v = GridView::inflatedOf(g);
+  // Target on the other side of the wall: nothing reachable within 0.3 m of it.
+  EXPECT_EQ(placeBase(v, v.center({14, 1}), {0.05, 0.05, 0}, {.max_distance_m = 0.3}).reason,
+            PlanReason::no_free_cell_near_target);
+  EXPECT_EQ(toString(PlanReason::no_free_cell_near_target), "no_free_cell_near_target");
+  EXPECT_EQ(placeBase(v, v.center({5, 1}), {-3, 0, 0}).reason, PlanReason::start_outside_grid);
+  auto blocked = test::gridFromText(std::vector<std::string>(12, "############"));
+  EXPECT_EQ(placeBase(GridView::inflatedOf(blocked), {0.6, 0.6}, {0.6, 0.6, 0}).reason, PlanReason::start_blocked);
+}
+
+TEST(BasePlacement, ArmFacingYawWrapsCorrectly) {
+  // The public code wraps with `theta < pi` where it means `< -pi`; bearings near +-pi are where
+  // that goes wrong. Every result must be in [-pi, pi] and point -y at the target.
+  for (int k = -720; k <= 720; ++k) {
+    const double bearing = k * M_PI / 360;
+    const Eigen::Vector2d target(2 * std::cos(bearing), 2 * std::sin(bearing));
+    const double yaw = armFacingYaw({0, 0}, target);
+    EXPECT_GE(yaw, -M_PI);
+    EXPECT_LE(yaw, M_PI);
+    EXPECT_GT(armDirection(yaw).dot(target.normalized()), 1 - 1e-12) << "bearing " << bearing;
+  }
+  // Hand-worked: bearing 3pi/4 + pi/2 = 5pi/4, wrapped to -3pi/4.
+  EXPECT_NEAR(armFacingYaw({0, 0}, {-1, 1}), -3 * M_PI / 4, 1e-12);
+  EXPECT_NEAR(armFacingYaw({1, 1}, {2, 1}), M_PI / 2, 1e-12);
+  EXPECT_NEAR(armFacingYaw({0, 0}, {0, -1}), 0.0, 1e-12);
+}
+
+TEST(BasePlacement, ArmOffsetPutsTheTargetOnTheArmLine) {
+  const Eigen::Vector2d base(0.3, -0.2), target(0.9, 0.4);
+  const double offset = -0.1;
+  const double yaw = armFacingYaw(base, target, offset);
+  // The target in base_link: x = offset, y < 0.
+  const Eigen::Vector2d d = target - base;
+  const double xb = std::cos(yaw) * d.x() + std::sin(yaw) * d.y();
+  const double yb = -std::sin(yaw) * d.x() + std::cos(yaw) * d.y();
+  EXPECT_NEAR(xb, offset, 1e-12);
+  EXPECT_LT(yb, 0);
+}
+
+}  // namespace
+}  // namespace okrobot::planning
