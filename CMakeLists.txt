@@ -98,10 +98,13 @@ target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_p
 okrobot_stage(model)
 target_link_libraries(okrobot_model PUBLIC okrobot_core Eigen3::Eigen PRIVATE urdfdom::urdfdom_model)
 
-# Motion planning and control (base controller, A*, placement; OMPL next). Pure algorithms over
-# the grid and the model.
+# Motion planning and control (base controller, A*, placement, path follower, OMPL arm plans).
+# Pure algorithms over the grid and the model. OMPL (no imported target in Debian's 1.5) is
+# private and its headers stay inside engine/planning/arm_planner.cpp.
+find_package(ompl REQUIRED)
 okrobot_stage(planning)
-target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model)
+target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model PRIVATE ${OMPL_LIBRARIES})
+target_include_directories(okrobot_planning SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)

@@ -79,7 +79,40 @@ StretchModel StretchModel::parse(const std::string& urdf_xml, const std::string&
     model.joint_by_child_[info.child_link] = model.joints_.size();
     model.joints_.push_back(std::move(info));
   }
-  for (const auto& [name, link] : urdf_model->links_) model.links_.push_back(name);
+  for (const auto& [name, link] : urdf_model->links_) {
+    model.links_.push_back(name);
+    std::vector<urdf::CollisionSharedPtr> collisions = link->collision_array;
+    if (collisions.empty() && link->collision) collisions.push_back(link->collision);
+    for (const auto& c : collisions) {
+      if (!c || !c->geometry) continue;
+      CollisionShape shape;
+      shape.link = name;
+      shape.T_link_shape = toEigen(c->origin);
+      switch (c->geometry->type) {
+        case urdf::Geometry::BOX: {
+          const auto& box = static_cast<const urdf::Box&>(*c->geometry);
+          shape.type = CollisionShape::Type::box;
+          shape.size = Eigen::Vector3d(box.dim.x, box.dim.y, box.dim.z);
+          break;
+        }
+        case urdf::Geometry::CYLINDER: {
+          const auto& cyl = static_cast<const urdf::Cylinder&>(*c->geometry);
+          shape.type = CollisionShape::Type::cylinder;
+          shape.size = Eigen::Vector3d(cyl.radius, cyl.radius, cyl.length);
+          break;
+        }
+        case urdf::Geometry::SPHERE: {
+          const auto& sphere = static_cast<const urdf::Sphere&>(*c->geometry);
+          shape.type = CollisionShape::Type::sphere;
+          shape.size = Eigen::Vector3d::Constant(sphere.radius);
+          break;
+        }
+        default:
+          continue;  // meshes: not loaded
+      }
+      model.shapes_.push_back(std::move(shape));
+    }
+  }
   for (const char* seg : {"joint_arm_l0", "joint_arm_l1", "joint_arm_l2", "joint_arm_l3"})
     if (model.joint(seg)) model.arm_segments_.push_back(seg);
   return model;
@@ -157,6 +190,16 @@ Eigen::Isometry3d StretchModel::linkPose(const std::string& link, const JointVal
 Eigen::Isometry3d StretchModel::relativePose(const std::string& parent, const std::string& child,
                                              const JointValues& q) const {
   return linkPose(parent, q).inverse() * linkPose(child, q);
+}
+
+std::vector<std::string> StretchModel::linksBelow(const std::string& joint_name) const {
+  const JointInfo* j = joint(joint_name);
+  if (!j) return {};
+  std::vector<std::string> out{j->child_link};
+  for (std::size_t k = 0; k < out.size(); ++k)
+    for (const JointInfo& child : joints_)
+      if (child.parent_link == out[k]) out.push_back(child.child_link);
+  return out;
 }
 
 std::optional<std::pair<double, double>> StretchModel::limits(const std::string& name) const {

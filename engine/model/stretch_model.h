@@ -32,6 +32,18 @@ struct JointInfo {
   bool limited() const { return type == Type::revolute || type == Type::prismatic; }
 };
 
+/// One primitive collision shape of a link, from the URDF's <collision> elements (meshes are
+/// skipped: the project's URDF uses primitives only).
+struct CollisionShape {
+  enum class Type { box, cylinder, sphere };
+  std::string link;
+  Type type = Type::box;
+  Eigen::Isometry3d T_link_shape = Eigen::Isometry3d::Identity();  ///< shape centre in the link frame
+  /// box: full edge lengths x, y, z; cylinder: (radius, radius, length along the shape's z);
+  /// sphere: (radius, radius, radius). Metres.
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();
+};
+
 class StretchModel {
  public:
   /// Loads a URDF file. Throws Error(Code::io_error) when unreadable and Error(Code::corrupt_input)
@@ -71,6 +83,12 @@ class StretchModel {
   /// Expands aggregate names into URDF joints (joint_arm -> joint_arm_l0..l3 each a quarter).
   JointValues expand(const JointValues& q) const;
 
+  /// Every primitive collision shape, ordered by link name then file order.
+  const std::vector<CollisionShape>& collisionShapes() const { return shapes_; }
+  /// Links moved by `joint` (its child and everything below it), e.g. joint_lift -> the lift,
+  /// arm, wrist and gripper links. Empty for an unknown joint.
+  std::vector<std::string> linksBelow(const std::string& joint) const;
+
  private:
   std::string name_;
   std::string root_link_;
@@ -79,6 +97,7 @@ class StretchModel {
   std::map<std::string, std::size_t> joint_by_child_;  ///< child link -> the joint that moves it
   std::vector<std::string> links_;
   std::vector<std::string> arm_segments_;              ///< joint_arm_l* present in the model
+  std::vector<CollisionShape> shapes_;
 };
 
 }  // namespace okrobot::model

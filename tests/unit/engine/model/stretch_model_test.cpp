@@ -2,6 +2,7 @@
 // with Hello Robot's own SE3 URDF on the arm chain within 1 mm.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "engine/core/error.h"
@@ -82,6 +83,36 @@ TEST(StretchModel, AgreesWithHelloRobotSe3UrdfOnArmAndHead) {
       EXPECT_LT(Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle(), 1e-3) << link;
     }
   }
+}
+
+}  // namespace
+}  // namespace okrobot::model
+
+namespace okrobot::model {
+namespace {
+
+TEST(StretchModel, CollisionShapesAndMovingLinksComeFromTheUrdf) {
+  const StretchModel m = StretchModel::load(kOwnUrdf);
+  // config/stretch.urdf: base_link has a 0.34 x 0.33 x 0.18 box at (-0.11, 0, 0.09).
+  const CollisionShape* base = nullptr;
+  int gripper_shapes = 0;
+  for (const auto& s : m.collisionShapes()) {
+    if (s.link == "base_link") base = &s;
+    if (s.link.rfind("link_gripper", 0) == 0) ++gripper_shapes;
+  }
+  ASSERT_NE(base, nullptr);
+  EXPECT_EQ(base->type, CollisionShape::Type::box);
+  EXPECT_TRUE(base->size.isApprox(Eigen::Vector3d(0.34, 0.33, 0.18)));
+  EXPECT_TRUE(base->T_link_shape.translation().isApprox(Eigen::Vector3d(-0.11, 0, 0.09)));
+  EXPECT_EQ(gripper_shapes, 3);  // body + two fingers
+  const auto moving = m.linksBelow("joint_lift");
+  auto has = [&](const char* l) { return std::find(moving.begin(), moving.end(), l) != moving.end(); };
+  EXPECT_TRUE(has("link_lift"));
+  EXPECT_TRUE(has("link_arm_l0"));
+  EXPECT_TRUE(has("link_grasp_center"));
+  EXPECT_FALSE(has("base_link"));
+  EXPECT_FALSE(has("link_head"));
+  EXPECT_TRUE(m.linksBelow("no_such_joint").empty());
 }
 
 }  // namespace
