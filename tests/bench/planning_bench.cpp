@@ -2,6 +2,8 @@
 // clutter: a 4 x 4 grid of rooms with doors, furniture blocks, small clutter and unexplored
 // patches; obstacles inflated by 20 cm (a disc) here, by hand. A* (the planner's core) runs next
 // to a plain Dijkstra (binary heap, no heuristic) over the same cost, on the same queries.
+// Arm side: IK solves and OMPL joint-space plans (rrtconnect, prm) between random valid
+// configurations around a table top and a cluttered shelf, 1 s budget each, success rate counted.
 //   build/bin/okrobot_bench_planning_bench --benchmark_min_time=1
 #include <benchmark/benchmark.h>
 
@@ -11,6 +13,8 @@
 #include <queue>
 #include <random>
 
+#include "engine/model/stretch_ik.h"
+#include "engine/planning/arm_planner.h"
 #include "engine/planning/astar.h"
 #include "engine/planning/base_placement.h"
 #include "engine/planning/path_planner.h"
@@ -207,6 +211,93 @@ void BM_BasePlacement(benchmark::State& state) {
   state.SetLabel("includes the reachability flood fill from the start");
 }
 BENCHMARK(BM_BasePlacement)->Unit(benchmark::kMillisecond);
+
+const okrobot::model::StretchModel& stretch() {
+  static const auto m = okrobot::model::StretchModel::load(okrobot::model::StretchModel::defaultUrdfPath());
+  return m;
+}
+
+// A table top (0.6 m x 0.8 m at 0.75 m) beside the robot, where the arm reaches, and a few
+// hundred clutter points on it: what a head-camera cloud of a table holds.
+std::vector<Eigen::Vector3d> tableScene() {
+  std::vector<Eigen::Vector3d> pts;
+  for (double x = -0.5; x <= 0.3; x += 0.02)
+    for (double y = -0.95; y >= -1.4; y -= 0.02) pts.emplace_back(x, y, 0.75);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> ux(-0.5, 0.3), uy(-1.4, -0.95), uz(0.75, 0.95);
+  for (int k = 0; k < 400; ++k) pts.emplace_back(ux(rng), uy(rng), uz(rng));
+  return pts;
+}
+
+// Random valid configurations in the scene (fixed seed).
+std::vector<okrobot::model::JointValues> validConfigurations(const ArmCollisionChecker& checker, std::size_t n) {
+  std::mt19937 rng(17);
+  std::vector<okrobot::model::JointValues> out;
+  std::vector<std::uniform_real_distribution<double>> dist;
+  for (const auto& name : armPlanJoints()) {
+    const auto lim = *stretch().limits(name);
+    dist.emplace_back(lim.first, lim.second);
+  }
+  while (out.size() < n) {
+    okrobot::model::JointValues q;
+    for (std::size_t k = 0; k < dist.size(); ++k) q[armPlanJoints()[k]] = dist[k](rng);
+    if (checker.valid(q)) out.push_back(q);
+  }
+  return out;
+}
+
+// Arg 0: rrtconnect, 1: prm. Each iteration plans between the next pair of valid configurations.
+void BM_ArmPlan(benchmark::State& state) {
+  const ArmCollisionChecker checker(stretch(), tableScene());
+  const std::string name = state.range(0) == 0 ? "rrtconnect" : "prm";
+  const auto planner = armPlannerRegistry().create(name, stretch(), checker);
+  const auto configs = validConfigurations(checker, 64);
+  std::size_t k = 0, ok = 0, runs = 0;
+  double worst = 0;
+  for (auto _ : state) {
+    ArmPlanRequest r;
+    r.start = configs[(2 * k) % configs.size()];
+    r.goal = configs[(2 * k + 1) % configs.size()];
+    ++k;
+    r.time_budget_s = 1.0;
+    const ArmPlan p = planner->plan(r, okrobot::StopToken());
+    ok += p.ok();
+    worst = std::max(worst, p.planning_s);
+    ++runs;
+  }
+  state.counters["success_rate"] = double(ok) / std::max<std::size_t>(runs, 1);
+  state.counters["worst_s"] = worst;
+  state.counters["points"] = double(checker.pointCount());
+  state.SetLabel(name);
+}
+BENCHMARK(BM_ArmPlan)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(32);
+
+void BM_ArmValidityCheck(benchmark::State& state) {
+  const ArmCollisionChecker checker(stretch(), tableScene());
+  const auto configs = validConfigurations(checker, 64);
+  std::size_t k = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(checker.valid(configs[k++ % configs.size()]));
+}
+BENCHMARK(BM_ArmValidityCheck)->Unit(benchmark::kMicrosecond);
+
+// IK for reachable grasp poses (from random joint values): position + orientation.
+void BM_StretchIk(benchmark::State& state) {
+  const okrobot::model::StretchIk ik(stretch());
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> lift(0.1, 1.0), arm(0.05, 0.48), yaw(-1.5, 3.5), pitch(-1.4, 0.4);
+  std::vector<Eigen::Isometry3d> targets;
+  for (int k = 0; k < 32; ++k)
+    targets.push_back(ik.graspPose(0, 0.3, {{"joint_lift", lift(rng)}, {"joint_arm", arm(rng)},
+                                            {"joint_wrist_yaw", yaw(rng)}, {"joint_wrist_pitch", pitch(rng)}}));
+  std::size_t k = 0, ok = 0, runs = 0;
+  for (auto _ : state) {
+    const Eigen::Isometry3d& T = targets[k++ % targets.size()];
+    ok += ik.solve({T.translation(), T.linear()}).ok();
+    ++runs;
+  }
+  state.counters["success_rate"] = double(ok) / std::max<std::size_t>(runs, 1);
+}
+BENCHMARK(BM_StretchIk)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
