@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include <Eigen/Dense>
@@ -60,6 +61,27 @@ StretchIk::StretchIk(const StretchModel& model, const IkOptions& options) : mode
   if (!(options.max_base_translation_m >= 0) || !(options.max_base_rotation_rad >= 0) ||
       !(options.position_tolerance_m > 0) || !(options.orientation_tolerance_rad > 0) || options.max_iterations <= 0)
     throw Error(Code::invalid_argument, "IK: limits must be >= 0 and tolerances and iterations > 0", "ik");
+  const auto lift = *model.limits("joint_lift"), arm = *model.limits("joint_arm");
+  reach_.wrist_z_min = model.linkPose("link_wrist_yaw", {{"joint_lift", lift.first}}).translation().z();
+  reach_.wrist_z_max = model.linkPose("link_wrist_yaw", {{"joint_lift", lift.second}}).translation().z();
+  for (double a : {arm.first, arm.second})
+    reach_.wrist_radius_max = std::max(
+        reach_.wrist_radius_max, model.linkPose("link_wrist_yaw", {{"joint_arm", a}}).translation().head<2>().norm());
+  // The grasp centre's distance from the wrist origin over a grid of wrist angles, plus 1 cm for
+  // what the grid misses.
+  const auto yaw = *model.limits("joint_wrist_yaw"), pitch = *model.limits("joint_wrist_pitch"),
+             roll = *model.limits("joint_wrist_roll");
+  for (int a = 0; a <= 8; ++a)
+    for (int b = 0; b <= 8; ++b)
+      for (int c = 0; c <= 4; ++c) {
+        const JointValues q{{"joint_wrist_yaw", yaw.first + (yaw.second - yaw.first) * a / 8},
+                            {"joint_wrist_pitch", pitch.first + (pitch.second - pitch.first) * b / 8},
+                            {"joint_wrist_roll", roll.first + (roll.second - roll.first) * c / 4}};
+        reach_.gripper_reach = std::max(reach_.gripper_reach, model.relativePose("link_wrist_yaw", "link_grasp_center", q)
+                                                                  .translation()
+                                                                  .norm());
+      }
+  reach_.gripper_reach += 0.01;
 }
 
 Eigen::Isometry3d StretchIk::graspPose(double base_translation_m, double base_rotation_rad,
@@ -82,6 +104,32 @@ IkSolution StretchIk::solve(const IkRequest& request) const {
   }
   const Eigen::Vector3d& target = request.position;
   const bool with_orientation = request.orientation.has_value();
+  {
+    // Outside the conservative bounds: no need to search.
+    IkSolution quick;
+    std::ostringstream msg;
+    msg.precision(3);
+    const double top = reach_.wrist_z_max + reach_.gripper_reach, bottom = reach_.wrist_z_min - reach_.gripper_reach;
+    // Nearest the base origin can get to the target by translating along x.
+    const double dx = std::max(std::abs(target.x()) - o.max_base_translation_m, 0.0);
+    const double horizontal = std::hypot(dx, target.y());
+    const double farthest = reach_.wrist_radius_max + reach_.gripper_reach;
+    if (target.z() > top + o.position_tolerance_m) {
+      quick.status = IkStatus::too_high;
+      msg << "target is " << target.z() - top << " m above the highest grasp point (z " << top << " m)";
+    } else if (target.z() < bottom - o.position_tolerance_m) {
+      quick.status = IkStatus::too_low;
+      msg << "target is " << bottom - target.z() << " m below the lowest grasp point (z " << bottom << " m)";
+    } else if (horizontal > farthest + o.position_tolerance_m) {
+      quick.status = IkStatus::too_far;
+      msg << "target is " << horizontal - farthest << " m beyond the fully extended arm (reach " << farthest << " m)";
+    }
+    if (quick.status != IkStatus::no_solution) {
+      quick.message = msg.str();
+      quick.position_error_m = std::numeric_limits<double>::infinity();
+      return quick;
+    }
+  }
   const int n_res = with_orientation ? 6 : 3;
 
   auto residual = [&](const Vec& v) {

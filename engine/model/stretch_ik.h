@@ -67,6 +67,15 @@ struct IkSolution {
   bool ok() const noexcept { return status == IkStatus::ok; }
 };
 
+/// Conservative reach bounds, computed once from the model: a target outside them is reported
+/// at once without running the solver (a target inside may still be unreachable).
+struct IkReach {
+  double wrist_z_min = 0;    ///< z of the wrist yaw axis origin at the lowest lift (base_link)
+  double wrist_z_max = 0;    ///< ... at the highest lift
+  double wrist_radius_max = 0;  ///< largest horizontal distance of that origin from base z (arm out)
+  double gripper_reach = 0;  ///< largest distance from that origin to the grasp centre (+1 cm)
+};
+
 /// IK solver for one model. Holds a reference to the model, which must outlive it. Const and
 /// thread-safe.
 class StretchIk {
@@ -82,10 +91,12 @@ class StretchIk {
   Eigen::Isometry3d graspPose(double base_translation_m, double base_rotation_rad, const JointValues& joints) const;
 
   const IkOptions& options() const noexcept { return options_; }
+  const IkReach& reach() const noexcept { return reach_; }
 
  private:
   const StretchModel& model_;
   IkOptions options_;
+  IkReach reach_;
 };
 
 }  // namespace okrobot::model

@@ -74,17 +74,27 @@ TEST_F(StretchIkTest, TargetInFrontIsReachedByRotatingTheBase) {
 }
 
 TEST_F(StretchIkTest, ReportsWhyATargetIsOutOfReach) {
+  // Far outside: the conservative bounds answer at once.
   IkSolution s = ik_.solve({p0() + Eigen::Vector3d(0, -0.2, 2.0), std::nullopt});
   EXPECT_EQ(s.status, IkStatus::too_high) << s.message;
   EXPECT_NE(s.message.find("above"), std::string::npos);
-  EXPECT_NEAR(s.joints.at("joint_lift"), 1.1, 1e-6);
   s = ik_.solve({p0() + Eigen::Vector3d(0, -0.2, -0.6), std::nullopt});
   EXPECT_EQ(s.status, IkStatus::too_low) << s.message;
   s = ik_.solve({Eigen::Vector3d(0.0, -1.6, 0.8), std::nullopt});
   EXPECT_EQ(s.status, IkStatus::too_far) << s.message;
-  EXPECT_NEAR(s.joints.at("joint_arm"), 0.52, 1e-6);
+  EXPECT_NE(s.message.find("beyond"), std::string::npos);
   EXPECT_EQ(toString(IkStatus::too_far), "too_far");
   EXPECT_THROW(ik_.solve({Eigen::Vector3d(std::nan(""), 0, 0), std::nullopt}), Error);
+  // Just above the top (0.2 m over the grasp centre at full lift with a level wrist; pitching up
+  // by at most 0.56 rad gains ~0.12 m): inside the conservative bound, so the solver decides, with
+  // the lift at its limit.
+  s = ik_.solve({p0() + Eigen::Vector3d(0, -0.2, 1.1 + 0.2), std::nullopt});
+  EXPECT_EQ(s.status, IkStatus::too_high) << s.message;
+  ASSERT_TRUE(s.joints.count("joint_lift"));
+  EXPECT_NEAR(s.joints.at("joint_lift"), 1.1, 1e-6);
+  // The bounds themselves are sane: the wrist spans the lift's 1.1 m.
+  EXPECT_NEAR(ik_.reach().wrist_z_max - ik_.reach().wrist_z_min, 1.1, 1e-3);
+  EXPECT_GT(ik_.reach().gripper_reach, 0.1);
 }
 
 TEST_F(StretchIkTest, NoBaseMotionMeansNoRotationToFixAFrontTarget) {
