@@ -53,8 +53,8 @@ class OmplArmPlanner final : public ArmPlanner {
   ArmPlan plan(const ArmPlanRequest& request, const StopToken& stop) const override {
     if (!(request.time_budget_s > 0) || !std::isfinite(request.time_budget_s))
       throw Error(Code::invalid_argument, "arm plan: time_budget_s must be > 0", "time_budget_s");
-    if (!(request.check_resolution > 0) || !(request.check_resolution < 1))
-      throw Error(Code::invalid_argument, "arm plan: check_resolution must be in (0, 1)", "check_resolution");
+    if (!(request.check_step > 0) || !std::isfinite(request.check_step))
+      throw Error(Code::invalid_argument, "arm plan: check_step must be > 0", "check_step");
     const auto t0 = std::chrono::steady_clock::now();
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
     ArmPlan out;
@@ -84,7 +84,10 @@ class OmplArmPlanner final : public ArmPlanner {
     space->setBounds(bounds);
     og::SimpleSetup ss(space);
     ss.setStateValidityChecker([this](const ob::State* s) { return checker_.valid(toJoints(s)); });
-    ss.getSpaceInformation()->setStateValidityCheckingResolution(request.check_resolution);
+    // OMPL's resolution is a fraction of the space's largest extent (about 8.9 here: the wrist's
+    // ranges dominate); convert the requested joint-space step.
+    ss.getSpaceInformation()->setStateValidityCheckingResolution(
+        std::min(1.0, request.check_step / space->getMaximumExtent()));
     ob::ScopedState<> from(space), to(space);
     for (std::size_t k = 0; k < names.size(); ++k) {
       from[k] = start.at(names[k]);

@@ -36,14 +36,16 @@ struct ArmPlanRequest {
   model::JointValues start;
   model::JointValues goal;
   double time_budget_s = 1.0;  ///< OMPL's solve time (seconds), also bounded by the stop token
-  /// Collision checks along each motion every this fraction of the joint space's extent
-  /// (OMPL's state validity checking resolution).
-  double check_resolution = 0.005;
+  /// Collision checks along each motion at most this far apart in joint space (Euclidean over
+  /// metres and radians). 5 mm moves no point of the arm more than ~5 mm (the wrist's lever is
+  /// under 0.3 m), well inside the checker's 2 cm margin, so a motion checked this way is clear of
+  /// the points everywhere in between with at least margin - 2.5 mm to spare.
+  double check_step = 0.005;
   bool simplify = true;  ///< shortcut the path afterwards (within the remaining budget)
 };
 
 /// A joint-space path from start to goal (both included), every state valid and every motion
-/// checked at the request's resolution.
+/// checked every check_step.
 struct ArmPlan {
   ArmPlanStatus status = ArmPlanStatus::no_plan;
   std::vector<model::JointValues> waypoints;
@@ -59,7 +61,7 @@ class ArmPlanner {
  public:
   virtual ~ArmPlanner() = default;
   /// Plans; expected failures are statuses, never exceptions. Throws Error(Code::invalid_argument)
-  /// for a non-positive budget or resolution.
+  /// for a non-positive budget or check step.
   virtual ArmPlan plan(const ArmPlanRequest& request, const StopToken& stop) const = 0;
   virtual std::string name() const = 0;
 };

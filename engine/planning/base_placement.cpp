@@ -74,8 +74,9 @@ std::vector<std::uint8_t> reachableFrom(const GridView& grid, const GridCell& st
   return seen;
 }
 
-BasePlacement placeBase(const GridView& grid, const Eigen::Vector2d& target_xy, const Pose2D& start,
-                        const BasePlacementOptions& options) {
+std::vector<BasePlacement> rankPlacements(const GridView& grid, const Eigen::Vector2d& target_xy, const Pose2D& start,
+                                          const BasePlacementOptions& options, std::size_t limit,
+                                          PlanReason* reason_out) {
   requireNonNegative(options.standoff_m, "standoff_m");
   requireNonNegative(options.standoff_weight, "standoff_weight");
   requireNonNegative(options.clearance_weight_m2, "clearance_weight_m2");
@@ -84,43 +85,82 @@ BasePlacement placeBase(const GridView& grid, const Eigen::Vector2d& target_xy, 
   requireNonNegative(options.max_distance_m, "max_distance_m");
   requireNonNegative(options.start_snap_radius_m, "start_snap_radius_m");
   if (!target_xy.allFinite()) throw Error(Code::invalid_argument, "base placement: target is not finite", "target");
-  BasePlacement out;
+  auto fail = [&](PlanReason r) {
+    if (reason_out) *reason_out = r;
+    return std::vector<BasePlacement>{};
+  };
   const GridCell start_cell = grid.cellOf({start.x, start.y});
-  if (!grid.inside(start_cell)) {
-    out.reason = PlanReason::start_outside_grid;
-    return out;
-  }
+  if (!grid.inside(start_cell)) return fail(PlanReason::start_outside_grid);
   const auto snapped = nearestPassableCell(grid, start_cell, options.start_snap_radius_m);
-  if (!snapped) {
-    out.reason = PlanReason::start_blocked;
-    return out;
-  }
+  if (!snapped) return fail(PlanReason::start_blocked);
   const std::vector<std::uint8_t> reachable = reachableFrom(grid, *snapped);
   // Only the cells whose centres can lie within max_distance_m of the target.
   const GridCell t = grid.cellOf(target_xy);
   const int r = static_cast<int>(std::ceil(options.max_distance_m / grid.resolution)) + 1;
   const int j0 = std::max(t.j - r, 0), j1 = std::min(t.j + r, grid.height - 1);
   const int i0 = std::max(t.i - r, 0), i1 = std::min(t.i + r, grid.width - 1);
-  double best = std::numeric_limits<double>::infinity();
+  std::vector<BasePlacement> all;
   for (int j = j0; j <= j1; ++j) {
     for (int i = i0; i <= i1; ++i) {
       if (!reachable[grid.index(i, j)]) continue;
       if ((grid.center({i, j}) - target_xy).norm() > options.max_distance_m) continue;
-      ++out.candidates;
-      const PlacementScore s = placementScore(grid, {i, j}, target_xy, options);
-      if (s.total < best - 1e-9) {  // ties (rounding of equal distances) keep the first
-        best = s.total;
-        out.cell = {i, j};
-        out.score = s;
-      }
+      BasePlacement p;
+      p.cell = {i, j};
+      p.score = placementScore(grid, p.cell, target_xy, options);
+      const Eigen::Vector2d xy = grid.center(p.cell);
+      p.pose = {xy.x(), xy.y(), armFacingYaw(xy, target_xy, options.arm_x_offset_m)};
+      all.push_back(p);
     }
   }
-  if (out.candidates == 0) {
-    out.reason = PlanReason::no_free_cell_near_target;
+  if (all.empty()) return fail(PlanReason::no_free_cell_near_target);
+  // Best first; scores are compared in whole nanometres so that equal distances rounded
+  // differently tie, and ties keep the (j, i) order they were found in.
+  auto key = [](const BasePlacement& p) { return std::llround(p.score.total * 1e9); };
+  std::stable_sort(all.begin(), all.end(),
+                   [&](const BasePlacement& a, const BasePlacement& b) { return key(a) < key(b); });
+  for (auto& p : all) p.candidates = all.size();
+  if (all.size() > limit) all.resize(limit);
+  if (reason_out) *reason_out = PlanReason::ok;
+  return all;
+}
+
+BasePlacement placeBase(const GridView& grid, const Eigen::Vector2d& target_xy, const Pose2D& start,
+                        const BasePlacementOptions& options) {
+  PlanReason reason = PlanReason::ok;
+  const std::vector<BasePlacement> ranked = rankPlacements(grid, target_xy, start, options, 1, &reason);
+  if (ranked.empty()) {
+    BasePlacement out;
+    out.reason = reason;
     return out;
   }
-  const Eigen::Vector2d xy = grid.center(out.cell);
-  out.pose = {xy.x(), xy.y(), armFacingYaw(xy, target_xy, options.arm_x_offset_m)};
+  return ranked.front();
+}
+
+ReachablePlacement placeBaseWithinReach(const GridView& grid, const Eigen::Vector3d& target_map, const Pose2D& start,
+                                        const model::StretchIk& ik, const BasePlacementOptions& options,
+                                        std::size_t max_candidates) {
+  ReachablePlacement out;
+  PlanReason reason = PlanReason::ok;
+  const std::vector<BasePlacement> ranked =
+      rankPlacements(grid, target_map.head<2>(), start, options, std::max<std::size_t>(max_candidates, 1), &reason);
+  if (ranked.empty()) {
+    out.placement.reason = reason;
+    return out;
+  }
+  for (const BasePlacement& p : ranked) {
+    // The target in base_link at this pose: rotate the map offset by -yaw; z is height over the floor.
+    const double c = std::cos(p.pose.yaw), s = std::sin(p.pose.yaw);
+    const double dx = target_map.x() - p.pose.x, dy = target_map.y() - p.pose.y;
+    const model::IkSolution sol = ik.solve({Eigen::Vector3d(c * dx + s * dy, -s * dx + c * dy, target_map.z()), std::nullopt});
+    ++out.tried;
+    if (out.tried == 1 || sol.ok()) out.ik = sol;
+    if (sol.ok()) {
+      out.placement = p;
+      return out;
+    }
+  }
+  out.placement = ranked.front();
+  out.placement.reason = PlanReason::target_out_of_reach;
   return out;
 }
 

@@ -26,6 +26,7 @@
 #include <Eigen/Core>
 
 #include "engine/core/pose2d.h"
+#include "engine/model/stretch_ik.h"
 #include "engine/planning/grid_view.h"
 
 namespace okrobot::planning {
@@ -70,10 +71,32 @@ PlacementScore placementScore(const GridView& grid, const GridCell& cell, const 
                               const BasePlacementOptions& options = {});
 
 /// The best reachable placement for `target_xy`, starting from `start` (its yaw is ignored).
-/// Reasons: start_outside_grid, start_blocked, no_free_cell_near_target. Ties (scores within
-/// 1e-9 m) go to the lowest (j, i). Throws Error(Code::invalid_argument) only for invalid options.
+/// Reasons: start_outside_grid, start_blocked, no_free_cell_near_target. Ties (scores equal to
+/// the nanometre) go to the lowest (j, i). Throws Error(Code::invalid_argument) only for invalid options.
 BasePlacement placeBase(const GridView& grid, const Eigen::Vector2d& target_xy, const Pose2D& start,
                         const BasePlacementOptions& options = {});
+
+/// Every candidate of placeBase, best first, at most `limit` (each with reason ok). Empty with
+/// the same reasons as placeBase in `reason_out` when there are none.
+std::vector<BasePlacement> rankPlacements(const GridView& grid, const Eigen::Vector2d& target_xy, const Pose2D& start,
+                                          const BasePlacementOptions& options, std::size_t limit,
+                                          PlanReason* reason_out = nullptr);
+
+/// A placement from which the arm reaches the target.
+struct ReachablePlacement {
+  BasePlacement placement;   ///< reason: ok, the placeBase reasons, or target_out_of_reach
+  model::IkSolution ik;      ///< the solution at that placement (or, on target_out_of_reach, the
+                             ///< best candidate's report: too_high, too_far, ...)
+  std::size_t tried = 0;     ///< candidates checked with IK
+  bool ok() const noexcept { return placement.ok(); }
+};
+
+/// The best-scoring placement (in placeBase's order, up to `max_candidates`) from which IK
+/// reaches `target_map` (map frame, z up from the floor; base_link sits on the floor) with the
+/// grasp centre, position only. target_out_of_reach when none does.
+ReachablePlacement placeBaseWithinReach(const GridView& grid, const Eigen::Vector3d& target_map, const Pose2D& start,
+                                        const model::StretchIk& ik, const BasePlacementOptions& options = {},
+                                        std::size_t max_candidates = 20);
 
 /// Base yaw at `base_xy` that points the arm (-y of base_link, along the line x = arm_x_offset_m)
 /// at `target_xy`, in [-pi, pi]. When the target is closer than |arm_x_offset_m| the offset is

@@ -15,6 +15,7 @@ std::string toString(PlanReason reason) {
     case PlanReason::goal_blocked: return "goal_blocked";
     case PlanReason::goal_unreachable: return "goal_unreachable";
     case PlanReason::no_free_cell_near_target: return "no_free_cell_near_target";
+    case PlanReason::target_out_of_reach: return "target_out_of_reach";
     case PlanReason::canceled: return "canceled";
     case PlanReason::timed_out: return "timed_out";
   }

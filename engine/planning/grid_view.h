@@ -22,6 +22,7 @@ enum class PlanReason {
   goal_blocked,              ///< no free cell within the snap radius of the goal
   goal_unreachable,          ///< start and goal are free but not connected
   no_free_cell_near_target,  ///< base placement: no reachable free cell close enough to the target
+  target_out_of_reach,       ///< base placement: the arm reaches the target from no candidate cell
   canceled,                  ///< the stop token was asked to stop
   timed_out,                 ///< the stop token's deadline passed
 };

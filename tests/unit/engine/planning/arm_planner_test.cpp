@@ -18,7 +18,9 @@ const model::StretchModel& stretch() {
   return m;
 }
 
-// Every motion between consecutive waypoints is valid at 1 mm / 1 mrad steps.
+// Every motion between consecutive waypoints is valid at 1 mm / 1 mrad steps. The planner checks
+// every 5 mm with the default 2 cm margin, which guarantees clearance in between only for a
+// slightly smaller margin (2 cm - 2.5 mm): callers pass a checker with 1.5 cm.
 void expectValidMotion(const ArmCollisionChecker& checker, const std::vector<model::JointValues>& path) {
   for (std::size_t k = 1; k < path.size(); ++k) {
     double span = 0;
@@ -127,7 +129,7 @@ TEST_P(ArmPlannerByName, GoesAroundATableEdge) {
   r.time_budget_s = 2.0;
   const ArmPlan p = planner->plan(r, StopToken());
   ASSERT_TRUE(p.ok()) << toString(p.status) << " " << p.message;
-  expectValidMotion(checker, p.waypoints);
+  expectValidMotion(ArmCollisionChecker(m, pts, {.margin_m = 0.015}), p.waypoints);
   // The plan retracted the arm somewhere (below the plate's near edge).
   double min_arm = 1;
   for (const auto& q : p.waypoints) min_arm = std::min(min_arm, q.at("joint_arm"));

@@ -147,5 +147,43 @@ TEST(BasePlacement, ArmOffsetPutsTheTargetOnTheArmLine) {
   EXPECT_LT(yb, 0);
 }
 
+TEST(BasePlacement, RankedCandidatesAreSortedAndStartWithPlaceBase) {
+  auto g = test::openGrid(21, 21);
+  test::setBlocked(g, 10, 10);
+  const GridView v = GridView::inflatedOf(g);
+  const Eigen::Vector2d target = v.center({10, 10});
+  const auto ranked = rankPlacements(v, target, {0.05, 0.05, 0}, {}, 50);
+  ASSERT_EQ(ranked.size(), 50u);
+  for (std::size_t k = 1; k < ranked.size(); ++k) EXPECT_LE(ranked[k - 1].score.total, ranked[k].score.total + 1e-9);
+  EXPECT_EQ(ranked.front().cell, placeBase(v, target, {0.05, 0.05, 0}).cell);
+}
+
+TEST(BasePlacement, WithinReachChecksTheArmWithIk) {
+  const auto m = model::StretchModel::load(std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf");
+  const model::StretchIk ik(m);
+  auto g = test::openGrid(31, 31);
+  for (int j = 13; j <= 17; ++j)
+    for (int i = 13; i <= 17; ++i) test::setBlocked(g, i, j);  // a 0.5 m table
+  const GridView v = GridView::inflatedOf(g);
+  // A mug on the table at 0.8 m: the best cell is reachable and IK agrees.
+  const Eigen::Vector3d mug(1.55, 1.55, 0.8);
+  const ReachablePlacement r = placeBaseWithinReach(v, mug, {0.05, 0.05, 0}, ik);
+  ASSERT_TRUE(r.ok()) << toString(r.placement.reason) << " " << r.ik.message;
+  EXPECT_TRUE(r.ik.ok());
+  EXPECT_EQ(r.tried, 1u);
+  EXPECT_EQ(r.placement.cell, placeBase(v, mug.head<2>(), {0.05, 0.05, 0}).cell);
+  // The solution's grasp centre, put into the map with the base pose, is on the mug.
+  const Eigen::Vector3d g_base = ik.graspPose(r.ik.base_translation_m, r.ik.base_rotation_rad, r.ik.joints).translation();
+  const double c = std::cos(r.placement.pose.yaw), s = std::sin(r.placement.pose.yaw);
+  const Eigen::Vector3d g_map(r.placement.pose.x + c * g_base.x() - s * g_base.y(),
+                              r.placement.pose.y + s * g_base.x() + c * g_base.y(), g_base.z());
+  EXPECT_LT((g_map - mug).norm(), 0.005 + 1e-9);
+  // On top of a 2.5 m wardrobe: no candidate reaches it, and the report says why.
+  const ReachablePlacement high = placeBaseWithinReach(v, {1.55, 1.55, 2.5}, {0.05, 0.05, 0}, ik, {}, 5);
+  EXPECT_EQ(high.placement.reason, PlanReason::target_out_of_reach);
+  EXPECT_EQ(high.ik.status, model::IkStatus::too_high);
+  EXPECT_EQ(high.tried, 5u);
+}
+
 }  // namespace
 }  // namespace okrobot::planning
