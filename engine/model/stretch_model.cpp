@@ -187,6 +187,53 @@ Eigen::Isometry3d StretchModel::linkPose(const std::string& link, const JointVal
   return T;
 }
 
+std::vector<Eigen::Isometry3d> StretchModel::linkPoses(const std::vector<std::string>& links,
+                                                      const JointValues& q_in) const {
+  const JointValues q = expand(q_in);
+  std::unordered_map<std::string, Eigen::Isometry3d> memo;
+  memo.emplace(root_link_, Eigen::Isometry3d::Identity());
+  std::vector<Eigen::Isometry3d> out;
+  out.reserve(links.size());
+  std::vector<const JointInfo*> chain;
+  for (const std::string& link : links) {
+    if (!hasLink(link)) throw Error(Code::not_found, "URDF has no link " + link, link);
+    // Walk up to the first link already known, then come back down composing.
+    chain.clear();
+    std::string current = link;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    for (std::size_t guard = 0; guard <= joints_.size(); ++guard) {
+      if (auto known = memo.find(current); known != memo.end()) {
+        T = known->second;
+        break;
+      }
+      auto it = joint_by_child_.find(current);
+      if (it == joint_by_child_.end()) break;  // a disconnected link: its own frame is the root
+      chain.push_back(&joints_[it->second]);
+      current = joints_[it->second].parent_link;
+    }
+    for (auto j = chain.rbegin(); j != chain.rend(); ++j) {
+      double value = 0;
+      if (auto v = q.find((*j)->name); v != q.end()) value = v->second;
+      Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+      switch ((*j)->type) {
+        case JointInfo::Type::revolute:
+        case JointInfo::Type::continuous:
+          motion.linear() = Eigen::AngleAxisd(value, (*j)->axis).toRotationMatrix();
+          break;
+        case JointInfo::Type::prismatic:
+          motion.translation() = (*j)->axis * value;
+          break;
+        default:
+          break;
+      }
+      T = T * (*j)->T_parent_joint * motion;
+      memo.emplace((*j)->child_link, T);
+    }
+    out.push_back(T);
+  }
+  return out;
+}
+
 Eigen::Isometry3d StretchModel::relativePose(const std::string& parent, const std::string& child,
                                              const JointValues& q) const {
   return linkPose(parent, q).inverse() * linkPose(child, q);

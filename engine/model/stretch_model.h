@@ -4,6 +4,7 @@
 /// Meshes are never loaded. Immutable after load: all const methods are thread-safe.
 
 #include <map>
+#include <unordered_map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -67,6 +68,9 @@ class StretchModel {
   /// Pose of `link` in the root (base_link) frame at joint positions `q`: T_base_link.
   /// Throws Error(Code::not_found) for an unknown link.
   Eigen::Isometry3d linkPose(const std::string& link, const JointValues& q) const;
+  /// Poses of several links in the root frame at `q`, in the order of `links`: one pass that
+  /// shares the chain between links (cheaper than one linkPose per link). Throws like linkPose.
+  std::vector<Eigen::Isometry3d> linkPoses(const std::vector<std::string>& links, const JointValues& q) const;
   /// Pose of `child` in `parent`'s frame: T_parent_child.
   Eigen::Isometry3d relativePose(const std::string& parent, const std::string& child,
                                  const JointValues& q) const;

@@ -59,6 +59,11 @@ ArmCollisionChecker::ArmCollisionChecker(const model::StretchModel& model, std::
   const std::set<std::string> moving_set(moving.begin(), moving.end());
   for (const auto& s : model.collisionShapes())
     if (moving_set.count(s.link)) shapes_.push_back(s);
+  for (const auto& s : shapes_) {
+    auto it = std::find(shape_links_.begin(), shape_links_.end(), s.link);
+    if (it == shape_links_.end()) it = shape_links_.insert(shape_links_.end(), s.link);
+    shape_link_index_.push_back(static_cast<int>(it - shape_links_.begin()));
+  }
   for (std::size_t k = 0; k < points_.size(); ++k) {
     const Eigen::Vector3d& p = points_[k];
     if (!p.allFinite()) throw Error(Code::invalid_argument, "arm collision: point " + std::to_string(k) + " is not finite", "points");
@@ -69,13 +74,11 @@ ArmCollisionChecker::ArmCollisionChecker(const model::StretchModel& model, std::
 
 std::pair<int, std::int64_t> ArmCollisionChecker::firstHit(const model::JointValues& q) const {
   if (points_.empty()) return {-1, -1};
-  // One FK per link, not per shape.
-  std::unordered_map<std::string, Eigen::Isometry3d> link_pose;
+  // One FK pass for all links.
+  const std::vector<Eigen::Isometry3d> link_pose = model_.linkPoses(shape_links_, q);
   for (int si = 0; si < static_cast<int>(shapes_.size()); ++si) {
     const model::CollisionShape& s = shapes_[si];
-    auto it = link_pose.find(s.link);
-    if (it == link_pose.end()) it = link_pose.emplace(s.link, model_.linkPose(s.link, q)).first;
-    const Eigen::Isometry3d T_base_shape = it->second * s.T_link_shape;
+    const Eigen::Isometry3d T_base_shape = link_pose[shape_link_index_[si]] * s.T_link_shape;
     const Eigen::Isometry3d T_shape_base = T_base_shape.inverse();
     // The shape's axis-aligned bounds in base_link, grown by the margin, select the buckets.
     const Eigen::Vector3d h = halfExtents(s) + Eigen::Vector3d::Constant(options_.margin_m);

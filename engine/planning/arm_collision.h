@@ -49,6 +49,8 @@ class ArmCollisionChecker {
   const model::StretchModel& model_;
   ArmCollisionOptions options_;
   std::vector<model::CollisionShape> shapes_;
+  std::vector<std::string> shape_links_;  ///< distinct links of shapes_, for one linkPoses() call
+  std::vector<int> shape_link_index_;     ///< shapes_[k]'s link in shape_links_
   std::vector<Eigen::Vector3d> points_;
   // Points bucketed in cubes of bucket_m_ for box queries.
   double bucket_m_ = 0.05;

@@ -115,5 +115,18 @@ TEST(StretchModel, CollisionShapesAndMovingLinksComeFromTheUrdf) {
   EXPECT_TRUE(m.linksBelow("no_such_joint").empty());
 }
 
+TEST(StretchModel, LinkPosesAgreeWithLinkPose) {
+  const StretchModel m = StretchModel::load(kOwnUrdf);
+  const JointValues q{{"joint_lift", 0.7}, {"joint_arm", 0.25}, {"joint_wrist_yaw", 0.8}, {"joint_wrist_pitch", -0.4},
+                      {"joint_wrist_roll", 1.1}, {"joint_head_pan", -0.5}};
+  const std::vector<std::string> links{"link_gripper_finger_left", "link_lift", "base_link", "link_wrist_roll",
+                                       "camera_color_optical_frame", "link_grasp_center"};
+  const auto poses = m.linkPoses(links, q);
+  ASSERT_EQ(poses.size(), links.size());
+  for (std::size_t k = 0; k < links.size(); ++k)
+    EXPECT_TRUE(poses[k].isApprox(m.linkPose(links[k], q), 1e-12)) << links[k];
+  EXPECT_THROW(m.linkPoses({"nope"}, q), Error);
+}
+
 }  // namespace
 }  // namespace okrobot::model
