@@ -104,21 +104,25 @@ target_link_libraries(okrobot_query PUBLIC okrobot_core okrobot_mapping okrobot_
 okrobot_stage(model)
 target_link_libraries(okrobot_model PUBLIC okrobot_core Eigen3::Eigen PRIVATE urdfdom::urdfdom_model)
 
-# Motion planning and control (base controller, A*, placement; OMPL next). Pure algorithms over
-# the grid and the model.
+# Motion planning and control (base controller, A*, placement, path follower, OMPL arm plans).
+# Pure algorithms over the grid and the model. OMPL (no imported target in Debian's 1.5) is
+# private and its headers stay inside engine/planning/arm_planner.cpp.
+find_package(ompl REQUIRED)
 okrobot_stage(planning)
-target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model)
+target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model PRIVATE ${OMPL_LIBRARIES})
+target_include_directories(okrobot_planning SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
 target_compile_definitions(okrobot_robot PRIVATE OKROBOT_DDSC_SONAME="$<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc>")
 target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types okrobot_ddsc_headers
-  PRIVATE okrobot_planning urdfdom::urdfdom_model)
+  PRIVATE okrobot_model okrobot_planning)
 
 # The simulated Stretch (`okrobot sim`): the robot side of stretch_driver's DDS interface over
 # the synthetic world. Cyclone is reached through the robot stage's lazy loader, like the link.
 okrobot_stage(sim_robot)
-target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers)
+target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers
+  PRIVATE okrobot_model)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)

@@ -2,12 +2,13 @@
 // with Hello Robot's own SE3 URDF on the arm chain within 1 mm.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "engine/core/error.h"
-#include "engine/robot/stretch_model.h"
+#include "engine/model/stretch_model.h"
 
-namespace okrobot::robot {
+namespace okrobot::model {
 namespace {
 
 const std::string kOwnUrdf = std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf";
@@ -85,4 +86,47 @@ TEST(StretchModel, AgreesWithHelloRobotSe3UrdfOnArmAndHead) {
 }
 
 }  // namespace
-}  // namespace okrobot::robot
+}  // namespace okrobot::model
+
+namespace okrobot::model {
+namespace {
+
+TEST(StretchModel, CollisionShapesAndMovingLinksComeFromTheUrdf) {
+  const StretchModel m = StretchModel::load(kOwnUrdf);
+  // config/stretch.urdf: base_link has a 0.34 x 0.33 x 0.18 box at (-0.11, 0, 0.09).
+  const CollisionShape* base = nullptr;
+  int gripper_shapes = 0;
+  for (const auto& s : m.collisionShapes()) {
+    if (s.link == "base_link") base = &s;
+    if (s.link.rfind("link_gripper", 0) == 0) ++gripper_shapes;
+  }
+  ASSERT_NE(base, nullptr);
+  EXPECT_EQ(base->type, CollisionShape::Type::box);
+  EXPECT_TRUE(base->size.isApprox(Eigen::Vector3d(0.34, 0.33, 0.18)));
+  EXPECT_TRUE(base->T_link_shape.translation().isApprox(Eigen::Vector3d(-0.11, 0, 0.09)));
+  EXPECT_EQ(gripper_shapes, 3);  // body + two fingers
+  const auto moving = m.linksBelow("joint_lift");
+  auto has = [&](const char* l) { return std::find(moving.begin(), moving.end(), l) != moving.end(); };
+  EXPECT_TRUE(has("link_lift"));
+  EXPECT_TRUE(has("link_arm_l0"));
+  EXPECT_TRUE(has("link_grasp_center"));
+  EXPECT_FALSE(has("base_link"));
+  EXPECT_FALSE(has("link_head"));
+  EXPECT_TRUE(m.linksBelow("no_such_joint").empty());
+}
+
+TEST(StretchModel, LinkPosesAgreeWithLinkPose) {
+  const StretchModel m = StretchModel::load(kOwnUrdf);
+  const JointValues q{{"joint_lift", 0.7}, {"joint_arm", 0.25}, {"joint_wrist_yaw", 0.8}, {"joint_wrist_pitch", -0.4},
+                      {"joint_wrist_roll", 1.1}, {"joint_head_pan", -0.5}};
+  const std::vector<std::string> links{"link_gripper_finger_left", "link_lift", "base_link", "link_wrist_roll",
+                                       "camera_color_optical_frame", "link_grasp_center"};
+  const auto poses = m.linkPoses(links, q);
+  ASSERT_EQ(poses.size(), links.size());
+  for (std::size_t k = 0; k < links.size(); ++k)
+    EXPECT_TRUE(poses[k].isApprox(m.linkPose(links[k], q), 1e-12)) << links[k];
+  EXPECT_THROW(m.linkPoses({"nope"}, q), Error);
+}
+
+}  // namespace
+}  // namespace okrobot::model

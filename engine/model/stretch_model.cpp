@@ -1,4 +1,4 @@
-#include "engine/robot/stretch_model.h"
+#include "engine/model/stretch_model.h"
 
 #include <unistd.h>
 
@@ -12,7 +12,7 @@
 
 #include "engine/core/error.h"
 
-namespace okrobot::robot {
+namespace okrobot::model {
 
 namespace {
 
@@ -79,7 +79,40 @@ StretchModel StretchModel::parse(const std::string& urdf_xml, const std::string&
     model.joint_by_child_[info.child_link] = model.joints_.size();
     model.joints_.push_back(std::move(info));
   }
-  for (const auto& [name, link] : urdf_model->links_) model.links_.push_back(name);
+  for (const auto& [name, link] : urdf_model->links_) {
+    model.links_.push_back(name);
+    std::vector<urdf::CollisionSharedPtr> collisions = link->collision_array;
+    if (collisions.empty() && link->collision) collisions.push_back(link->collision);
+    for (const auto& c : collisions) {
+      if (!c || !c->geometry) continue;
+      CollisionShape shape;
+      shape.link = name;
+      shape.T_link_shape = toEigen(c->origin);
+      switch (c->geometry->type) {
+        case urdf::Geometry::BOX: {
+          const auto& box = static_cast<const urdf::Box&>(*c->geometry);
+          shape.type = CollisionShape::Type::box;
+          shape.size = Eigen::Vector3d(box.dim.x, box.dim.y, box.dim.z);
+          break;
+        }
+        case urdf::Geometry::CYLINDER: {
+          const auto& cyl = static_cast<const urdf::Cylinder&>(*c->geometry);
+          shape.type = CollisionShape::Type::cylinder;
+          shape.size = Eigen::Vector3d(cyl.radius, cyl.radius, cyl.length);
+          break;
+        }
+        case urdf::Geometry::SPHERE: {
+          const auto& sphere = static_cast<const urdf::Sphere&>(*c->geometry);
+          shape.type = CollisionShape::Type::sphere;
+          shape.size = Eigen::Vector3d::Constant(sphere.radius);
+          break;
+        }
+        default:
+          continue;  // meshes: not loaded
+      }
+      model.shapes_.push_back(std::move(shape));
+    }
+  }
   for (const char* seg : {"joint_arm_l0", "joint_arm_l1", "joint_arm_l2", "joint_arm_l3"})
     if (model.joint(seg)) model.arm_segments_.push_back(seg);
   return model;
@@ -154,9 +187,66 @@ Eigen::Isometry3d StretchModel::linkPose(const std::string& link, const JointVal
   return T;
 }
 
+std::vector<Eigen::Isometry3d> StretchModel::linkPoses(const std::vector<std::string>& links,
+                                                      const JointValues& q_in) const {
+  const JointValues q = expand(q_in);
+  std::unordered_map<std::string, Eigen::Isometry3d> memo;
+  memo.emplace(root_link_, Eigen::Isometry3d::Identity());
+  std::vector<Eigen::Isometry3d> out;
+  out.reserve(links.size());
+  std::vector<const JointInfo*> chain;
+  for (const std::string& link : links) {
+    if (!hasLink(link)) throw Error(Code::not_found, "URDF has no link " + link, link);
+    // Walk up to the first link already known, then come back down composing.
+    chain.clear();
+    std::string current = link;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    for (std::size_t guard = 0; guard <= joints_.size(); ++guard) {
+      if (auto known = memo.find(current); known != memo.end()) {
+        T = known->second;
+        break;
+      }
+      auto it = joint_by_child_.find(current);
+      if (it == joint_by_child_.end()) break;  // a disconnected link: its own frame is the root
+      chain.push_back(&joints_[it->second]);
+      current = joints_[it->second].parent_link;
+    }
+    for (auto j = chain.rbegin(); j != chain.rend(); ++j) {
+      double value = 0;
+      if (auto v = q.find((*j)->name); v != q.end()) value = v->second;
+      Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+      switch ((*j)->type) {
+        case JointInfo::Type::revolute:
+        case JointInfo::Type::continuous:
+          motion.linear() = Eigen::AngleAxisd(value, (*j)->axis).toRotationMatrix();
+          break;
+        case JointInfo::Type::prismatic:
+          motion.translation() = (*j)->axis * value;
+          break;
+        default:
+          break;
+      }
+      T = T * (*j)->T_parent_joint * motion;
+      memo.emplace((*j)->child_link, T);
+    }
+    out.push_back(T);
+  }
+  return out;
+}
+
 Eigen::Isometry3d StretchModel::relativePose(const std::string& parent, const std::string& child,
                                              const JointValues& q) const {
   return linkPose(parent, q).inverse() * linkPose(child, q);
+}
+
+std::vector<std::string> StretchModel::linksBelow(const std::string& joint_name) const {
+  const JointInfo* j = joint(joint_name);
+  if (!j) return {};
+  std::vector<std::string> out{j->child_link};
+  for (std::size_t k = 0; k < out.size(); ++k)
+    for (const JointInfo& child : joints_)
+      if (child.parent_link == out[k]) out.push_back(child.child_link);
+  return out;
 }
 
 std::optional<std::pair<double, double>> StretchModel::limits(const std::string& name) const {
@@ -189,4 +279,4 @@ std::optional<std::string> StretchModel::checkLimits(const JointValues& q, doubl
   return std::nullopt;
 }
 
-}  // namespace okrobot::robot
+}  // namespace okrobot::model
