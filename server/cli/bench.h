@@ -10,6 +10,8 @@ namespace okrobot::cli {
 
 /// `okrobot bench map ...` (server/cli/map_bench.cpp).
 int runMapBench(const std::vector<std::string>& args);
+/// `okrobot bench query ...` (server/cli/query_bench.cpp).
+int runQueryBench(const std::vector<std::string>& args);
 
 /// "A-B" (or "A") with 1 <= A <= B <= 1e6 -> [lo, hi]; false when malformed.
 bool parseSeedRange(const std::string& text, std::uint64_t& lo, std::uint64_t& hi);

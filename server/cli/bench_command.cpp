@@ -11,7 +11,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: okrobot bench map   [--seeds A-B] [--frames F] [--threads LIST] [--json]   map quality and speed\n"
-    "       okrobot bench query|plan|grasp|tasks                                         (later issues)\n"
+    "       okrobot bench query [--seeds A-B] [--json]                                 query accuracy and latency\n"
+    "       okrobot bench plan|grasp|tasks                                              (later issues)\n"
     "\n"
     "Run `okrobot bench <what> --help` for the options of one harness. With --json each prints one\n"
     "JSON object whose keys the README documents.\n";
@@ -63,7 +64,7 @@ bool parseThreadList(const std::string& text, std::vector<std::size_t>& out) {
 }
 
 int runBench(const std::vector<std::string>& args) {
-  static const Harness harnesses[] = {{"map", runMapBench}};
+  static const Harness harnesses[] = {{"map", runMapBench}, {"query", runQueryBench}};
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {
     std::fputs(kUsage, args.empty() ? stderr : stdout);
     return args.empty() ? 2 : 0;
@@ -71,7 +72,7 @@ int runBench(const std::vector<std::string>& args) {
   const std::vector<std::string> rest(args.begin() + 1, args.end());
   for (const auto& h : harnesses)
     if (args[0] == h.name) return h.run(rest);
-  for (const char* later : {"query", "plan", "grasp", "tasks"})
+  for (const char* later : {"plan", "grasp", "tasks"})
     if (args[0] == later) return notYet(later);
   std::fprintf(stderr, "okrobot bench: unknown harness '%s'\n%s", args[0].c_str(), kUsage);
   return 2;

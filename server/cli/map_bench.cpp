@@ -12,6 +12,7 @@
 #include "engine/core/error.h"
 #include "engine/core/json_io.h"
 #include "engine/mapping/map_builder.h"
+#include "engine/mapping/map_file.h"
 #include "engine/perception/perception.h"
 #include "engine/scan/scan.h"
 #include "engine/sim/ground_truth.h"
@@ -21,6 +22,7 @@
 #include "engine/sim/synth.h"
 #include "engine/sim/trajectory.h"
 #include "server/cli/bench.h"
+#include "server/cli/bench_homes.h"
 
 namespace okrobot::cli {
 
@@ -33,39 +35,6 @@ constexpr double kPi = 3.14159265358979323846;
 
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-/// A synthetic home as the bench needs it: the scan file plus the ground truth to score against.
-struct Home {
-  fs::path scan_path;
-  sim::Scene scene;
-  sim::Trajectory trajectory;  ///< true poses, scene world
-  Eigen::Isometry3d T_world_file = Eigen::Isometry3d::Identity();
-  sim::SynthOptions synth;
-};
-
-Home prepareHome(std::uint64_t seed, int frames, const fs::path& cache, bool quiet) {
-  Home h;
-  h.synth.seed = seed;
-  h.synth.frames = frames;
-  sim::SceneOptions so;
-  so.seed = seed;
-  so.rooms = h.synth.rooms;
-  h.scene = sim::generateScene(so);
-  sim::TrajectoryOptions to;
-  to.seed = seed;
-  to.frames = frames;
-  to.fps = h.synth.fps;
-  h.trajectory = sim::planScanTrajectory(h.scene, to);
-  h.T_world_file = sim::fileFrame(h.trajectory);
-  fs::create_directories(cache);
-  h.scan_path = cache / ("home-" + std::to_string(seed) + "-" + std::to_string(frames) + ".r3d");
-  if (!fs::exists(h.scan_path)) {
-    if (!quiet) std::fprintf(stderr, "bench map: synthesizing seed %llu (%d frames) into %s\n",
-                             static_cast<unsigned long long>(seed), frames, h.scan_path.string().c_str());
-    sim::synthesizeScan(h.synth, h.scan_path);
-  }
-  return h;
-}
-
 /// What the scan could see: true obstacle cells hit by ground-truth depth (rendered along the
 /// true poses, within the map's depth range) in the obstacle band, and the objects seen.
 struct Visibility {
@@ -73,7 +42,7 @@ struct Visibility {
   std::vector<std::uint16_t> objects_seen;  ///< ids with at least 30 pixels in range
 };
 
-Visibility renderVisibility(const Home& h, const sim::OccupancyGrid& truth, const mapping::MapOptions& mo,
+Visibility renderVisibility(const BenchHome& h, const sim::OccupancyGrid& truth, const mapping::MapOptions& mo,
                             ThreadPool& pool) {
   const sim::SceneMesh mesh = sim::buildSceneMesh(h.scene);
   const std::size_t n = h.trajectory.T_world_camera.size();
@@ -131,7 +100,7 @@ bool anyNear(const std::function<bool(int, int)>& pred, int i, int j) {
   return false;
 }
 
-Quality score(const Home& h, const mapping::MapResult& m, const sim::OccupancyGrid& truth, const Visibility& vis,
+Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::OccupancyGrid& truth, const Visibility& vis,
               const perception::Backend& backend) {
   Quality q;
   const Eigen::Isometry3d T_world_map = h.T_world_file * m.T_scan_map;
@@ -331,19 +300,15 @@ int runMapBench(const std::vector<std::string>& args) {
     int homes = 0;
     ThreadPool pool(0);
     for (std::uint64_t seed = seed_lo; seed <= seed_hi; ++seed) {
-      const Home h = prepareHome(seed, frames, cache, quiet);
+      const BenchHome h = prepareHome(seed, frames, cache, quiet);
       const auto scan = scan::openScan(h.scan_path);
-      perception::DetectorContext ctx;
-      ctx.seed = seed;
-      const auto extras = scan->extraEntries();
-      if (std::find(extras.begin(), extras.end(), "okrobot/scene.json") != extras.end()) {
-        const auto bytes = scan->readExtraEntry("okrobot/scene.json");
-        ctx.scene_json.assign(bytes.begin(), bytes.end());
-      }
-      const auto detector = backend->makeDetector(ctx);
+      const auto detector = backend->makeDetector(detectorContext(*scan, seed));
       const auto t0 = Clock::now();
       const mapping::MapResult m = buildMap(*scan, options, backend->info(), detector.get(), pool);
       const double seconds = since(t0);
+      // Default-option maps are what `bench query` reads: keep them.
+      if (options_json.empty())
+        mapping::writeMapFile(cache / (h.scan_path.stem().string() + "." + backend->info().backend + ".map"), m);
       const sim::OccupancyGrid truth = sim::groundTruthGrid(h.scene);
       const Visibility vis = renderVisibility(h, truth, options, pool);
       const Quality q = score(h, m, truth, vis, *backend);
@@ -374,15 +339,9 @@ int runMapBench(const std::vector<std::string>& args) {
     }
 
     // Speed: the first home at each thread count, next to decoding the same frames alone.
-    const Home h = prepareHome(seed_lo, frames, cache, true);
+    const BenchHome h = prepareHome(seed_lo, frames, cache, true);
     const auto scan = scan::openScan(h.scan_path);
-    perception::DetectorContext ctx;
-    ctx.seed = seed_lo;
-    {
-      const auto bytes = scan->readExtraEntry("okrobot/scene.json");
-      ctx.scene_json.assign(bytes.begin(), bytes.end());
-    }
-    const auto detector = backend->makeDetector(ctx);
+    const auto detector = backend->makeDetector(detectorContext(*scan, seed_lo));
     std::vector<Speed> speeds;
     for (std::size_t t : thread_counts) {
       Speed s;

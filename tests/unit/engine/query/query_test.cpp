@@ -65,7 +65,10 @@ mapping::VoxelMap randomMap(int rows, int dim, bool half, unsigned seed) {
   for (int r = 0; r < rows; ++r) {
     std::vector<float> e(dim);
     float norm = 0;
-    for (auto& x : e) norm += (x = n(rng)) * x;
+    for (auto& x : e) {
+      x = n(rng);
+      norm += x * x;
+    }
     for (auto& x : e) {
       x /= std::sqrt(norm);
       if (half) m.embeddings_f16.push_back(mapping::floatToHalf(x));

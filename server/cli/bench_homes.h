@@ -1,0 +1,38 @@
+#pragma once
+/// Synthetic homes for the benchmarks: the scan file (synthesized once into a cache folder), the
+/// scene and true walk it came from, and its map (built once per backend and cached as map.okm).
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+
+#include "engine/mapping/map_builder.h"
+#include "engine/perception/perception.h"
+#include "engine/scan/scan.h"
+#include "engine/sim/scene.h"
+#include "engine/sim/synth.h"
+#include "engine/sim/trajectory.h"
+
+namespace okrobot::cli {
+
+/// A synthetic home as the benchmarks need it.
+struct BenchHome {
+  std::filesystem::path scan_path;
+  sim::Scene scene;
+  sim::Trajectory trajectory;  ///< true poses, scene world
+  Eigen::Isometry3d T_world_file = Eigen::Isometry3d::Identity();
+  sim::SynthOptions synth;
+};
+
+/// The home of `seed` with `frames` frames; synthesizes `cache`/home-S-F.r3d when missing.
+BenchHome prepareHome(std::uint64_t seed, int frames, const std::filesystem::path& cache, bool quiet);
+
+/// The detector context of a scan: its okrobot/scene.json (if any) and `seed`.
+perception::DetectorContext detectorContext(const scan::Scan& scan, std::uint64_t seed);
+
+/// The map of `home` built with `backend` and default options; read from the cache when an
+/// earlier run built it (folder home-S-F.<backend>.map), else built on `pool` and cached.
+mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& backend, ThreadPool& pool,
+                             const std::filesystem::path& cache);
+
+}  // namespace okrobot::cli

@@ -1,0 +1,258 @@
+// `okrobot bench query`: query accuracy on the task queries of synthetic homes (top-1 is the
+// intended object; ambiguous queries must say so), not_found on labels the home lacks, and
+// latency on a 200k-voxel 512-d map next to a naive scalar loop in the same run.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+
+#include "engine/core/error.h"
+#include "engine/core/json_io.h"
+#include "engine/query/query.h"
+#include "engine/query/similarity.h"
+#include "engine/sim/scene_generator.h"
+#include "engine/sim/tasks.h"
+#include "server/cli/bench.h"
+#include "server/cli/bench_homes.h"
+
+namespace okrobot::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+bool candidateIs(const query::Candidate& c, const BenchHome& h, const Eigen::Isometry3d& T_world_map,
+                 const std::vector<std::uint16_t>& ids) {
+  const Eigen::Vector3d p = T_world_map * c.center.cast<double>();
+  for (std::uint16_t id : ids) {
+    const sim::Object* o = h.scene.find(id);
+    if (!o) continue;
+    sim::Aabb box = sim::objectBounds(*o);
+    const Eigen::Vector3d pad = Eigen::Vector3d::Constant(0.10);
+    if ((p.array() >= (box.min - pad).array()).all() && (p.array() <= (box.max + pad).array()).all()) return true;
+  }
+  return false;
+}
+
+/// Labels of many generated homes: the pool that absent-label queries are drawn from.
+std::vector<std::string> labelUniverse() {
+  std::set<std::string> all;
+  for (std::uint64_t s = 1; s <= 40; ++s) {
+    sim::SceneOptions so;
+    so.seed = 1000 + s;
+    for (const auto& o : sim::generateScene(so).objects)
+      if (o.kind != sim::ObjectKind::structure) all.insert(o.label);
+  }
+  return {all.begin(), all.end()};
+}
+
+/// An encoder over a synthetic map: the text embedding is a stored unit vector (latency only).
+class FixedEncoder : public perception::TextEncoder {
+ public:
+  explicit FixedEncoder(std::vector<float> e) : e_(std::move(e)) {}
+  std::vector<float> encode(std::string_view) const override { return e_; }
+  perception::BackendInfo info() const override { return {"bench", "bench-random", static_cast<int>(e_.size()), true}; }
+
+ private:
+  std::vector<float> e_;
+};
+
+double percentile(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5))];
+}
+
+struct Latency {
+  double p50 = 0, p99 = 0, naive_p50 = 0, naive_p99 = 0, similarity_p99 = 0;
+  bool simd = false;
+};
+
+Latency measureLatency(int voxels, int dim, int runs) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> n(0, 1);
+  std::uniform_real_distribution<float> pos(0, 20);
+  mapping::VoxelMap m;
+  m.embedding_dim = dim;
+  m.voxels.resize(static_cast<std::size_t>(voxels));
+  m.embeddings_f16.resize(static_cast<std::size_t>(voxels) * dim);
+  std::vector<float> e(static_cast<std::size_t>(dim));
+  for (int v = 0; v < voxels; ++v) {
+    float norm = 0;
+    for (auto& x : e) {
+      x = n(rng);
+      norm += x * x;
+    }
+    for (int k = 0; k < dim; ++k) m.embeddings_f16[static_cast<std::size_t>(v) * dim + k] = mapping::floatToHalf(e[k] / std::sqrt(norm));
+    auto& vox = m.voxels[static_cast<std::size_t>(v)];
+    vox.position = Eigen::Vector3f(pos(rng), pos(rng), pos(rng) / 10);
+    vox.points = 30;
+    vox.weight = 1;
+    vox.embedding_row = v;
+  }
+  // The query: a blend of one voxel's embedding and noise, so a few voxels score above threshold.
+  std::vector<float> q = m.embedding(12345 % static_cast<std::size_t>(voxels));
+  FixedEncoder enc(q);
+  query::QueryOptions o;
+  o.min_similarity = 0.3f;
+  o.min_points = 1;
+  Latency l;
+  l.simd = query::simdSimilarityAvailable();
+  std::vector<double> full, naive, sim_only;
+  for (int r = 0; r < runs; ++r) {
+    auto t0 = Clock::now();
+    const auto res = query::runQuery(m, enc, "thing", o);
+    full.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    if (res.candidates.empty()) throw Error(Code::internal, "latency bench: the planted voxel was not found");
+    t0 = Clock::now();
+    (void)query::rowSimilarities(m, q);
+    sim_only.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    if (r < std::max(5, runs / 10)) {
+      t0 = Clock::now();
+      (void)query::rowSimilaritiesNaive(m, q);
+      naive.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    }
+  }
+  l.p50 = percentile(full, 0.5);
+  l.p99 = percentile(full, 0.99);
+  l.similarity_p99 = percentile(sim_only, 0.99);
+  l.naive_p50 = percentile(naive, 0.5);
+  l.naive_p99 = percentile(naive, 0.99);
+  return l;
+}
+
+int usage(const char* why) {
+  if (why) std::fprintf(stderr, "okrobot bench query: %s\n", why);
+  std::fprintf(why ? stderr : stdout,
+               "usage: okrobot bench query [--seeds A-B] [--frames F] [--cache DIR] [--runs N] [--json]\n"
+               "\n"
+               "Answers every task query (pick and place) of each synthetic home on its map (labels\n"
+               "backend, realism on; maps cached in DIR), plus queries for labels the home lacks, and\n"
+               "times queries on a 200k-voxel 512-d float16 map (one core) next to a naive scalar loop.\n");
+  return why ? 2 : 0;
+}
+
+}  // namespace
+
+int runQueryBench(const std::vector<std::string>& args) {
+  std::uint64_t seed_lo = 1, seed_hi = 5;
+  int frames = 1800, runs = 200;
+  fs::path cache = "/tmp/okrobot-bench";
+  bool as_json = false, quiet = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    auto value = [&]() -> const std::string* { return i + 1 < args.size() ? &args[++i] : nullptr; };
+    long long x = 0;
+    if (a == "--help" || a == "-h") return usage(nullptr);
+    if (a == "--json") {
+      as_json = true;
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (a == "--seeds") {
+      const std::string* v = value();
+      if (!v || !parseSeedRange(*v, seed_lo, seed_hi)) return usage("--seeds expects A-B with 1 <= A <= B");
+    } else if (a == "--frames") {
+      const std::string* v = value();
+      if (!v || !parseBenchInt(*v, 10, 100000, x)) return usage("--frames expects 10..100000");
+      frames = static_cast<int>(x);
+    } else if (a == "--runs") {
+      const std::string* v = value();
+      if (!v || !parseBenchInt(*v, 10, 100000, x)) return usage("--runs expects 10..100000");
+      runs = static_cast<int>(x);
+    } else if (a == "--cache") {
+      const std::string* v = value();
+      if (!v) return usage("--cache expects a folder");
+      cache = *v;
+    } else {
+      return usage(("unknown argument " + quoteInput(a)).c_str());
+    }
+  }
+  try {
+    PerceptionConfig pc;
+    const auto backend = perception::makeBackend(pc);  // labels, realism on
+    const std::vector<std::string> universe = labelUniverse();
+    ThreadPool pool(0);
+    int queries = 0, top1 = 0, absent = 0, absent_right = 0;
+    json failures = json::array();
+    json per_seed = json::array();
+    for (std::uint64_t seed = seed_lo; seed <= seed_hi; ++seed) {
+      const BenchHome h = prepareHome(seed, frames, cache, quiet);
+      const mapping::MapResult m = cachedMap(h, *backend, pool, cache);
+      const Eigen::Isometry3d T_world_map = h.T_world_file * m.T_scan_map;
+      sim::TaskOptions to;
+      to.seed = seed;
+      const auto tasks = sim::generateTasks(h.scene, to);
+      int seed_q = 0, seed_ok = 0;
+      for (const auto& t : tasks) {
+        for (const sim::TaskQuery* tq : {&t.pick, &t.place}) {
+          const auto r = query::runQuery(m.voxels, *backend->textEncoder(), tq->text);
+          bool ok = false;
+          if (tq->kind == sim::QueryKind::ambiguous) {
+            ok = r.status == query::QueryStatus::ambiguous &&
+                 std::any_of(r.candidates.begin(), r.candidates.end(),
+                             [&](const auto& c) { return candidateIs(c, h, T_world_map, tq->matches); });
+          } else {
+            ok = r.status == query::QueryStatus::found && candidateIs(r.candidates.front(), h, T_world_map, tq->matches);
+          }
+          ++queries;
+          ++seed_q;
+          top1 += ok;
+          seed_ok += ok;
+          if (!ok && failures.size() < 40)
+            failures.push_back({{"seed", seed}, {"query", tq->text}, {"kind", sim::queryKindName(tq->kind)},
+                                {"status", query::statusName(r.status)}, {"reason", r.reason},
+                                {"candidates", r.candidates.size()}});
+        }
+      }
+      std::set<std::string> present;
+      for (const auto& o : h.scene.objects) present.insert(o.label);
+      int asked = 0;
+      for (const auto& label : universe) {
+        if (present.count(label) || asked >= 10) continue;
+        const auto r = query::runQuery(m.voxels, *backend->textEncoder(), label);
+        ++asked;
+        ++absent;
+        const bool ok = r.status == query::QueryStatus::not_found;
+        absent_right += ok;
+        if (!ok && failures.size() < 40)
+          failures.push_back({{"seed", seed}, {"query", label}, {"kind", "absent"}, {"status", query::statusName(r.status)},
+                              {"best_similarity", r.best_similarity}});
+      }
+      per_seed.push_back({{"seed", seed}, {"queries", seed_q}, {"top1", seed_ok}, {"absent", asked}});
+      if (!quiet && !as_json)
+        std::printf("seed %llu: %d/%d task queries right, %d absent labels asked\n", static_cast<unsigned long long>(seed),
+                    seed_ok, seed_q, asked);
+    }
+    const Latency lat = measureLatency(200000, 512, runs);
+    const json out = {{"top1_accuracy", queries ? static_cast<double>(top1) / queries : 0.0},
+                      {"not_found_accuracy", absent ? static_cast<double>(absent_right) / absent : 0.0},
+                      {"query_p50_ms", lat.p50},
+                      {"query_p99_ms", lat.p99},
+                      {"naive_p99_ms", lat.naive_p99},
+                      {"naive_p50_ms", lat.naive_p50},
+                      {"similarity_p99_ms", lat.similarity_p99},
+                      {"simd", lat.simd},
+                      {"queries", queries},
+                      {"absent_queries", absent},
+                      {"latency_map", {{"voxels", 200000}, {"dim", 512}, {"float16", true}, {"threads", 1}}},
+                      {"per_seed", per_seed},
+                      {"failures", failures}};
+    if (as_json) {
+      std::printf("%s\n", dumpJson(out).c_str());
+    } else {
+      std::printf("top-1 %.3f (%d queries), not_found %.3f (%d), latency p50 %.2f ms p99 %.2f ms (naive p99 %.1f ms, %s)\n",
+                  out["top1_accuracy"].get<double>(), queries, out["not_found_accuracy"].get<double>(), absent, lat.p50,
+                  lat.p99, lat.naive_p99, lat.simd ? "F16C/AVX2" : "portable");
+      for (const auto& f : failures) std::printf("  miss: %s\n", dumpJson(f).c_str());
+    }
+    return 0;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "okrobot bench query: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace okrobot::cli
