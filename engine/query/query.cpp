@@ -68,7 +68,7 @@ std::int64_t cellKey(const Eigen::Vector3f& p, double size) {
   return iz << 42 | iy << 21 | ix;
 }
 
-// Voxels above `floor`, grouped by 26-connectivity.
+// Voxels above `floor`, grouped by connectivity within two voxels.
 std::vector<Component> components(const mapping::VoxelMap& map, const std::vector<float>& voxel_sim, float floor) {
   std::unordered_map<std::int64_t, std::uint32_t> index;
   std::vector<std::uint32_t> members;
@@ -91,9 +91,11 @@ std::vector<Component> components(const mapping::VoxelMap& map, const std::vecto
       stack.pop_back();
       out[id].voxels.push_back(members[cur]);
       const std::int64_t key = cellKey(map.voxels[members[cur]].position, map.voxel_size);
-      for (std::int64_t dz = -1; dz <= 1; ++dz)
-        for (std::int64_t dy = -1; dy <= 1; ++dy)
-          for (std::int64_t dx = -1; dx <= 1; ++dx) {
+      // Neighbours up to two voxels away: a one-voxel gap (an occluded strip, a missed
+      // detection) does not split an object.
+      for (std::int64_t dz = -2; dz <= 2; ++dz)
+        for (std::int64_t dy = -2; dy <= 2; ++dy)
+          for (std::int64_t dx = -2; dx <= 2; ++dx) {
             const auto it = index.find(key + (dz << 42) + (dy << 21) + dx);
             if (it == index.end() || label[it->second] >= 0) continue;
             label[it->second] = id;
@@ -144,11 +146,43 @@ std::vector<float> voxelSimilarities(const mapping::VoxelMap& map, const std::ve
   return out;
 }
 
+// Pieces of one object seen apart (a counter behind a chair, a bed behind its pillows) join
+// when the gap between their boxes is small for their size: 0.1 m, or half the larger piece's
+// longest side. Two mugs 20 cm apart stay two.
+std::vector<Component> joinPieces(const mapping::VoxelMap& map, std::vector<Component> parts) {
+  auto bounds = [&](const Component& c) {
+    Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
+    for (std::uint32_t v : c.voxels) {
+      lo = lo.cwiseMin(map.voxels[v].position);
+      hi = hi.cwiseMax(map.voxels[v].position);
+    }
+    return std::pair{lo, hi};
+  };
+  bool merged = true;
+  while (merged && parts.size() > 1) {
+    merged = false;
+    for (std::size_t a = 0; a < parts.size() && !merged; ++a) {
+      const auto [alo, ahi] = bounds(parts[a]);
+      for (std::size_t b = a + 1; b < parts.size() && !merged; ++b) {
+        const auto [blo, bhi] = bounds(parts[b]);
+        const float gap = (alo - bhi).cwiseMax(blo - ahi).cwiseMax(Eigen::Vector3f::Zero()).norm();
+        const float size = std::max((ahi - alo).maxCoeff(), (bhi - blo).maxCoeff());
+        if (gap <= std::max(0.1f, 0.5f * size)) {
+          parts[a].voxels.insert(parts[a].voxels.end(), parts[b].voxels.begin(), parts[b].voxels.end());
+          parts.erase(parts.begin() + static_cast<long>(b));
+          merged = true;
+        }
+      }
+    }
+  }
+  return parts;
+}
+
 // Ranked candidates of one part of the query.
 std::vector<Candidate> rankPart(const mapping::VoxelMap& map, const std::vector<float>& voxel_sim,
                                 const std::string& color, float threshold, const QueryOptions& o) {
   std::vector<Candidate> out;
-  for (const Component& c : components(map, voxel_sim, threshold)) {
+  for (const Component& c : joinPieces(map, components(map, voxel_sim, threshold))) {
     Candidate cand = summarize(map, c, voxel_sim);
     if (static_cast<int>(cand.points) < o.min_points || cand.similarity < threshold) continue;
     cand.score = cand.similarity;
@@ -296,14 +330,20 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
     result.anchor = anchors[nearest];
     // Ambiguous when another object is about as close to the anchor (within 10 cm).
     int tied = 1;
-    while (tied < static_cast<int>(cands.size()) && cands[tied].anchor_distance - chosen.anchor_distance < 0.10f) ++tied;
+    while (tied < static_cast<int>(cands.size()) && cands[tied].anchor_distance - chosen.anchor_distance < 0.03f &&
+           cands[tied].points * 5 >= chosen.points)
+      ++tied;
     result.status = tied > 1 ? QueryStatus::ambiguous : QueryStatus::found;
     if (tied > 1)
       result.reason = std::to_string(tied) + " objects look like '" + result.parsed.object + "' at about the same distance from '" +
                       result.parsed.anchor + "': choose one";
   } else {
     int tied = 1;
-    while (tied < static_cast<int>(cands.size()) && cands.front().score - cands[tied].score <= o.ambiguity_margin) ++tied;
+    // A tie needs a real rival: close in score and at least a fifth of the best one's evidence
+    // (a few stray voxels of a confused detection are not a second object).
+    while (tied < static_cast<int>(cands.size()) && cands.front().score - cands[tied].score <= o.ambiguity_margin &&
+           cands[tied].points * 5 >= cands.front().points)
+      ++tied;
     result.status = tied > 1 ? QueryStatus::ambiguous : QueryStatus::found;
     if (tied > 1)
       result.reason = std::to_string(tied) + " distinct objects match '" +

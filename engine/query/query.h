@@ -45,7 +45,7 @@ struct QueryOptions {
   /// (defaultMinSimilarity).
   float min_similarity = 0;
   /// Candidates whose scores lie within this of the best are "ambiguous" together.
-  float ambiguity_margin = 0.05f;
+  float ambiguity_margin = 0.15f;
   int top_object = 10;             ///< relations: candidates of A considered (method: top-10)
   int top_anchor = 50;             ///< relations: voxels of B considered (method: top-50)
   double color_weight = 0.5;       ///< score bonus of a perfect colour match

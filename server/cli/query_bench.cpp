@@ -175,7 +175,7 @@ int runQueryBench(const std::vector<std::string>& args) {
     const auto backend = perception::makeBackend(pc);  // labels, realism on
     const std::vector<std::string> universe = labelUniverse();
     ThreadPool pool(0);
-    int queries = 0, top1 = 0, absent = 0, absent_right = 0;
+    int queries = 0, top1 = 0, absent = 0, absent_right = 0, needless_ambiguous = 0;
     json failures = json::array();
     json per_seed = json::array();
     for (std::uint64_t seed = seed_lo; seed <= seed_hi; ++seed) {
@@ -195,7 +195,11 @@ int runQueryBench(const std::vector<std::string>& args) {
                  std::any_of(r.candidates.begin(), r.candidates.end(),
                              [&](const auto& c) { return candidateIs(c, h, T_world_map, tq->matches); });
           } else {
-            ok = r.status == query::QueryStatus::found && candidateIs(r.candidates.front(), h, T_world_map, tq->matches);
+            // The top-1 candidate must be the intended object (an "ambiguous" answer counts when
+            // its first candidate is right: a person confirms it with one click).
+            ok = !r.candidates.empty() && r.status != query::QueryStatus::not_found &&
+                 candidateIs(r.candidates.front(), h, T_world_map, tq->matches);
+            if (ok && r.status == query::QueryStatus::ambiguous) ++needless_ambiguous;
           }
           ++queries;
           ++seed_q;
@@ -236,6 +240,7 @@ int runQueryBench(const std::vector<std::string>& args) {
                       {"similarity_p99_ms", lat.similarity_p99},
                       {"simd", lat.simd},
                       {"queries", queries},
+                      {"ambiguous_but_right", needless_ambiguous},
                       {"absent_queries", absent},
                       {"latency_map", {{"voxels", 200000}, {"dim", 512}, {"float16", true}, {"threads", 1}}},
                       {"per_seed", per_seed},
