@@ -47,7 +47,8 @@ components:
           type: string
           enum: [invalid_argument, invalid_config, not_found, conflict, payload_too_large, unsupported_media,
                  unauthorized, method_not_allowed, corrupt_input, precondition_failed, unavailable,
-                 robot_link_lost, timeout, canceled, not_implemented, io_error, internal]
+                 robot_link_lost, timeout, canceled, not_implemented, io_error, internal, overloaded,
+                 perception_unavailable, encoder_mismatch]
         field: {type: string, description: The request field, header or parameter at fault.}
         instance: {type: string}
         request_id: {type: string}
@@ -101,6 +102,112 @@ components:
         created: {type: number}
         updated: {type: number}
         plan: {type: object}
+    MapOptions:
+      type: object
+      additionalProperties: false
+      description: |
+        Every key is optional (defaults shown). An unknown key or an out-of-range value is a 400
+        whose `field` is `options.<key>`. GET returns every option as used.
+      properties:
+        stride: {type: integer, minimum: 1, maximum: 1000, default: 1, description: use every stride-th frame}
+        max_frames: {type: integer, minimum: 0, default: 0, description: "at most this many frames, evenly spread (0 = all)"}
+        max_speed_mps: {type: number, default: 1.5, description: skip frames whose camera moves faster (motion blur)}
+        max_turn_dps: {type: number, default: 120, description: "... or turns faster, degrees/s"}
+        confidence: {type: string, enum: [high, medium, low], default: high, description: "depth pixels kept by confidence (scans without confidence use a depth-edge filter)"}
+        min_depth: {type: number, default: 0.1}
+        max_depth: {type: number, default: 3.0}
+        edge_threshold: {type: number, default: 0.05}
+        voxel_size: {type: number, minimum: 0.01, maximum: 0.5, default: 0.05}
+        float16: {type: boolean, default: true, description: store embeddings as half floats}
+        cell_size: {type: number, minimum: 0.02, maximum: 1, default: 0.1, description: obstacle grid cell, metres}
+        obstacle_min_z: {type: number, default: 0.1, description: obstacle band over the floor, metres}
+        obstacle_max_z: {type: number, default: 1.5}
+        inflation_radius: {type: number, minimum: 0, maximum: 2, default: 0.2}
+        min_obstacle_points: {type: integer, minimum: 0, default: 0, description: "points for an obstacle cell at the reference density (0 = automatic)"}
+        floor_plane: {type: array, items: {type: number}, minItems: 4, maxItems: 4, description: "override the floor fit: n.x, n.y, n.z, d in the scan's frame (n.p + d = 0, n up)"}
+        labels: {type: array, items: {type: string}, description: "detector prompts (empty = the backend's default list)"}
+        seed: {type: integer, default: 1, description: labels backend realism seed}
+    MapBuild:
+      type: object
+      description: Progress of a running build (only while `building`).
+      properties:
+        phase: {type: string, description: "queued, opening, floor, frames, grid, writing"}
+        progress: {type: number, minimum: 0, maximum: 1}
+        frames_done: {type: integer}
+        frames_total: {type: integer}
+        elapsed_s: {type: number}
+        eta_s: {type: number, nullable: true, description: estimated seconds left (null until known)}
+    Map:
+      type: object
+      properties:
+        id: {type: string}
+        scan_id: {type: string}
+        state: {type: string, enum: [building, ready, failed, canceled, invalid]}
+        progress: {type: number}
+        error: {type: string, description: "Why the map failed, was canceled or is invalid (empty otherwise)"}
+        error_code: {type: string, description: "The error code of `error` (e.g. perception_unavailable, canceled, corrupt_input); empty otherwise"}
+        options: {$ref: "#/components/schemas/MapOptions"}
+        backend:
+          type: object
+          properties:
+            name: {type: string, enum: [labels, torch, none]}
+            model_id: {type: string}
+            embedding_dim: {type: integer}
+            semantic: {type: boolean}
+        build: {$ref: "#/components/schemas/MapBuild"}
+        result:
+          type: object
+          description: |
+            The map's summary (ready and invalid maps): voxels, memory, bounds, floor fit,
+            `T_scan_map` (the map frame in the scan's own frame: p_scan = T_scan_map * p_map, 4x4
+            row-major), grid size, per-phase timings, frames used.
+          additionalProperties: true
+        created: {type: number}
+        updated: {type: number}
+        links: {type: object}
+    MapGrid:
+      type: object
+      description: |
+        The obstacle grid in the map frame (z up, floor z = 0). `cells` and `inflated` are
+        base64 of width * height bytes, row-major, index j * width + i, row j along +y (north);
+        cell (i, j) covers origin + resolution * [i, i+1) x [j, j+1). Bytes: 0 free, 1 obstacle,
+        2 unexplored. `inflated`: obstacles grown by `inflation_radius` (what planners use).
+      properties:
+        map_id: {type: string}
+        frame: {type: string, enum: [map]}
+        resolution: {type: number, description: metres per cell}
+        origin: {type: array, items: {type: number}, description: "[x, y] of the corner of cell (0, 0), metres"}
+        width: {type: integer}
+        height: {type: integer}
+        encoding: {type: string, enum: [base64]}
+        states: {type: object, description: "{\"free\":0,\"obstacle\":1,\"unexplored\":2}"}
+        layout: {type: string}
+        cells: {type: string, format: byte}
+        inflated: {type: string, format: byte}
+        inflation_radius: {type: number}
+        largest_free_region_cells: {type: integer}
+    MapPoints:
+      type: string
+      format: binary
+      description: |
+        Little-endian. A 32-byte header, then the positions, then the colours (planar, so a
+        browser can wrap them as Float32Array / Uint8Array without copying):
+
+        | offset | type | field |
+        |---|---|---|
+        | 0 | char[4] | magic `OKPT` |
+        | 4 | uint32 | version (1) |
+        | 8 | uint32 | N, points in this body |
+        | 12 | uint32 | voxels in the map (N is fewer after `max_points`) |
+        | 16 | float32 | voxel size, metres |
+        | 20 | uint32 | byte offset of the positions (32) |
+        | 24 | uint32 | byte offset of the colours (32 + 12 N) |
+        | 28 | uint32 | flags (0) |
+        | 32 | float32[3 N] | x, y, z per point: the voxel's mean position, map frame, metres |
+        | 32 + 12 N | uint8[3 N] | r, g, b per point (sRGB) |
+
+        Body size = 32 + 15 N. Downsampling keeps every (total / N)-th voxel of the map's
+        (z, y, x)-sorted order: deterministic and spread over the whole map.
     RobotState:
       type: object
       properties:
@@ -268,6 +375,109 @@ paths:
       summary: Frame n's depth, colour-mapped (turbo; black = no reading)
       responses:
         "200": {description: PNG, content: {image/png: {}}}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps:
+    get:
+      summary: List maps, newest first
+      parameters:
+        - {name: state, in: query, schema: {type: string, enum: [building, ready, failed, canceled, invalid]}}
+      responses:
+        "200": {description: "{\"maps\":[Map]}"}
+        "400": {$ref: "#/components/responses/Problem"}
+    post:
+      summary: Build the map of a ready scan (202 at once; progress on the `maps` and `maps/<id>` topics)
+      description: |
+        The map row (state `building`) is stored before the answer; the build runs on the engine
+        pool with the server's perception backend (`perception.backend`). It ends `ready`,
+        `failed` (with `error` and `error_code`, e.g. `perception_unavailable` for the labels
+        backend on a scan without ground truth) or `canceled`. A build still running when the
+        server stops (or dies) ends `failed` with an error starting "interrupted".
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              required: [scan_id]
+              additionalProperties: false
+              properties:
+                scan_id: {type: string}
+                options: {$ref: "#/components/schemas/MapOptions"}
+      responses:
+        "202":
+          description: Accepted; `Location` names the map
+          content: {application/json: {schema: {$ref: "#/components/schemas/Map"}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+        "503": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: One map (state, options, backend, build progress, summary)
+      responses:
+        "200":
+          description: The map
+          content: {application/json: {schema: {$ref: "#/components/schemas/Map"}}}
+        "404": {$ref: "#/components/responses/Problem"}
+    delete:
+      summary: Delete a map and its files (a running build is canceled)
+      responses:
+        "204": {description: Deleted}
+        "404": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/cancel:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    post:
+      summary: Cancel a build (the map becomes `canceled` at once; the build stops at its next check)
+      responses:
+        "200":
+          description: The canceled map
+          content: {application/json: {schema: {$ref: "#/components/schemas/Map"}}}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/occupancy.png:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: The obstacle grid as a picture
+      description: |
+        One block of `scale` x `scale` pixels per cell, north (+y) up: free, obstacle and
+        unexplored in three colours, light lines every metre of the map frame, a scale bar (bottom
+        left) and a north arrow (top right). The image is width * scale by height * scale pixels
+        (at most 16384 a side). A map that is not ready is a 409; one whose file turns out
+        missing or corrupt becomes `invalid` and is a 409 too.
+      parameters:
+        - {name: scale, in: query, schema: {type: integer, minimum: 1, maximum: 32, default: 4}, description: pixels per cell}
+        - name: overlay
+          in: query
+          schema: {type: string}
+          description: "Comma-separated layers: `inflated` (the inflation margin), `voxels` (voxel colours from above). Unknown names are a 400 listing the valid ones."
+      responses:
+        "200": {description: PNG, content: {image/png: {}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/grid:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: The obstacle grid as JSON (for scripts)
+      responses:
+        "200":
+          description: The grid
+          content: {application/json: {schema: {$ref: "#/components/schemas/MapGrid"}}}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/points:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    get:
+      summary: Voxel positions and colours, binary (for the 3-D viewer); layout in MapPoints
+      parameters:
+        - {name: max_points, in: query, schema: {type: integer, minimum: 1, maximum: 20000000, default: 200000}}
+      responses:
+        "200":
+          description: Points
+          content: {application/octet-stream: {schema: {$ref: "#/components/schemas/MapPoints"}}}
+        "400": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
         "409": {$ref: "#/components/responses/Problem"}
   /api/v1/jobs:

@@ -60,6 +60,9 @@ Server::Server(Config config) : config_(std::move(config)) {
   link_options.domain = config_.robot.dds_domain;
   link_options.link_timeout_s = config_.robot.link_timeout_s;
   robot_ = robot::makeRobotLink(link_options);
+  // Built once: an unknown perception.backend (or a torch backend without its model files) fails
+  // start-up naming the key.
+  perception_ = perception::makeBackend(config_.perception);
   services_ = std::make_unique<Services>(Services{
       .config = config_,
       .store = *store_,
@@ -70,6 +73,7 @@ Server::Server(Config config) : config_(std::move(config)) {
       .metrics = metrics_,
       .router = router_,
       .robot = *robot_,
+      .perception = *perception_,
       .stopping = [this] { return stopping_.load(); },
       .on_shutdown = [this](std::function<void()> fn) { shutdown_hooks_.push_back(std::move(fn)); },
   });
@@ -96,6 +100,7 @@ Server::Server(Config config) : config_(std::move(config)) {
   addEventRoutes(*services_);
   addJobRoutes(*services_);
   addScanRoutes(*services_);
+  addMapRoutes(*services_);
   addRobotRoutes(*services_);
 }
 
@@ -121,6 +126,7 @@ void Server::shutdown() noexcept {
   // 3. The robot: stop it moving, then close the link.
   step("robot stop", [&] { robot_->stop(); });
   step("robot link", [&] { robot_.reset(); });
+  step("perception backend", [&] { perception_.reset(); });
   // 4. Hub and store last.
   step("event hub", [&] { hub_.reset(); });
   step("store", [&] { store_.reset(); });

@@ -12,6 +12,7 @@
 #include "engine/core/config.h"
 #include "engine/core/serial_executor.h"
 #include "engine/core/thread_pool.h"
+#include "engine/perception/perception.h"
 #include "engine/robot/robot_link.h"
 #include "engine/store/store.h"
 #include "server/event_hub.h"
@@ -64,6 +65,7 @@ class Server {
   Metrics metrics_;
   Router router_;
   std::unique_ptr<robot::RobotLink> robot_;
+  std::unique_ptr<perception::Backend> perception_;
   std::unique_ptr<Services> services_;
   std::string web_root_;
   std::atomic<bool> stopping_{false};
@@ -82,5 +84,7 @@ class ScanLibrary;
 /// tus uploads and the plain POST /api/v1/scans (called by addScanRoutes with its library).
 void addUploadRoutes(Services& services, const std::shared_ptr<ScanLibrary>& library);
 void addRobotRoutes(Services& services);
+/// Map builds and the map read routes (server/routes_maps.cpp).
+void addMapRoutes(Services& services);
 
 }  // namespace okrobot::server

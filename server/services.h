@@ -9,6 +9,7 @@
 #include "engine/core/config.h"
 #include "engine/core/serial_executor.h"
 #include "engine/core/thread_pool.h"
+#include "engine/perception/perception.h"
 #include "engine/robot/robot_link.h"
 #include "engine/store/store.h"
 #include "server/event_hub.h"
@@ -32,6 +33,9 @@ struct Services {
   Router& router;
   /// The link chosen by `robot.link` (never null; "none" reports connected=false).
   robot::RobotLink& robot;
+  /// The perception backend chosen by `perception.backend`, built once at start-up (map builds
+  /// and queries use it; thread-safe).
+  const perception::Backend& perception;
   /// True once shutdown began.
   std::function<bool()> stopping;
   /// Register `fn` to run once during shutdown, after the I/O threads stopped and before the

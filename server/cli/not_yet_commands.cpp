@@ -13,7 +13,6 @@ int notImplemented(const char* name) {
 }
 }  // namespace
 
-int runMap(const std::vector<std::string>&) { return notImplemented("map"); }
 int runBench(const std::vector<std::string>&) { return notImplemented("bench"); }
 
 }  // namespace okrobot::cli

@@ -165,3 +165,72 @@ def require_binary(test):
 
 def main():
     unittest.main(verbosity=2)
+
+
+def upload_scan(server, data, name="home.r3d", headers=None, timeout=120):
+    """POST a scan file's bytes to /api/v1/scans and wait until it is indexed; return its row."""
+    r = server.request("POST", "/api/v1/scans?name=" + name, body=data, headers=headers)
+    if r.status != 201:
+        raise AssertionError("upload failed: %r" % r)
+    return wait_scan(server, r.json()["id"], timeout, headers=headers)
+
+
+def wait_map(server, map_id, timeout=300, headers=None):
+    """Poll GET /api/v1/maps/ID until the map leaves `building`; return its row."""
+    deadline = time.time() + timeout
+    row = None
+    while time.time() < deadline:
+        row = server.request("GET", "/api/v1/maps/" + map_id, headers=headers).json()
+        if row["state"] != "building":
+            return row
+        time.sleep(0.1)
+    raise AssertionError("map %s still building after %d s: %r" % (map_id, timeout, row))
+
+
+def decode_png(data):
+    """Decode an 8-bit RGB or gray, non-interlaced PNG (what okrobot writes) with zlib only:
+    returns (width, height, channels, rows) with rows a list of bytes objects."""
+    import struct
+    import zlib
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("not a PNG")
+    pos, idat, width = 8, b"", None
+    while pos < len(data):
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + length]
+        if zlib.crc32(kind + body) != struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])[0]:
+            raise ValueError("bad CRC in " + kind.decode())
+        if kind == b"IHDR":
+            width, height, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", body)
+            if depth != 8 or colour not in (0, 2) or interlace:
+                raise ValueError("unsupported PNG layout")
+            channels = 3 if colour == 2 else 1
+        elif kind == b"IDAT":
+            idat += body
+        elif kind == b"IEND":
+            break
+        pos += 12 + length
+    raw = zlib.decompress(idat)
+    stride = width * channels
+    if len(raw) != height * (stride + 1):
+        raise ValueError("PNG data is %d bytes, expected %d" % (len(raw), height * (stride + 1)))
+    rows, previous = [], bytearray(stride)
+    for y in range(height):
+        kind, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        for x in range(stride):
+            a = line[x - channels] if x >= channels else 0
+            b = previous[x]
+            c = previous[x - channels] if x >= channels else 0
+            if kind == 1:
+                line[x] = (line[x] + a) & 255
+            elif kind == 2:
+                line[x] = (line[x] + b) & 255
+            elif kind == 3:
+                line[x] = (line[x] + (a + b) // 2) & 255
+            elif kind == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[x] = (line[x] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        rows.append(bytes(line))
+        previous = line
+    return width, height, channels, rows
