@@ -131,7 +131,7 @@ components:
       type: object
       description: Progress of a running build (only while `building`).
       properties:
-        phase: {type: string, description: "queued, opening, floor, frames, grid, writing"}
+        phase: {type: string, description: "queued, opening, floor, frames, grid, done, writing"}
         progress: {type: number, minimum: 0, maximum: 1}
         frames_done: {type: integer}
         frames_total: {type: integer}

@@ -236,7 +236,7 @@ void MapLibrary::finish(const std::shared_ptr<Build>& build, MapState state, con
       MapState final_state = state;
       std::string why = error;
       std::string code = error_code;
-      if (stopping_) {  // the pool's stop, not a user's cancel
+      if (stopping_ && state == MapState::canceled) {  // the pool's stop, not a user's cancel
         final_state = MapState::failed;
         why = "interrupted: the server shut down during the build";
         code = std::string(codeName(Code::unavailable));
@@ -270,13 +270,15 @@ void MapLibrary::report(const std::shared_ptr<Build>& build, double fraction, co
     BuildProgress& p = build->progress;
     p.fraction = std::clamp(std::isfinite(fraction) ? fraction : 0.0, 0.0, 1.0);
     p.phase = phase.name;
-    if (phase.total > 0) {
+    if (phase.total > 0) {  // "frames N/M": M are the frames the build uses
       p.frames_done = phase.done;
-      if (p.frames_total <= 0) p.frames_total = phase.total;
+      p.frames_total = phase.total;
     }
     p.elapsed_s = now - build->started_at;
     p.eta_s = p.fraction >= 0.02 && p.fraction < 1 ? p.elapsed_s * (1 - p.fraction) / p.fraction : (p.fraction >= 1 ? 0 : -1);
-    if (phase.name != build->last_phase || now - build->last_event_at >= limits_.progress_event_interval_s) {
+    const bool phase_end = phase.total > 0 && phase.done == phase.total;
+    if (phase.name != build->last_phase || phase_end ||
+        now - build->last_event_at >= limits_.progress_event_interval_s) {
       build->last_phase = phase.name;
       build->last_event_at = now;
       event = progressJson(p);

@@ -104,7 +104,9 @@ class MapsTest(unittest.TestCase):
                 self.assertIn(key, p)
         self.assertEqual(progress[-1]["phase"], "writing")
         self.assertIn("frames", [p["phase"] for p in progress], progress)
-        self.assertEqual(max(p["frames_total"] for p in progress), 90)
+        self.assertTrue(0 < max(p["frames_total"] for p in progress) <= 90, progress)
+        frames = [p for p in progress if p["phase"] == "frames"]
+        self.assertEqual(frames[-1]["frames_done"], frames[-1]["frames_total"], frames[-1])
         seqs = [e["seq"] for e in events]
         self.assertEqual(seqs, sorted(seqs))
 
@@ -140,7 +142,12 @@ class MapsTest(unittest.TestCase):
         rotation = [flat[0:3], flat[4:7], flat[8:11]]
         for i in range(3):  # orthonormal rotation rows
             self.assertAlmostEqual(sum(v * v for v in rotation[i]), 1.0, places=5)
-        self.assertGreater(result["voxels"], 0)
+        self.assertGreater(result["voxels"]["count"], 0)
+        self.assertGreater(result["voxels"]["memory_bytes"], 0)
+        for key in ("bounds", "floor", "timing", "grid", "frames"):
+            self.assertIn(key, result)
+        self.assertLess(result["floor"]["residual_m"], 0.05)
+        self.assertGreater(result["timing"]["total_s"], 0)
 
     def check_grid(self, map_id):
         r = self.server.request("GET", "/api/v1/maps/%s/grid" % map_id)
@@ -198,13 +205,16 @@ class MapsTest(unittest.TestCase):
         body = r.body
         magic, version, n, total, voxel, pos_at, rgb_at, flags = struct.unpack("<4sIIIfIII", body[:32])
         self.assertEqual((magic, version, flags, pos_at), (b"OKPT", 1, 0, 32))
-        self.assertEqual(total, result["voxels"])
+        self.assertEqual(total, result["voxels"]["count"])
         self.assertEqual(n, min(total, 200000))
         self.assertEqual(rgb_at, 32 + 12 * n)
         self.assertEqual(len(body), 32 + 15 * n)
-        self.assertAlmostEqual(voxel, result["options"]["voxel_size"] if "options" in result else 0.05, places=5)
+        self.assertAlmostEqual(voxel, result["voxels"]["voxel_size"], places=5)
         xyz = struct.unpack("<%df" % (3 * n), body[32:32 + 12 * n])
-        self.assertTrue(all(abs(v) < 100 for v in xyz))
+        lo, hi = result["bounds"]["min"], result["bounds"]["max"]
+        for k in range(n):
+            for c in range(3):
+                self.assertTrue(lo[c] - 1e-4 <= xyz[3 * k + c] <= hi[c] + 1e-4, (k, c, xyz[3 * k + c], lo, hi))
         small = self.server.request("GET", "/api/v1/maps/%s/points?max_points=10" % map_id).body
         self.assertEqual(struct.unpack("<I", small[8:12])[0], min(10, total))
         self.assertEqual(len(small), 32 + 15 * min(10, total))
@@ -419,7 +429,8 @@ class MapCliTest(unittest.TestCase):
                                 "--option", "stride=2", "--quiet"], capture_output=True, text=True, timeout=600)
             self.assertEqual(p.returncode, 0, p.stderr)
             summary = json.loads(p.stdout)
-            self.assertGreater(summary["voxels"], 0)
+            self.assertGreater(summary["voxels"]["count"], 0)
+            self.assertEqual(summary["perception"]["backend"], "none")
             self.assertTrue(os.path.isfile(os.path.join(out, "map.okm")))
             with open(os.path.join(out, "occupancy.png"), "rb") as f:
                 width, height, _, _ = harness.decode_png(f.read())
