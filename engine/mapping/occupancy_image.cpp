@@ -100,7 +100,7 @@ void drawGridLines(RgbImage& image, const ObstacleGrid& grid, const ImageFrame& 
 
 void drawScaleBar(RgbImage& image, const ImageFrame& frame, const OccupancyPalette& palette) {
   const int margin = std::max(3, std::min(image.width, image.height) / 40);
-  const int text_scale = image.width >= 400 ? 2 : 1;
+  const int text_scale = image.width >= 200 ? 2 : 1;
   const double metres = niceLength(std::max(0.1, image.width / 5.0 / frame.pixels_per_metre));
   const int length = std::max(1, static_cast<int>(std::lround(metres * frame.pixels_per_metre)));
   const int bar_y = image.height - margin - 3;
@@ -114,7 +114,7 @@ void drawScaleBar(RgbImage& image, const ImageFrame& frame, const OccupancyPalet
 
 void drawNorthArrow(RgbImage& image, const OccupancyPalette& palette) {
   const int margin = std::max(3, std::min(image.width, image.height) / 40);
-  const int text_scale = image.width >= 400 ? 2 : 1;
+  const int text_scale = image.width >= 200 ? 2 : 1;
   const int arrow = std::clamp(std::min(image.width, image.height) / 8, 10, 48);
   const int head = std::max(3, arrow / 3);
   const int cx = image.width - margin - head;
