@@ -24,7 +24,7 @@ class CliTest(unittest.TestCase):
         self.assertEqual(p.returncode, 0)
         for name in ("serve", "sim", "synth", "scan", "lzfse", "map", "bench"):
             self.assertIn(name, p.stdout)
-        for name in ("serve", "sim", "synth", "scan", "lzfse"):
+        for name in ("serve", "sim", "synth", "scan", "lzfse", "map"):
             p = run(name, "--help")
             self.assertEqual(p.returncode, 0, (name, p.stderr))
             self.assertIn("--", p.stdout + p.stderr, name)
@@ -37,6 +37,9 @@ class CliTest(unittest.TestCase):
         self.assertEqual(p.returncode, 2)
         self.assertIn("unknown command", p.stderr)
         p = run("map", "build")
+        self.assertEqual(p.returncode, 2)  # usage: SCAN and --out are missing
+        self.assertIn("missing SCAN", p.stderr)
+        p = run("bench")
         self.assertEqual(p.returncode, 3)
         self.assertIn("not_implemented", p.stderr)
 
