@@ -83,9 +83,11 @@ target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
 # Perception: Detector / TextEncoder interfaces and their backends by name (labels, torch, none).
-# LibTorch headers stay inside the torch backend's .cpp files.
+# LibTorch (Debian libtorch-dev) is private: its headers are included by torch_backend.cpp only,
+# so no other stage (nor the perception headers) sees them.
+find_package(Torch REQUIRED)
 okrobot_stage(perception)
-target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen)
+target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen PRIVATE ${TORCH_LIBRARIES})
 
 # Mapping: floor + gravity, VoxelMap, ObstacleGrid, map files. PCL (RANSAC plane fit) is private
 # and confined to one .cpp; link pcl_* targets, not ${PCL_LIBRARIES} (keeps VTK out).
@@ -93,6 +95,10 @@ find_package(PCL 1.13 REQUIRED COMPONENTS common sample_consensus)
 okrobot_stage(mapping)
 target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_perception Eigen3::Eigen
   PRIVATE okrobot_store pcl_common pcl_sample_consensus)
+
+# Query: text -> ranked candidates over a VoxelMap (similarity, colour, relations).
+okrobot_stage(query)
+target_link_libraries(okrobot_query PUBLIC okrobot_core okrobot_mapping okrobot_perception)
 
 # The Stretch model (kinematics, limits, collision shapes): what planners see instead of a link.
 okrobot_stage(model)
@@ -122,7 +128,7 @@ target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
-  okrobot_robot okrobot_perception okrobot_mapping okrobot_model okrobot_planning
+  okrobot_robot okrobot_perception okrobot_mapping okrobot_query okrobot_model okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 

@@ -114,6 +114,7 @@ components:
         max_speed_mps: {type: number, default: 1.5, description: skip frames whose camera moves faster (motion blur)}
         max_turn_dps: {type: number, default: 120, description: "... or turns faster, degrees/s"}
         confidence: {type: string, enum: [high, medium, low], default: high, description: "depth pixels kept by confidence (scans without confidence use a depth-edge filter)"}
+        grid_confidence: {type: string, enum: [high, medium, low], default: medium, description: the confidence the obstacle grid accepts}
         min_depth: {type: number, default: 0.1}
         max_depth: {type: number, default: 3.0}
         edge_threshold: {type: number, default: 0.05}
@@ -125,6 +126,7 @@ components:
         inflation_radius: {type: number, minimum: 0, maximum: 2, default: 0.2}
         min_obstacle_points: {type: integer, minimum: 0, default: 0, description: "points for an obstacle cell at the reference density (0 = automatic)"}
         floor_plane: {type: array, items: {type: number}, minItems: 4, maxItems: 4, description: "override the floor fit: n.x, n.y, n.z, d in the scan's frame (n.p + d = 0, n up)"}
+        align_walls: {type: boolean, default: true, description: turn the map about z so the dominant walls run along x and y}
         labels: {type: array, items: {type: string}, description: "detector prompts (empty = the backend's default list)"}
         seed: {type: integer, default: 1, description: labels backend realism seed}
     MapBuild:
