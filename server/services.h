@@ -9,6 +9,7 @@
 #include "engine/core/config.h"
 #include "engine/core/serial_executor.h"
 #include "engine/core/thread_pool.h"
+#include "engine/perception/perception.h"
 #include "engine/robot/robot_link.h"
 #include "engine/store/store.h"
 #include "server/event_hub.h"
@@ -35,6 +36,9 @@ struct Services {
   robot::RobotLink& robot;
   /// Single-use tickets for browser WebSocket upgrades (POST /api/v1/events/ticket).
   EventTickets& tickets;
+  /// The perception backend chosen by `perception.backend`, built once at start-up (map builds
+  /// and queries use it; thread-safe).
+  const perception::Backend& perception;
   /// True once shutdown began.
   std::function<bool()> stopping;
   /// Register `fn` to run once during shutdown, after the I/O threads stopped and before the
