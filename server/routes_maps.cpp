@@ -13,6 +13,7 @@
 #include "engine/mapping/occupancy_image.h"
 #include "server/http/problem.h"
 #include "server/map_library.h"
+#include "server/routes_query.h"
 #include "server/routes_common.h"
 #include "server/server.h"
 
@@ -252,6 +253,8 @@ void addMapRoutes(Services& services) {
   services.metrics.addGauge("okrobot_map_builds", "Map builds queued or running.", [library] {
     return std::vector<std::pair<std::string, double>>{{"", double(library->runningBuilds())}};
   });
+
+  addQueryRoutes(services, library);
 
   // Builds stop before the engine pool is shut down (their rows say why).
   services.on_shutdown([library] { library->shutdown(); });
