@@ -91,7 +91,7 @@ target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen PRIVA
 
 # Mapping: floor + gravity, VoxelMap, ObstacleGrid, map files. PCL (RANSAC plane fit) is private
 # and confined to one .cpp; link pcl_* targets, not ${PCL_LIBRARIES} (keeps VTK out).
-find_package(PCL 1.13 REQUIRED COMPONENTS common sample_consensus)
+find_package(PCL 1.13 REQUIRED COMPONENTS common sample_consensus features search kdtree)
 okrobot_stage(mapping)
 target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_perception Eigen3::Eigen
   PRIVATE okrobot_store pcl_common pcl_sample_consensus)
@@ -99,6 +99,12 @@ target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_p
 # Query: text -> ranked candidates over a VoxelMap (similarity, colour, relations).
 okrobot_stage(query)
 target_link_libraries(okrobot_query PUBLIC okrobot_core okrobot_mapping okrobot_perception)
+
+# Manipulation: grasp proposals from one RGB-D frame (antipodal + top-down, S - theta^4/10
+# rescoring, gripper-box collision) and the drop point. PCL (normals, kd-tree) is private.
+okrobot_stage(manipulation)
+target_link_libraries(okrobot_manipulation PUBLIC okrobot_core Eigen3::Eigen
+  PRIVATE pcl_common pcl_features pcl_search pcl_kdtree)
 
 # The Stretch model (kinematics, limits, collision shapes): what planners see instead of a link.
 okrobot_stage(model)
@@ -128,7 +134,7 @@ target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
-  okrobot_robot okrobot_perception okrobot_mapping okrobot_query okrobot_model okrobot_planning
+  okrobot_robot okrobot_perception okrobot_mapping okrobot_query okrobot_model okrobot_planning okrobot_manipulation
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 

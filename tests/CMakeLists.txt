@@ -26,6 +26,10 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     # The builder's tests map real synthetic scans written by the sim stage.
     target_link_libraries(${target} PRIVATE okrobot_sim)
   endif()
+  if(stage STREQUAL "manipulation")
+    # Grasps and drop points are checked on frames the sim stage renders, against its ground truth.
+    target_link_libraries(${target} PRIVATE okrobot_sim)
+  endif()
   if(stage STREQUAL "robot" OR stage STREQUAL "sim_robot")
     # dds_types_test calls Cyclone functions okrobot's lazy loader does not forward (dds_takecdr).
     target_link_libraries(${target} PRIVATE CycloneDDS::ddsc)

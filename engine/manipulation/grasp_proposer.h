@@ -1,0 +1,98 @@
+#pragma once
+/// Grasp proposals from one head-camera frame (REFERENCE.md section 1 step 8): antipodal
+/// parallel-jaw candidates on the object's cloud plus HomeRobot's top-down heuristic, kept when the
+/// centre projects into the object mask, rescored S - theta^4/10, dropped when the gripper box model
+/// collides with the cloud or the reach check refuses; the best one comes back with its waypoints.
+/// Pure function of its inputs; thread-safe.
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "engine/core/rgbd_image.h"
+#include "engine/manipulation/antipodal.h"
+#include "engine/manipulation/grasp.h"
+#include "engine/manipulation/grasp_cloud.h"
+#include "engine/manipulation/gripper_model.h"
+
+namespace okrobot::manipulation {
+
+/// "Can the arm reach this grasp pose?" The lead wires this to the Stretch IK (engine/model);
+/// until then conservativeReach stands in.
+using ReachCheck = std::function<bool(const Grasp&)>;
+
+/// Limits of the conservative stand-in reach check (Stretch numbers, REFERENCE.md section 4).
+struct ReachLimits {
+  double min_height = 0.0;       ///< grasp centre at or above the floor, metres
+  double max_height = 1.2;       ///< lift top 1.1 m plus the wrist's drop to the grasp centre, metres
+  double max_horizontal = 1.1;   ///< from the robot: arm 0.52 m + base offset + gripper + a small base move
+  double max_upward = 0.25;      ///< approach z component at most this: no grasps from below
+};
+
+/// A reach check from `robot_position_world` (the head camera's position will do) and `limits`.
+ReachCheck conservativeReach(const Eigen::Vector3d& robot_position_world, const ReachLimits& limits = {});
+
+/// Why no grasp came back.
+enum class GraspFailure : std::uint8_t {
+  none,           ///< a grasp was found
+  no_points,      ///< the mask holds no pixel with valid depth (or too few for normals)
+  no_candidates,  ///< points, but no antipodal pair and no top-down grasp fits the jaws
+  none_in_mask,   ///< no candidate's centre projects into the mask
+  all_colliding,  ///< every candidate left in the mask collides with the cloud
+  unreachable,    ///< every collision-free candidate is refused by the reach check
+};
+
+/// Stable name of a failure ("none", "no_points", ...).
+const char* graspFailureName(GraspFailure failure);
+
+/// Options of proposeGrasp.
+struct GraspOptions {
+  GraspCloudOptions cloud;
+  AntipodalOptions antipodal;  ///< max_width is clamped to gripper.max_opening - 2 * open_margin
+  GripperModel gripper;
+  bool top_down = true;              ///< add HomeRobot's top-down candidates
+  double top_band = 0.02;            ///< "highest points": within this of the top, metres
+  double top_depth = 0.04;           ///< top-down centre this far below the top (at most half the height)
+  double min_clearance = 0.004;      ///< a gripper box nearer than this to a cloud point collides, metres
+  int mask_tolerance_px = 1;         ///< the centre's pixel or one this close must be in the mask
+  double weight_antipodal = 0.5;     ///< S = w_a * antipodality + w_c * clearance + w_f * fit
+  double weight_clearance = 0.3;
+  double weight_fit = 0.2;
+  ReachCheck reach;                  ///< empty: conservativeReach from the camera position
+  int keep = 10;                     ///< survivors returned in `ranked`
+};
+
+/// What proposeGrasp found.
+struct GraspResult {
+  bool found = false;
+  GraspFailure reason = GraspFailure::none;
+  std::string message;               ///< a sentence for people when !found
+  Grasp best;                        ///< valid when found
+  std::vector<Grasp> ranked;         ///< survivors, best rescored first (at most options.keep)
+  int object_points = 0;             ///< points with normals on the object
+  int candidates = 0;                ///< candidates proposed (antipodal + top-down)
+  int in_mask = 0;                   ///< ... whose centre projects into the mask
+  int collision_free = 0;            ///< ... of those, not colliding
+  int reachable = 0;                 ///< ... of those, reachable
+};
+
+/// Propose and choose a grasp for the object under `mask` (one byte per depth pixel, nonzero =
+/// object) in `image`. Throws Error(invalid_argument) on mismatched sizes; every expected failure
+/// is a result with a reason.
+GraspResult proposeGrasp(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
+                         const GraspOptions& options = {});
+
+/// The same on a prepared cloud (tests, or a caller that already has one). `image` supplies the
+/// intrinsics and pose for the mask projection.
+GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image,
+                         const std::vector<std::uint8_t>& mask, const GraspOptions& options = {});
+
+/// Top-down candidates (HomeRobot's heuristic) over the highest points of `object` (world, z up):
+/// closing along the minor and the major horizontal axis, centre under the top band's middle.
+std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band,
+                                     double top_depth, double max_width);
+
+}  // namespace okrobot::manipulation
