@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 namespace okrobot::manipulation {
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "engine/core/rgbd_image.h"
 #include "engine/manipulation/antipodal.h"
