@@ -77,7 +77,7 @@ std::vector<Eigen::Vector3d> approachesFor(const Eigen::Vector3d& closing, const
 }  // namespace
 
 std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band, double top_depth,
-                                     double max_width) {
+                                     double max_width, double min_tip_height) {
   std::vector<Grasp> out;
   if (object.size() < 3) return out;
   double z_top = -1e30, z_bottom = 1e30;
@@ -90,18 +90,16 @@ std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object,
     if (p.z() >= z_top - top_band) top.push_back(p.head<2>());
   }
   if (top.size() < 3) return out;
-  // Horizontal principal axes of the whole visible object.
+  // Horizontal principal axes of the top band (seen whole from a camera above it).
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-  for (const auto& p : object) mean += p.head<2>();
-  mean /= double(object.size());
+  for (const auto& p : top) mean += p;
+  mean /= double(top.size());
   Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-  for (const auto& p : object) {
-    const Eigen::Vector2d d = p.head<2>() - mean;
-    cov += d * d.transpose();
-  }
+  for (const auto& p : top) cov += (p - mean) * (p - mean).transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
   const double height = z_top - z_bottom;
-  const double z = z_top - std::min(top_depth, 0.5 * height);
+  // Below the top by top_depth (at most half the height), but the fingertips stay clear of the support.
+  const double z = std::max(z_top - std::min(top_depth, 0.5 * height), z_bottom + min_tip_height);
   for (int k = 0; k < 2; ++k) {  // eigenvalues ascending: minor axis first
     const Eigen::Vector2d axis = eig.eigenvectors().col(k).normalized();
     const Eigen::Vector2d other(-axis.y(), axis.x());
@@ -174,7 +172,8 @@ GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image, const 
     }
   }
   if (options.top_down) {
-    for (auto g : topDownCandidates(cloud.object_points, options.top_band, options.top_depth, max_width)) {
+    for (auto g : topDownCandidates(cloud.object_points, options.top_band, options.top_depth, max_width,
+                                         gripper.finger_tip + 2 * options.min_clearance)) {
       g.score = 0.8;  // a top-down pinch is antipodal on a convex object; not measured from normals
       candidates.push_back(g);
     }

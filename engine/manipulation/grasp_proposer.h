@@ -92,8 +92,9 @@ GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image,
                          const std::vector<std::uint8_t>& mask, const GraspOptions& options = {});
 
 /// Top-down candidates (HomeRobot's heuristic) over the highest points of `object` (world, z up):
-/// closing along the minor and the major horizontal axis, centre under the top band's middle.
+/// closing along the minor and the major horizontal axis of the top band, centre under the band's
+/// middle, `top_depth` below the top but at least `min_tip_height` above the lowest object point.
 std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band,
-                                     double top_depth, double max_width);
+                                     double top_depth, double max_width, double min_tip_height = 0.02);
 
 }  // namespace okrobot::manipulation

@@ -30,8 +30,10 @@ Check checkGrasp(const sim::Scene& scene, const sim::Object& object, const Grasp
   const double tol = 0.01;
   c.centre_inside = (r.best.center.array() >= box.min.array() - tol).all() &&
                     (r.best.center.array() <= box.max.array() + tol).all();
-  // The object's true extent along the jaw axis must pass between the opened fingers.
-  const double extent = testing::extentAlong(object, r.best.closing.normalized());
+  // The object's true extent along the jaw axis, over the parts at the height of the grasp centre,
+  // must pass between the opened fingers.
+  const double extent = testing::extentAlong(object, r.best.closing.normalized(), r.best.center.z() - 0.015,
+                                             r.best.center.z() + 0.015);
   c.jaws_fit = r.best.width > 0.005 && r.best.width <= options.gripper.max_opening &&
                extent <= openingFor(options.gripper, r.best.width) + 0.005;
   c.collision_free = testing::fingersCollisionFree(scene, options.gripper, r.best);

@@ -84,20 +84,31 @@ inline std::optional<ObjectView> viewObject(const sim::Scene& scene, const sim::
   return best;
 }
 
-/// Extent of `object`'s parts (bounding-box corners of each part) along the world unit `axis`.
-inline double extentAlong(const sim::Object& object, const Eigen::Vector3d& axis) {
+/// Extent along the world unit `axis` of `object`'s parts whose height range overlaps
+/// [z_lo, z_hi] (where the fingers close), boxes exactly, round parts by their ellipse / ellipsoid
+/// support. 0 when no part overlaps.
+inline double extentAlong(const sim::Object& object, const Eigen::Vector3d& axis, double z_lo = -1e30,
+                          double z_hi = 1e30) {
   double lo = 1e30, hi = -1e30;
   for (const auto& part : object.parts) {
+    const sim::Aabb pb = sim::partBounds(object, part);
+    if (pb.max.z() < z_lo || pb.min.z() > z_hi) continue;
     const Eigen::Isometry3d T = object.T_world_object * sim::yawPose(part.center, part.yaw);
-    for (int c = 0; c < 8; ++c) {
-      const Eigen::Vector3d local(((c & 1) ? 0.5 : -0.5) * part.size.x(), ((c & 2) ? 0.5 : -0.5) * part.size.y(),
-                                  ((c & 4) ? 0.5 : -0.5) * part.size.z());
-      const double s = (T * local).dot(axis);
-      lo = std::min(lo, s);
-      hi = std::max(hi, s);
+    const Eigen::Vector3d e = T.linear().transpose() * axis;  // axis in the part frame
+    const Eigen::Vector3d h = part.size / 2;
+    double half = 0;
+    if (part.shape == sim::Shape::box || part.shape == sim::Shape::open_box) {
+      half = std::abs(e.x()) * h.x() + std::abs(e.y()) * h.y() + std::abs(e.z()) * h.z();
+    } else if (part.shape == sim::Shape::sphere) {
+      half = std::sqrt(std::pow(e.x() * h.x(), 2) + std::pow(e.y() * h.y(), 2) + std::pow(e.z() * h.z(), 2));
+    } else {  // cylinder, tube
+      half = std::sqrt(std::pow(e.x() * h.x(), 2) + std::pow(e.y() * h.y(), 2)) + std::abs(e.z()) * h.z();
     }
+    const double c = T.translation().dot(axis);
+    lo = std::min(lo, c - half);
+    hi = std::max(hi, c + half);
   }
-  return hi - lo;
+  return hi > lo ? hi - lo : 0.0;
 }
 
 /// True when no sample point on the fingers (final pose and the approach sweep) lies in solid geometry.
