@@ -9,6 +9,7 @@ const char* graspSourceName(GraspSource source) {
   switch (source) {
     case GraspSource::antipodal: return "antipodal";
     case GraspSource::top_down: return "top_down";
+    case GraspSource::top_tilted: return "top_tilted";
   }
   return "unknown";
 }

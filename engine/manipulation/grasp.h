@@ -14,6 +14,7 @@ namespace okrobot::manipulation {
 enum class GraspSource : std::uint8_t {
   antipodal,  ///< a pair of points with opposing normals across the jaws
   top_down,   ///< HomeRobot's heuristic: straight down over the highest points of the object
+  top_tilted, ///< the same grasp centre and jaw axis, approach leaning toward the robot
 };
 
 /// Stable name of a source ("antipodal", "top_down").

@@ -77,7 +77,8 @@ std::vector<Eigen::Vector3d> approachesFor(const Eigen::Vector3d& closing, const
 }  // namespace
 
 std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band, double top_depth,
-                                     double max_width, double min_tip_height) {
+                                     double max_width, double min_tip_height, const Eigen::Vector3d& toward_object,
+                                     const std::vector<double>& tilts) {
   std::vector<Grasp> out;
   if (object.size() < 3) return out;
   double z_top = -1e30, z_bottom = 1e30;
@@ -120,14 +121,21 @@ std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object,
     }
     const double width = whi - wlo;
     if (width > max_width) continue;
-    Grasp g;
     const Eigen::Vector2d c = 0.5 * (lo + hi) * axis + 0.5 * (olo + ohi) * other;
-    g.center = {c.x(), c.y(), z};
-    g.approach = -Eigen::Vector3d::UnitZ();
-    g.closing = {axis.x(), axis.y(), 0.0};
-    g.width = std::max(width, 0.0);
-    g.source = GraspSource::top_down;
-    out.push_back(g);
+    const Eigen::Vector3d closing(axis.x(), axis.y(), 0.0);
+    // Straight down first (HomeRobot), then tilted toward the robot: under a shelf or cabinet the
+    // wrist cannot rise above the object, a tilted or level approach from the robot's side can.
+    Eigen::Vector3d level = Eigen::Vector3d::UnitZ().cross(closing);
+    if (level.dot(toward_object) < 0) level = -level;
+    for (double tilt : tilts) {
+      Grasp g;
+      g.center = {c.x(), c.y(), z};
+      g.approach = (std::cos(tilt) * level - std::sin(tilt) * Eigen::Vector3d::UnitZ()).normalized();
+      g.closing = closing;
+      g.width = std::max(width, 0.0);
+      g.source = tilt > 1.5 ? GraspSource::top_down : GraspSource::top_tilted;
+      out.push_back(g);
+    }
   }
   return out;
 }
@@ -173,7 +181,7 @@ GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image, const 
   }
   if (options.top_down) {
     for (auto g : topDownCandidates(cloud.object_points, options.top_band, options.top_depth, max_width,
-                                         gripper.finger_tip + 2 * options.min_clearance)) {
+                                         gripper.finger_tip + 2 * options.min_clearance, view, options.top_tilts)) {
       g.score = 0.8;  // a top-down pinch is antipodal on a convex object; not measured from normals
       candidates.push_back(g);
     }

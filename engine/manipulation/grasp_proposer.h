@@ -54,7 +54,10 @@ struct GraspOptions {
   GraspCloudOptions cloud;
   AntipodalOptions antipodal;  ///< max_width is clamped to gripper.max_opening - 2 * open_margin
   GripperModel gripper;
-  bool top_down = true;              ///< add HomeRobot's top-down candidates
+  bool top_down = true;              ///< add HomeRobot's top-down candidates (and their tilted variants)
+  /// Approach angles below the horizontal of the top-band candidates, radians: pi/2 is HomeRobot's
+  /// straight-down grasp; the others lean toward the robot (for objects under shelves).
+  std::vector<double> top_tilts = {1.5707963267948966, 1.0471975511965976, 0.5235987755982988, 0.0};
   double top_band = 0.02;            ///< "highest points": within this of the top, metres
   double top_depth = 0.04;           ///< top-down centre this far below the top (at most half the height)
   double min_clearance = 0.004;      ///< a gripper box nearer than this to a cloud point collides, metres
@@ -94,7 +97,10 @@ GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image,
 /// Top-down candidates (HomeRobot's heuristic) over the highest points of `object` (world, z up):
 /// closing along the minor and the major horizontal axis of the top band, centre under the band's
 /// middle, `top_depth` below the top but at least `min_tip_height` above the lowest object point.
+/// One grasp per axis and tilt: the approach leaves the vertical toward `toward_object` (the
+/// camera-to-object direction) by `tilts` (radians below the horizontal: pi/2 = straight down).
 std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band,
-                                     double top_depth, double max_width, double min_tip_height = 0.02);
+                                     double top_depth, double max_width, double min_tip_height,
+                                     const Eigen::Vector3d& toward_object, const std::vector<double>& tilts);
 
 }  // namespace okrobot::manipulation

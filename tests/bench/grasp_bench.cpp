@@ -1,6 +1,6 @@
 // Time per grasp computation (cloud + normals + candidates + checks) on head-camera frames the
 // simulator renders in front of the graspable task objects of seeds 1-5 (320 x 240).
-//   build/bin/okrobot_bench_grasp_bench --benchmark_min_time=2s
+//   build/bin/okrobot_bench_grasp_bench --benchmark_min_time=2
 #include <vector>
 
 #include <benchmark/benchmark.h>
