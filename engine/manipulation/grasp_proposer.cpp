@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include <Eigen/Eigenvalues>
 
@@ -119,8 +120,20 @@ std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object,
       wlo = std::min(wlo, p.head<2>().dot(axis));
       whi = std::max(whi, p.head<2>().dot(axis));
     }
-    const double width = whi - wlo;
+    double width = whi - wlo;
     if (width > max_width) continue;
+    // Along the view the far side is hidden, so the visible extent can be short (a sphere shows its
+    // front half): there the jaws open as wide as the object is across the view, when that fits.
+    const Eigen::Vector2d view_h = toward_object.head<2>().normalized();
+    if (std::abs(axis.dot(view_h)) > std::cos(std::numbers::pi / 4)) {
+      double across_lo = 1e30, across_hi = -1e30;
+      for (const auto& p : object) {
+        if (p.z() < z_top - 0.5 * height) continue;
+        across_lo = std::min(across_lo, p.head<2>().dot(other));
+        across_hi = std::max(across_hi, p.head<2>().dot(other));
+      }
+      width = std::max(width, std::min(across_hi - across_lo, max_width));
+    }
     const Eigen::Vector2d c = 0.5 * (lo + hi) * axis + 0.5 * (olo + ohi) * other;
     const Eigen::Vector3d closing(axis.x(), axis.y(), 0.0);
     // Straight down first (HomeRobot), then tilted toward the robot: under a shelf or cabinet the
