@@ -45,8 +45,9 @@ std::vector<AntipodalPair> findAntipodalPairs(const std::vector<Eigen::Vector3d>
     }
     if (best.first >= 0) pairs.push_back(best);
   }
-  std::sort(pairs.begin(), pairs.end(),
+  std::stable_sort(pairs.begin(), pairs.end(),
             [](const AntipodalPair& a, const AntipodalPair& b) { return a.antipodality > b.antipodality; });
+  if (options.max_pairs >= 0 && int(pairs.size()) > options.max_pairs) pairs.resize(std::size_t(options.max_pairs));
   return pairs;
 }
 

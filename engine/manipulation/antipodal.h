@@ -15,6 +15,7 @@ struct AntipodalOptions {
   double min_width = 0.01;       ///< narrower pairs are ignored (neighbours on one surface), metres
   double max_width = 0.11;       ///< wider pairs do not fit between the open jaws, metres
   double max_angle = 0.45;       ///< friction-cone half angle: normals within this of the line, radians
+  int max_pairs = -1;            ///< keep at most this many best pairs (-1: all; the collision check dominates the time)
 };
 
 /// One antipodal pair (indices into the cloud it was found in).
@@ -34,7 +35,8 @@ double antipodality(const Eigen::Vector3d& p, const Eigen::Vector3d& n, const Ei
                     const Eigen::Vector3d& m);
 
 /// For each seed point the best opposing point, kept when its antipodality is at least
-/// cos(max_angle) and the width lies in [min_width, max_width]. Sorted by antipodality, best first.
+/// cos(max_angle) and the width lies in [min_width, max_width]. Sorted by antipodality, best first,
+/// at most max_pairs.
 /// `normals` holds one unit normal per point (zero vectors are skipped).
 std::vector<AntipodalPair> findAntipodalPairs(const std::vector<Eigen::Vector3d>& points,
                                               const std::vector<Eigen::Vector3d>& normals,

@@ -75,6 +75,22 @@ std::vector<Eigen::Vector3d> approachesFor(const Eigen::Vector3d& closing, const
   return out;
 }
 
+/// Of the object points in the fingers' plane (within half a finger breadth of it), the fraction
+/// between the fingers and behind their tips: 1 = the jaws close over the whole slice of the object,
+/// small = they only pinch its near edge.
+double enclosure(const Grasp& g, const GripperModel& gripper, const std::vector<Eigen::Vector3d>& object) {
+  const Eigen::Vector3d a = g.approach.normalized(), c = g.closing.normalized(), b = a.cross(c);
+  const double half_gap = openingFor(gripper, g.width) / 2.0;
+  int slice = 0, inside = 0;
+  for (const auto& p : object) {
+    const Eigen::Vector3d d = p - g.center;
+    if (std::abs(d.dot(b)) > gripper.finger_breadth / 2.0) continue;
+    ++slice;
+    if (d.dot(a) <= gripper.finger_tip && std::abs(d.dot(c)) < half_gap) ++inside;
+  }
+  return slice > 0 ? double(inside) / slice : 0.0;
+}
+
 }  // namespace
 
 std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band, double top_depth,
@@ -218,7 +234,8 @@ GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image, const 
     ++result.collision_free;
     const double clearance = std::min(1.0, g.clearance / clearance_scale);
     const double fit = std::clamp(1.0 - g.width / gripper.max_opening, 0.0, 1.0);
-    g.score = options.weight_antipodal * g.score + options.weight_clearance * clearance + options.weight_fit * fit;
+    g.score = options.weight_antipodal * g.score + options.weight_clearance * clearance + options.weight_fit * fit +
+              options.weight_enclosure * enclosure(g, gripper, cloud.object_points);
     finishGrasp(g);
     if (!reach(g)) continue;
     ++result.reachable;

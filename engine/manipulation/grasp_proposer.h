@@ -62,9 +62,13 @@ struct GraspOptions {
   double top_depth = 0.04;           ///< top-down centre this far below the top (at most half the height)
   double min_clearance = 0.004;      ///< a gripper box nearer than this to a cloud point collides, metres
   int mask_tolerance_px = 1;         ///< the centre's pixel or one this close must be in the mask
-  double weight_antipodal = 0.5;     ///< S = w_a * antipodality + w_c * clearance + w_f * fit
-  double weight_clearance = 0.3;
-  double weight_fit = 0.2;
+  /// S = w_a * antipodality + w_c * clearance + w_f * fit + w_e * enclosure (weights sum to 1).
+  /// Enclosure: of the object points in the fingers' plane, the fraction between the fingers and
+  /// behind their tips (a deep grasp, not a pinch of the near edge).
+  double weight_antipodal = 0.45;
+  double weight_clearance = 0.25;
+  double weight_fit = 0.15;
+  double weight_enclosure = 0.15;
   ReachCheck reach;                  ///< empty: conservativeReach from the camera position
   int keep = 10;                     ///< survivors returned in `ranked`
 };

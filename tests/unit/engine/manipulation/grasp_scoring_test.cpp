@@ -161,7 +161,9 @@ TEST(ProposeGrasp, BoxPrefersLevelGraspAndRescoresByTheta) {
   EXPECT_EQ(r.best.source, GraspSource::antipodal);
   EXPECT_NEAR(r.best.width, 0.04, 0.005);
   EXPECT_NEAR(r.best.theta, 0.0, 0.05);  // level approach wins over top-down
-  EXPECT_NEAR(r.best.center.x(), 0.7, 0.02);
+  // Deep into the box (its far face is at 0.72), not a pinch of the front edge at 0.68.
+  EXPECT_GE(r.best.center.x(), 0.695);
+  EXPECT_LE(r.best.center.x(), 0.7201);
   EXPECT_NEAR(r.best.center.y(), 0.0, 0.005);
   for (std::size_t i = 0; i < r.ranked.size(); ++i) {
     EXPECT_NEAR(r.ranked[i].rescored, r.ranked[i].score - std::pow(r.ranked[i].theta, 4) / 10, 1e-12);
