@@ -45,6 +45,13 @@ foreach(script ${integration_tests})
     ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SHARED_DIR=${OKROBOT_SHARED_DIR}")
 endforeach()
 
+# The runtime image installs scripts/runtime-packages.txt only: it must name the package of every
+# library okrobot links or dlopen()s (ldd + dpkg -S; about a second, no container engine needed).
+add_test(NAME packaging.runtime_packages COMMAND /usr/bin/python3
+  ${CMAKE_CURRENT_SOURCE_DIR}/packaging/check_runtime_packages.py
+  --dlopen $<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc> $<TARGET_FILE:okrobot>)
+set_tests_properties(packaging.runtime_packages PROPERTIES LABELS packaging TIMEOUT 60)
+
 # Benchmarks (Google Benchmark): one executable per file in tests/bench.
 find_package(benchmark REQUIRED)
 file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
