@@ -5,7 +5,8 @@ The runtime image (docker/Dockerfile) installs only that list, so a library the 
 the list lacks would make the image start and then fail. This finds every shared library the
 binary loads: its DT_NEEDED closure (ldd) plus the libraries it dlopen()s (Cyclone DDS, see
 engine/robot/ddsc_loader.cpp), found as soname string constants in the binary's .rodata and as
---dlopen arguments, with their own closure. `dpkg -S` maps each file to its Debian package.
+--dlopen arguments, with their own closure. dpkg's file lists (what `dpkg -S` reads) map each
+file to its Debian package.
 
 Fails (exit 1) when a needed package is missing from the list, or when a listed package ships no
 library the binary loads (the list stays minimal; a line ending in `# keep` is exempt).
@@ -79,23 +80,24 @@ def ldd(path):
 
 
 def owners(files):
-    """file -> Debian package, via one `dpkg -S` per spelling (as given, real path, /usr-merged)."""
-    result = {}
-    pending = {f: [f, os.path.realpath(f)] for f in files}
+    """file -> Debian package. Reads dpkg's file lists (/var/lib/dpkg/info/*.list, what `dpkg -S`
+    searches) once; a file matches as given, as its real path, or with /usr added or removed
+    (merged /usr: ldd says /lib/..., a package may ship /usr/lib/...)."""
+    spellings = {}
     for f in files:
-        for p in list(pending[f]):
-            pending[f].append(p[4:] if p.startswith("/usr/") else "/usr" + p)
-    for i in range(len(next(iter(pending.values()), []))):
-        ask = {pending[f][i]: f for f in files if f not in result}
-        if not ask:
-            break
-        out = subprocess.run(["dpkg", "-S", *ask], capture_output=True, text=True).stdout
-        for line in out.splitlines():
-            if line.startswith("diversion ") or ": " not in line:
-                continue
-            pkgs, path = line.split(": ", 1)
-            if path in ask and ask[path] not in result:
-                result[ask[path]] = pkgs.split(",")[0].strip().split(":")[0]
+        for p in {f, os.path.realpath(f)}:
+            for q in (p, p[4:] if p.startswith("/usr/") else "/usr" + p):
+                spellings.setdefault(q, f)
+    result = {}
+    info = "/var/lib/dpkg/info"
+    for name in sorted(os.listdir(info)):
+        if not name.endswith(".list"):
+            continue
+        with open(os.path.join(info, name), encoding="utf-8", errors="replace") as lst:
+            for line in lst:
+                f = spellings.get(line.rstrip("\n"))
+                if f is not None:
+                    result.setdefault(f, name[:-len(".list")].split(":")[0])
     return result
 
 
