@@ -31,7 +31,7 @@ RUN python3 tests/packaging/check_runtime_packages.py --verbose /build/bin/okrob
  && if [ -f web/dist/index.html ]; then cp -r web/dist /out/web; else cp -r web /out/web; fi \
  && rm -rf /out/web/node_modules
 
-FROM debian:bookworm AS runtime
+FROM debian:bookworm-slim AS runtime
 COPY scripts/runtime-packages.txt /tmp/runtime-packages.txt
 RUN apt-get update \
  && sed -e 's/#.*//' -e '/^\s*$/d' /tmp/runtime-packages.txt \
