@@ -36,6 +36,7 @@ COPY scripts/runtime-packages.txt /tmp/runtime-packages.txt
 RUN apt-get update \
  && sed -e 's/#.*//' -e '/^\s*$/d' /tmp/runtime-packages.txt \
     | DEBIAN_FRONTEND=noninteractive xargs apt-get install -y --no-install-recommends \
+ && apt-get clean \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /var/log/apt /var/log/dpkg.log /tmp/runtime-packages.txt \
  && useradd --system --uid 10001 --user-group --home-dir /data --no-create-home --shell /usr/sbin/nologin okrobot \
  && install -d -o okrobot -g okrobot -m 0750 /data
