@@ -83,9 +83,11 @@ target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
   PRIVATE libzip::zip libjpeg-turbo::turbojpeg)
 
 # Perception: Detector / TextEncoder interfaces and their backends by name (labels, torch, none).
-# LibTorch headers stay inside the torch backend's .cpp files.
+# LibTorch (Debian libtorch-dev) is private: its headers are included by torch_backend.cpp only,
+# so no other stage (nor the perception headers) sees them.
+find_package(Torch REQUIRED)
 okrobot_stage(perception)
-target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen)
+target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen PRIVATE ${TORCH_LIBRARIES})
 
 # Mapping: floor + gravity, VoxelMap, ObstacleGrid, map files. PCL (RANSAC plane fit) is private
 # and confined to one .cpp; link pcl_* targets, not ${PCL_LIBRARIES} (keeps VTK out).
@@ -94,25 +96,33 @@ okrobot_stage(mapping)
 target_link_libraries(okrobot_mapping PUBLIC okrobot_core okrobot_scan okrobot_perception Eigen3::Eigen
   PRIVATE okrobot_store pcl_common pcl_sample_consensus)
 
+# Query: text -> ranked candidates over a VoxelMap (similarity, colour, relations).
+okrobot_stage(query)
+target_link_libraries(okrobot_query PUBLIC okrobot_core okrobot_mapping okrobot_perception)
+
 # The Stretch model (kinematics, limits, collision shapes): what planners see instead of a link.
 okrobot_stage(model)
 target_link_libraries(okrobot_model PUBLIC okrobot_core Eigen3::Eigen PRIVATE urdfdom::urdfdom_model)
 
-# Motion planning and control (base controller, A*, placement; OMPL next). Pure algorithms over
-# the grid and the model.
+# Motion planning and control (base controller, A*, placement, path follower, OMPL arm plans).
+# Pure algorithms over the grid and the model. OMPL (no imported target in Debian's 1.5) is
+# private and its headers stay inside engine/planning/arm_planner.cpp.
+find_package(ompl REQUIRED)
 okrobot_stage(planning)
-target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model)
+target_link_libraries(okrobot_planning PUBLIC okrobot_core okrobot_mapping okrobot_model PRIVATE ${OMPL_LIBRARIES})
+target_include_directories(okrobot_planning SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
 
 include(api/dds/dds.cmake)
 okrobot_stage(robot)
 target_compile_definitions(okrobot_robot PRIVATE OKROBOT_DDSC_SONAME="$<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc>")
 target_link_libraries(okrobot_robot PUBLIC okrobot_core Eigen3::Eigen okrobot_dds_types okrobot_ddsc_headers
-  PRIVATE okrobot_planning urdfdom::urdfdom_model)
+  PRIVATE okrobot_model okrobot_planning)
 
 # The simulated Stretch (`okrobot sim`): the robot side of stretch_driver's DDS interface over
 # the synthetic world. Cyclone is reached through the robot stage's lazy loader, like the link.
 okrobot_stage(sim_robot)
-target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers)
+target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers
+  PRIVATE okrobot_model)
 
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
@@ -122,7 +132,7 @@ target_include_directories(okrobot_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
-  okrobot_robot okrobot_perception okrobot_mapping okrobot_model okrobot_planning
+  okrobot_robot okrobot_perception okrobot_mapping okrobot_query okrobot_model okrobot_planning
   Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 

@@ -30,6 +30,10 @@ foreach(dir ${stage_dirs} ${CMAKE_CURRENT_SOURCE_DIR}/unit/server)
     # dds_types_test calls Cyclone functions okrobot's lazy loader does not forward (dds_takecdr).
     target_link_libraries(${target} PRIVATE CycloneDDS::ddsc)
   endif()
+  if(stage STREQUAL "perception")
+    # The labels backend is checked on real synthetic scans: engine/sim writes them, engine/scan reads them.
+    target_link_libraries(${target} PRIVATE okrobot_sim okrobot_scan)
+  endif()
   if(stage STREQUAL "robot" OR stage STREQUAL "sim" OR stage STREQUAL "sim_robot")
     # These spawn `okrobot sim` or render frames against wall-clock deadlines: run them alone.
     gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit RUN_SERIAL TRUE)
@@ -50,11 +54,32 @@ foreach(script ${integration_tests})
 endforeach()
 
 # The runtime image installs scripts/runtime-packages.txt only: it must name the package of every
-# library okrobot links or dlopen()s (ldd + dpkg -S; about a second, no container engine needed).
+# library okrobot links or dlopen()s (ldd + dpkg's file lists; about a second, no container engine needed).
 add_test(NAME packaging.runtime_packages COMMAND /usr/bin/python3
   ${CMAKE_CURRENT_SOURCE_DIR}/packaging/check_runtime_packages.py
   --dlopen $<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc> $<TARGET_FILE:okrobot>)
 set_tests_properties(packaging.runtime_packages PROPERTIES LABELS packaging TIMEOUT 60)
+
+# Browser tests (tests/browser): playwright-core from web/node_modules drives Debian's chromium
+# against the real server + sim. A test prints "SKIP: <why>" and exits 77 when chromium,
+# web/node_modules or web/dist is missing. Screenshots go to <build>/screenshots.
+find_program(OKROBOT_NODE node)
+# browser.contract checks Maps/Find/Jobs against the specified shapes of APIs still to come.
+foreach(name desktop phone contract)
+  if(name STREQUAL "contract")
+    set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/contract_test.mjs)
+  else()
+    set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/app_test.mjs ${name})
+  endif()
+  if(OKROBOT_NODE)
+    add_test(NAME browser.${name} COMMAND ${OKROBOT_NODE} ${args})
+  else()
+    add_test(NAME browser.${name} COMMAND ${CMAKE_COMMAND} -E echo "SKIP: node not found (scripts/deps installs it)")
+  endif()
+  set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 600 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
+    SKIP_REGULAR_EXPRESSION "^SKIP: "
+    ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SCREENSHOTS=${CMAKE_BINARY_DIR}/screenshots")
+endforeach()
 
 # Benchmarks (Google Benchmark): one executable per file in tests/bench.
 find_package(benchmark REQUIRED)

@@ -4,13 +4,14 @@
 /// Meshes are never loaded. Immutable after load: all const methods are thread-safe.
 
 #include <map>
+#include <unordered_map>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
 
-namespace okrobot::robot {
+namespace okrobot::model {
 
 /// Joint positions by URDF joint name (metres / radians). Missing joints count as 0.
 /// The driver's aggregate names are accepted too: `joint_arm` / `wrist_extension` (total
@@ -30,6 +31,18 @@ struct JointInfo {
   double upper = 0;
   double velocity = 0;   ///< velocity limit, per second (0 when not given)
   bool limited() const { return type == Type::revolute || type == Type::prismatic; }
+};
+
+/// One primitive collision shape of a link, from the URDF's <collision> elements (meshes are
+/// skipped: the project's URDF uses primitives only).
+struct CollisionShape {
+  enum class Type { box, cylinder, sphere };
+  std::string link;
+  Type type = Type::box;
+  Eigen::Isometry3d T_link_shape = Eigen::Isometry3d::Identity();  ///< shape centre in the link frame
+  /// box: full edge lengths x, y, z; cylinder: (radius, radius, length along the shape's z);
+  /// sphere: (radius, radius, radius). Metres.
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();
 };
 
 class StretchModel {
@@ -55,6 +68,9 @@ class StretchModel {
   /// Pose of `link` in the root (base_link) frame at joint positions `q`: T_base_link.
   /// Throws Error(Code::not_found) for an unknown link.
   Eigen::Isometry3d linkPose(const std::string& link, const JointValues& q) const;
+  /// Poses of several links in the root frame at `q`, in the order of `links`: one pass that
+  /// shares the chain between links (cheaper than one linkPose per link). Throws like linkPose.
+  std::vector<Eigen::Isometry3d> linkPoses(const std::vector<std::string>& links, const JointValues& q) const;
   /// Pose of `child` in `parent`'s frame: T_parent_child.
   Eigen::Isometry3d relativePose(const std::string& parent, const std::string& child,
                                  const JointValues& q) const;
@@ -71,6 +87,12 @@ class StretchModel {
   /// Expands aggregate names into URDF joints (joint_arm -> joint_arm_l0..l3 each a quarter).
   JointValues expand(const JointValues& q) const;
 
+  /// Every primitive collision shape, ordered by link name then file order.
+  const std::vector<CollisionShape>& collisionShapes() const { return shapes_; }
+  /// Links moved by `joint` (its child and everything below it), e.g. joint_lift -> the lift,
+  /// arm, wrist and gripper links. Empty for an unknown joint.
+  std::vector<std::string> linksBelow(const std::string& joint) const;
+
  private:
   std::string name_;
   std::string root_link_;
@@ -79,6 +101,7 @@ class StretchModel {
   std::map<std::string, std::size_t> joint_by_child_;  ///< child link -> the joint that moves it
   std::vector<std::string> links_;
   std::vector<std::string> arm_segments_;              ///< joint_arm_l* present in the model
+  std::vector<CollisionShape> shapes_;
 };
 
-}  // namespace okrobot::robot
+}  // namespace okrobot::model
