@@ -57,6 +57,13 @@ foreach(script ${integration_tests})
     ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SHARED_DIR=${OKROBOT_SHARED_DIR}")
 endforeach()
 
+# The runtime image installs scripts/runtime-packages.txt only: it must name the package of every
+# library okrobot links or dlopen()s (ldd + dpkg's file lists; about a second, no container engine needed).
+add_test(NAME packaging.runtime_packages COMMAND /usr/bin/python3
+  ${CMAKE_CURRENT_SOURCE_DIR}/packaging/check_runtime_packages.py
+  --dlopen $<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc> $<TARGET_FILE:okrobot>)
+set_tests_properties(packaging.runtime_packages PROPERTIES LABELS packaging TIMEOUT 60)
+
 # Browser tests (tests/browser): playwright-core from web/node_modules drives Debian's chromium
 # against the real server + sim. A test prints "SKIP: <why>" and exits 77 when chromium,
 # web/node_modules or web/dist is missing. Screenshots go to <build>/screenshots.
