@@ -509,6 +509,53 @@ paths:
         "400": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
         "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/query:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    post:
+      summary: Text -> ranked object candidates over a ready map
+      description: |
+        Splits the text into object, colour word, relation (on, in, near, from, next to) and
+        anchor; scores every voxel embedding against the object text with the server's encoder;
+        joins voxels above the encoder's threshold into candidates; scores colour words against
+        the voxels' measured colour (CIELAB); resolves relations as OK-Robot (top-10 object
+        candidates, top-50 anchor voxels, nearest). `status` is `found`, `ambiguous` (several
+        distinct candidates score alike: choose one) or `not_found` (best similarity under the
+        threshold), with `reason` in words. Candidates are in the map frame (metres). A map
+        built by another encoder than the server's is 409 `encoder_mismatch` naming both; a
+        geometry-only map is 409 `conflict`.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              required: [text]
+              additionalProperties: false
+              properties:
+                text: {type: string, maxLength: 500, example: "the red mug on the kitchen table"}
+                k: {type: integer, minimum: 1, maximum: 50, default: 5}
+                min_similarity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "default: the encoder's"}
+      responses:
+        "200":
+          description: |
+            `{"query_id", "map_id", "text", "status", "reason", "parsed": {object, color, relation,
+            anchor, anchor_color}, "best_similarity", "threshold", "frame": "map", "candidates":
+            [{center, min, max, score, similarity, color_match?, anchor_distance_m?, rgb, voxels,
+            points, best_view: {frame, score, box}, thumbnail}], "anchor"?}`
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/candidates/{n}.jpg:
+    parameters:
+      - {$ref: "#/components/parameters/Id"}
+      - {name: n, in: path, required: true, schema: {type: integer, minimum: 0, maximum: 49}}
+      - {name: query, in: query, required: true, schema: {type: string}, description: "the query_id of a query answer (the last 256 are kept)"}
+    get:
+      summary: Candidate n's best view, cropped around its box from the scan frame
+      responses:
+        "200": {description: JPEG, content: {image/jpeg: {}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
   /api/v1/jobs:
     get:
       summary: List jobs, newest first

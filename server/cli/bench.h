@@ -3,6 +3,7 @@
 /// server/cli/<what>_bench.cpp; bench_command.cpp dispatches and holds the shared argument parsing.
 
 #include <cstdint>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,23 @@ namespace okrobot::cli {
 int runMapBench(const std::vector<std::string>& args);
 /// `okrobot bench query ...` (server/cli/query_bench.cpp).
 int runQueryBench(const std::vector<std::string>& args);
+
+/// The flags every harness takes.
+struct BenchCommonArgs {
+  std::uint64_t seed_lo = 1, seed_hi = 5;      ///< --seeds A-B
+  int frames = 1800;                           ///< --frames F (60 s at 30 fps)
+  std::filesystem::path cache = "/tmp/okrobot-bench";  ///< --cache DIR: synthetic scans and maps
+  bool json = false;                           ///< --json
+  bool quiet = false;                          ///< --quiet
+};
+
+/// Outcome of parseCommonBenchArg.
+enum class BenchArg { not_common, consumed, bad };
+
+/// When args[i] is a common flag, consume it (advancing i past its value) and fill `out`;
+/// `error` says what is wrong for BenchArg::bad.
+BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& i, BenchCommonArgs& out,
+                             std::string& error);
 
 /// "A-B" (or "A") with 1 <= A <= B <= 1e6 -> [lo, hi]; false when malformed.
 bool parseSeedRange(const std::string& text, std::uint64_t& lo, std::uint64_t& hi);

@@ -63,6 +63,41 @@ bool parseThreadList(const std::string& text, std::vector<std::size_t>& out) {
   return !out.empty();
 }
 
+BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& i, BenchCommonArgs& out,
+                             std::string& error) {
+  const std::string& a = args[i];
+  const std::string* value = i + 1 < args.size() ? &args[i + 1] : nullptr;
+  long long x = 0;
+  if (a == "--json") {
+    out.json = true;
+  } else if (a == "--quiet") {
+    out.quiet = true;
+  } else if (a == "--seeds") {
+    if (!value || !parseSeedRange(*value, out.seed_lo, out.seed_hi)) {
+      error = "--seeds expects A-B with 1 <= A <= B";
+      return BenchArg::bad;
+    }
+    ++i;
+  } else if (a == "--frames") {
+    if (!value || !parseBenchInt(*value, 10, 100000, x)) {
+      error = "--frames expects 10..100000";
+      return BenchArg::bad;
+    }
+    out.frames = static_cast<int>(x);
+    ++i;
+  } else if (a == "--cache") {
+    if (!value) {
+      error = "--cache expects a folder";
+      return BenchArg::bad;
+    }
+    out.cache = *value;
+    ++i;
+  } else {
+    return BenchArg::not_common;
+  }
+  return BenchArg::consumed;
+}
+
 int runBench(const std::vector<std::string>& args) {
   static const Harness harnesses[] = {{"map", runMapBench}, {"query", runQueryBench}};
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {

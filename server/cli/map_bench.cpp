@@ -246,30 +246,19 @@ int usage(const char* why) {
 }  // namespace
 
 int runMapBench(const std::vector<std::string>& args) {
-  std::uint64_t seed_lo = 1, seed_hi = 5;
-  int frames = 1800;
+  BenchCommonArgs common;
   std::vector<std::size_t> thread_counts = {1, 2};
   std::string backend_name = "labels";
-  fs::path cache = "/tmp/okrobot-bench";
-  bool as_json = false, quiet = false;
   std::string options_json;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     auto value = [&]() -> const std::string* { return i + 1 < args.size() ? &args[++i] : nullptr; };
     if (a == "--help" || a == "-h") return usage(nullptr);
-    if (a == "--json") {
-      as_json = true;
-    } else if (a == "--quiet") {
-      quiet = true;
-    } else if (a == "--seeds") {
-      const std::string* v = value();
-      if (!v || !parseSeedRange(*v, seed_lo, seed_hi)) return usage("--seeds expects A-B with 1 <= A <= B");
-    } else if (a == "--frames") {
-      const std::string* v = value();
-      long long f = 0;
-      if (!v || !parseBenchInt(*v, 10, 100000, f)) return usage("--frames expects 10..100000");
-      frames = static_cast<int>(f);
-    } else if (a == "--threads") {
+    std::string error;
+    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
+    if (parsed == BenchArg::bad) return usage(error.c_str());
+    if (parsed == BenchArg::consumed) continue;
+    if (a == "--threads") {
       const std::string* v = value();
       thread_counts.clear();
       if (!v || !parseThreadList(*v, thread_counts)) return usage("--threads expects e.g. 1,2");
@@ -281,14 +270,14 @@ int runMapBench(const std::vector<std::string>& args) {
       const std::string* v = value();
       if (!v) return usage("--options expects a JSON object of map options");
       options_json = *v;
-    } else if (a == "--cache") {
-      const std::string* v = value();
-      if (!v) return usage("--cache expects a folder");
-      cache = *v;
     } else {
       return usage(("unknown argument " + quoteInput(a)).c_str());
     }
   }
+  const std::uint64_t seed_lo = common.seed_lo, seed_hi = common.seed_hi;
+  const int frames = common.frames;
+  const fs::path cache = common.cache;
+  const bool as_json = common.json, quiet = common.quiet;
   try {
     PerceptionConfig pc;
     pc.backend = backend_name;

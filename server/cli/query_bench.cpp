@@ -138,38 +138,27 @@ int usage(const char* why) {
 }  // namespace
 
 int runQueryBench(const std::vector<std::string>& args) {
-  std::uint64_t seed_lo = 1, seed_hi = 5;
-  int frames = 1800, runs = 200;
-  fs::path cache = "/tmp/okrobot-bench";
-  bool as_json = false, quiet = false;
+  BenchCommonArgs common;
+  int runs = 200;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    auto value = [&]() -> const std::string* { return i + 1 < args.size() ? &args[++i] : nullptr; };
-    long long x = 0;
     if (a == "--help" || a == "-h") return usage(nullptr);
-    if (a == "--json") {
-      as_json = true;
-    } else if (a == "--quiet") {
-      quiet = true;
-    } else if (a == "--seeds") {
-      const std::string* v = value();
-      if (!v || !parseSeedRange(*v, seed_lo, seed_hi)) return usage("--seeds expects A-B with 1 <= A <= B");
-    } else if (a == "--frames") {
-      const std::string* v = value();
-      if (!v || !parseBenchInt(*v, 10, 100000, x)) return usage("--frames expects 10..100000");
-      frames = static_cast<int>(x);
-    } else if (a == "--runs") {
-      const std::string* v = value();
-      if (!v || !parseBenchInt(*v, 10, 100000, x)) return usage("--runs expects 10..100000");
+    std::string error;
+    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
+    if (parsed == BenchArg::bad) return usage(error.c_str());
+    if (parsed == BenchArg::consumed) continue;
+    long long x = 0;
+    if (a == "--runs" && i + 1 < args.size() && parseBenchInt(args[i + 1], 10, 100000, x)) {
       runs = static_cast<int>(x);
-    } else if (a == "--cache") {
-      const std::string* v = value();
-      if (!v) return usage("--cache expects a folder");
-      cache = *v;
+      ++i;
     } else {
-      return usage(("unknown argument " + quoteInput(a)).c_str());
+      return usage(a == "--runs" ? "--runs expects 10..100000" : ("unknown argument " + quoteInput(a)).c_str());
     }
   }
+  const std::uint64_t seed_lo = common.seed_lo, seed_hi = common.seed_hi;
+  const int frames = common.frames;
+  const fs::path cache = common.cache;
+  const bool as_json = common.json, quiet = common.quiet;
   try {
     PerceptionConfig pc;
     const auto backend = perception::makeBackend(pc);  // labels, realism on

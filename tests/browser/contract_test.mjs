@@ -46,10 +46,15 @@ try {
     const c = cells[(grid.height - 1 - Math.floor(y / 4)) * grid.width + Math.floor(x / 4)];
     return c === 1 ? [40, 40, 48] : c === 2 ? [176, 180, 190] : [250, 250, 250];
   });
-  const points = Buffer.alloc(15 * 500);
-  for (let k = 0; k < 500; k++) {
-    points.writeFloatLE(Math.cos(k) * 2, k * 15); points.writeFloatLE(Math.sin(k) * 1.5, k * 15 + 4);
-    points.writeFloatLE((k % 10) / 10, k * 15 + 8); points.set([200, 100, k % 255], k * 15 + 12);
+  // The server's OKPT layout (api/openapi.yaml MapPoints): 32-byte header, xyz block, rgb block.
+  const npts = 500, xyz = 32, rgb = 32 + npts * 12;
+  const points = Buffer.alloc(rgb + npts * 3);
+  points.write('OKPT', 0, 'latin1');
+  points.writeUInt32LE(1, 4); points.writeUInt32LE(npts, 8); points.writeUInt32LE(npts, 12);
+  points.writeFloatLE(0.05, 16); points.writeUInt32LE(xyz, 20); points.writeUInt32LE(rgb, 24);
+  for (let k = 0; k < npts; k++) {
+    points.writeFloatLE(Math.cos(k) * 2, xyz + k * 12); points.writeFloatLE(Math.sin(k) * 1.5, xyz + k * 12 + 4);
+    points.writeFloatLE((k % 10) / 10, xyz + k * 12 + 8); points.set([200, 100, k % 255], rgb + k * 3);
   }
   const requests = [];
 

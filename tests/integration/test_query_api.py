@@ -3,29 +3,15 @@ home has comes back found or ambiguous with candidates whose thumbnails are JPEG
 scan; a label it lacks is not_found; bad bodies name the field; a map built by another backend is
 refused with encoder_mismatch; a geometry-only server cannot query."""
 
-import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
-
-
-def synth(frames=90, seed=1):
-    tmp = tempfile.mkdtemp(prefix="okrobot-query-scan-")
-    path = os.path.join(tmp, "home.r3d")
-    p = subprocess.run([harness.BINARY, "synth", "--seed", str(seed), "--frames", str(frames), "--rooms", "1",
-                        "--out", path, "--quiet"], capture_output=True, text=True, timeout=600)
-    if p.returncode != 0:
-        raise RuntimeError("synth failed: " + p.stderr)
-    with open(path, "rb") as f:
-        data = f.read()
-    shutil.rmtree(tmp, ignore_errors=True)
-    return data
+from test_maps import scan_bytes  # noqa: E402 (one cached synthetic home per run)
 
 
 class QueryApi(unittest.TestCase):
@@ -34,7 +20,7 @@ class QueryApi(unittest.TestCase):
         harness.require_binary(cls)
         cls.data = tempfile.mkdtemp(prefix="okrobot-query-")
         cls.server = harness.ServerProcess(data_dir=cls.data).start()
-        cls.scan = harness.upload_scan(cls.server, synth())
+        cls.scan = harness.upload_scan(cls.server, scan_bytes(90))
         r = cls.server.request("POST", "/api/v1/maps", body={"scan_id": cls.scan["id"]})
         assert r.status == 202, r
         cls.map = harness.wait_map(cls.server, r.json()["id"])

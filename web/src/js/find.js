@@ -16,7 +16,7 @@ function explain(answer, text) {
   const status = answer.status || answer.result || (answer.candidates?.length ? 'found' : 'not_found');
   if (status === 'not_found') {
     return `Nothing in this map looks like "${text}"` +
-      (answer.best_score !== undefined ? ` (best score ${Number(answer.best_score).toFixed(2)} is under the threshold).` : '.') +
+      (answer.best_similarity !== undefined ? ` (best similarity ${Number(answer.best_similarity).toFixed(2)} is under the threshold ${Number(answer.threshold ?? 0).toFixed(2)}).` : '.') +
       ' Try other words, or scan the room where it is.';
   }
   if (status === 'ambiguous') {

@@ -147,7 +147,7 @@ async function loadLayers(m) {
     const { PointsView } = await import('./points3d.js');
     points?.dispose();
     points = new PointsView(document.getElementById('points-view'));
-    const n = points.load(buffer, response.headers);
+    const n = points.load(buffer);
     out.textContent = `${n.toLocaleString()} points. Drag to orbit, wheel to zoom, right-drag to pan.`;
   } catch (err) { out.textContent = describe(err); }
 }

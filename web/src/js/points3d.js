@@ -1,6 +1,6 @@
-// The map's point cloud in three.js with orbit controls. /points is binary little-endian
-// records: float32 x, y, z (metres, map frame, z up) then uint8 r, g, b = 15 bytes per point
-// (api/openapi.yaml); an `X-Point-Stride` header, when present, overrides the record size.
+// The map's point cloud in three.js with orbit controls. /points is binary little-endian:
+// a header, then float32 x, y, z per point (metres, map frame, z up), then uint8 r, g, b per point
+// (api/openapi.yaml, MapPoints).
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/OrbitControls.js';
 
@@ -30,19 +30,25 @@ export class PointsView {
     this.camera.updateProjectionMatrix();
   }
 
-  /** Show the points of `buffer`; returns how many. */
-  load(buffer, headers) {
-    const stride = Number(headers?.get?.('x-point-stride')) || 15;
-    const n = Math.floor(buffer.byteLength / stride);
+  /** Show the points of `buffer` (the server's `OKPT` layout, api/openapi.yaml MapPoints: a
+   *  32-byte header with the count and the offsets of the planar xyz float32 and rgb uint8 blocks);
+   *  returns how many. */
+  load(buffer) {
     const view = new DataView(buffer);
+    const magic = String.fromCharCode(view.getUint8(0), view.getUint8(1), view.getUint8(2), view.getUint8(3));
+    if (buffer.byteLength < 32 || magic !== 'OKPT') throw new Error('not an okrobot points body (no OKPT header)');
+    const n = view.getUint32(8, true);
+    const xyz = view.getUint32(20, true), rgb = view.getUint32(24, true);
+    if (xyz + n * 12 > buffer.byteLength || rgb + n * 3 > buffer.byteLength) throw new Error('points body is truncated');
     const pos = new Float32Array(n * 3), col = new Float32Array(n * 3);
     const box = new THREE.Box3();
     const v = new THREE.Vector3();
     for (let i = 0; i < n; i++) {
-      const o = i * stride;
+      const o = xyz + i * 12;
       v.set(view.getFloat32(o, true), view.getFloat32(o + 4, true), view.getFloat32(o + 8, true));
       pos.set([v.x, v.y, v.z], i * 3);
-      col.set([view.getUint8(o + 12) / 255, view.getUint8(o + 13) / 255, view.getUint8(o + 14) / 255], i * 3);
+      const c = rgb + i * 3;
+      col.set([view.getUint8(c) / 255, view.getUint8(c + 1) / 255, view.getUint8(c + 2) / 255], i * 3);
       box.expandByPoint(v);
     }
     const geometry = new THREE.BufferGeometry();
