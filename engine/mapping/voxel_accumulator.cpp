@@ -94,16 +94,7 @@ std::uint32_t VoxelAccumulator::voxel(std::uint64_t key) {
   const auto v = index_.findOrInsert(key, static_cast<std::uint32_t>(keys_.size()), inserted);
   if (inserted) {
     keys_.push_back(key);
-    sum_x_.push_back(0);
-    sum_y_.push_back(0);
-    sum_z_.push_back(0);
-    sum_r_.push_back(0);
-    sum_g_.push_back(0);
-    sum_b_.push_back(0);
-    points_.push_back(0);
-    colored_.push_back(0);
-    weight_q_.push_back(0);
-    emb_row_.push_back(-1);
+    sums_.emplace_back();
     best_.push_back(BestView{});
   }
   return v;
@@ -112,13 +103,14 @@ std::uint32_t VoxelAccumulator::voxel(std::uint64_t key) {
 void VoxelAccumulator::addDetection(std::uint32_t v, std::uint32_t count, std::int64_t weight_q,
                                     const std::int64_t* embedding_q, const BestView& best) {
   const std::int64_t w = weight_q * static_cast<std::int64_t>(count);
-  weight_q_[v] += w;
+  Sums& a = sums_[v];
+  a.weight_q += w;
   if (dim_ > 0 && embedding_q) {
-    if (emb_row_[v] < 0) {
-      emb_row_[v] = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
+    if (a.emb_row < 0) {
+      a.emb_row = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
       emb_sum_.resize(emb_sum_.size() + static_cast<std::size_t>(dim_), 0);
     }
-    std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(emb_row_[v]) * dim_;
+    std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
     for (int k = 0; k < dim_; ++k) row[k] += w * embedding_q[k];
   }
   if (better(best, best_[v])) best_[v] = best;
@@ -127,22 +119,24 @@ void VoxelAccumulator::addDetection(std::uint32_t v, std::uint32_t count, std::i
 void VoxelAccumulator::merge(const VoxelAccumulator& o) {
   for (std::size_t s = 0; s < o.keys_.size(); ++s) {
     const std::uint32_t v = voxel(o.keys_[s]);
-    sum_x_[v] += o.sum_x_[s];
-    sum_y_[v] += o.sum_y_[s];
-    sum_z_[v] += o.sum_z_[s];
-    sum_r_[v] += o.sum_r_[s];
-    sum_g_[v] += o.sum_g_[s];
-    sum_b_[v] += o.sum_b_[s];
-    points_[v] += o.points_[s];
-    colored_[v] += o.colored_[s];
-    weight_q_[v] += o.weight_q_[s];
-    if (o.emb_row_[s] >= 0 && dim_ > 0) {
-      if (emb_row_[v] < 0) {
-        emb_row_[v] = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
+    Sums& a = sums_[v];
+    const Sums& b = o.sums_[s];
+    a.x += b.x;
+    a.y += b.y;
+    a.z += b.z;
+    a.r += b.r;
+    a.g += b.g;
+    a.b += b.b;
+    a.points += b.points;
+    a.colored += b.colored;
+    a.weight_q += b.weight_q;
+    if (b.emb_row >= 0 && dim_ > 0) {
+      if (a.emb_row < 0) {
+        a.emb_row = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
         emb_sum_.resize(emb_sum_.size() + static_cast<std::size_t>(dim_), 0);
       }
-      std::int64_t* dst = emb_sum_.data() + static_cast<std::size_t>(emb_row_[v]) * dim_;
-      const std::int64_t* src = o.emb_sum_.data() + static_cast<std::size_t>(o.emb_row_[s]) * dim_;
+      std::int64_t* dst = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
+      const std::int64_t* src = o.emb_sum_.data() + static_cast<std::size_t>(b.emb_row) * dim_;
       for (int k = 0; k < dim_; ++k) dst[k] += src[k];
     }
     if (better(o.best_[s], best_[v])) best_[v] = o.best_[s];
@@ -160,28 +154,28 @@ VoxelMap VoxelAccumulator::finish(double voxel_size, bool float16) const {
   map.voxels.reserve(order.size());
   std::size_t rows = 0;
   for (std::uint32_t v : order)
-    if (emb_row_[v] >= 0 && weight_q_[v] > 0) ++rows;
+    if (sums_[v].emb_row >= 0 && sums_[v].weight_q > 0) ++rows;
   if (float16) map.embeddings_f16.reserve(rows * static_cast<std::size_t>(std::max(dim_, 0)));
   else map.embeddings_f32.reserve(rows * static_cast<std::size_t>(std::max(dim_, 0)));
   std::vector<double> e(static_cast<std::size_t>(std::max(dim_, 0)));
   std::int32_t next_row = 0;
   for (std::uint32_t v : order) {
-    if (points_[v] == 0) continue;
+    const Sums& a = sums_[v];
+    if (a.points == 0) continue;
     Voxel out;
-    const double n = points_[v];
-    out.position = Eigen::Vector3f(static_cast<float>(sum_x_[v] / n / kPositionScale),
-                                   static_cast<float>(sum_y_[v] / n / kPositionScale),
-                                   static_cast<float>(sum_z_[v] / n / kPositionScale));
-    if (colored_[v] > 0) {
-      const double c = colored_[v];
-      out.rgb = {static_cast<std::uint8_t>(std::lround(sum_r_[v] / c)), static_cast<std::uint8_t>(std::lround(sum_g_[v] / c)),
-                 static_cast<std::uint8_t>(std::lround(sum_b_[v] / c))};
+    const double n = a.points;
+    out.position = Eigen::Vector3f(static_cast<float>(a.x / n / kPositionScale), static_cast<float>(a.y / n / kPositionScale),
+                                   static_cast<float>(a.z / n / kPositionScale));
+    if (a.colored > 0) {
+      const double c = a.colored;
+      out.rgb = {static_cast<std::uint8_t>(std::lround(a.r / c)), static_cast<std::uint8_t>(std::lround(a.g / c)),
+                 static_cast<std::uint8_t>(std::lround(a.b / c))};
     }
-    out.points = points_[v];
-    out.weight = static_cast<float>(weight_q_[v] / kScoreScale);
+    out.points = a.points;
+    out.weight = static_cast<float>(a.weight_q / kScoreScale);
     out.best = best_[v];
-    if (dim_ > 0 && emb_row_[v] >= 0 && weight_q_[v] > 0) {
-      const std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(emb_row_[v]) * dim_;
+    if (dim_ > 0 && a.emb_row >= 0 && a.weight_q > 0) {
+      const std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
       double norm2 = 0;
       for (int k = 0; k < dim_; ++k) {
         e[k] = static_cast<double>(row[k]);

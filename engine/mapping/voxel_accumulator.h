@@ -55,17 +55,17 @@ class VoxelAccumulator {
   std::uint32_t voxel(std::uint64_t key);
   /// One point at `p_map` (metres) with colour `rgb`.
   void addPoint(std::uint32_t v, const Eigen::Vector3f& p_map, const std::uint8_t* rgb) {
-    // Truncation, not rounding: a half-micrometre bias nobody sees, and no libm call per point.
-    sum_x_[v] += static_cast<std::int64_t>(static_cast<double>(p_map.x()) * kPositionScale);
-    sum_y_[v] += static_cast<std::int64_t>(static_cast<double>(p_map.y()) * kPositionScale);
-    sum_z_[v] += static_cast<std::int64_t>(static_cast<double>(p_map.z()) * kPositionScale);
+    Sums& a = sums_[v];
+    a.x += static_cast<std::int64_t>(static_cast<double>(p_map.x()) * kPositionScale);
+    a.y += static_cast<std::int64_t>(static_cast<double>(p_map.y()) * kPositionScale);
+    a.z += static_cast<std::int64_t>(static_cast<double>(p_map.z()) * kPositionScale);
     if (rgb) {
-      sum_r_[v] += rgb[0];
-      sum_g_[v] += rgb[1];
-      sum_b_[v] += rgb[2];
-      ++colored_[v];
+      a.r += rgb[0];
+      a.g += rgb[1];
+      a.b += rgb[2];
+      ++a.colored;
     }
-    ++points_[v];
+    ++a.points;
   }
   /// `count` points of one detection (integer weight `weight_q` each, embedding `embedding_q`
   /// already scaled by kEmbeddingScale) fell in voxel `v`; `best` is that detection's view.
@@ -83,14 +83,19 @@ class VoxelAccumulator {
   static bool better(const BestView& a, const BestView& b) {
     return a.score > b.score || (a.score == b.score && a.frame >= 0 && (b.frame < 0 || a.frame < b.frame));
   }
+  // One record per voxel: the sums a point touches share one 64-byte line (a structure of arrays
+  // cost a cache miss per array each time a row of pixels entered a new voxel).
+  struct alignas(64) Sums {
+    std::int64_t x = 0, y = 0, z = 0;  // position, kPositionScale units
+    std::uint32_t r = 0, g = 0, b = 0;  // colour sums (< 2^32 / 255 points per voxel)
+    std::uint32_t points = 0, colored = 0;
+    std::int32_t emb_row = -1;
+    std::int64_t weight_q = 0;
+  };
   int dim_;
   FlatIndex index_{4096};
   std::vector<std::uint64_t> keys_;
-  std::vector<std::int64_t> sum_x_, sum_y_, sum_z_;
-  std::vector<std::uint64_t> sum_r_, sum_g_, sum_b_;
-  std::vector<std::uint32_t> points_, colored_;
-  std::vector<std::int64_t> weight_q_;
-  std::vector<std::int32_t> emb_row_;
+  std::vector<Sums> sums_;
   std::vector<std::int64_t> emb_sum_;  // rows * dim_
   std::vector<BestView> best_;
 };

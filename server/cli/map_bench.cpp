@@ -39,7 +39,7 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 /// true poses, within the map's depth range) in the obstacle band, and the objects seen.
 struct Visibility {
   std::vector<std::uint8_t> obstacle_seen;  ///< per truth cell
-  std::vector<std::uint16_t> objects_seen;  ///< ids with at least 30 pixels in range
+  std::vector<std::uint16_t> objects_seen;  ///< ids with >= 30 pixels the LiDAR sees with high confidence
 };
 
 Visibility renderVisibility(const BenchHome& h, const sim::OccupancyGrid& truth, const mapping::MapOptions& mo,
@@ -59,13 +59,17 @@ Visibility renderVisibility(const BenchHome& h, const sim::OccupancyGrid& truth,
     const sim::Camera cam = rgb.scaledTo(h.synth.depth_width, h.synth.depth_height);
     sim::RenderRequest req;
     req.rgb = false;
+    req.incidence = true;
     const sim::RenderResult r = sim::render(mesh, cam, req);
+    const auto& so = h.synth.sensor;
     for (int v = 0; v < r.height; ++v)
       for (int u = 0; u < r.width; ++u) {
         const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
         const double d = r.depth_m[p];
         if (!(d >= mo.min_depth && d <= mo.max_depth)) continue;
-        ++ids[r.instance_id[p]];
+        // Objects count as seen where the phone's LiDAR reports high confidence (what the
+        // VoxelMap takes): close enough and not at a grazing angle.
+        if (d <= so.conf_high_depth_m && r.cos_incidence[p] >= so.conf_high_cos) ++ids[r.instance_id[p]];
         const Eigen::Vector3d pw = cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d);
         if (pw.z() < mo.obstacle_min_z || pw.z() > mo.obstacle_max_z) continue;
         const Eigen::Vector2i c = truth.cellOf(pw.head<2>());
@@ -182,24 +186,42 @@ Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::Occupa
       }
     }
   }
-  q.object_center_error_m = 0;
+  // Each labelled voxel belongs to the nearest object of its label within 0.3 m (the homes put
+  // same-label distractors side by side on purpose: two apples must not share voxels).
+  std::vector<const sim::Object*> owner(m.voxels.voxels.size(), nullptr);
+  std::vector<Eigen::Vector3f> centres;
+  std::vector<const sim::Object*> scored;
   for (const auto& o : h.scene.objects) {
     if (o.kind != sim::ObjectKind::graspable) continue;
     if (!std::binary_search(vis.objects_seen.begin(), vis.objects_seen.end(), o.id)) continue;
-    const int label = static_cast<int>(std::find(labels.begin(), labels.end(), o.label) - labels.begin());
     const sim::Aabb box = sim::objectBounds(o);
-    const Eigen::Vector3d centre_world = 0.5 * (box.min + box.max);
-    const Eigen::Vector3f centre = (T_map_world * centre_world).cast<float>();
+    scored.push_back(&o);
+    centres.push_back((T_map_world * (0.5 * (box.min + box.max))).cast<float>());
+  }
+  for (std::size_t v = 0; v < m.voxels.voxels.size(); ++v) {
+    if (best_label[v] < 0) continue;
+    float nearest = 0.3f;
+    for (std::size_t k = 0; k < scored.size(); ++k) {
+      if (labels[static_cast<std::size_t>(best_label[v])] != scored[k]->label) continue;
+      const float d = (m.voxels.voxels[v].position - centres[k]).norm();
+      if (d <= nearest) {
+        nearest = d;
+        owner[v] = scored[k];
+      }
+    }
+  }
+  q.object_center_error_m = 0;
+  for (std::size_t k = 0; k < scored.size(); ++k) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     double weight = 0;
     for (std::size_t v = 0; v < m.voxels.voxels.size(); ++v) {
+      if (owner[v] != scored[k]) continue;
       const auto& vox = m.voxels.voxels[v];
-      if (best_label[v] != label || (vox.position - centre).norm() > 0.3f) continue;
       sum += vox.weight * vox.position.cast<double>();
       weight += vox.weight;
     }
-    const double err = weight > 0 ? (sum / weight - centre.cast<double>()).norm() : 99.0;
-    q.object_errors.emplace_back(o.label + "#" + std::to_string(o.id), err);
+    const double err = weight > 0 ? (sum / weight - centres[k].cast<double>()).norm() : 99.0;
+    q.object_errors.emplace_back(scored[k]->label + "#" + std::to_string(scored[k]->id), err);
     q.object_center_error_m = std::max(q.object_center_error_m, err);
     ++q.objects_scored;
   }

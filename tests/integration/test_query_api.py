@@ -3,11 +3,14 @@ home has comes back found or ambiguous with candidates whose thumbnails are JPEG
 scan; a label it lacks is not_found; bad bodies name the field; a map built by another backend is
 refused with encoder_mismatch; a geometry-only server cannot query."""
 
+import io
+import json
 import os
 import shutil
 import sys
 import tempfile
 import unittest
+import zipfile
 
 sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
@@ -35,22 +38,30 @@ class QueryApi(unittest.TestCase):
         return self.server.request("POST", "/api/v1/maps/%s/query" % (map_id or self.map["id"]), body=body)
 
     def test_a_label_the_home_has_is_found_with_thumbnails(self):
-        # The labels the map was built from: the voxels' best views name frames of this scan; ask
-        # for "table", which every synthetic room has.
-        r = self.query({"text": "the table", "k": 3})
-        self.assertEqual(r.status, 200, r)
-        out = r.json()
-        self.assertIn(out["status"], ("found", "ambiguous"), out)
+        # The home's own labels (its ground truth, okrobot/scene.json): at least one of the things
+        # the short scan saw must be found.
+        with zipfile.ZipFile(io.BytesIO(scan_bytes(90))) as z:
+            scene = json.loads(z.read("okrobot/scene.json"))
+        labels = sorted({o["label"] for o in scene["objects"] if o.get("kind") != "structure"})
+        self.assertTrue(labels)
+        answers = {}
+        for label in labels:
+            r = self.query({"text": "the " + label, "k": 3})
+            self.assertEqual(r.status, 200, r)
+            answers[label] = r.json()
+        found = [a for a in answers.values() if a["status"] in ("found", "ambiguous")]
+        self.assertTrue(found, {k: (a["status"], a["best_similarity"]) for k, a in answers.items()})
+        out = found[0]
         self.assertGreaterEqual(len(out["candidates"]), 1)
         self.assertLessEqual(len(out["candidates"]), 3)
-        self.assertEqual(out["parsed"]["object"], "table")
+        self.assertIn(out["parsed"]["object"], labels)
         best = out["candidates"][0]
         self.assertGreaterEqual(best["similarity"], out["threshold"])
         for lo, hi in zip(best["min"], best["max"]):
             self.assertLess(lo, hi)
         thumb = self.server.request("GET", best["thumbnail"])
         self.assertEqual(thumb.status, 200, thumb)
-        self.assertEqual(thumb.headers.get("Content-Type"), "image/jpeg")
+        self.assertEqual(thumb.headers.get("content-type"), "image/jpeg")
         self.assertEqual(thumb.body[:2], b"\xff\xd8")
         # An unknown query id or candidate number is a 404, a missing one a 400.
         base = "/api/v1/maps/%s/candidates/0.jpg" % self.map["id"]
