@@ -85,9 +85,21 @@ target_link_libraries(okrobot_sim PUBLIC okrobot_core okrobot_scan Eigen3::Eigen
 # Perception: Detector / TextEncoder interfaces and their backends by name (labels, torch, none).
 # LibTorch (Debian libtorch-dev) is private: its headers are included by torch_backend.cpp only,
 # so no other stage (nor the perception headers) sees them.
-find_package(Torch REQUIRED)
+# clang 14 cannot compile LibTorch 1.13's headers as C++20 (incomplete c10::IValue in std::vector),
+# so the clang fuzz build leaves the torch backend out: it then answers invalid_config.
+if(OKROBOT_FUZZ)
+  set(okrobot_torch_default OFF)
+else()
+  set(okrobot_torch_default ON)
+endif()
+option(OKROBOT_WITH_TORCH "Build the torch perception backend (LibTorch)" ${okrobot_torch_default})
 okrobot_stage(perception)
-target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen PRIVATE ${TORCH_LIBRARIES})
+target_link_libraries(okrobot_perception PUBLIC okrobot_core Eigen3::Eigen)
+if(OKROBOT_WITH_TORCH)
+  find_package(Torch REQUIRED)
+  target_link_libraries(okrobot_perception PRIVATE ${TORCH_LIBRARIES})
+  target_compile_definitions(okrobot_perception PRIVATE OKROBOT_WITH_TORCH=1)
+endif()
 
 # Mapping: floor + gravity, VoxelMap, ObstacleGrid, map files. PCL (RANSAC plane fit) is private
 # and confined to one .cpp; link pcl_* targets, not ${PCL_LIBRARIES} (keeps VTK out).

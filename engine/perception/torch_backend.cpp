@@ -1,6 +1,8 @@
 // The only file that includes LibTorch (see torch_backend.h for the model files' I/O).
 #include "engine/perception/torch_backend.h"
 
+#if OKROBOT_WITH_TORCH
+
 #include <torch/cuda.h>
 #include <torch/script.h>
 
@@ -349,3 +351,20 @@ std::unique_ptr<Backend> makeTorchBackend(const PerceptionConfig& config) {
 }
 
 }  // namespace okrobot::perception
+
+#else  // built without LibTorch (OKROBOT_WITH_TORCH=OFF, e.g. the clang fuzz build)
+
+#include "engine/core/error.h"
+
+namespace okrobot::perception {
+
+std::unique_ptr<Backend> makeTorchBackend(const PerceptionConfig&) {
+  throw Error(Code::invalid_config,
+              "this okrobot was built without LibTorch (-DOKROBOT_WITH_TORCH=OFF): the torch backend is "
+              "unavailable; use perception.backend labels or none",
+              "perception.backend");
+}
+
+}  // namespace okrobot::perception
+
+#endif
