@@ -5,6 +5,7 @@
 #include "engine/core/error.h"
 #include "engine/mapping/map_file.h"
 #include "engine/sim/scene_generator.h"
+#include "server/map_library.h"
 
 namespace okrobot::cli {
 
@@ -35,15 +36,10 @@ BenchHome prepareHome(std::uint64_t seed, int frames, const fs::path& cache, boo
   return h;
 }
 
-perception::DetectorContext detectorContext(const scan::Scan& scan, std::uint64_t seed) {
-  perception::DetectorContext ctx;
-  ctx.seed = seed;
-  for (const auto& name : scan.extraEntries())
-    if (name == "okrobot/scene.json") {
-      const auto bytes = scan.readExtraEntry(name);
-      ctx.scene_json.assign(bytes.begin(), bytes.end());
-    }
-  return ctx;
+perception::DetectorContext benchDetectorContext(const scan::Scan& scan, std::uint64_t seed) {
+  mapping::MapOptions options;
+  options.seed = seed;
+  return server::detectorContext(scan, options);
 }
 
 mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& backend, ThreadPool& pool,
@@ -56,7 +52,7 @@ mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& b
     // not cached yet (or from another build): build it
   }
   const auto scan = scan::openScan(home.scan_path);
-  const auto detector = backend.makeDetector(detectorContext(*scan, home.synth.seed));
+  const auto detector = backend.makeDetector(benchDetectorContext(*scan, home.synth.seed));
   mapping::MapResult m = mapping::buildMap(*scan, {}, backend.info(), detector.get(), pool);
   mapping::writeMapFile(dir, m);
   return m;

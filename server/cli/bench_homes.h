@@ -27,8 +27,9 @@ struct BenchHome {
 /// The home of `seed` with `frames` frames; synthesizes `cache`/home-S-F.r3d when missing.
 BenchHome prepareHome(std::uint64_t seed, int frames, const std::filesystem::path& cache, bool quiet);
 
-/// The detector context of a scan: its okrobot/scene.json (if any) and `seed`.
-perception::DetectorContext detectorContext(const scan::Scan& scan, std::uint64_t seed);
+/// The detector context of a bench home's scan: the server's (scene.json, default prompts) with
+/// the realism seed set to the home's seed.
+perception::DetectorContext benchDetectorContext(const scan::Scan& scan, std::uint64_t seed);
 
 /// The map of `home` built with `backend` and default options; read from the cache when an
 /// earlier run built it (folder home-S-F.<backend>.map), else built on `pool` and cached.

@@ -313,7 +313,7 @@ int runMapBench(const std::vector<std::string>& args) {
     for (std::uint64_t seed = seed_lo; seed <= seed_hi; ++seed) {
       const BenchHome h = prepareHome(seed, frames, cache, quiet);
       const auto scan = scan::openScan(h.scan_path);
-      const auto detector = backend->makeDetector(detectorContext(*scan, seed));
+      const auto detector = backend->makeDetector(benchDetectorContext(*scan, seed));
       const auto t0 = Clock::now();
       const mapping::MapResult m = buildMap(*scan, options, backend->info(), detector.get(), pool);
       const double seconds = since(t0);
@@ -352,7 +352,7 @@ int runMapBench(const std::vector<std::string>& args) {
     // Speed: the first home at each thread count, next to decoding the same frames alone.
     const BenchHome h = prepareHome(seed_lo, frames, cache, true);
     const auto scan = scan::openScan(h.scan_path);
-    const auto detector = backend->makeDetector(detectorContext(*scan, seed_lo));
+    const auto detector = backend->makeDetector(benchDetectorContext(*scan, seed_lo));
     std::vector<Speed> speeds;
     for (std::size_t t : thread_counts) {
       Speed s;
