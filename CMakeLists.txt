@@ -142,6 +142,14 @@ okrobot_stage(sim_robot)
 target_link_libraries(okrobot_sim_robot PUBLIC okrobot_sim okrobot_robot okrobot_dds_types okrobot_ddsc_headers
   PRIVATE okrobot_model)
 
+# The pick-and-drop state machine: the only stage that drives a RobotLink. PCL (ICP of head-camera
+# depth against the map) is private and confined to engine/task/localizer.cpp.
+find_package(PCL 1.13 REQUIRED COMPONENTS registration)
+okrobot_stage(task)
+target_link_libraries(okrobot_task PUBLIC okrobot_core okrobot_mapping okrobot_perception okrobot_query
+  okrobot_model okrobot_planning okrobot_manipulation okrobot_robot
+  PRIVATE pcl_common pcl_registration pcl_kdtree pcl_search)
+
 # server/ : HTTP/WebSocket front end and the CLI. No engine header includes Beast or JSON types.
 file(GLOB server_srcs CONFIGURE_DEPENDS server/*.cpp server/http/*.cpp server/cli/*.cpp)
 list(FILTER server_srcs EXCLUDE REGEX ".*/main\\.cpp$")
@@ -151,7 +159,7 @@ target_compile_definitions(okrobot_server PUBLIC BOOST_BEAST_USE_STD_STRING_VIEW
   OKROBOT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(okrobot_server PUBLIC okrobot_core okrobot_store okrobot_scan okrobot_sim okrobot_sim_robot
   okrobot_robot okrobot_perception okrobot_mapping okrobot_query okrobot_model okrobot_planning okrobot_manipulation
-  Boost::system Boost::program_options
+  okrobot_task Boost::system Boost::program_options
   PRIVATE libjpeg-turbo::turbojpeg)
 
 add_executable(okrobot server/main.cpp)
