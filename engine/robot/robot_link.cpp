@@ -1,7 +1,10 @@
 #include "engine/robot/robot_link.h"
 
 #include <map>
+#include <algorithm>
+#include <chrono>
 #include <mutex>
+#include <thread>
 
 #include "engine/core/error.h"
 #include "engine/robot/dds_link.h"
@@ -38,6 +41,44 @@ const char* goalStatusName(GoalStatus status) {
     case GoalStatus::unknown: break;
   }
   return "unknown";
+}
+
+DriveResult RobotLink::followPath(const std::vector<Pose2D>& waypoints_odom, const DriveOptions& options,
+                                  const StopToken& stop,
+                                  const std::function<void(const FollowProgress&)>& on_progress) {
+  DriveResult result;
+  result.reached = true;
+  result.final_pose = state().odom_pose;
+  for (std::size_t k = 0; k < waypoints_odom.size(); ++k) {
+    DriveOptions leg = options;
+    const bool last = k + 1 == waypoints_odom.size();
+    leg.final_yaw = last && options.final_yaw;
+    if (!last) leg.position_tolerance_m = std::max(options.position_tolerance_m, 0.05);
+    if (on_progress) {
+      double remaining = 0;
+      Pose2D from = state().odom_pose;
+      for (std::size_t m = k; m < waypoints_odom.size(); ++m) {
+        remaining += distance(from, waypoints_odom[m]);
+        from = waypoints_odom[m];
+      }
+      on_progress({k, remaining, state().odom_pose});
+    }
+    result = driveTo(waypoints_odom[k], leg, stop);
+    if (!result.reached) return result;
+  }
+  return result;
+}
+
+double RobotLink::clockNow() const {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void RobotLink::sleepFor(double seconds, const StopToken& stop) const {
+  const double end = clockNow() + seconds;
+  while (clockNow() < end) {
+    if (stop.stopRequested()) throw Error(Code::canceled, "stopped while waiting");
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
 }
 
 namespace {

@@ -133,6 +133,13 @@ struct DriveResult {
   Pose2D final_pose;                 ///< odom pose at the end
 };
 
+/// Progress of followPath, reported at the control rate.
+struct FollowProgress {
+  std::size_t waypoint = 0;   ///< index of the waypoint being driven to
+  double remaining_m = 0;     ///< along the rest of the path
+  Pose2D pose;                ///< odom pose now
+};
+
 /// How to reach the robot. `link` is chosen by name; unknown names fail in makeRobotLink.
 struct RobotLinkOptions {
   std::string link = "none";     ///< none|dds
@@ -177,6 +184,20 @@ class RobotLink {
   /// Drives the base to `goal` (odom frame) with cmd_vel in navigation mode; blocking.
   virtual DriveResult driveTo(const Pose2D& goal, const DriveOptions& options,
                               const StopToken& stop) = 0;
+
+  /// Follows `waypoints_odom` (odom frame, each with a heading; the last pose's yaw is reached
+  /// when options.final_yaw) with planning::PathFollower in navigation mode; blocking, like
+  /// driveTo. `on_progress` may be empty. The base default drives to each waypoint in turn with
+  /// driveTo; links with their own control loop override it.
+  virtual DriveResult followPath(const std::vector<Pose2D>& waypoints_odom, const DriveOptions& options,
+                                 const StopToken& stop,
+                                 const std::function<void(const FollowProgress&)>& on_progress);
+
+  /// The robot's clock in seconds: the simulator's `rt/clock` when it publishes one (it may run
+  /// faster than real time), else a steady clock. Timeouts and progress rates of robot work use it.
+  virtual double clockNow() const;
+  /// Waits `seconds` of the robot's clock; throws Error(Code::canceled) when `stop` is asked.
+  virtual void sleepFor(double seconds, const StopToken& stop) const;
 
   /// Runs a trajectory through FollowJointTrajectory and waits for its result (goal time plus
   /// `extra_timeout_s`). `on_feedback` is called on the link thread for each feedback message.
