@@ -27,6 +27,7 @@ struct MapResult;
 }
 namespace okrobot::perception {
 class Backend;
+class Detector;
 }
 namespace okrobot::robot {
 class RobotLink;
@@ -194,6 +195,10 @@ struct TaskOutcome {
 struct TaskContext {
   const mapping::MapResult& map;
   const perception::Backend& perception;
+  /// Detector for head-camera frames (the labels backend reads the map's scene ground truth and
+  /// the simulator's instance ids); null: the job relies on the map alone for the object and the
+  /// receptacle (no re-perception).
+  const perception::Detector* head_detector = nullptr;
   robot::RobotLink& robot;
   const model::StretchModel& model;
   Alignment alignment;

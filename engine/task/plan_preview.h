@@ -1,0 +1,73 @@
+#pragma once
+/// The plan of a pick-and-drop job on a map, without a robot: both targets (queries), both base
+/// goals (placement within the arm's reach), both paths (A*). What `POST /api/v1/maps/{id}/plan`
+/// answers, what `okrobot bench plan` measures, and the first plan runPickDrop drives.
+/// Pure function of its inputs; thread-safe.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "engine/core/pose2d.h"
+#include "engine/core/stop_token.h"
+#include "engine/planning/base_placement.h"
+#include "engine/planning/path_planner.h"
+#include "engine/query/query.h"
+
+namespace okrobot::mapping {
+struct MapResult;
+}
+namespace okrobot::perception {
+class TextEncoder;
+}
+namespace okrobot::model {
+class StretchIk;
+}
+
+namespace okrobot::task {
+
+/// Knobs of a preview.
+struct PlanPreviewOptions {
+  query::QueryOptions query;
+  planning::BasePlacementOptions placement;
+  planning::PathPlannerOptions path;
+  std::size_t max_placement_candidates = 20;  ///< placeBaseWithinReach's IK budget
+};
+
+/// One leg of the plan: the target, where to stand, how to get there.
+struct PlanLeg {
+  std::string text;                        ///< the query
+  query::QueryResult query;                ///< its answer (candidates best first)
+  std::optional<Eigen::Vector3d> target;   ///< map frame: the chosen candidate's centre
+  planning::ReachablePlacement placement;  ///< base goal (map frame) and the IK at it
+  planning::BasePath path;                 ///< from the previous pose to the base goal (map frame)
+  /// "ok", or why this leg cannot be done: a query status (not_found, ambiguous) or a planning
+  /// reason (start_blocked, goal_unreachable, no_free_cell_near_target, target_out_of_reach, ...).
+  std::string reason = "ok";
+  bool ok() const noexcept { return reason == "ok"; }
+};
+
+/// The whole preview. `pick.path` starts at `start`; `place.path` starts at the pick base goal.
+struct PlanPreview {
+  PlanLeg pick;
+  PlanLeg place;
+  bool ok() const noexcept { return pick.ok() && place.ok(); }
+};
+
+/// Where `target_map` can be reached from, and the path there from `start` (map frame). Fills
+/// placement, path and reason of a leg whose target is known (runPickDrop's re-plans use it).
+PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& planner, const model::StretchIk& ik,
+                const Eigen::Vector3d& target_map, const Pose2D& start, const PlanPreviewOptions& options,
+                const StopToken* stop = nullptr);
+
+/// Query `pick` and `place` over `map` with `encoder`, then plan both legs from `start` (map
+/// frame). Ambiguous or not-found answers end the leg with that reason (no target). Throws only
+/// for invalid options or a map without embeddings (Error(Code::conflict)).
+PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::TextEncoder& encoder,
+                            const model::StretchIk& ik, const std::string& pick, const std::string& place,
+                            const Pose2D& start, const PlanPreviewOptions& options = {},
+                            const StopToken* stop = nullptr);
+
+}  // namespace okrobot::task
