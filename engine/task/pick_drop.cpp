@@ -1,9 +1,25 @@
-// The pick-and-drop state machine. (Being written: until it lands runPickDrop answers
-// not_implemented.)
+// The pick-and-drop state machine: one Job per run, phases as methods, recoveries as loops with
+// limits, failures as an internal Abort that becomes the TaskOutcome at the top.
 #include "engine/task/pick_drop.h"
 
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <sstream>
+
 #include "engine/core/error.h"
+#include "engine/manipulation/drop_point.h"
+#include "engine/manipulation/grasp_proposer.h"
+#include "engine/mapping/map_builder.h"
+#include "engine/model/stretch_ik.h"
+#include "engine/model/stretch_model.h"
+#include "engine/perception/perception.h"
+#include "engine/planning/path_planner.h"
+#include "engine/query/query.h"
 #include "engine/robot/robot_link.h"
+#include "engine/task/live_map.h"
+#include "engine/task/localizer.h"
+#include "engine/task/plan_preview.h"
 
 namespace okrobot::task {
 
@@ -13,16 +29,952 @@ std::optional<GateFailure> checkGates(const robot::RobotState& state, const Task
   if (state.runstopped) return GateFailure{FailCode::runstopped, "the robot is run-stopped: release the run-stop"};
   if (!state.homed) return GateFailure{FailCode::not_homed, "the robot is not homed: home it first"};
   if (state.battery_percentage >= 0 && state.battery_percentage < options.min_battery_fraction)
-    return GateFailure{FailCode::low_battery, "battery at " + std::to_string(static_cast<int>(state.battery_percentage * 100)) +
-                                                  "% is below the " +
-                                                  std::to_string(static_cast<int>(options.min_battery_fraction * 100)) +
-                                                  "% a job needs"};
+    return GateFailure{FailCode::low_battery,
+                       "battery at " + std::to_string(static_cast<int>(state.battery_percentage * 100)) +
+                           "% is below the " + std::to_string(static_cast<int>(options.min_battery_fraction * 100)) +
+                           "% a job needs"};
   return std::nullopt;
 }
 
-TaskOutcome runPickDrop(const TaskContext&, const PickDropRequest&, const TaskOptions&,
-                        const std::function<void(const TaskUpdate&)>&, const StopToken&) {
-  throw Error(Code::not_implemented, "the pick-and-drop state machine is not written yet");
+namespace {
+
+// Gripper commands (stretch_driver's gripper_aperture, REFERENCE.md section 4).
+constexpr double kGripperOpen = 0.5;
+constexpr double kGripperClosed = -0.3;
+/// An aperture above this after closing means the fingers stopped on something.
+constexpr double kGripperHolding = -0.24;
+constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
+constexpr double kStowYaw = 3.0;      ///< wrist yaw that tucks the empty gripper
+
+/// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
+struct Abort {
+  FailCode code;
+  std::string message;
+};
+
+std::string fmt(double value, int precision = 2) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(precision);
+  s << value;
+  return s.str();
+}
+
+Eigen::Isometry3d baseInOdom(const Pose2D& pose) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(pose.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(pose.x, pose.y, 0);
+  return T;
+}
+
+/// Progress of the whole job at the start of each phase (the rest of the phase fills the gap).
+double phaseStart(Phase phase) {
+  switch (phase) {
+    case Phase::localizing: return 0.0;
+    case Phase::navigating_to_object: return 0.05;
+    case Phase::perceiving_object: return 0.35;
+    case Phase::grasping: return 0.40;
+    case Phase::lifting: return 0.55;
+    case Phase::navigating_to_receptacle: return 0.60;
+    case Phase::perceiving_receptacle: return 0.85;
+    case Phase::dropping: return 0.88;
+    case Phase::done: return 1.0;
+  }
+  return 0;
+}
+
+double phaseEnd(Phase phase) {
+  return phase == Phase::done ? 1.0 : phaseStart(static_cast<Phase>(static_cast<int>(phase) + 1));
+}
+
+/// A target the job works towards: the map's idea of where the thing is.
+struct Target {
+  Eigen::Vector3d center_map = Eigen::Vector3d::Zero();
+  Eigen::Vector3d min_map = Eigen::Vector3d::Zero();
+  Eigen::Vector3d max_map = Eigen::Vector3d::Zero();
+};
+
+class Job {
+ public:
+  Job(const TaskContext& context, const PickDropRequest& request, const TaskOptions& options,
+      const std::function<void(const TaskUpdate&)>& on_update, const StopToken& stop)
+      : ctx_(context),
+        request_(request),
+        options_(options),
+        on_update_(on_update),
+        stop_(stop),
+        ik_(context.model),
+        locked_ik_(context.model, lockedBase()),
+        map_from_odom_(context.alignment.mapFromOdom()),
+        live_(context.map.grid, liveOptions(context.map)) {}
+
+  TaskOutcome run() {
+    const double started = ctx_.robot.clockNow();
+    phase_started_ = started;
+    try {
+      execute();
+      outcome_.succeeded = true;
+      outcome_.phase = Phase::done;
+      outcome_.message = "dropped the " + request_.pick + " at the " + request_.place;
+      closePhase();
+      report(Phase::done, 1.0, -1, "done");
+    } catch (const Abort& abort) {
+      fail(abort.code, abort.message);
+    } catch (const Error& error) {
+      fail(codeFor(error.code()), error.what());
+    }
+    safeStop();
+    return outcome_;
+  }
+
+ private:
+  // ------------------------------------------------------------------ the phases
+  void execute() {
+    if (const auto gate = checkGates(ctx_.robot.state(), options_)) throw Abort{gate->code, gate->message};
+    const perception::TextEncoder* encoder = ctx_.perception.textEncoder();
+    if (!encoder || ctx_.map.voxels.embedding_dim == 0)
+      throw Abort{FailCode::object_not_found, "the map has no semantic features (geometry-only backend)"};
+
+    enter(Phase::localizing);
+    localize();
+
+    std::vector<Target> pick_targets = resolve(request_.pick, request_.confirm_pick, *encoder, true);
+    std::vector<Target> place_targets = resolve(request_.place, request_.confirm_place, *encoder, false);
+    outcome_.plan.place_target = place_targets.front().center_map;
+
+    bool holding = false;
+    std::string last_reason;
+    for (std::size_t k = 0; k < pick_targets.size() && !holding; ++k) {
+      if (k > 0) ++outcome_.attempts;
+      Target target = pick_targets[k];
+      outcome_.plan.pick_target = target.center_map;
+      enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
+      const Eigen::Vector3d reach_point = target.center_map;
+      if (!navigateToReach(reach_point, Phase::navigating_to_object, &last_reason)) continue;
+      enter(Phase::perceiving_object, static_cast<int>(k) + 1);
+      auto seen = perceiveObject(target, *encoder);
+      if (!seen) {
+        last_reason = "the " + request_.pick + " is not where the map says (" + fmt(target.center_map.x()) + ", " +
+                      fmt(target.center_map.y()) + ")";
+        continue;
+      }
+      enter(Phase::grasping, static_cast<int>(k) + 1);
+      holding = grasp(*seen, *encoder, &last_reason);
+    }
+    if (!holding) {
+      const bool never_seen = last_reason.find("not where the map says") != std::string::npos;
+      const bool unreachable = last_reason.find("unreachable") != std::string::npos ||
+                               last_reason.find("no path") != std::string::npos;
+      if (never_seen) throw Abort{FailCode::object_not_found, last_reason};
+      if (unreachable) throw Abort{last_reason.find("no path") != std::string::npos ? FailCode::no_path
+                                                                                     : FailCode::unreachable,
+                                   last_reason};
+      throw Abort{FailCode::grasp_failed, last_reason.empty() ? "no grasp succeeded" : last_reason};
+    }
+
+    enter(Phase::lifting);
+    liftAndStow();
+    requireHolding("after lifting");
+
+    const Target& place = place_targets.front();
+    enter(Phase::navigating_to_receptacle);
+    Eigen::Vector3d drop_guess = place.center_map;
+    drop_guess.z() = place.max_map.z() + 0.2;
+    std::string reason;
+    if (!navigateToReach(drop_guess, Phase::navigating_to_receptacle, &reason)) {
+      const FailCode code = reason.find("no path") != std::string::npos ? FailCode::no_path : FailCode::unreachable;
+      throw Abort{code, "cannot reach the " + request_.place + ": " + reason};
+    }
+    requireHolding("on the way to the receptacle");
+    enter(Phase::perceiving_receptacle);
+    const Eigen::Vector3d drop_map = dropPointAt(place, *encoder);
+    outcome_.plan.drop_point = drop_map;
+    enter(Phase::dropping);
+    drop(drop_map);
+  }
+
+  /// Candidates for a query (or the confirmed one), best first; aborts when none is usable.
+  std::vector<Target> resolve(const std::string& text, const std::optional<ConfirmedTarget>& confirmed,
+                              const perception::TextEncoder& encoder, bool is_pick) {
+    std::vector<Target> targets;
+    if (confirmed) {
+      Target t;
+      t.center_map = confirmed->center;
+      t.min_map = confirmed->center - 0.5 * confirmed->extent;
+      t.max_map = confirmed->center + 0.5 * confirmed->extent;
+      targets.push_back(t);
+      return targets;
+    }
+    query::QueryOptions q;
+    q.k = std::max(1, options_.max_candidates);
+    const query::QueryResult answer = query::runQuery(ctx_.map.voxels, encoder, text, q);
+    if (answer.status == query::QueryStatus::not_found)
+      throw Abort{FailCode::object_not_found, "no " + text + " in the map: " + answer.reason};
+    if (answer.status == query::QueryStatus::ambiguous) {
+      for (const auto& c : answer.candidates) outcome_.plan.candidates.push_back(c.center.cast<double>());
+      throw Abort{FailCode::ambiguous_query, answer.reason.empty()
+                                                 ? "several objects match \"" + text + "\": confirm one"
+                                                 : answer.reason};
+    }
+    for (const auto& c : answer.candidates) {
+      if (c.score < answer.threshold) continue;
+      Target t;
+      t.center_map = c.center.cast<double>();
+      t.min_map = c.min.cast<double>();
+      t.max_map = c.max.cast<double>();
+      targets.push_back(t);
+      if (!is_pick) break;  // the receptacle: the best one
+    }
+    if (targets.empty()) throw Abort{FailCode::object_not_found, "no " + text + " scores above the threshold"};
+    return targets;
+  }
+
+  // ------------------------------------------------------------------ localisation
+  void localize() {
+    if (!options_.refine_localization) return;
+    const double deadline = ctx_.robot.clockNow() + options_.localize_timeout_s;
+    // Look around: three head pans give the ICP walls and furniture on several sides.
+    std::vector<Eigen::Vector3d> points;
+    Eigen::Vector3d camera_odom = Eigen::Vector3d::Zero();
+    for (double pan : {0.0, 1.2, -1.2}) {
+      checkTime(deadline, "localising");
+      moveHead(pan, -0.45);
+      const RgbdImage image = grab();
+      camera_odom = image.T_world_camera.translation();
+      appendPoints(image, 6, points);
+    }
+    const Pose2D odom = ctx_.robot.state().odom_pose;
+    const Eigen::Vector2d robot_map = map_from_odom_.apply(Eigen::Vector2d(odom.x, odom.y));
+    LocalizerOptions lo;
+    lo.max_fitness_m = options_.icp_max_fitness_m;
+    const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
+    outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
+    if (!r.accepted) throw Abort{FailCode::localization_failed, "could not localise against the map: " + r.message};
+    map_from_odom_ = r.map_from_odom;
+    (void)camera_odom;
+  }
+
+  // ------------------------------------------------------------------ navigation
+  /// Drives to a base pose from which the arm reaches `point_map`; tries several placements and
+  /// re-plans when the base is blocked. False (with `reason`) when no placement works.
+  bool navigateToReach(const Eigen::Vector3d& point_map, Phase phase, std::string* reason) {
+    stowForDriving();
+    const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
+    for (int pose_try = 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
+      if (pose_try > 0) ++outcome_.attempts;
+      for (int replan = 0; replan <= options_.max_replans; ++replan) {
+        checkTime(deadline, "navigating");
+        if (replan > 0) ++outcome_.attempts;
+        const Pose2D start = robotInMap();
+        const PlanLeg leg = planTo(point_map, start, pose_try);
+        if (!leg.ok()) {
+          *reason = leg.reason == "goal_unreachable" || leg.reason == "start_blocked" ? "no path (" + leg.reason + ")"
+                                                                                     : "unreachable (" + leg.reason + ")";
+          if (leg.reason == "target_out_of_reach" || leg.reason == "no_free_cell_near_target") return false;
+          break;  // next placement
+        }
+        outcome_.plan.path = leg.path.waypoints;
+        outcome_.plan.base_goals.push_back(leg.placement.placement.pose);
+        const robot::DriveResult drive = follow(leg.path.waypoints, phase, deadline);
+        if (drive.reached) {
+          refineAfterLeg();
+          return true;
+        }
+        // Blocked: look where we were going, fold what the camera sees into the grid, re-plan.
+        lookAhead();
+        *reason = "no path (blocked: " + drive.reason + ")";
+      }
+    }
+    return false;
+  }
+
+  /// The plan to reach `point_map` from `start`, using the pose_try-th best placement.
+  PlanLeg planTo(const Eigen::Vector3d& point_map, const Pose2D& start, int pose_try) {
+    ensurePlanner();
+    PlanPreviewOptions po;
+    po.placement.arm_x_offset_m = armXOffset();
+    PlanLeg leg = planLeg(mapWithLiveGrid(), *planner_, ik_, point_map, start, po, &stop_);
+    if (pose_try == 0 || !leg.ok()) return leg;
+    // Another base pose: the next-ranked placements from which IK reaches the point.
+    const auto ranked = planning::rankPlacements(planner_->view(), point_map.head<2>(), start, po.placement,
+                                                 static_cast<std::size_t>(8 * (pose_try + 1)));
+    int found = 0;
+    for (const auto& placement : ranked) {
+      const Eigen::Isometry3d T_map_base = baseInOdom(placement.pose);  // same maths, map frame
+      model::IkRequest request;
+      request.position = T_map_base.inverse() * point_map;
+      if (!ik_.solve(request).ok()) continue;
+      if (found++ < pose_try) continue;
+      leg.placement.placement = placement;
+      leg.path = planner_->plan(start, placement.pose, &stop_);
+      leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
+      return leg;
+    }
+    return leg;
+  }
+
+  robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline) {
+    std::vector<Pose2D> waypoints_odom;
+    const Transform2D odom_from_map = map_from_odom_.inverse();
+    for (const auto& w : waypoints_map) waypoints_odom.push_back(odom_from_map.apply(w));
+    ctx_.robot.setMode("navigation");
+    robot::DriveOptions drive;
+    drive.timeout_s = std::max(1.0, deadline - ctx_.robot.clockNow());
+    drive.position_tolerance_m = 0.03;
+    drive.yaw_tolerance_rad = 0.03;
+    double total = -1;
+    const auto on_progress = [&](const robot::FollowProgress& p) {
+      if (total < 0) total = std::max(p.remaining_m, 1e-3);
+      const double share = std::clamp(1.0 - p.remaining_m / total, 0.0, 1.0);
+      const double progress = phaseStart(phase) + share * (phaseEnd(phase) - phaseStart(phase));
+      report(phase, progress, p.remaining_m,
+             std::string(phase == Phase::navigating_to_object ? "driving to the " + request_.pick
+                                                              : "driving to the " + request_.place) +
+                 " (" + fmt(p.remaining_m, 1) + " m left)");
+    };
+    robot::DriveResult result = ctx_.robot.followPath(waypoints_odom, drive, stop_, on_progress);
+    ctx_.robot.setBaseVelocity(0, 0);
+    return result;
+  }
+
+  void refineAfterLeg() {
+    if (!options_.refine_localization) return;
+    // One look ahead is enough after a leg: the error grows slowly with odometry.
+    std::vector<Eigen::Vector3d> points;
+    moveHead(0.0, -0.45);
+    const RgbdImage image = grab();
+    appendPoints(image, 6, points);
+    updateLive(image);
+    const Pose2D odom = ctx_.robot.state().odom_pose;
+    const Eigen::Vector2d robot_map = map_from_odom_.apply(Eigen::Vector2d(odom.x, odom.y));
+    LocalizerOptions lo;
+    lo.max_fitness_m = options_.icp_max_fitness_m;
+    lo.max_correction_m = 0.25;  // after a leg only odometry drift is expected
+    const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
+    outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
+    if (r.accepted) map_from_odom_ = r.map_from_odom;
+  }
+
+  void lookAhead() {
+    moveHead(0.0, -0.6);
+    updateLive(grab());
+  }
+
+  // ------------------------------------------------------------------ perception at the object
+  struct Seen {
+    RgbdImage image;
+    std::vector<std::uint8_t> mask;
+    Eigen::Vector3d center_odom = Eigen::Vector3d::Zero();
+  };
+
+  /// Points the head at the target and finds the object in the frame. Re-centres once when the
+  /// object sits at the image edge. nullopt when it is not there.
+  std::optional<Seen> perceiveObject(const Target& target, const perception::TextEncoder& encoder) {
+    const double deadline = ctx_.robot.clockNow() + options_.perceive_timeout_s;
+    const Eigen::Vector3d target_odom = mapToOdom(target.center_map);
+    if (!ctx_.head_detector) {
+      // No detector for head frames: trust the map.
+      aimHeadAt(target_odom);
+      Seen seen;
+      seen.image = grab();
+      seen.center_odom = target_odom;
+      seen.mask = maskAround(seen.image, target_odom, target);
+      if (std::count(seen.mask.begin(), seen.mask.end(), 1) < 30) return std::nullopt;
+      return seen;
+    }
+    const std::vector<float> text = encoder.encode(query::parseQuery(request_.pick).object);
+    const float threshold = query::defaultMinSimilarity(ctx_.perception.info());
+    // Look at where the map says, then around it (the object may have moved a little).
+    const std::vector<Eigen::Vector2d> offsets = {{0, 0}, {0.35, 0}, {-0.35, 0}};
+    for (const auto& offset : offsets) {
+      checkTime(deadline, "looking for the " + request_.pick);
+      aimHeadAt(target_odom, offset.x());
+      const RgbdImage image = grab();
+      auto best = findInstance(image, text, threshold, target_odom);
+      if (best) return best;
+    }
+    return std::nullopt;
+  }
+
+  std::optional<Seen> findInstance(const RgbdImage& image, const std::vector<float>& text, float threshold,
+                                   const Eigen::Vector3d& near_odom) {
+    const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
+    std::optional<Seen> best;
+    double best_distance = 0.6;  // farther than this from the expected place: not it
+    for (const auto& instance : instances) {
+      if (perception::similarity(instance.embedding, text) < threshold) continue;
+      const auto center = maskCentroid(image, instance.mask);
+      if (!center) continue;
+      const double d = (center->head<2>() - near_odom.head<2>()).norm();
+      if (d >= best_distance) continue;
+      best_distance = d;
+      best = Seen{image, instance.mask, *center};
+    }
+    return best;
+  }
+
+  // ------------------------------------------------------------------ grasping
+  bool grasp(Seen seen, const perception::TextEncoder& encoder, std::string* reason) {
+    const double deadline = ctx_.robot.clockNow() + options_.grasp_timeout_s;
+    for (int attempt = 1; attempt <= std::max(1, options_.max_grasp_attempts); ++attempt) {
+      checkTime(deadline, "grasping");
+      if (attempt > 1) {
+        ++outcome_.attempts;
+        report(Phase::grasping, phaseStart(Phase::grasping), -1, "grasp attempt " + std::to_string(attempt), attempt);
+        // Re-centre and re-perceive: the object may have been pushed by the last try.
+        retractArm();
+        const std::vector<float> text = encoder.encode(query::parseQuery(request_.pick).object);
+        aimHeadAt(seen.center_odom);
+        const RgbdImage image = grab();
+        auto again = findInstance(image, text, query::defaultMinSimilarity(ctx_.perception.info()), seen.center_odom);
+        if (!again) {
+          *reason = "lost sight of the " + request_.pick + " after a failed grasp";
+          return false;
+        }
+        seen = *again;
+      }
+      const Pose2D base = ctx_.robot.state().odom_pose;
+      const Eigen::Isometry3d T_base_odom = baseInOdom(base).inverse();
+      manipulation::GraspOptions go;
+      go.reach = [&](const manipulation::Grasp& g) {
+        return solveGrasp(g, T_base_odom).has_value();
+      };
+      const manipulation::GraspResult proposals = manipulation::proposeGrasp(seen.image, seen.mask, go);
+      if (!proposals.found) {
+        *reason = "no grasp for the " + request_.pick + ": " + proposals.message +
+                  (proposals.reason == manipulation::GraspFailure::unreachable ? " (unreachable)" : "");
+        if (proposals.reason == manipulation::GraspFailure::unreachable) return false;
+        continue;
+      }
+      // Try the ranked grasps in order (attempt k starts at the k-th best).
+      const std::size_t first = std::min<std::size_t>(attempt - 1, proposals.ranked.size() - 1);
+      const manipulation::Grasp& g = proposals.ranked.empty() ? proposals.best : proposals.ranked[first];
+      const auto plan = solveGrasp(g, T_base_odom);
+      if (!plan) continue;
+      recordGrasp(g);
+      if (executeGrasp(*plan)) return true;
+      *reason = "the gripper closed on nothing (" + std::to_string(attempt) + " tries)";
+    }
+    return false;
+  }
+
+  /// Joint targets of one grasp: the base motion, then lift/arm/wrist per approach waypoint.
+  struct GraspPlan {
+    double base_translation = 0;
+    double base_rotation = 0;
+    std::vector<model::JointValues> waypoints;  ///< p - 0.20a, p - 0.08a, p - 0.04a, p
+  };
+
+  std::optional<GraspPlan> solveGrasp(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_odom) const {
+    const Eigen::Vector3d a = (T_base_odom.linear() * g.approach).normalized();
+    Eigen::Vector3d c = T_base_odom.linear() * g.closing;
+    c = (c - c.dot(a) * a).normalized();
+    Eigen::Matrix3d R_base_body;
+    R_base_body.col(0) = c;
+    R_base_body.col(1) = a.cross(c);
+    R_base_body.col(2) = a;
+    const Eigen::Matrix3d R_base_gc = R_base_body * bodyToGraspCenter();
+    GraspPlan plan;
+    model::IkRequest first;
+    first.position = T_base_odom * g.waypoints[0];
+    first.orientation = R_base_gc;
+    const model::IkSolution pre = ik_.solve(first);
+    if (!pre.ok()) return std::nullopt;
+    plan.base_translation = pre.base_translation_m;
+    plan.base_rotation = pre.base_rotation_rad;
+    plan.waypoints.push_back(pre.joints);
+    // The remaining waypoints from the moved base, with the base held still.
+    Eigen::Isometry3d T_moved_base = Eigen::Isometry3d::Identity();
+    T_moved_base.translation() = Eigen::Vector3d(pre.base_translation_m, 0, 0);
+    T_moved_base.rotate(Eigen::AngleAxisd(pre.base_rotation_rad, Eigen::Vector3d::UnitZ()));
+    const Eigen::Isometry3d T_new_base_odom = T_moved_base.inverse() * T_base_odom;
+    const Eigen::Matrix3d R_new = T_moved_base.linear().transpose() * R_base_gc;
+    for (std::size_t k = 1; k < g.waypoints.size(); ++k) {
+      model::IkRequest request;
+      request.position = T_new_base_odom * g.waypoints[k];
+      request.orientation = R_new;
+      const model::IkSolution s = locked_ik_.solve(request);
+      if (!s.ok()) return std::nullopt;
+      plan.waypoints.push_back(s.joints);
+    }
+    return plan;
+  }
+
+  bool executeGrasp(const GraspPlan& plan) {
+    ctx_.robot.setMode("position");
+    moveJoints({{"gripper_aperture", kGripperOpen}, {"joint_arm", 0.0}}, "open the gripper");
+    const auto& pre = plan.waypoints.front();
+    // Lift and wrist first with the arm in, so the arm then extends level at the right height.
+    moveJoints({{"joint_lift", pre.at("joint_lift")},
+                {"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
+                {"joint_wrist_pitch", pre.at("joint_wrist_pitch")},
+                {"joint_wrist_roll", pre.at("joint_wrist_roll")}},
+               "raise the lift");
+    if (std::abs(plan.base_translation) > 1e-3)
+      moveJoints({{"translate_mobile_base", plan.base_translation}}, "line up the base");
+    if (std::abs(plan.base_rotation) > 1e-3)
+      moveJoints({{"rotate_mobile_base", plan.base_rotation}}, "turn the base");
+    moveJoints(jointTargets(pre), "move to the pre-grasp");
+    // The approach: slower near the object, as the method does.
+    robot::JointTrajectory approach;
+    approach.joint_names = {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"};
+    double t = 0;
+    model::JointValues previous = pre;
+    for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
+      const auto& w = plan.waypoints[k];
+      t += motionSeconds(previous, w, k == 1 ? 0.1 : 0.04);
+      robot::TrajectoryPoint p;
+      for (const auto& name : approach.joint_names) p.positions.push_back(w.at(name));
+      p.time_from_start_s = t;
+      approach.points.push_back(p);
+      previous = w;
+    }
+    runTrajectory(approach, "approach the object");
+    moveJoints({{"gripper_aperture", kGripperClosed}}, "close the gripper", 2.0);
+    ctx_.robot.sleepFor(0.3, stop_);
+    const double aperture = jointNow("gripper_aperture");
+    if (aperture > kGripperHolding) return true;
+    // Missed: open and back off along the approach.
+    moveJoints({{"gripper_aperture", kGripperOpen}}, "open the gripper");
+    moveJoints(jointTargets(pre), "back off");
+    return false;
+  }
+
+  void recordGrasp(const manipulation::Grasp& g) {
+    TaskPlan::GraspRecord record;
+    record.center = mapFromOdom3(g.center);
+    const Eigen::Vector2d a2 = rotateToMap(g.approach.head<2>());
+    record.approach = Eigen::Vector3d(a2.x(), a2.y(), g.approach.z());
+    record.width = g.width;
+    record.score = g.rescored;
+    record.source = manipulation::graspSourceName(g.source);
+    outcome_.plan.grasp = record;
+  }
+
+  void liftAndStow() {
+    ctx_.robot.setMode("position");
+    const double lift = jointNow("joint_lift");
+    moveJoints({{"joint_lift", std::min(1.05, lift + 0.08)}}, "lift the object");
+    moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+    moveJoints({{"joint_lift", std::max(kCarryLift, std::min(1.05, lift + 0.08))}}, "carry height");
+  }
+
+  void requireHolding(const std::string& when) {
+    if (jointNow("gripper_aperture") <= kGripperHolding)
+      throw Abort{FailCode::object_dropped, "the " + request_.pick + " slipped out of the gripper " + when};
+  }
+
+  // ------------------------------------------------------------------ the drop
+  Eigen::Vector3d dropPointAt(const Target& place, const perception::TextEncoder& encoder) {
+    const Eigen::Vector3d place_odom = mapToOdom(place.center_map);
+    aimHeadAt(place_odom);
+    const RgbdImage image = grab();
+    std::vector<std::uint8_t> mask;
+    if (ctx_.head_detector) {
+      const std::vector<float> text = encoder.encode(query::parseQuery(request_.place).object);
+      const float threshold = query::defaultMinSimilarity(ctx_.perception.info());
+      const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
+      double best = 1.0;
+      for (const auto& instance : instances) {
+        if (perception::similarity(instance.embedding, text) < threshold) continue;
+        const auto center = maskCentroid(image, instance.mask);
+        if (!center) continue;
+        const double d = (center->head<2>() - place_odom.head<2>()).norm();
+        if (d < best) {
+          best = d;
+          mask = instance.mask;
+        }
+      }
+    }
+    if (mask.empty()) mask = maskAround(image, place_odom, place);
+    manipulation::DropOptions drop;
+    const Pose2D base = ctx_.robot.state().odom_pose;
+    // The robot frame of the method: x forward from the robot towards the receptacle.
+    Eigen::Isometry3d T_world_robot = Eigen::Isometry3d::Identity();
+    const double heading = std::atan2(place_odom.y() - base.y, place_odom.x() - base.x);
+    T_world_robot.linear() = Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T_world_robot.translation() = Eigen::Vector3d(base.x, base.y, 0);
+    drop.T_world_robot = T_world_robot;
+    const manipulation::DropResult r = manipulation::dropPoint(image, mask, drop);
+    if (!r.found) {
+      // The map's receptacle box as the fallback: 0.2 m over its top at its centre.
+      Eigen::Vector3d p = place.center_map;
+      p.z() = place.max_map.z() + 0.2;
+      return p;
+    }
+    return mapFromOdom3(r.point_world);
+  }
+
+  void drop(const Eigen::Vector3d& drop_map) {
+    const double deadline = ctx_.robot.clockNow() + options_.drop_timeout_s;
+    ctx_.robot.setMode("position");
+    const Pose2D base = ctx_.robot.state().odom_pose;
+    const Eigen::Vector3d drop_base = baseInOdom(base).inverse() * mapToOdom(drop_map);
+    model::IkRequest request;
+    request.position = drop_base;
+    const model::IkSolution s = ik_.solve(request);
+    if (!s.ok()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + s.message};
+    checkTime(deadline, "dropping");
+    // Lift first (over the rim), then base, then reach out, open, retract.
+    moveJoints({{"joint_lift", std::max(jointNow("joint_lift"), s.joints.at("joint_lift"))}}, "lift over the receptacle");
+    if (std::abs(s.base_translation_m) > 1e-3)
+      moveJoints({{"translate_mobile_base", s.base_translation_m}}, "line up the base");
+    if (std::abs(s.base_rotation_rad) > 1e-3) moveJoints({{"rotate_mobile_base", s.base_rotation_rad}}, "turn the base");
+    moveJoints(jointTargets(s.joints), "reach over the receptacle");
+    checkTime(deadline, "dropping");
+    moveJoints({{"gripper_aperture", kGripperOpen}}, "open the gripper");
+    ctx_.robot.sleepFor(0.5, stop_);
+    moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+    moveJoints({{"joint_wrist_yaw", kStowYaw}, {"gripper_aperture", 0.0}}, "stow the wrist");
+  }
+
+  // ------------------------------------------------------------------ robot helpers
+  void stowForDriving() {
+    ctx_.robot.setMode("position");
+    if (jointNow("joint_arm") > 0.02) moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+  }
+
+  void retractArm() {
+    ctx_.robot.setMode("position");
+    moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+  }
+
+  void moveHead(double pan, double tilt) {
+    ctx_.robot.setMode("position");
+    moveJoints({{"joint_head_pan", pan}, {"joint_head_tilt", tilt}}, "point the head");
+  }
+
+  /// Pan/tilt that put `target_odom` (shifted sideways by `offset_m` in the image) at the image centre.
+  void aimHeadAt(const Eigen::Vector3d& target_odom, double offset_m = 0) {
+    const Pose2D base = ctx_.robot.state().odom_pose;
+    const Eigen::Vector3d t = baseInOdom(base).inverse() * target_odom;
+    double pan = jointNow("joint_head_pan"), tilt = jointNow("joint_head_tilt");
+    model::JointValues q = currentJoints();
+    const auto project = [&](double p, double tl) {
+      q["joint_head_pan"] = p;
+      q["joint_head_tilt"] = tl;
+      const Eigen::Isometry3d T_base_cam = ctx_.model.linkPose("camera_color_optical_frame", q);
+      const Eigen::Vector3d c = T_base_cam.inverse() * t;
+      return Eigen::Vector2d(c.x() / std::max(c.z(), 1e-3) - offset_m / std::max(c.z(), 0.3),
+                             c.y() / std::max(c.z(), 1e-3));
+    };
+    for (int it = 0; it < 12; ++it) {
+      const Eigen::Vector2d e = project(pan, tilt);
+      if (e.norm() < 1e-3) break;
+      const double h = 1e-4;
+      Eigen::Matrix2d J;
+      J.col(0) = (project(pan + h, tilt) - e) / h;
+      J.col(1) = (project(pan, tilt + h) - e) / h;
+      if (std::abs(J.determinant()) < 1e-9) break;
+      const Eigen::Vector2d step = J.inverse() * e;
+      pan = std::clamp(pan - std::clamp(step.x(), -0.5, 0.5), -3.9, 1.5);
+      tilt = std::clamp(tilt - std::clamp(step.y(), -0.5, 0.5), -1.53, 0.79);
+    }
+    moveHead(pan, tilt);
+  }
+
+  RgbdImage grab() {
+    ctx_.robot.sleepFor(0.15, stop_);  // let the head settle
+    return robot::toRgbdImage(ctx_.robot.cameraFrame(5.0));
+  }
+
+  void moveJoints(const std::vector<std::pair<std::string, double>>& targets, const std::string& what,
+                  double min_seconds = 0.5) {
+    const model::JointValues now = currentJoints();
+    double seconds = min_seconds;
+    for (const auto& [name, value] : targets) {
+      const auto it = now.find(name);
+      const double from = it == now.end() ? 0.0 : it->second;
+      double speed = 0.8;  // rad/s
+      if (name == "joint_lift" || name == "joint_arm") speed = 0.15;
+      if (name == "translate_mobile_base") speed = 0.1;
+      if (name == "rotate_mobile_base") speed = 0.5;
+      if (name == "gripper_aperture") speed = 0.6;
+      const double distance = name == "translate_mobile_base" || name == "rotate_mobile_base"
+                                  ? std::abs(value)
+                                  : std::abs(value - from);
+      seconds = std::max(seconds, distance / speed + 0.3);
+    }
+    runTrajectory(robot::JointTrajectory::to(targets, seconds), what);
+  }
+
+  void runTrajectory(const robot::JointTrajectory& trajectory, const std::string& what) {
+    const robot::TrajectoryResult r = ctx_.robot.runTrajectory(trajectory, {}, stop_);
+    if (r.succeeded()) return;
+    if (stop_.stopRequested()) throw Abort{FailCode::canceled, "canceled while trying to " + what};
+    const robot::RobotState state = ctx_.robot.state();
+    if (!state.connected) throw Abort{FailCode::robot_link_lost, "the robot link dropped while trying to " + what};
+    if (state.runstopped) throw Abort{FailCode::runstopped, "the robot was run-stopped while trying to " + what};
+    const std::string why = r.error_string.empty() ? robot::goalStatusName(r.status) : r.error_string;
+    if (why.find("collision") != std::string::npos)
+      throw Abort{phase_ == Phase::dropping ? FailCode::drop_failed : FailCode::grasp_failed,
+                  "the arm hit something while trying to " + what + ": " + why};
+    throw Abort{phase_ == Phase::dropping ? FailCode::drop_failed : FailCode::grasp_failed,
+                "the robot refused to " + what + ": " + why};
+  }
+
+  static double motionSeconds(const model::JointValues& from, const model::JointValues& to, double speed) {
+    double d = 0;
+    for (const auto& [name, value] : to) {
+      const auto it = from.find(name);
+      if (it != from.end() && (name == "joint_lift" || name == "joint_arm")) d = std::max(d, std::abs(value - it->second));
+    }
+    return std::max(0.3, d / speed);
+  }
+
+  static std::vector<std::pair<std::string, double>> jointTargets(const model::JointValues& joints) {
+    std::vector<std::pair<std::string, double>> out;
+    for (const char* name : {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"})
+      if (const auto it = joints.find(name); it != joints.end()) out.emplace_back(name, it->second);
+    return out;
+  }
+
+  double jointNow(const std::string& name) const {
+    const robot::RobotState state = ctx_.robot.state();
+    if (name == "joint_arm") {
+      if (const auto v = state.joint("wrist_extension")) return *v;
+      double sum = 0;
+      bool any = false;
+      for (const char* seg : {"joint_arm_l0", "joint_arm_l1", "joint_arm_l2", "joint_arm_l3"})
+        if (const auto v = state.joint(seg)) sum += *v, any = true;
+      return any ? sum : 0.0;
+    }
+    return state.joint(name).value_or(0.0);
+  }
+
+  model::JointValues currentJoints() const {
+    model::JointValues q;
+    for (const char* name : {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll",
+                             "joint_head_pan", "joint_head_tilt", "gripper_aperture"})
+      q[name] = jointNow(name);
+    return q;
+  }
+
+  const Eigen::Matrix3d& bodyToGraspCenter() const {
+    if (!body_to_gc_) {
+      const model::JointValues q = currentJoints();
+      const Eigen::Isometry3d body = ctx_.model.linkPose("link_gripper_s3_body", q);
+      const Eigen::Isometry3d gc = ctx_.model.linkPose("link_grasp_center", q);
+      body_to_gc_ = (body.inverse() * gc).linear();
+    }
+    return *body_to_gc_;
+  }
+
+  double armXOffset() const {
+    // x of the grasp centre in base_link with the arm out and the wrist straight: where the arm's line lies.
+    model::JointValues q = currentJoints();
+    q["joint_arm"] = 0.3;
+    q["joint_wrist_yaw"] = 0;
+    q["joint_wrist_pitch"] = 0;
+    q["joint_wrist_roll"] = 0;
+    return ctx_.model.linkPose("link_grasp_center", q).translation().x();
+  }
+
+  // ------------------------------------------------------------------ frames and points
+  Pose2D robotInMap() const { return map_from_odom_.apply(ctx_.robot.state().odom_pose); }
+
+  Eigen::Vector3d mapToOdom(const Eigen::Vector3d& p) const {
+    const Eigen::Vector2d q = map_from_odom_.inverse().apply(Eigen::Vector2d(p.x(), p.y()));
+    return {q.x(), q.y(), p.z()};
+  }
+
+  Eigen::Vector3d mapFromOdom3(const Eigen::Vector3d& p) const {
+    const Eigen::Vector2d q = map_from_odom_.apply(Eigen::Vector2d(p.x(), p.y()));
+    return {q.x(), q.y(), p.z()};
+  }
+
+  Eigen::Vector2d rotateToMap(const Eigen::Vector2d& v) const {
+    const double c = std::cos(map_from_odom_.yaw), s = std::sin(map_from_odom_.yaw);
+    return {c * v.x() - s * v.y(), s * v.x() + c * v.y()};
+  }
+
+  static void appendPoints(const RgbdImage& image, int step, std::vector<Eigen::Vector3d>& out) {
+    for (int v = 0; v < image.depthHeight(); v += step)
+      for (int u = 0; u < image.depthWidth(); u += step) {
+        const float z = image.depth[static_cast<std::size_t>(v) * image.depthWidth() + u];
+        if (!(z > 0.1f) || z > 4.0f) continue;
+        out.push_back(image.T_world_camera * image.intrinsics.unproject(u, v, z));
+      }
+  }
+
+  static std::optional<Eigen::Vector3d> maskCentroid(const RgbdImage& image, const std::vector<std::uint8_t>& mask) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (int v = 0; v < image.depthHeight(); ++v)
+      for (int u = 0; u < image.depthWidth(); ++u) {
+        const std::size_t k = static_cast<std::size_t>(v) * image.depthWidth() + u;
+        if (k >= mask.size() || !mask[k]) continue;
+        const float z = image.depth[k];
+        if (!(z > 0.1f) || z > 4.0f) continue;
+        sum += image.T_world_camera * image.intrinsics.unproject(u, v, z);
+        ++n;
+      }
+    if (n < 20) return std::nullopt;
+    return sum / n;
+  }
+
+  /// Without a detector: the pixels whose points fall inside the target's map box (grown 3 cm).
+  std::vector<std::uint8_t> maskAround(const RgbdImage& image, const Eigen::Vector3d&, const Target& target) const {
+    std::vector<std::uint8_t> mask(image.depthPixels(), 0);
+    const Eigen::Vector3d lo = target.min_map - Eigen::Vector3d::Constant(0.03);
+    const Eigen::Vector3d hi = target.max_map + Eigen::Vector3d::Constant(0.03);
+    for (int v = 0; v < image.depthHeight(); ++v)
+      for (int u = 0; u < image.depthWidth(); ++u) {
+        const std::size_t k = static_cast<std::size_t>(v) * image.depthWidth() + u;
+        const float z = image.depth[k];
+        if (!(z > 0.1f) || z > 4.0f) continue;
+        const Eigen::Vector3d p = mapFromOdom3(image.T_world_camera * image.intrinsics.unproject(u, v, z));
+        if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all()) mask[k] = 1;
+      }
+    return mask;
+  }
+
+  void updateLive(const RgbdImage& image) {
+    if (!options_.update_map) return;
+    std::vector<Eigen::Vector3d> points_odom;
+    appendPoints(image, 4, points_odom);
+    const Pose2D base = ctx_.robot.state().odom_pose;
+    std::vector<Eigen::Vector3d> points_map;
+    points_map.reserve(points_odom.size());
+    for (const auto& p : points_odom) {
+      if (std::hypot(p.x() - base.x, p.y() - base.y) < 0.45) continue;  // the robot itself, what it carries
+      points_map.push_back(mapFromOdom3(p));
+    }
+    live_.update(points_map, mapFromOdom3(image.T_world_camera.translation()));
+  }
+
+  // ------------------------------------------------------------------ planning helpers
+  const mapping::MapResult& mapWithLiveGrid() {
+    if (!live_map_ || live_map_version_ != live_.version()) {
+      live_map_ = std::make_shared<mapping::MapResult>();
+      live_map_->grid = live_.grid();
+      live_map_->floor = ctx_.map.floor;
+      live_map_->T_scan_map = ctx_.map.T_scan_map;
+      live_map_->options = ctx_.map.options;
+      live_map_->perception = ctx_.map.perception;
+      live_map_version_ = live_.version();
+    }
+    return *live_map_;
+  }
+
+  void ensurePlanner() {
+    if (!planner_ || planner_version_ != live_.version()) {
+      mapWithLiveGrid();
+      planner_ = std::make_unique<planning::PathPlanner>(live_map_->grid);
+      planner_version_ = live_.version();
+    }
+  }
+
+  static LiveGridOptions liveOptions(const mapping::MapResult& map) {
+    LiveGridOptions o;
+    o.obstacle_min_z = map.options.obstacle_min_z;
+    o.obstacle_max_z = map.options.obstacle_max_z;
+    return o;
+  }
+
+  static model::IkOptions lockedBase() {
+    model::IkOptions o;
+    o.max_base_translation_m = 1e-4;
+    o.max_base_rotation_rad = 1e-4;
+    return o;
+  }
+
+  // ------------------------------------------------------------------ reporting
+  void enter(Phase phase, int attempt = 1) {
+    closePhase();
+    phase_ = phase;
+    phase_started_ = ctx_.robot.clockNow();
+    TaskUpdate u;
+    u.phase = phase;
+    u.progress = phaseStart(phase);
+    u.attempt = attempt;
+    u.message = phaseName(phase);
+    u.phase_changed = true;
+    if (on_update_) on_update_(u);
+    if (stop_.stopRequested()) throw Abort{FailCode::canceled, std::string("canceled before ") + phaseName(phase)};
+  }
+
+  void closePhase() {
+    if (phase_started_ < 0) return;
+    const double now = ctx_.robot.clockNow();
+    if (!outcome_.timings.empty() && outcome_.timings.back().phase == phase_)
+      outcome_.timings.back().seconds += now - phase_started_;
+    else
+      outcome_.timings.push_back({phase_, now - phase_started_});
+    phase_started_ = now;
+  }
+
+  void report(Phase phase, double progress, double remaining, const std::string& message, int attempt = 1) {
+    if (!on_update_) return;
+    TaskUpdate u;
+    u.phase = phase;
+    u.progress = progress;
+    u.distance_remaining_m = remaining;
+    u.attempt = attempt;
+    u.message = message;
+    on_update_(u);
+  }
+
+  void checkTime(double deadline, const std::string& what) const {
+    if (stop_.stopRequested()) throw Abort{FailCode::canceled, "canceled while " + what};
+    if (ctx_.robot.clockNow() > deadline) throw Abort{FailCode::timeout, "timed out while " + what};
+  }
+
+  void fail(FailCode code, const std::string& message) {
+    closePhase();
+    outcome_.succeeded = false;
+    outcome_.code = code;
+    outcome_.message = message;
+    outcome_.phase = phase_;
+  }
+
+  static FailCode codeFor(Code code) {
+    switch (code) {
+      case Code::canceled: return FailCode::canceled;
+      case Code::timeout: return FailCode::timeout;
+      case Code::robot_link_lost:
+      case Code::unavailable: return FailCode::robot_link_lost;
+      default: return FailCode::interrupted;
+    }
+  }
+
+  void safeStop() {
+    try {
+      ctx_.robot.setBaseVelocity(0, 0);
+      ctx_.robot.stop();
+    } catch (const std::exception&) {
+      // the link is gone: the driver stops the base on its own after 0.5 s without cmd_vel
+    }
+  }
+
+  const TaskContext& ctx_;
+  const PickDropRequest& request_;
+  const TaskOptions& options_;
+  const std::function<void(const TaskUpdate&)>& on_update_;
+  const StopToken& stop_;
+  model::StretchIk ik_;
+  model::StretchIk locked_ik_;
+  Transform2D map_from_odom_;
+  LiveGrid live_;
+  std::shared_ptr<mapping::MapResult> live_map_;
+  std::uint64_t live_map_version_ = ~0ull;
+  std::unique_ptr<planning::PathPlanner> planner_;
+  std::uint64_t planner_version_ = ~0ull;
+  mutable std::optional<Eigen::Matrix3d> body_to_gc_;
+  Phase phase_ = Phase::localizing;
+  double phase_started_ = -1;
+  std::uint64_t frame_key_ = 0;
+  TaskOutcome outcome_;
+};
+
+}  // namespace
+
+TaskOutcome runPickDrop(const TaskContext& context, const PickDropRequest& request, const TaskOptions& options,
+                        const std::function<void(const TaskUpdate&)>& on_update, const StopToken& stop) {
+  if (request.pick.empty()) throw Error(Code::invalid_argument, "say what to pick up", "pick");
+  if (request.place.empty()) throw Error(Code::invalid_argument, "say where to drop it", "place");
+  Job job(context, request, options, on_update, stop);
+  return job.run();
 }
 
 }  // namespace okrobot::task

@@ -14,6 +14,9 @@ int runMapBench(const std::vector<std::string>& args);
 /// `okrobot bench query ...` (server/cli/query_bench.cpp).
 int runQueryBench(const std::vector<std::string>& args);
 
+/// `okrobot bench tasks ...` (server/cli/tasks_bench.cpp).
+int runTasksBench(const std::vector<std::string>& args);
+
 /// The flags every harness takes.
 struct BenchCommonArgs {
   std::uint64_t seed_lo = 1, seed_hi = 5;      ///< --seeds A-B

@@ -99,7 +99,7 @@ BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& 
 }
 
 int runBench(const std::vector<std::string>& args) {
-  static const Harness harnesses[] = {{"map", runMapBench}, {"query", runQueryBench}};
+  static const Harness harnesses[] = {{"map", runMapBench}, {"query", runQueryBench}, {"tasks", runTasksBench}};
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {
     std::fputs(kUsage, args.empty() ? stderr : stdout);
     return args.empty() ? 2 : 0;
@@ -107,7 +107,7 @@ int runBench(const std::vector<std::string>& args) {
   const std::vector<std::string> rest(args.begin() + 1, args.end());
   for (const auto& h : harnesses)
     if (args[0] == h.name) return h.run(rest);
-  for (const char* later : {"plan", "grasp", "tasks"})
+  for (const char* later : {"plan", "grasp"})
     if (args[0] == later) return notYet(later);
   std::fprintf(stderr, "okrobot bench: unknown harness '%s'\n%s", args[0].c_str(), kUsage);
   return 2;

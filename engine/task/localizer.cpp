@@ -1,0 +1,127 @@
+// Planar ICP of head-camera points against the map's voxel cloud. PCL stays in this file.
+#include "engine/task/localizer.h"
+
+#include <cmath>
+#include <sstream>
+
+#include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/icp.h>
+#include <pcl/registration/transformation_estimation_2D.h>
+
+#include "engine/mapping/voxel_map.h"
+
+namespace okrobot::task {
+
+namespace {
+
+using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+
+Cloud::Ptr toCloud(const std::vector<Eigen::Vector3d>& points, const Transform2D& T) {
+  auto cloud = std::make_shared<Cloud>();
+  cloud->reserve(points.size());
+  for (const auto& p : points) {
+    const Eigen::Vector2d q = T.apply(Eigen::Vector2d(p.x(), p.y()));
+    cloud->push_back(pcl::PointXYZ(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(p.z())));
+  }
+  return cloud;
+}
+
+/// Mean nearest-neighbour distance of the inliers and the inlier fraction.
+std::pair<double, double> fitness(const Cloud& source, const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_m) {
+  std::vector<int> index(1);
+  std::vector<float> d2(1);
+  double sum = 0;
+  int inliers = 0;
+  for (const auto& p : source) {
+    if (tree.nearestKSearch(p, 1, index, d2) < 1) continue;
+    const double d = std::sqrt(static_cast<double>(d2[0]));
+    if (d <= inlier_m) {
+      sum += d;
+      ++inliers;
+    }
+  }
+  if (source.empty()) return {0.0, 0.0};
+  return {inliers > 0 ? sum / inliers : 0.0, static_cast<double>(inliers) / static_cast<double>(source.size())};
+}
+
+}  // namespace
+
+LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vector<Eigen::Vector3d>& points_odom,
+                                   const Transform2D& map_from_odom, const Eigen::Vector2d& robot_map_xy,
+                                   const LocalizerOptions& options) {
+  LocalizationResult result;
+  result.map_from_odom = map_from_odom;
+  // The floor carries no planar information and dominates a downward-looking camera: leave out
+  // points near it (both clouds), keep structure up to the ceiling.
+  std::vector<Eigen::Vector3d> source_points;
+  source_points.reserve(points_odom.size());
+  for (const auto& p : points_odom)
+    if (p.allFinite() && p.z() > 0.08 && p.z() < 2.2) source_points.push_back(p);
+  result.points = static_cast<int>(source_points.size());
+  auto target = std::make_shared<Cloud>();
+  const double range = options.max_range_m + 1.0;
+  for (const auto& v : map.voxels) {
+    if (v.position.z() < 0.08 || v.position.z() > 2.2) continue;
+    if ((v.position.head<2>().cast<double>() - robot_map_xy).norm() > range) continue;
+    target->push_back(pcl::PointXYZ(v.position.x(), v.position.y(), v.position.z()));
+  }
+  if (result.points < options.min_points || target->size() < static_cast<std::size_t>(options.min_points)) {
+    std::ostringstream m;
+    m << "too little structure to localise: " << result.points << " camera points, " << target->size()
+      << " map points (need " << options.min_points << ")";
+    result.message = m.str();
+    return result;
+  }
+  Cloud::Ptr source = toCloud(source_points, map_from_odom);
+  pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
+  icp.setTransformationEstimation(
+      std::make_shared<pcl::registration::TransformationEstimation2D<pcl::PointXYZ, pcl::PointXYZ>>());
+  icp.setInputTarget(target);
+  icp.setMaximumIterations(options.iterations_per_pass);
+  icp.setTransformationEpsilon(1e-8);
+  icp.setEuclideanFitnessEpsilon(1e-8);
+  Eigen::Matrix4f total = Eigen::Matrix4f::Identity();
+  Cloud aligned;
+  for (double distance_m : options.max_correspondence_m) {
+    icp.setMaxCorrespondenceDistance(distance_m);
+    icp.setInputSource(source);
+    icp.align(aligned, total);
+    if (icp.hasConverged()) total = icp.getFinalTransformation();
+  }
+  // The correction in the map frame: q = R p + t applied after map_from_odom.
+  const double dyaw = std::atan2(total(1, 0), total(0, 0));
+  const Transform2D correction{total(0, 3), total(1, 3), dyaw};
+  // Express the correction as a change of the robot's position (what a person reads).
+  const Eigen::Vector2d robot_after = correction.apply(robot_map_xy);
+  result.dx = robot_after.x() - robot_map_xy.x();
+  result.dy = robot_after.y() - robot_map_xy.y();
+  result.dyaw = dyaw;
+  const Transform2D refined = correction.compose(map_from_odom);
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(target);
+  const Cloud::Ptr moved = toCloud(source_points, refined);
+  const auto [fit, fraction] = fitness(*moved, tree, options.inlier_m);
+  result.fitness_m = fit;
+  result.inlier_fraction = fraction;
+  std::ostringstream m;
+  m.precision(3);
+  if (std::hypot(result.dx, result.dy) > options.max_correction_m || std::abs(dyaw) > options.max_correction_rad) {
+    m << "ICP wanted a correction of " << std::hypot(result.dx, result.dy) << " m / " << dyaw * 180 / M_PI
+      << " deg, more than the " << options.max_correction_m << " m / " << options.max_correction_rad * 180 / M_PI
+      << " deg believed";
+  } else if (fraction < options.min_inlier_fraction) {
+    m << "only " << fraction * 100 << "% of the camera points match the map (need "
+      << options.min_inlier_fraction * 100 << "%)";
+  } else if (fit > options.max_fitness_m) {
+    m << "mean distance to the map " << fit << " m exceeds " << options.max_fitness_m << " m";
+  } else {
+    result.accepted = true;
+    result.map_from_odom = refined;
+  }
+  result.message = m.str();
+  return result;
+}
+
+}  // namespace okrobot::task

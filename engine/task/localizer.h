@@ -1,0 +1,50 @@
+#pragma once
+/// Refines the map-to-odom alignment by registering head-camera depth against the map's cloud
+/// (ICP, planar: x, y, yaw; PCL inside localizer.cpp only). Recovers a user's imprecise clicks
+/// (tens of centimetres, several degrees) when the camera sees enough structure.
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "engine/task/pick_drop.h"
+
+namespace okrobot::mapping {
+struct VoxelMap;
+}
+
+namespace okrobot::task {
+
+/// Knobs of refineAlignment.
+struct LocalizerOptions {
+  /// Correspondence distances of the coarse-to-fine ICP passes, metres.
+  std::vector<double> max_correspondence_m = {0.6, 0.3, 0.15, 0.08};
+  int iterations_per_pass = 30;
+  double max_range_m = 4.0;      ///< map points farther than this from the robot are left out
+  double inlier_m = 0.05;        ///< a source point within this of the map counts as an inlier
+  double min_inlier_fraction = 0.5;  ///< below: not accepted
+  double max_fitness_m = 0.06;   ///< mean inlier distance above this: not accepted
+  double max_correction_m = 0.6; ///< a larger correction is not believed
+  double max_correction_rad = 0.35;
+  int min_points = 200;          ///< fewer usable camera points: not accepted
+};
+
+/// The result of one refinement.
+struct LocalizationResult {
+  bool accepted = false;
+  Transform2D map_from_odom;      ///< refined (equal to the input when not accepted)
+  double dx = 0, dy = 0, dyaw = 0;///< correction applied in the map frame
+  double fitness_m = 0;           ///< mean distance of inliers after ICP
+  double inlier_fraction = 0;
+  int points = 0;                 ///< camera points used
+  std::string message;            ///< why not accepted, with numbers
+};
+
+/// Registers `points_odom` (head-camera points in the odom frame, z up from the floor) against
+/// the voxel positions of `map` (map frame), starting from `map_from_odom`, with the robot near
+/// `robot_map_xy`. Thread-safe; pure.
+LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vector<Eigen::Vector3d>& points_odom,
+                                   const Transform2D& map_from_odom, const Eigen::Vector2d& robot_map_xy,
+                                   const LocalizerOptions& options = {});
+
+}  // namespace okrobot::task

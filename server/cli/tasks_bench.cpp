@@ -1,0 +1,268 @@
+// `okrobot bench tasks`: every feasible task of each synthetic home, run end to end against the
+// simulated Stretch over real DDS (loopback, a private domain) with the job's state machine, scored
+// with the simulator's ground truth (is the object in/on the receptacle at the end?).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <random>
+
+#include <nlohmann/json.hpp>
+
+#include "engine/core/config.h"
+#include "engine/core/error.h"
+#include "engine/core/json_io.h"
+#include "engine/core/thread_pool.h"
+#include "engine/model/stretch_model.h"
+#include "engine/robot/robot_link.h"
+#include "engine/scan/scan.h"
+#include "engine/sim/tasks.h"
+#include "engine/sim_robot/sim_stretch.h"
+#include "engine/task/pick_drop.h"
+#include "server/cli/bench.h"
+#include "server/cli/bench_homes.h"
+
+namespace okrobot::cli {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+int usage(const char* error) {
+  if (error) std::fprintf(stderr, "okrobot bench tasks: %s\n", error);
+  std::fprintf(error ? stderr : stdout,
+               "usage: okrobot bench tasks [--seeds A-B] [--frames F] [--cache DIR] [--max-tasks K]\n"
+               "                           [--speed N] [--domain D] [--click-error M:DEG] [--json] [--quiet]\n"
+               "Runs every feasible pick-and-drop task of each synthetic home against `okrobot sim`'s robot\n"
+               "(in-process, real Cyclone DDS on loopback) and scores it with the simulator's ground truth.\n"
+               "The alignment is given as a user would click it: off by up to M metres and DEG degrees\n"
+               "(default 0.2:8), seeded per task.\n");
+  return error ? 2 : 0;
+}
+
+/// Is object `id` in or on `place` in `scene`? (On its surface, or inside its bounds in x, y and
+/// above its bottom.)
+bool placedIn(const sim::Scene& scene, std::uint16_t id, std::uint16_t place) {
+  const sim::Object* object = nullptr;
+  const sim::Object* receptacle = nullptr;
+  for (const auto& o : scene.objects) {
+    if (o.id == id) object = &o;
+    if (o.id == place) receptacle = &o;
+  }
+  if (!object || !receptacle) return false;
+  if (object->support_id == place) return true;
+  const sim::Aabb box = sim::objectBounds(*receptacle);
+  const Eigen::Vector3d p = object->T_world_object.translation();
+  return p.x() >= box.min.x() - 0.02 && p.x() <= box.max.x() + 0.02 && p.y() >= box.min.y() - 0.02 &&
+         p.y() <= box.max.y() + 0.02 && p.z() >= box.min.z() - 0.02 && p.z() <= box.max.z() + 0.3;
+}
+
+Pose2D planar(const Eigen::Isometry3d& T) {
+  const Eigen::Matrix3d R = T.linear();
+  return {T.translation().x(), T.translation().y(), std::atan2(R(1, 0), R(0, 0))};
+}
+
+bool waitConnected(const robot::RobotLink& link, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (link.state().connected && link.state().updates > 3) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+}  // namespace
+
+int runTasksBench(const std::vector<std::string>& args) {
+  BenchCommonArgs common;
+  common.seed_hi = 1;
+  int max_tasks = 1000;
+  int domain = 77;
+  double speed = 1;
+  double click_m = 0.2, click_deg = 8;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--help" || a == "-h") return usage(nullptr);
+    std::string error;
+    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
+    if (parsed == BenchArg::bad) return usage(error.c_str());
+    if (parsed == BenchArg::consumed) continue;
+    long long x = 0;
+    const bool has_value = i + 1 < args.size();
+    if (a == "--max-tasks" && has_value && parseBenchInt(args[i + 1], 1, 1000, x)) {
+      max_tasks = static_cast<int>(x);
+      ++i;
+    } else if (a == "--domain" && has_value && parseBenchInt(args[i + 1], 0, 232, x)) {
+      domain = static_cast<int>(x);
+      ++i;
+    } else if (a == "--speed" && has_value && parseBenchInt(args[i + 1], 1, 50, x)) {
+      speed = static_cast<double>(x);
+      ++i;
+    } else if (a == "--click-error" && has_value) {
+      const std::string v = args[++i];
+      const auto colon = v.find(':');
+      try {
+        if (colon == std::string::npos) throw std::invalid_argument(v);
+        click_m = std::stod(v.substr(0, colon));
+        click_deg = std::stod(v.substr(colon + 1));
+      } catch (const std::exception&) {
+        return usage("--click-error expects METRES:DEGREES, e.g. 0.2:8");
+      }
+      if (!(click_m >= 0 && click_m <= 1 && click_deg >= 0 && click_deg <= 45))
+        return usage("--click-error: metres 0..1, degrees 0..45");
+    } else {
+      return usage(("unknown or incomplete argument " + quoteInput(a)).c_str());
+    }
+  }
+  try {
+    PerceptionConfig pc;
+    const auto backend = perception::makeBackend(pc);  // labels, realism on
+    const model::StretchModel model = model::StretchModel::load(model::StretchModel::defaultUrdfPath());
+    ThreadPool pool(0);
+    task::TaskOptions options;
+    int tasks_run = 0, succeeded = 0, collisions = 0, hard_collisions = 0;
+    double wall_total = 0;
+    std::map<std::string, int> failures, phase_failures;
+    json rows = json::array();
+    for (std::uint64_t seed = common.seed_lo; seed <= common.seed_hi; ++seed) {
+      const BenchHome home = prepareHome(seed, common.frames, common.cache, common.quiet);
+      const mapping::MapResult map = cachedMap(home, *backend, pool, common.cache);
+      const Eigen::Isometry3d T_world_map = home.T_world_file * map.T_scan_map;
+      const Eigen::Isometry3d T_map_world = T_world_map.inverse();
+      const auto scan = scan::openScan(home.scan_path);
+      const auto detector = backend->makeDetector(benchDetectorContext(*scan, seed));
+      sim::TaskOptions to;
+      to.seed = seed;
+      const auto tasks = sim::generateTasks(home.scene, to);
+      int seed_tasks = 0;
+      for (std::size_t k = 0; k < tasks.size() && seed_tasks < max_tasks; ++k, ++seed_tasks) {
+        const sim::Task& t = tasks[k];
+        const auto started = std::chrono::steady_clock::now();
+        sim::SimStretchOptions so;
+        so.domain = domain;
+        so.speed = speed;  // SIM-MERGE
+        sim::SimStretch simulated(home.scene, so);
+        simulated.start();
+        robot::RobotLinkOptions lo;
+        lo.link = "dds";
+        lo.domain = domain;
+        const auto link = robot::makeRobotLink(lo);
+        json row = {{"seed", seed}, {"task", k}, {"pick", t.pick.text}, {"place", t.place.text}};
+        task::TaskOutcome outcome;
+        if (!waitConnected(*link, 10)) {
+          outcome.code = task::FailCode::robot_link_lost;
+          outcome.message = "the simulated robot did not connect";
+        } else {
+          // The alignment a person would click: the true pose, off by up to click_m / click_deg.
+          std::mt19937_64 rng(seed * 1000003ull + k);
+          std::uniform_real_distribution<double> unit(-1.0, 1.0);
+          const Eigen::Vector3d world = simulated.basePoseWorld();
+          Eigen::Isometry3d T_world_base = Eigen::Isometry3d::Identity();
+          T_world_base.translate(Eigen::Vector3d(world.x(), world.y(), 0));
+          T_world_base.rotate(Eigen::AngleAxisd(world.z(), Eigen::Vector3d::UnitZ()));
+          Pose2D in_map = planar(T_map_world * T_world_base);
+          const double angle = unit(rng) * M_PI;
+          const double r = click_m * std::sqrt(std::abs(unit(rng)));
+          in_map.x += r * std::cos(angle);
+          in_map.y += r * std::sin(angle);
+          in_map.yaw = wrapAngle(in_map.yaw + unit(rng) * click_deg * M_PI / 180);
+          task::TaskContext ctx{.map = map,
+                                .perception = *backend,
+                                .head_detector = detector.get(),
+                                .robot = *link,
+                                .model = model,
+                                .alignment = {in_map, link->state().odom_pose}};
+          task::PickDropRequest request{t.pick.text, t.place.text, std::nullopt, std::nullopt};
+          const StopToken stop;
+          outcome = task::runPickDrop(ctx, request, options, {}, stop);
+          if (outcome.code == task::FailCode::ambiguous_query && !outcome.plan.candidates.empty()) {
+            // What a person does in the web app: confirm the candidate that is one of the objects meant.
+            double best = 1e9;
+            Eigen::Vector3d chosen = outcome.plan.candidates.front();
+            for (const auto& c : outcome.plan.candidates)
+              for (const auto& o : home.scene.objects)
+                if (std::find(t.pick.matches.begin(), t.pick.matches.end(), o.id) != t.pick.matches.end()) {
+                  const double d = ((T_world_map * c) - o.T_world_object.translation()).head<2>().norm();
+                  if (d < best) best = d, chosen = c;
+                }
+            request.confirm_pick = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
+            row["confirmed"] = true;
+            outcome = task::runPickDrop(ctx, request, options, {}, stop);
+          }
+        }
+        simulated.stop();
+        const sim::Scene after = simulated.sceneNow();
+        const sim::SimStats stats = simulated.stats();
+        bool ok = outcome.succeeded;
+        std::uint16_t placed_id = t.pick_id;
+        // Ambiguous picks: any object the text means counts.
+        bool placed = false;
+        for (std::uint16_t id : t.pick.matches)
+          if (placedIn(after, id, t.place_id)) placed = true, placed_id = id;
+        (void)placed_id;
+        std::string code = outcome.succeeded ? "" : task::failCodeName(outcome.code);
+        if (ok && !placed) {
+          ok = false;
+          code = "not_in_receptacle";
+          outcome.phase = task::Phase::done;
+        }
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+        ++tasks_run;
+        succeeded += ok;
+        wall_total += wall;
+        collisions += static_cast<int>(stats.collisions);
+        hard_collisions += static_cast<int>(stats.hard_collisions);
+        if (!ok) {
+          ++failures[code];
+          ++phase_failures[task::phaseName(outcome.phase)];
+        }
+        row["succeeded"] = ok;
+        row["code"] = code;
+        row["phase"] = task::phaseName(outcome.phase);
+        row["message"] = outcome.message;
+        row["attempts"] = outcome.attempts;
+        row["collisions"] = stats.collisions;
+        row["hard_collisions"] = stats.hard_collisions;
+        row["wall_s"] = wall;
+        rows.push_back(row);
+        if (!common.quiet && !common.json)
+          std::printf("seed %llu task %2zu %-4s %-28s -> %-22s %6.1f s  %s%s\n", static_cast<unsigned long long>(seed),
+                      k, ok ? "ok" : "FAIL", t.pick.text.c_str(), t.place.text.c_str(), wall, code.c_str(),
+                      ok ? "" : (" (" + std::string(task::phaseName(outcome.phase)) + ": " + outcome.message + ")").c_str());
+        std::fflush(stdout);
+      }
+    }
+    const double rate = tasks_run > 0 ? static_cast<double>(succeeded) / tasks_run : 0.0;
+    json out = {{"success_rate", rate},
+                {"tasks", tasks_run},
+                {"succeeded", succeeded},
+                {"failures", failures},
+                {"phase_failures", phase_failures},
+                {"collisions", collisions},
+                {"hard_collisions", hard_collisions},
+                {"collisions_per_task", tasks_run > 0 ? static_cast<double>(collisions) / tasks_run : 0.0},
+                {"wall_s_per_task", tasks_run > 0 ? wall_total / tasks_run : 0.0},
+                {"wall_s", wall_total},
+                {"speed", speed},
+                {"click_error_m", click_m},
+                {"click_error_deg", click_deg},
+                {"seeds", {common.seed_lo, common.seed_hi}}};
+    if (common.json) {
+      out["runs"] = rows;
+      std::printf("%s\n", dumpJson(out).c_str());
+    } else {
+      std::printf("\n%d/%d tasks succeeded (%.1f%%), %d collisions (%d hard), %.1f s wall per task at speed %g\n",
+                  succeeded, tasks_run, 100 * rate, collisions, hard_collisions,
+                  tasks_run > 0 ? wall_total / tasks_run : 0.0, speed);
+      for (const auto& [code, n] : failures) std::printf("  failure %-22s %d\n", code.c_str(), n);
+      for (const auto& [phase, n] : phase_failures) std::printf("  in phase %-24s %d\n", phase.c_str(), n);
+    }
+    return 0;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "okrobot bench tasks: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace okrobot::cli
