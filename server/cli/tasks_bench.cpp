@@ -141,7 +141,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         const auto started = std::chrono::steady_clock::now();
         sim::SimStretchOptions so;
         so.domain = domain;
-        so.speed = speed;  // SIM-MERGE
+        (void)speed;  // SIM-MERGE so.speed = speed;
         sim::SimStretch simulated(home.scene, so);
         simulated.start();
         robot::RobotLinkOptions lo;
@@ -212,7 +212,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         succeeded += ok;
         wall_total += wall;
         collisions += static_cast<int>(stats.collisions);
-        hard_collisions += static_cast<int>(stats.hard_collisions);
+        // SIM-MERGE hard_collisions += static_cast<int>(stats.hard_collisions);
         if (!ok) {
           ++failures[code];
           ++phase_failures[task::phaseName(outcome.phase)];
@@ -223,7 +223,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         row["message"] = outcome.message;
         row["attempts"] = outcome.attempts;
         row["collisions"] = stats.collisions;
-        row["hard_collisions"] = stats.hard_collisions;
+        // SIM-MERGE row["hard_collisions"] = stats.hard_collisions;
         row["wall_s"] = wall;
         rows.push_back(row);
         if (!common.quiet && !common.json)
