@@ -60,13 +60,13 @@ TEST(LiveGrid, AnObstacleSeenThroughAtEveryHeightIsCleared) {
   // A wall far behind the cell at every height, and the floor: rays cross the whole column.
   std::vector<Eigen::Vector3d> points;
   for (double z = 0.0; z <= 1.6; z += 0.02)
-    for (double y = 2.9; y <= 3.2; y += 0.02) points.emplace_back(4.5, y, z);
-  for (double x = 3.2; x <= 4.5; x += 0.02)
+    for (double y = 2.9; y <= 3.2; y += 0.02) points.emplace_back(4.2, y, z);
+  for (double x = 3.2; x <= 4.2; x += 0.02)
     for (double y = 2.9; y <= 3.2; y += 0.02) points.emplace_back(x, y, 0.0);
   const auto change = live.update(points, Eigen::Vector3d(1.5, 3.05, 1.3));
   EXPECT_EQ(live.grid().at(30, 30), mapping::CellState::free);
   EXPECT_GE(change.cleared, 1);
-  EXPECT_EQ(live.grid().at(45, 30), mapping::CellState::obstacle) << "the wall itself";
+  EXPECT_EQ(live.grid().at(42, 30), mapping::CellState::obstacle) << "the wall itself";
 }
 
 TEST(LiveGrid, UnexploredFloorSeenBecomesFree) {
