@@ -154,8 +154,8 @@ class Job {
       enter(Phase::perceiving_object, static_cast<int>(k) + 1);
       auto seen = perceiveObject(target, *encoder);
       if (!seen) {
-        last_reason = "the " + request_.pick + " is not where the map says (" + fmt(target.center_map.x()) + ", " +
-                      fmt(target.center_map.y()) + ")";
+        last_reason = "the " + query::parseQuery(request_.pick).object + " is not where the map says (" +
+                      fmt(target.center_map.x()) + ", " + fmt(target.center_map.y()) + ")";
         continue;
       }
       enter(Phase::grasping, static_cast<int>(k) + 1);

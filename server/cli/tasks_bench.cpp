@@ -66,7 +66,8 @@ Pose2D planar(const Eigen::Isometry3d& T) {
 bool waitConnected(const robot::RobotLink& link, double seconds) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < end) {
-    if (link.state().connected && link.state().updates > 3) return true;
+    const robot::RobotState s = link.state();
+    if (s.connected && s.homed && s.updates > 3) return true;  // homed arrives on a slower topic
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   return false;
@@ -217,6 +218,15 @@ int runTasksBench(const std::vector<std::string>& args) {
           ++failures[code];
           ++phase_failures[task::phaseName(outcome.phase)];
         }
+        // How far the job's target was from the object meant (the paper's "wrong object" failures).
+        if (outcome.plan.pick_target) {
+          double best = 1e9;
+          const Eigen::Vector3d target_world = T_world_map * *outcome.plan.pick_target;
+          for (const auto& o : home.scene.objects)
+            if (std::find(t.pick.matches.begin(), t.pick.matches.end(), o.id) != t.pick.matches.end())
+              best = std::min(best, (target_world - o.T_world_object.translation()).head<2>().norm());
+          row["pick_target_error_m"] = best;
+        }
         row["succeeded"] = ok;
         row["code"] = code;
         row["phase"] = task::phaseName(outcome.phase);
@@ -227,8 +237,9 @@ int runTasksBench(const std::vector<std::string>& args) {
         row["wall_s"] = wall;
         rows.push_back(row);
         if (!common.quiet && !common.json)
-          std::printf("seed %llu task %2zu %-4s %-28s -> %-22s %6.1f s  %s%s\n", static_cast<unsigned long long>(seed),
-                      k, ok ? "ok" : "FAIL", t.pick.text.c_str(), t.place.text.c_str(), wall, code.c_str(),
+          std::printf("seed %llu task %2zu %-4s %-28s -> %-22s %6.1f s  target off %5.2f m  %s%s\n",
+                      static_cast<unsigned long long>(seed), k, ok ? "ok" : "FAIL", t.pick.text.c_str(),
+                      t.place.text.c_str(), wall, row.value("pick_target_error_m", -1.0), code.c_str(),
                       ok ? "" : (" (" + std::string(task::phaseName(outcome.phase)) + ": " + outcome.message + ")").c_str());
         std::fflush(stdout);
       }

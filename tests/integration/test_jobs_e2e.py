@@ -1,0 +1,282 @@
+"""Pick-and-drop jobs end to end with the real binaries: `okrobot synth` writes a home, `okrobot sim`
+serves it as the robot on loopback DDS (faster than real time), `okrobot serve` takes the upload,
+builds the map, gets the alignment a person would click, runs the job; the simulator's ground truth
+(written at exit with --truth-out) confirms where the object ended up. Faults: a failed grasp, a
+moved object, a dropped link, a cancel mid-navigation, kill -9 of the server mid-job."""
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+import zipfile
+
+sys.path.insert(0, os.path.dirname(__file__))
+import harness  # noqa: E402
+from test_robot_link import LOOPBACK_DDS, dds_env, unique_domain  # noqa: E402
+
+SEED = 1
+FRAMES = 900
+SPEED = 10
+TERMINAL = ("succeeded", "failed", "canceled")
+
+
+def planar(T):
+    return T[0][3], T[1][3], math.atan2(T[1][0], T[0][0])
+
+
+def matmul(a, b):
+    return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+
+
+def inverse(T):
+    R = [[T[j][i] for j in range(3)] for i in range(3)]
+    t = [-sum(R[i][k] * T[k][3] for k in range(3)) for i in range(3)]
+    return [R[0] + [t[0]], R[1] + [t[1]], R[2] + [t[2]], [0, 0, 0, 1]]
+
+
+def quat_pose(p):
+    """A {"t": [x, y, z], "q_xyzw": [...]} pose (scene.json) as a 4x4 matrix."""
+    x, y, z, w = p["q_xyzw"]
+    t = p["t"]
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), t[0]],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), t[1]],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), t[2]],
+            [0, 0, 0, 1]]
+
+
+def pose_matrix(x, y, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return [[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, 0], [0, 0, 0, 1]]
+
+
+class SimProcess:
+    """`okrobot sim --scene SCAN` on `domain`, writing its ground truth at exit."""
+
+    def __init__(self, scan, domain, truth, *extra):
+        self.truth = truth
+        self.proc = subprocess.Popen(
+            [harness.BINARY, "sim", "--scene", scan, "--domain", str(domain), "--speed", str(SPEED),
+             "--truth-out", truth, *extra],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dds_env())
+        line = self.proc.stdout.readline().decode()
+        if not line.startswith("okrobot sim: ready"):
+            self.proc.kill()
+            raise RuntimeError("sim did not start: %r %s" % (line, self.proc.stderr.read().decode()))
+        start = line.split("start=")[1].split()[0].split(",")
+        self.start_world = tuple(float(v) for v in start)
+
+    def stop(self):
+        """Stop the sim and return its ground truth (objects, stats)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.proc.stdout.close()
+        self.proc.stderr.close()
+        with open(self.truth) as f:
+            return json.load(f)
+
+
+@unittest.skipUnless(os.path.exists(harness.BINARY), "okrobot binary not built")
+class PickAndDrop(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="okrobot-e2e-")
+        cls.scan = harness.synth_scan(os.path.join(cls.tmp, "home.r3d"), frames=FRAMES, seed=SEED)
+        with zipfile.ZipFile(cls.scan) as z:
+            cls.scene = json.loads(z.read("okrobot/scene.json"))
+            cls.tasks = json.loads(z.read("okrobot/tasks.json"))["tasks"]
+        cls.domain = unique_domain(31)
+        cls.data = os.path.join(cls.tmp, "data")
+        cls.server = cls.start_server()
+        row = harness.upload_scan(cls.server, open(cls.scan, "rb").read())
+        r = cls.server.request("POST", "/api/v1/maps", {"scan_id": row["id"]})
+        assert r.status == 202, r
+        cls.map = harness.wait_map(cls.server, r.json()["id"], timeout=600)
+        assert cls.map["state"] == "ready", cls.map
+        T_scan_map = cls.map.get("T_scan_map") or cls.map["result"]["T_scan_map"]
+        T_world_file = quat_pose(cls.scene["T_world_file"])
+        cls.T_map_world = inverse(matmul(T_world_file, T_scan_map))
+        # A plain pick and a plain place: the first task whose queries name one object each.
+        plain = [t for t in cls.tasks if t["pick"]["kind"] == "plain" and t["place"]["kind"] == "plain"]
+        cls.task = (plain or cls.tasks)[0]
+
+    @classmethod
+    def start_server(cls):
+        server = harness.ServerProcess(data_dir=cls.data, overrides=[
+            "robot.link=dds", "robot.dds_domain=%d" % cls.domain], env={"CYCLONEDDS_URI": LOOPBACK_DDS})
+        return server.start()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.stop()
+        import shutil
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    # ---- helpers
+    def sim(self, *faults):
+        truth = os.path.join(self.tmp, "truth-%d.json" % random.randrange(1 << 30))
+        extra = ["--faults", ",".join(faults)] if faults else []
+        sim = SimProcess(self.scan, self.domain, truth, *extra)
+        self.wait_connected()
+        return sim
+
+    def wait_connected(self, timeout=30):
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            r = self.server.request("GET", "/api/v1/robot")
+            if r.status == 200 and r.json().get("connected"):
+                return
+            time.sleep(0.1)
+        self.fail("the server never saw the simulated robot")
+
+    def align(self, sim, error_m=0.15, error_deg=5.0):
+        """Tell the server where the robot stands, off as a person's click would be."""
+        x, y, yaw = sim.start_world
+        mx, my, myaw = planar(matmul(self.T_map_world, pose_matrix(x, y, yaw)))
+        rng = random.Random(7)
+        a = rng.uniform(-math.pi, math.pi)
+        pose = {"x": mx + error_m * math.cos(a), "y": my + error_m * math.sin(a),
+                "yaw": myaw + math.radians(error_deg)}
+        r = self.server.request("POST", "/api/v1/robot/alignment", {"map_id": self.map["id"], "pose": pose})
+        self.assertIn(r.status, (200, 201), r)
+
+    def submit(self, **extra):
+        body = {"map_id": self.map["id"], "pick": self.task["pick"]["text"], "place": self.task["place"]["text"]}
+        body.update(extra)
+        r = self.server.request("POST", "/api/v1/jobs", body)
+        self.assertEqual(r.status, 202, r)
+        return r.json()
+
+    def wait_job(self, job_id, timeout=600, until=TERMINAL):
+        deadline = time.time() + timeout
+        job = None
+        while time.time() < deadline:
+            job = self.server.request("GET", "/api/v1/jobs/" + job_id).json()
+            if job["state"] in until or job.get("phase") in until:
+                return job
+            time.sleep(0.2)
+        self.fail("job %s did not reach %s: %r" % (job_id, until, job))
+
+    def object_of(self, truth, oid):
+        for o in truth["objects"]:
+            if o["id"] == oid:
+                return o
+        self.fail("object %d not in the ground truth" % oid)
+
+    def assert_placed(self, truth, task):
+        placed = [oid for oid in task["pick"]["matches"]
+                  if self.object_of(truth, oid).get("support_id") == task["place_id"]
+                  or self.inside(truth, oid, task["place_id"])]
+        self.assertTrue(placed, "no object of %r ended in/on %r: %r" % (
+            task["pick"]["text"], task["place"]["text"], [self.object_of(truth, o) for o in task["pick"]["matches"]]))
+
+    def inside(self, truth, oid, place_id):
+        p = self.object_of(truth, oid)["position"]
+        box = self.object_of(truth, place_id)["bounds"]
+        return all(box["min"][k] - 0.02 <= p[k] <= box["max"][k] + 0.02 for k in (0, 1)) and \
+            box["min"][2] - 0.02 <= p[2] <= box["max"][2] + 0.3
+
+    # ---- the tests
+    def test_1_job_succeeds_and_the_object_is_in_the_receptacle(self):
+        sim = self.sim()
+        try:
+            self.align(sim)
+            job = self.submit()
+            self.assertEqual(job["state"], "queued")
+            done = self.wait_job(job["id"])
+        finally:
+            truth = sim.stop()
+        self.assertEqual(done["state"], "succeeded", done)
+        self.assert_placed(truth, self.task)
+        self.assertEqual(truth["stats"].get("hard_collisions", 0), 0, truth["stats"])
+        phases = [t["phase"] for t in done.get("timings", [])]
+        for phase in ("localizing", "navigating_to_object", "grasping", "navigating_to_receptacle", "dropping"):
+            self.assertIn(phase, phases, done)
+
+    def test_2_failed_grasp_is_retried(self):
+        sim = self.sim("fail_next_grasp")
+        try:
+            self.align(sim)
+            done = self.wait_job(self.submit()["id"])
+        finally:
+            truth = sim.stop()
+        self.assertIn(done["state"], ("succeeded", "failed"), done)
+        if done["state"] == "failed":
+            self.assertEqual(done["error_code"], "grasp_failed", done)
+        else:
+            self.assertGreaterEqual(done["attempts"], 1, done)
+            self.assert_placed(truth, self.task)
+        self.assertGreaterEqual(truth["stats"]["grasp_failures"], 1, truth["stats"])
+
+    def test_3_moved_object_is_found_elsewhere_or_reported(self):
+        oid = self.task["pick_id"]
+        obj = next(o for o in self.scene["objects"] if o["id"] == oid)
+        x, y = obj["pose_world"]["t"][0], obj["pose_world"]["t"][1]
+        # Moved far away (into the first room's opposite side): the map no longer shows it there.
+        sim = self.sim("move_object=%d:%.3f,%.3f" % (oid, x + 0.25, y))
+        try:
+            self.align(sim)
+            done = self.wait_job(self.submit()["id"])
+        finally:
+            truth = sim.stop()
+        self.assertIn(done["state"], ("succeeded", "failed"), done)
+        if done["state"] == "failed":
+            self.assertIn(done["error_code"], ("object_not_found", "grasp_failed"), done)
+        else:
+            self.assert_placed(truth, self.task)
+
+    def test_4_cancel_mid_navigation_stops_the_base(self):
+        sim = self.sim()
+        try:
+            self.align(sim)
+            job = self.submit()
+            self.wait_job(job["id"], until=("navigating_to_object",) + TERMINAL)
+            r = self.server.request("POST", "/api/v1/jobs/%s/cancel" % job["id"])
+            self.assertIn(r.status, (200, 202), r)
+            t0 = time.time()
+            done = self.wait_job(job["id"], timeout=30)
+            self.assertEqual(done["state"], "canceled", done)
+            self.assertLess(time.time() - t0, 5, "cancel took too long")
+            time.sleep(0.5)
+            robot = self.server.request("GET", "/api/v1/robot").json()
+            self.assertLess(abs(robot.get("linear_velocity", 0)), 0.02, robot)
+        finally:
+            sim.stop()
+
+    def test_5_link_drop_fails_the_job_quickly(self):
+        sim = self.sim("drop_link=3:60")
+        try:
+            self.align(sim)
+            job = self.submit()
+            done = self.wait_job(job["id"], timeout=120)
+        finally:
+            sim.stop()
+        self.assertEqual(done["state"], "failed", done)
+        self.assertEqual(done["error_code"], "robot_link_lost", done)
+
+    def test_6_kill9_mid_job_is_interrupted_after_restart(self):
+        sim = self.sim()
+        try:
+            self.align(sim)
+            job = self.submit()
+            self.wait_job(job["id"], until=("navigating_to_object",) + TERMINAL)
+            self.server.kill9()
+            type(self).server = self.start_server()
+            done = self.wait_job(job["id"], timeout=30)
+            self.assertEqual(done["state"], "failed", done)
+            self.assertEqual(done["error_code"], "interrupted", done)
+        finally:
+            sim.stop()
+
+
+if __name__ == "__main__":
+    harness.main()
