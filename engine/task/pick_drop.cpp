@@ -441,8 +441,10 @@ class Job {
       };
       const manipulation::GraspResult proposals = manipulation::proposeGrasp(seen.image, seen.mask, go);
       if (!proposals.found) {
-        *reason = "no grasp for the " + request_.pick + ": " + proposals.message +
-                  (proposals.reason == manipulation::GraspFailure::unreachable ? " (unreachable)" : "");
+        *reason = "no grasp for the " + query::parseQuery(request_.pick).object + ": " + proposals.message +
+                  (proposals.reason == manipulation::GraspFailure::unreachable
+                       ? " (unreachable; last IK: " + last_ik_failure_ + ")"
+                       : "");
         if (proposals.reason == manipulation::GraspFailure::unreachable) return false;
         continue;
       }
@@ -479,7 +481,10 @@ class Job {
     first.position = T_base_odom * g.waypoints[0];
     first.orientation = R_base_gc;
     const model::IkSolution pre = ik_.solve(first);
-    if (!pre.ok()) return std::nullopt;
+    if (!pre.ok()) {
+      last_ik_failure_ = "pre-grasp: " + pre.message;
+      return std::nullopt;
+    }
     plan.base_translation = pre.base_translation_m;
     plan.base_rotation = pre.base_rotation_rad;
     plan.waypoints.push_back(pre.joints);
@@ -494,7 +499,10 @@ class Job {
       request.position = T_new_base_odom * g.waypoints[k];
       request.orientation = R_new;
       const model::IkSolution s = locked_ik_.solve(request);
-      if (!s.ok()) return std::nullopt;
+      if (!s.ok()) {
+        last_ik_failure_ = "approach waypoint " + std::to_string(k) + ": " + s.message;
+        return std::nullopt;
+      }
       plan.waypoints.push_back(s.joints);
     }
     return plan;
@@ -961,6 +969,7 @@ class Job {
   std::unique_ptr<planning::PathPlanner> planner_;
   std::uint64_t planner_version_ = ~0ull;
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
+  mutable std::string last_ik_failure_;  ///< why the last grasp was refused by IK (for messages)
   Phase phase_ = Phase::localizing;
   double phase_started_ = -1;
   std::uint64_t frame_key_ = 0;
