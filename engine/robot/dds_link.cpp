@@ -11,6 +11,7 @@
 #include "api/dds/geometry_msgs.h"
 #include "api/dds/nav_msgs.h"
 #include "api/dds/okrobot_sim.h"
+#include "api/dds/rosgraph_msgs.h"
 #include "api/dds/sensor_msgs.h"
 #include "api/dds/std_msgs.h"
 #include "api/dds/std_srvs.h"
@@ -18,6 +19,7 @@
 #include "engine/core/pose2d.h"
 #include "engine/model/stretch_model.h"
 #include "engine/planning/base_controller.h"
+#include "engine/planning/path_follower.h"
 #include "engine/robot/dds_wire.h"
 #include "engine/robot/stretch_names.h"
 
@@ -36,7 +38,10 @@ using GetResultClient = dds::ServiceClient<control_msgs_action_dds__FollowJointT
                                            control_msgs_action_dds__FollowJointTrajectory_GetResult_Response_>;
 using CancelClient = dds::ServiceClient<action_msgs_srv_dds__CancelGoal_Request_, action_msgs_srv_dds__CancelGoal_Response_>;
 
-constexpr auto kCmdVelPeriod = std::chrono::milliseconds(50);  // 20 Hz; the driver stops after 0.5 s
+constexpr double kCmdVelPeriod = 0.05;  // robot seconds (20 Hz); the driver stops after 0.5 s
+constexpr double kControlPeriod = 0.05;  // robot seconds: driveTo / followPath step at 20 Hz robot time
+constexpr double kClockStale = 1.0;      // wall seconds without rt/clock -> steady clock
+constexpr double kMaxExtrapolation = 0.25;  // wall seconds past the newest clock sample
 char kEmpty[] = "";
 
 double yawOf(const geometry_msgs_msg_dds__Quaternion_& q) {
@@ -89,6 +94,7 @@ struct DdsLink::Impl {
   dds::Reader<sensor_msgs_msg_dds__Image_> color_rel;
   dds::Reader<sensor_msgs_msg_dds__Image_> depth_rel;
   dds::Reader<okrobot_sim_msg_dds__InstanceImage_> instances_rel;
+  dds::Reader<rosgraph_msgs_msg_dds__Clock_> clock_reader;
 
   TriggerClient to_navigation, to_position, to_trajectory, home_srv, stow_srv, stop_srv;
   SetBoolClient runstop_srv;
@@ -112,7 +118,20 @@ struct DdsLink::Impl {
   std::mutex drive_mutex;
   double drive_v = 0, drive_w = 0;
   bool driving = false;
-  Clock::time_point last_cmd_vel{};
+  double last_cmd_vel = -1e18;  // robot seconds
+  std::atomic<std::uint64_t> stop_epoch{0};  // +1 on every stop(): running base loops end
+
+  // robot clock (rt/clock), all guarded by clock_mutex
+  mutable std::mutex clock_mutex;
+  mutable bool clock_live = false;            // following rt/clock (a sample within kClockStale)
+  mutable double clock_base = 0;              // robot seconds at clock_base_wall
+  mutable Clock::time_point clock_base_wall{};
+  mutable Clock::time_point clock_last_sample{};
+  mutable double clock_rate = 1;              // robot seconds per wall second (observed)
+  mutable double window_robot = 0;            // start of the rate-estimation window
+  mutable Clock::time_point window_wall{};
+  mutable bool steady_mode_anchored = false;  // steady fallback continues from clock_base
+  mutable double last_clock = -1e300;         // last value returned (monotonic within 1 s)
 
   // active goal feedback
   std::mutex goal_mutex;
@@ -145,6 +164,7 @@ struct DdsLink::Impl {
         color_rel(pp, sensor_msgs_msg_dds__Image__desc, names::kColorImage, dds::QosSpec{true, false, 1}),
         depth_rel(pp, sensor_msgs_msg_dds__Image__desc, names::kDepthImage, dds::QosSpec{true, false, 1}),
         instances_rel(pp, okrobot_sim_msg_dds__InstanceImage__desc, names::kSimInstances, dds::QosSpec{true, false, 1}),
+        clock_reader(pp, rosgraph_msgs_msg_dds__Clock__desc, names::kClock, dds::sensorQos(4)),
         to_navigation(pp, std_srvs_srv_dds__Trigger_Request__desc, std_srvs_srv_dds__Trigger_Response__desc,
                       names::kSwitchToNavigation),
         to_position(pp, std_srvs_srv_dds__Trigger_Request__desc, std_srvs_srv_dds__Trigger_Response__desc,
@@ -179,7 +199,9 @@ struct DdsLink::Impl {
       resendCmdVel();
       pollFeedback();
       status.takeEach([](const auto&, const auto&) {});  // keep the cache small; results come via get_result
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      // 10 ms of wall time, shorter when the robot clock runs fast (cmd_vel every 50 ms robot time).
+      const double rate = robotClock().second;
+      std::this_thread::sleep_for(std::chrono::duration<double>(std::clamp(0.01 / rate, 0.001, 0.01)));
     }
   }
 
@@ -270,8 +292,8 @@ struct DdsLink::Impl {
   void resendCmdVel() {
     std::lock_guard lock(drive_mutex);
     if (!driving) return;
-    const auto now = Clock::now();
-    if (now - last_cmd_vel >= kCmdVelPeriod) {
+    const double now = robotClock().first;
+    if (now - last_cmd_vel >= kCmdVelPeriod || now < last_cmd_vel) {
       writeTwist(drive_v, drive_w);
       last_cmd_vel = now;
     }
@@ -290,6 +312,69 @@ struct DdsLink::Impl {
       fb.actual = dds::toVector<double>(msg.feedback.actual.positions);
       goal_callback(fb);
     });
+  }
+
+  // ---- robot clock ----
+  /// (robot seconds now, robot seconds per wall second). Takes pending rt/clock samples.
+  std::pair<double, double> robotClock() const {
+    std::lock_guard lock(clock_mutex);
+    const auto now = Clock::now();
+    bool got = false;
+    double value = 0;
+    Clock::time_point at{};
+    clock_reader.takeEach([&](const rosgraph_msgs_msg_dds__Clock_& c, const dds_sample_info_t& info) {
+      const double v = dds::fromRosTime(c.clock.sec, c.clock.nanosec);
+      // When it was written (source timestamp: the writer's wall clock), at most 0.1 s ago.
+      const double age = std::clamp(dds::wallSeconds() - static_cast<double>(info.source_timestamp) * 1e-9, 0.0, 0.1);
+      if (!got || v >= value) {
+        value = v;
+        at = now - std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(age));
+        got = true;
+      }
+    });
+    auto seconds = [](Clock::duration d) { return std::chrono::duration<double>(d).count(); };
+    if (got) {
+      const double predicted = clock_base + clock_rate * std::min(seconds(at - clock_base_wall), kMaxExtrapolation);
+      if (!clock_live || std::abs(predicted - value) > 1.0) {
+        // First sample, or a new clock (restarted simulator, or back after a pause): re-anchor.
+        if (!clock_live) clock_rate = 1;
+        window_robot = value;
+        window_wall = at;
+      } else if (seconds(at - window_wall) >= 0.2) {
+        clock_rate = std::clamp((value - window_robot) / seconds(at - window_wall), 0.01, 1000.0);
+        window_robot = value;
+        window_wall = at;
+      }
+      clock_base = value;
+      clock_base_wall = at;
+      clock_last_sample = now;
+      clock_live = true;
+      steady_mode_anchored = false;
+    } else if (clock_live && seconds(now - clock_last_sample) > kClockStale) {
+      // The clock stopped: go on at real time from where it was.
+      clock_base = clock_base + clock_rate * std::min(seconds(clock_last_sample - clock_base_wall), kMaxExtrapolation);
+      clock_base_wall = now;
+      clock_rate = 1;
+      clock_live = false;
+      steady_mode_anchored = true;
+    }
+    double t;
+    if (clock_live) {
+      t = clock_base + clock_rate * std::min(seconds(now - clock_base_wall), kMaxExtrapolation);
+    } else if (steady_mode_anchored) {
+      t = clock_base + seconds(now - clock_base_wall);
+    } else {
+      t = seconds(now.time_since_epoch());  // never had a clock: the steady clock
+    }
+    if (t < last_clock && t > last_clock - 1.0) t = last_clock;
+    last_clock = t;
+    return {t, clock_live ? clock_rate : 1.0};
+  }
+
+  /// Sleeps about `robot_seconds` of robot time (one wall slice, at the current rate).
+  void sleepRobot(double robot_seconds) const {
+    const double rate = robotClock().second;
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::clamp(robot_seconds / rate, 0.0005, 0.1)));
   }
 
   // ---- commands ----
@@ -350,6 +435,7 @@ void DdsLink::setMode(const std::string& mode) {
 }
 
 void DdsLink::stop() {
+  ++impl_->stop_epoch;
   setBaseVelocity(0, 0);
   if (!impl_->connected) return;  // nothing to stop; a lost robot stops itself (cmd_vel watchdog)
   // Cancel every goal: a zero goal id with a zero stamp means "all goals" in ROS 2 actions.
@@ -390,18 +476,94 @@ void DdsLink::setBaseVelocity(double linear_mps, double angular_radps) {
   impl_->driving = !zero;
   // Send at once (and once more for a stop); the link thread keeps re-sending while driving.
   impl_->writeTwist(linear_mps, angular_radps);
-  impl_->last_cmd_vel = Clock::now();
+  impl_->last_cmd_vel = impl_->robotClock().first;
+}
+
+namespace {
+
+/// One control step of a base motion: the command, and whether the motion is complete.
+struct BaseStep {
+  double linear_mps = 0;
+  double angular_radps = 0;
+  bool done = false;
+};
+
+}  // namespace
+
+/// The base control loop shared by driveTo and followPath: odometry in, `step` out as cmd_vel,
+/// every kControlPeriod of robot time; ends reached (done), or not reached after `stall_s`
+/// robot seconds without motion while commanded (`stall_reason`) or on the run-stop; throws on
+/// timeout (robot seconds), stop and link loss. Always leaves the base commanded to zero.
+static DriveResult baseLoop(DdsLink& link, const std::function<BaseStep(const RobotState&)>& step,
+                            const DriveOptions& opt, const StopToken& stop, double stall_s,
+                            const std::string& stall_reason, const std::function<double()>& clock,
+                            const std::function<void(double)>& sleep_robot, const std::function<void()>& check_alive,
+                            const std::function<bool()>& stop_called) {
+  const double start = clock();
+  DriveResult result;
+  Pose2D last_progress_pose = link.state().odom_pose;
+  double last_progress = start;
+  auto cleanup = [&] { link.setBaseVelocity(0, 0); };
+  try {
+    for (;;) {
+      check_alive();
+      if (const StopReason why = stop.reason(); why != StopReason::none) {
+        cleanup();
+        if (why == StopReason::deadline) throw Error(Code::timeout, "drive stopped: its deadline passed");
+        throw Error(Code::canceled, "drive canceled");
+      }
+      if (stop_called()) {
+        cleanup();
+        throw Error(Code::canceled, "drive canceled by stop()");
+      }
+      const double now = clock();
+      if (now - start > opt.timeout_s) {
+        cleanup();
+        throw Error(Code::timeout, "drive did not reach the goal within " + std::to_string(opt.timeout_s) +
+                                       " s (robot time)");
+      }
+      const RobotState s = link.state();
+      if (s.runstopped) {
+        cleanup();
+        result.reason = "runstopped";
+        result.final_pose = s.odom_pose;
+        return result;
+      }
+      const BaseStep cmd = step(s);
+      if (cmd.done) {
+        cleanup();
+        // Let the base settle, then report where it ended.
+        sleep_robot(0.15);
+        result.reached = true;
+        result.final_pose = link.state().odom_pose;
+        return result;
+      }
+      link.setBaseVelocity(cmd.linear_mps, cmd.angular_radps);
+      const Pose2D now_pose = s.odom_pose;
+      const bool commanded = std::abs(cmd.linear_mps) > 1e-3 || std::abs(cmd.angular_radps) > 1e-3;
+      if (!commanded || std::hypot(now_pose.x - last_progress_pose.x, now_pose.y - last_progress_pose.y) > 0.01 ||
+          std::abs(wrapAngle(now_pose.yaw - last_progress_pose.yaw)) > 0.02) {
+        last_progress_pose = now_pose;
+        last_progress = now;
+      } else if (now - last_progress > stall_s) {
+        cleanup();
+        result.reason = stall_reason;
+        result.final_pose = now_pose;
+        return result;
+      }
+      sleep_robot(kControlPeriod);
+    }
+  } catch (...) {
+    cleanup();
+    throw;
+  }
 }
 
 DriveResult DdsLink::driveTo(const Pose2D& goal, const DriveOptions& opt, const StopToken& stop) {
   impl_->requireConnected("drive");
   const auto epoch = impl_->link_epoch.load();
-  const auto start = Clock::now();
-  DriveResult result;
-  // Stall detection: no progress over 2 s while commanding motion.
-  Pose2D last_progress_pose = state().odom_pose;
-  auto last_progress = start;
-  // The motion itself is planning's controller; this loop is transport: odometry in, cmd_vel out.
+  const auto stops = impl_->stop_epoch.load();
+  // The motion itself is planning's controller; the loop is transport: odometry in, cmd_vel out.
   planning::BaseControllerOptions control;
   control.max_linear_mps = opt.max_linear_mps;
   control.max_angular_radps = opt.max_angular_radps;
@@ -409,52 +571,55 @@ DriveResult DdsLink::driveTo(const Pose2D& goal, const DriveOptions& opt, const 
   control.yaw_tolerance_rad = opt.yaw_tolerance_rad;
   control.final_yaw = opt.final_yaw;
   planning::BaseController controller(goal, control);
-  auto cleanup = [&] { setBaseVelocity(0, 0); };
-  try {
-    for (;;) {
-      impl_->throwIfLost(epoch, "drive");
-      if (const StopReason why = stop.reason(); why != StopReason::none) {
-        cleanup();
-        if (why == StopReason::deadline) throw Error(Code::timeout, "drive stopped: its deadline passed");
-        throw Error(Code::canceled, "drive canceled");
-      }
-      if (Clock::now() - start > std::chrono::duration<double>(opt.timeout_s)) {
-        cleanup();
-        throw Error(Code::timeout, "drive did not reach the goal within " + std::to_string(opt.timeout_s) + " s");
-      }
-      const RobotState s = state();
-      if (s.runstopped) {
-        cleanup();
-        result.reason = "runstopped";
-        result.final_pose = s.odom_pose;
-        return result;
-      }
-      const planning::BaseCommand cmd = controller.step(s.odom_pose);
-      if (cmd.done) {
-        cleanup();
-        // Let the base settle, then report where it ended.
-        std::this_thread::sleep_for(std::chrono::milliseconds(150));
-        result.reached = true;
-        result.final_pose = state().odom_pose;
-        return result;
-      }
-      setBaseVelocity(cmd.linear_mps, cmd.angular_radps);
-      const Pose2D now_pose = s.odom_pose;
-      if (std::hypot(now_pose.x - last_progress_pose.x, now_pose.y - last_progress_pose.y) > 0.01 ||
-          std::abs(wrapAngle(now_pose.yaw - last_progress_pose.yaw)) > 0.02) {
-        last_progress_pose = now_pose;
-        last_progress = Clock::now();
-      } else if (Clock::now() - last_progress > std::chrono::seconds(2)) {
-        cleanup();
-        result.reason = "stalled (blocked by an obstacle, wrong mode or run-stopped)";
-        result.final_pose = now_pose;
-        return result;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-  } catch (...) {
-    cleanup();
-    throw;
+  auto& impl = *impl_;
+  return baseLoop(
+      *this,
+      [&](const RobotState& s) {
+        const planning::BaseCommand cmd = controller.step(s.odom_pose);
+        return BaseStep{cmd.linear_mps, cmd.angular_radps, cmd.done};
+      },
+      opt, stop, 2.0, "stalled (blocked by an obstacle, wrong mode or run-stopped)",
+      [&] { return impl.robotClock().first; }, [&](double dt) { impl.sleepRobot(dt); },
+      [&] { impl.throwIfLost(epoch, "drive"); }, [&] { return impl.stop_epoch.load() != stops; });
+}
+
+DriveResult DdsLink::followPath(const std::vector<Pose2D>& waypoints_odom, const DriveOptions& opt,
+                                const StopToken& stop,
+                                const std::function<void(const FollowProgress&)>& on_progress) {
+  impl_->requireConnected("follow a path");
+  const auto epoch = impl_->link_epoch.load();
+  const auto stops = impl_->stop_epoch.load();
+  planning::PathFollowerOptions follow;
+  follow.controller.max_linear_mps = opt.max_linear_mps;
+  follow.controller.max_angular_radps = opt.max_angular_radps;
+  follow.controller.position_tolerance_m = opt.position_tolerance_m;
+  follow.controller.yaw_tolerance_rad = opt.yaw_tolerance_rad;
+  follow.controller.final_yaw = opt.final_yaw;
+  follow.waypoint_tolerance_m = std::max(0.05, opt.position_tolerance_m);
+  planning::PathFollower follower(waypoints_odom, follow);
+  auto& impl = *impl_;
+  return baseLoop(
+      *this,
+      [&](const RobotState& s) {
+        const planning::FollowCommand cmd = follower.step(s.odom_pose);
+        if (on_progress) on_progress(FollowProgress{cmd.waypoint, cmd.remaining_m, s.odom_pose});
+        return BaseStep{cmd.linear_mps, cmd.angular_radps, cmd.done};
+      },
+      opt, stop, 1.5, "blocked", [&] { return impl.robotClock().first; }, [&](double dt) { impl.sleepRobot(dt); },
+      [&] { impl.throwIfLost(epoch, "follow path"); }, [&] { return impl.stop_epoch.load() != stops; });
+}
+
+double DdsLink::clockNow() const { return impl_->robotClock().first; }
+
+double DdsLink::clockRate() const { return impl_->robotClock().second; }
+
+void DdsLink::sleepFor(double seconds, const StopToken& stop) const {
+  const double end = clockNow() + seconds;
+  for (;;) {
+    if (stop.stopRequested()) throw Error(Code::canceled, "stopped while waiting");
+    const double left = end - clockNow();
+    if (left <= 0) return;
+    impl_->sleepRobot(std::min(left, 0.05));
   }
 }
 
@@ -543,8 +708,11 @@ TrajectoryResult DdsLink::runTrajectory(const JointTrajectory& trajectory,
                           [](const action_msgs_srv_dds__CancelGoal_Response_&) {}, impl.aliveSince(epoch));
     cancel_sent = true;
   };
+  // The result is due `duration + extra_timeout_s` robot seconds from now; the wall-time limit
+  // below is only a safety net for a robot clock running far slower than real time.
+  const double result_deadline = impl.robotClock().first + duration + extra_timeout_s;
   const bool got = impl.get_result.call(
-      get, std::chrono::duration<double>(duration + extra_timeout_s),
+      get, std::chrono::duration<double>(20 * (duration + extra_timeout_s) + 60),
       [&](const control_msgs_action_dds__FollowJointTrajectory_GetResult_Response_& r) {
         result.status = static_cast<GoalStatus>(r.status);
         result.error_code = r.result.error_code;
@@ -553,7 +721,7 @@ TrajectoryResult DdsLink::runTrajectory(const JointTrajectory& trajectory,
       [&] {
         if (!impl.connected || impl.link_epoch != epoch) return false;
         if (stop.stopRequested() && !cancel_sent) cancel();
-        return true;
+        return impl.robotClock().first < result_deadline;
       });
   {
     std::lock_guard lock(impl.goal_mutex);
@@ -563,7 +731,7 @@ TrajectoryResult DdsLink::runTrajectory(const JointTrajectory& trajectory,
   if (!got) {
     if (!cancel_sent) cancel();
     throw Error(Code::timeout, "follow_joint_trajectory did not finish within " +
-                                   std::to_string(duration + extra_timeout_s) + " s");
+                                   std::to_string(duration + extra_timeout_s) + " s (robot time)");
   }
   if (cancel_sent && stop.stopRequested()) throw Error(Code::canceled, "trajectory canceled");
   return result;

@@ -21,6 +21,9 @@ inline constexpr const char* kDepthInfo = "rt/camera/aligned_depth_to_color/came
 // the simulator's own topics (never published by a real robot)
 inline constexpr const char* kSimInstances = "rt/okrobot_sim/camera/instances";
 inline constexpr const char* kSimGroundTruth = "rt/okrobot_sim/ground_truth";
+// ROS 2's simulation clock (/clock, rosgraph_msgs/Clock): published by the simulator, which may
+// run faster than real time; a real robot (use_sim_time false) publishes none.
+inline constexpr const char* kClock = "rt/clock";
 
 // std_srvs/Trigger services
 inline constexpr const char* kSwitchToNavigation = "switch_to_navigation_mode";

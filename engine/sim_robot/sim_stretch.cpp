@@ -18,6 +18,7 @@
 #include "api/dds/geometry_msgs.h"
 #include "api/dds/nav_msgs.h"
 #include "api/dds/okrobot_sim.h"
+#include "api/dds/rosgraph_msgs.h"
 #include "api/dds/sensor_msgs.h"
 #include "api/dds/std_msgs.h"
 #include "api/dds/std_srvs.h"
@@ -27,6 +28,7 @@
 #include "engine/robot/dds_wire.h"
 #include "engine/robot/stretch_names.h"
 #include "engine/sim/scene_mesh.h"
+#include "engine/sim_robot/sim_collision.h"
 
 namespace okrobot::sim {
 
@@ -112,39 +114,70 @@ struct TriggerServer {
 
 SimFaults parseFaults(const std::string& text) {
   SimFaults f;
-  std::stringstream ss(text);
-  std::string item;
-  auto number = [&](const std::string& s, const std::string& what) {
+  // Split on commas; move_object=ID:X,Y and block_path=X,Y take the next piece as their Y.
+  std::vector<std::string> pieces;
+  {
+    std::stringstream ss(text);
+    std::string piece;
+    while (std::getline(ss, piece, ',')) pieces.push_back(piece);
+  }
+  auto number = [&](const std::string& s, const std::string& item, bool allow_negative = false) {
     try {
       std::size_t used = 0;
       const double v = std::stod(s, &used);
-      if (used != s.size() || !std::isfinite(v) || v < 0) throw std::invalid_argument(s);
+      if (used != s.size() || !std::isfinite(v) || (!allow_negative && v < 0)) throw std::invalid_argument(s);
       return v;
     } catch (const std::exception&) {
-      throw Error(Code::invalid_argument, "bad number '" + s + "' in fault " + what, "faults");
+      throw Error(Code::invalid_argument, "bad number '" + s + "' in fault '" + item + "'", "faults");
     }
   };
-  while (std::getline(ss, item, ',')) {
+  const std::string valid =
+      " (valid: drop_link=T:D, fail_next_grasp, runstop_at=T, slow_camera[=HZ], move_object=ID:X,Y, block_path=X,Y)";
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    std::string item = pieces[i];
     if (item.empty()) continue;
     const auto eq = item.find('=');
     const std::string key = item.substr(0, eq);
-    const std::string value = eq == std::string::npos ? "" : item.substr(eq + 1);
+    std::string value = eq == std::string::npos ? "" : item.substr(eq + 1);
+    if (key == "move_object" || key == "block_path") {
+      if (i + 1 >= pieces.size() || pieces[i + 1].find('=') != std::string::npos || pieces[i + 1].empty())
+        throw Error(Code::invalid_argument,
+                    "fault '" + item + "' needs " + (key == "block_path" ? "X,Y" : "ID:X,Y") + " (metres, world frame)",
+                    "faults");
+      value += "," + pieces[++i];
+      item += "," + pieces[i];
+    }
     if (key == "drop_link") {
       const auto colon = value.find(':');
-      if (colon == std::string::npos) throw Error(Code::invalid_argument, "drop_link needs T:D seconds", "faults");
-      f.drop_link_at_s = number(value.substr(0, colon), key);
-      f.drop_link_for_s = number(value.substr(colon + 1), key);
+      if (colon == std::string::npos)
+        throw Error(Code::invalid_argument, "fault '" + item + "': drop_link needs T:D seconds", "faults");
+      f.drop_link_at_s = number(value.substr(0, colon), item);
+      f.drop_link_for_s = number(value.substr(colon + 1), item);
     } else if (key == "fail_next_grasp") {
       f.fail_next_grasp = true;
     } else if (key == "runstop_at") {
-      f.runstop_at_s = number(value, key);
+      f.runstop_at_s = number(value, item);
     } else if (key == "slow_camera") {
-      f.camera_hz = value.empty() ? 1.0 : number(value, key);
-      if (f.camera_hz <= 0) throw Error(Code::invalid_argument, "slow_camera rate must be > 0", "faults");
+      f.camera_hz = value.empty() ? 1.0 : number(value, item);
+      if (f.camera_hz <= 0) throw Error(Code::invalid_argument, "fault '" + item + "': rate must be > 0", "faults");
+    } else if (key == "move_object") {
+      const auto colon = value.find(':');
+      const auto comma = value.find(',');
+      if (colon == std::string::npos || colon > comma)
+        throw Error(Code::invalid_argument, "fault '" + item + "': move_object needs ID:X,Y", "faults");
+      const double id = number(value.substr(0, colon), item);
+      if (id < 1 || id > 65535 || id != std::floor(id))
+        throw Error(Code::invalid_argument, "fault '" + item + "': object id must be an integer 1..65535", "faults");
+      MoveObjectFault m;
+      m.id = static_cast<std::uint16_t>(id);
+      m.x = number(value.substr(colon + 1, comma - colon - 1), item, true);
+      m.y = number(value.substr(comma + 1), item, true);
+      f.move_objects.push_back(m);
+    } else if (key == "block_path") {
+      const auto comma = value.find(',');
+      f.block_paths.emplace_back(number(value.substr(0, comma), item, true), number(value.substr(comma + 1), item, true));
     } else {
-      throw Error(Code::invalid_argument,
-                  "unknown fault '" + key + "' (valid: drop_link=T:D, fail_next_grasp, runstop_at=T, slow_camera[=HZ])",
-                  "faults");
+      throw Error(Code::invalid_argument, "unknown fault '" + item + "'" + valid, "faults");
     }
   }
   return f;
@@ -153,7 +186,9 @@ SimFaults parseFaults(const std::string& text) {
 struct SimStretch::Impl {
   SimStretchOptions options;
   okrobot::model::StretchModel model;
+  RobotCollider collider;
   dds::Participant pp;
+  dds::Writer<rosgraph_msgs_msg_dds__Clock_> clock_pub;
 
   // robot-side endpoints
   dds::Reader<geometry_msgs_msg_dds__Twist_> cmd_vel;
@@ -203,7 +238,11 @@ struct SimStretch::Impl {
   std::vector<dds::RequestId> home_waiters;
   std::optional<dds::RequestId> stow_waiter;
   double battery_v = 12.6;
-  bool blocked = false;                  // base currently in contact
+  bool blocked = false;                  // base currently held up by an obstacle
+  ContactSet contacts_now;               // contacts of the current configuration
+  std::uint64_t collider_version = 0;    // scene_version - held_moves when the collider last read the scene
+  std::uint64_t held_moves = 0;          // scene_version bumps that only moved the held object
+  std::uint16_t collider_held = kNoInstance;
   SimStats stats;
   Camera last_camera;
 
@@ -223,16 +262,23 @@ struct SimStretch::Impl {
   std::uint32_t grasp_failures = 0;
   bool closing_attempt = false;
 
-  // timing
+  // timing: sim_t is simulated seconds since start(); stamps and rt/clock say clock_origin + sim_t
   Clock::time_point t_start;
   double sim_t = 0;
+  double clock_origin = 0;               // wall clock (Unix seconds) at start()
+  std::atomic<double> stamp_now{0};      // clock_origin + sim_t of the current tick (for the outbox)
+  bool runstop_fired = false;
+  double busy_s = 0, loop_s = 0;         // control thread: time spent stepping / in total (wall)
   std::atomic<bool> running{false};
+  bool started = false;                  // start() ran once (a stopped sim stays stopped)
   std::thread control_thread, camera_thread;
 
   Impl(Scene s, const SimStretchOptions& o)
       : options(o),
         model(okrobot::model::StretchModel::load(o.urdf_path.empty() ? okrobot::model::StretchModel::defaultUrdfPath() : o.urdf_path)),
+        collider(model),
         pp(o.domain),
+        clock_pub(pp, rosgraph_msgs_msg_dds__Clock__desc, names::kClock, dds::QosSpec{false, false, 1}),
         cmd_vel(pp, geometry_msgs_msg_dds__Twist__desc, names::kCmdVel, dds::QosSpec{false, false, 1}),
         joint_states(pp, sensor_msgs_msg_dds__JointState__desc, names::kJointStates),
         odom(pp, nav_msgs_msg_dds__Odometry__desc, names::kOdom),
@@ -265,6 +311,9 @@ struct SimStretch::Impl {
         scene(std::move(s)) {
     for (const auto& obj : scene.objects)
       if (obj.label == "floor") floor_id = obj.id;
+    if (!(o.speed >= 1 && o.speed <= 50))
+      throw Error(Code::invalid_argument, "speed must be 1..50, got " + std::to_string(o.speed), "speed");
+    applySceneFaults(o.faults);
     if (o.has_start) {
       x = o.start_x, y = o.start_y, yaw = o.start_yaw;
       if (!baseFree(x, y))
@@ -285,8 +334,105 @@ struct SimStretch::Impl {
     q[kTilt] = -0.6;
     q[kGrip] = 0.0;
     if (options.faults.camera_hz > 0) options.camera_hz = options.faults.camera_hz;
+    stamp_now = dds::wallSeconds();
+    refreshCollider();
+    contacts_now = collider.contacts(worldBase(), collisionJoints(q));
     if (options.camera_width <= 0 || options.camera_height <= 0 || options.camera_hz <= 0)
       throw Error(Code::invalid_argument, "camera size and rate must be positive", "camera");
+  }
+
+  /// move_object / block_path: change the scene before the robot appears in it.
+  void applySceneFaults(const SimFaults& f) {
+    for (const auto& m : f.move_objects) {
+      const std::string item = "move_object=" + std::to_string(m.id) + ":" + std::to_string(m.x) + "," + std::to_string(m.y);
+      Object* obj = scene.find(m.id);
+      if (!obj) throw Error(Code::invalid_argument, "fault " + item + ": no object with id " + std::to_string(m.id), "faults");
+      if (obj->kind != ObjectKind::graspable && obj->kind != ObjectKind::receptacle)
+        throw Error(Code::invalid_argument,
+                    "fault " + item + ": object " + std::to_string(m.id) + " is a " + obj->label +
+                        " (only graspable objects and receptacles can be moved)",
+                    "faults");
+      const auto hit = surfaceBelow(scene, Eigen::Vector3d(m.x, m.y, scene.wall_height - 0.05), m.id);
+      if (!hit || !scene.roomAt(Eigen::Vector2d(m.x, m.y)))
+        throw Error(Code::invalid_argument, "fault " + item + ": (x, y) is not inside a room", "faults");
+      const Eigen::Matrix3d R = obj->T_world_object.linear();
+      const double obj_yaw = std::atan2(R(1, 0), R(0, 0));
+      obj->T_world_object = yawPose(Eigen::Vector3d(m.x, m.y, hit->z), obj_yaw);
+      const Object* support = scene.find(hit->id);
+      obj->support_id = support && support->label != "floor" ? hit->id : kNoInstance;
+      if (const Room* room = scene.roomAt(Eigen::Vector2d(m.x, m.y))) obj->room = room->name;
+    }
+    for (const auto& xy : f.block_paths) {
+      const std::string item = "block_path=" + std::to_string(xy.x()) + "," + std::to_string(xy.y());
+      const Room* room = scene.roomAt(xy);
+      if (!room) throw Error(Code::invalid_argument, "fault " + item + ": (x, y) is not inside a room", "faults");
+      std::uint16_t id = 1;
+      for (const auto& o : scene.objects) id = std::max<std::uint16_t>(id, static_cast<std::uint16_t>(o.id + 1));
+      Object box;
+      box.id = id;
+      box.label = "obstacle";
+      box.color_name = "orange";
+      box.kind = ObjectKind::furniture;
+      box.room = room->name;
+      box.T_world_object = yawPose(Eigen::Vector3d(xy.x(), xy.y(), 0), 0);
+      Part part;
+      part.shape = Shape::box;
+      part.center = Eigen::Vector3d(0, 0, 0.4);
+      part.size = Eigen::Vector3d(0.4, 0.4, 0.8);
+      part.color = Rgb{230, 120, 30};
+      box.parts.push_back(part);
+      box.surfaces.push_back({Eigen::Vector2d::Zero(), Eigen::Vector2d(0.36, 0.36), 0.8, false});
+      scene.objects.push_back(std::move(box));
+    }
+  }
+
+  /// Joint values for the collider (the gripper's aperture included: the fingers follow it).
+  okrobot::model::JointValues collisionJoints(const std::array<double, kJointCount>& qq) const {
+    okrobot::model::JointValues v = {{"joint_lift", qq[kLift]},         {"joint_arm", qq[kArm]},
+                                     {"joint_wrist_yaw", qq[kYaw]},     {"joint_wrist_pitch", qq[kPitch]},
+                                     {"joint_wrist_roll", qq[kRoll]},   {"joint_head_pan", qq[kPan]},
+                                     {"joint_head_tilt", qq[kTilt]},    {"gripper_aperture", qq[kGrip]}};
+    return v;
+  }
+
+  void refreshCollider() {
+    if (collider_version == scene_version - held_moves && collider_held == held) return;
+    collider.setScene(scene, held);
+    collider_version = scene_version - held_moves;
+    collider_held = held;
+  }
+
+  /// Counts the light contacts of `next` that `contacts_now` did not have, then makes it current.
+  void acceptContacts(ContactSet next) {
+    for (const auto& [key, c] : next)
+      if (c.kind == ContactKind::light && !contacts_now.count(key)) ++stats.collisions;
+    contacts_now = std::move(next);
+  }
+
+  /// A motion stopped by a hard contact: counted once per stop.
+  std::string hardCollision(const Contact& c) {
+    ++stats.collisions;
+    ++stats.hard_collisions;
+    const std::string label = collider.objectLabel(c.object);
+    stats.last_hard_collision = collider.linkNames()[c.link] + " / " + label;
+    return label.empty() ? "object " + std::to_string(c.object) : label;
+  }
+
+  double stampNow() const { return stamp_now.load(); }
+
+  /// Label of the object the footprint disc at (bx, by) runs into (only when a stop happens).
+  std::string footprintCulprit(double bx, double by) const {
+    Scene one;
+    one.rooms = scene.rooms;
+    FreeSpaceQuery query;
+    query.z_min = 0.02;
+    query.z_max = 1.5;
+    for (const auto& o : scene.objects) {
+      if (o.id == held || o.label == "floor" || o.label == "ceiling") continue;
+      one.objects.assign(1, o);
+      if (!isDiscFree(one, Eigen::Vector2d(bx, by), kFootprintRadius, query)) return o.label;
+    }
+    return "the edge of the rooms";
   }
 
   bool baseFree(double bx, double by) const {
@@ -316,8 +462,6 @@ struct SimStretch::Impl {
     throw Error(Code::invalid_argument, "no free start pose in the first room", "start");
   }
 
-  double now() const { return std::chrono::duration<double>(Clock::now() - t_start).count(); }
-
   bool linkDropped(double t) const {
     const auto& f = options.faults;
     return f.drop_link_at_s >= 0 && t >= f.drop_link_at_s && t < f.drop_link_at_s + f.drop_link_for_s;
@@ -338,39 +482,80 @@ struct SimStretch::Impl {
 
   // ---------------------------------------------------------------- control loop
   void controlLoop() {
+    // Wall tick: 10 ms at speed 1, shorter at higher speed (down to 2 ms) so that commands are
+    // taken often enough in simulated time; each tick runs as many fixed 10 ms steps as the
+    // simulated time owed (speed * wall time elapsed), at most kMaxSteps (then the clock slows
+    // down rather than jumping).
+    const double speed = options.speed;
+    const double wall_tick = std::clamp(kTick / speed, 0.002, kTick);
+    const int max_steps = static_cast<int>(std::ceil(speed * wall_tick / kTick)) * 4 + 1;
     auto next = Clock::now();
-    double last_state_pub = -1, last_slow_pub = -1, last_truth_pub = -1, last_feedback = -1;
+    auto last = next;
+    double owed = 0;
+    // Publication schedules: [sim period, minimum wall period] and the last times (sim, wall).
+    struct Schedule {
+      double sim_period, wall_period, last_sim = -1e9, last_wall = -1e9;
+      bool due(double t, double wall) const { return t >= last_sim + sim_period && wall >= last_wall + wall_period; }
+      void done(double t, double wall) {
+        // A fixed schedule (not "this rate at most", which the tick would round down) that
+        // restarts after a gap.
+        last_sim = t - last_sim > 3 * sim_period ? t : last_sim + sim_period;
+        last_wall = wall;
+      }
+    };
+    Schedule state_pub{1.0 / 30, 1.0 / 200}, feedback_pub{0.05, 1.0 / 200}, slow_pub{0.2, 1.0 / 20},
+        truth_pub{0.1, 1.0 / 50}, clock_sched{0.0, 1.0 / 200};
     std::vector<std::function<void()>> pending;
     while (running) {
-      next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(kTick));
-      const double t = now();
-      const bool dropped = linkDropped(t);
+      next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(wall_tick));
+      const auto tick_start = Clock::now();
+      owed += speed * std::min(0.1, std::chrono::duration<double>(tick_start - last).count());
+      last = tick_start;
+      const double wall = std::chrono::duration<double>(tick_start - t_start).count();
       {
         std::lock_guard lock(mutex);
-        sim_t = t;
-        if (options.faults.runstop_at_s >= 0 && t >= options.faults.runstop_at_s && !runstopped &&
-            t < options.faults.runstop_at_s + 0.05)
-          engageRunstop();
-        if (!dropped) pollRequests(t);
-        step(t, kTick);
-        if (!dropped) {
-          if (t >= last_state_pub + 1.0 / 30) {
+        const double t0 = sim_t;
+        if (!linkDropped(t0)) pollRequests(t0);
+        int steps = 0;
+        while (owed >= kTick && steps < max_steps) {
+          sim_t += kTick;
+          owed -= kTick;
+          ++steps;
+          const double t = sim_t;
+          if (options.faults.runstop_at_s >= 0 && t >= options.faults.runstop_at_s && !runstop_fired) {
+            runstop_fired = true;
+            engageRunstop();
+          }
+          step(t, kTick);
+        }
+        if (steps == max_steps) owed = std::min(owed, kTick);  // behind: slow down, don't burst
+        const double t = sim_t;
+        stamp_now = clock_origin + t;
+        if (!linkDropped(t)) {
+          if (clock_sched.due(t, wall)) {
+            clock_sched.done(t, wall);
+            send([this, stamp = clock_origin + t] {
+              rosgraph_msgs_msg_dds__Clock_ c{};
+              dds::toRosTime(stamp, c.clock.sec, c.clock.nanosec);
+              clock_pub.write(c);
+            });
+          }
+          if (state_pub.due(t, wall)) {
             publishJointStates(t);
             publishOdom(t);
-            // a fixed 30 Hz schedule (not "30 Hz at most", which the 100 Hz tick would round down)
-            last_state_pub = t - last_state_pub > 0.1 ? t : last_state_pub + 1.0 / 30;
+            state_pub.done(t, wall);
           }
-          if (active && t - last_feedback >= 0.05) {
+          if (active && feedback_pub.due(t, wall)) {
             publishFeedback(t);
-            last_feedback = t;
+            feedback_pub.done(t, wall);
           }
-          if (t - last_slow_pub >= 0.2) {
+          if (slow_pub.due(t, wall)) {
             publishSlow(t);
-            last_slow_pub = t;
+            slow_pub.done(t, wall);
           }
-          if (t - last_truth_pub >= 0.1) {
+          if (truth_pub.due(t, wall)) {
             publishTruth(t);
-            last_truth_pub = t;
+            truth_pub.done(t, wall);
           }
           if (status_dirty) publishStatus();
         }
@@ -378,7 +563,15 @@ struct SimStretch::Impl {
       }
       for (auto& write : pending) write();  // outside the lock
       pending.clear();
+      const double busy = std::chrono::duration<double>(Clock::now() - tick_start).count();
       std::this_thread::sleep_until(next);
+      const auto after = Clock::now();
+      {
+        std::lock_guard lock(mutex);
+        busy_s += busy;
+        loop_s += std::chrono::duration<double>(after - tick_start).count();
+      }
+      if (after > next + std::chrono::milliseconds(100)) next = after;  // fell behind: don't burst
     }
   }
 
@@ -544,7 +737,7 @@ struct SimStretch::Impl {
       g.times.push_back(tt);
       g.points.push_back(std::move(pos));
     }
-    const double stamp_s = dds::wallSeconds();
+    const double stamp_s = stampNow();
     auto answer = [this, id, stamp_s](bool accepted) {
       control_msgs_action_dds__FollowJointTrajectory_SendGoal_Response_ r{};
       dds::toRosTime(stamp_s, r.stamp.sec, r.stamp.nanosec);
@@ -656,13 +849,24 @@ struct SimStretch::Impl {
       }
     }
     // accelerate toward the target velocities, integrate, stop at obstacles
+    refreshCollider();
     v = approach(v, target_v, kAccLinear * dt);
     w = approach(w, target_w, kAccAngular * dt);
     if (v != 0 || w != 0) {
       const double nyaw = wrapAngle(yaw + w * dt);
       const double mid = yaw + 0.5 * w * dt;
       const double nx = x + v * std::cos(mid) * dt, ny = y + v * std::sin(mid) * dt;
-      if (baseFree(nx, ny)) {
+      // The footprint disc up to the head (the base cannot pass under tables), then every link
+      // (an extended arm sweeps with the base).
+      ContactSet next;
+      const Contact* hit = nullptr;
+      bool free = baseFree(nx, ny);
+      if (free) {
+        next = collider.contacts(yawPose(Eigen::Vector3d(nx, ny, 0), nyaw), collisionJoints(q));
+        hit = deeperHardContact(next, contacts_now);
+        free = hit == nullptr;
+      }
+      if (free) {
         const double dl = (v - w * kWheelSeparation / 2) * dt, dr = (v + w * kWheelSeparation / 2) * dt;
         wheel_left += dl / kWheelRadius;
         wheel_right += dr / kWheelRadius;
@@ -674,26 +878,46 @@ struct SimStretch::Impl {
         }
         x = nx, y = ny, yaw = nyaw;
         blocked = false;
+        acceptContacts(std::move(next));
       } else {
+        // A real base stalls against the obstacle: it stops and goes no further into it.
         if (!blocked) {
-          ++stats.collisions;
+          if (hit) {
+            hardCollision(*hit);
+          } else {
+            ++stats.collisions;
+            ++stats.hard_collisions;
+            stats.last_hard_collision = "base footprint / " + footprintCulprit(nx, ny);
+          }
           blocked = true;
         }
         v = w = 0;
         if (active && active->joints.size() == 1 && active->joints[0] < 0) finishGoal(6, -4, "base blocked");
       }
     }
-    // joints follow their setpoints within their speed limits
+    // joints follow their setpoints within their speed limits, unless that pushes a link into
+    // furniture, a wall or a receptacle: then they stop and the trajectory is aborted
+    std::array<double, kJointCount> nq = q;
     for (int j = 0; j < kJointCount; ++j) {
-      if (runstopped) {
-        qd[j] = 0;
-        continue;
-      }
+      if (runstopped) continue;
       double goal = target[j];
       if (j == kGrip && held != kNoInstance) goal = std::max(goal, held_aperture);  // fingers stop on the object
-      const double before = q[j];
-      q[j] = approach(q[j], goal, kMaxSpeed[j] * dt);
-      qd[j] = (q[j] - before) / dt;
+      nq[j] = approach(q[j], goal, kMaxSpeed[j] * dt);
+    }
+    bool joints_ok = true;
+    if (nq != q) {
+      ContactSet next = collider.contacts(worldBase(), collisionJoints(nq));
+      if (const Contact* hit = deeperHardContact(next, contacts_now)) {
+        joints_ok = false;
+        const std::string what = hardCollision(*hit);
+        if (active) finishGoal(6, -4, "collision with " + what);
+      } else {
+        acceptContacts(std::move(next));
+      }
+    }
+    for (int j = 0; j < kJointCount; ++j) {
+      qd[j] = joints_ok ? (nq[j] - q[j]) / dt : 0.0;
+      if (joints_ok) q[j] = nq[j];
     }
     updateGrasp();
     if (active) {
@@ -723,6 +947,7 @@ struct SimStretch::Impl {
       if (!moved.isApprox(obj->T_world_object, 1e-5)) {
         obj->T_world_object = moved;
         ++scene_version;
+        ++held_moves;  // the collider ignores the held object: no need to re-read the scene
       }
       return;
     }
@@ -801,7 +1026,7 @@ struct SimStretch::Impl {
     send([this, pos = std::move(pos), vel = std::move(vel)]() mutable {
       std::vector<double> eff(pos.size(), 0.0);
       sensor_msgs_msg_dds__JointState_ js{};
-      stamp(js.header, dds::wallSeconds(), kEmpty);
+      stamp(js.header, stampNow(), kEmpty);
       auto& ptrs = const_cast<std::vector<char*>&>(name_ptrs.pointers);
       dds::viewSequence(js.name, ptrs);
       dds::viewSequence(js.position, pos);
@@ -821,7 +1046,7 @@ struct SimStretch::Impl {
     const double oyaw = wrapAngle(yaw - start_yaw);
     send([this, ox, oy, oyaw, lin = v, ang = w] {
       nav_msgs_msg_dds__Odometry_ o{};
-      stamp(o.header, dds::wallSeconds(), odom_frame);
+      stamp(o.header, stampNow(), odom_frame);
       o.child_frame_id = base_frame;
       o.pose.pose.position.x = ox;
       o.pose.pose.position.y = oy;
@@ -850,7 +1075,7 @@ struct SimStretch::Impl {
 
   void writeBattery(double volts) {
     sensor_msgs_msg_dds__BatteryState_ bat{};
-    stamp(bat.header, dds::wallSeconds(), kEmpty);
+    stamp(bat.header, stampNow(), kEmpty);
     bat.voltage = static_cast<float>(volts);
     bat.percentage = static_cast<float>(std::clamp((volts - 10.5) / (12.6 - 10.5), 0.0, 1.0));
     bat.temperature = NAN;
@@ -887,7 +1112,7 @@ struct SimStretch::Impl {
       dds::StringArray ptrs(joint_names);
       control_msgs_action_dds__FollowJointTrajectory_FeedbackMessage_ fb{};
       std::memcpy(fb.goal_id.uuid, uuid.data(), 16);
-      stamp(fb.feedback.header, dds::wallSeconds(), kEmpty);
+      stamp(fb.feedback.header, stampNow(), kEmpty);
       dds::viewSequence(fb.feedback.joint_names, ptrs.pointers);
       dds::viewSequence(fb.feedback.desired.positions, desired);
       dds::viewSequence(fb.feedback.actual.positions, actual);
@@ -930,9 +1155,9 @@ struct SimStretch::Impl {
     }
     send([this, bx = x, by = y, byaw = yaw, objs = std::move(objs), labels = std::move(labels),
           held_id = held == kNoInstance ? -1 : static_cast<int>(held), collisions = stats.collisions,
-          failures = grasp_failures]() mutable {
+          hard = stats.hard_collisions, failures = grasp_failures, now_s = sim_t]() mutable {
       okrobot_sim_msg_dds__GroundTruth_ gt{};
-      stamp(gt.header, dds::wallSeconds(), const_cast<char*>("world"));
+      stamp(gt.header, stampNow(), const_cast<char*>("world"));
       gt.base_pose.position.x = bx;
       gt.base_pose.position.y = by;
       gt.base_pose.orientation.z = std::sin(byaw / 2);
@@ -942,6 +1167,8 @@ struct SimStretch::Impl {
       gt.held_object = held_id;
       gt.collisions = collisions;
       gt.grasp_failures = failures;
+      gt.hard_collisions = hard;
+      gt.sim_time = now_s;
       truth_pub.write(gt);
     });
   }
@@ -967,9 +1194,11 @@ struct SimStretch::Impl {
       cam.near_m = 0.1;
       cam.far_m = 20.0;
       bool dropped;
+      double stamp_s;
       {
         std::lock_guard lock(mutex);
         dropped = linkDropped(sim_t);
+        stamp_s = clock_origin + sim_t;  // the frame is taken now, at this camera pose
         cam.T_world_camera = worldLink(names::kHeadCameraFrame);
         if (mesh_version != scene_version) {
           changed_scene = scene;  // copy under the lock; the mesh is built after unlocking
@@ -984,7 +1213,7 @@ struct SimStretch::Impl {
         changed_scene.reset();
       }
       if (!dropped) {
-        const double wall = dds::wallSeconds();
+        const double wall = stamp_s;
         const auto t0 = Clock::now();
         RenderRequest req;
         const RenderResult img = render(mesh, cam, req);
@@ -1062,8 +1291,14 @@ SimStretch::SimStretch(Scene scene, const SimStretchOptions& options)
 SimStretch::~SimStretch() { stop(); }
 
 void SimStretch::start() {
-  if (impl_->running.exchange(true)) return;
-  impl_->t_start = Clock::now();
+  if (impl_->started || impl_->running.exchange(true)) return;
+  impl_->started = true;
+  {
+    std::lock_guard lock(impl_->mutex);
+    impl_->t_start = Clock::now();
+    impl_->clock_origin = dds::wallSeconds();
+    impl_->stamp_now = impl_->clock_origin;
+  }
   impl_->control_thread = std::thread([this] { impl_->controlLoop(); });
   impl_->camera_thread = std::thread([this] { impl_->cameraLoop(); });
 }
@@ -1094,7 +1329,14 @@ SimStats SimStretch::stats() const {
   SimStats s = impl_->stats;
   s.grasp_failures = impl_->grasp_failures;
   s.held_object = impl_->held == kNoInstance ? -1 : impl_->held;
+  s.sim_time_s = impl_->sim_t;
+  s.control_load = impl_->loop_s > 0 ? impl_->busy_s / impl_->loop_s : 0.0;
   return s;
+}
+
+double SimStretch::clockNow() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->running || impl_->sim_t > 0 ? impl_->clock_origin + impl_->sim_t : dds::wallSeconds();
 }
 
 }  // namespace okrobot::sim

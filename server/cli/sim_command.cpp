@@ -22,7 +22,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: okrobot sim (--seed N [--rooms R] | --scene home.r3d) [--domain D] [--start x,y,yaw]\n"
     "                   [--faults LIST] [--camera-hz HZ] [--camera WxH] [--unhomed] [--urdf FILE]\n"
-    "                   [--duration S]\n"
+    "                   [--speed N] [--duration S]\n"
     "\n"
     "A simulated Hello Robot Stretch on Cyclone DDS with stretch_driver's ROS 2 names and types:\n"
     "cmd_vel, joint_states, odom, mode, battery, is_homed, is_runstopped, the Trigger/SetBool\n"
@@ -37,12 +37,16 @@ constexpr const char* kUsage =
     "  --start x,y,yaw start pose in the scene's world frame (m, m, rad); default: a free spot\n"
     "                  near the centre of the first room, facing +x\n"
     "  --faults LIST   comma-separated: drop_link=T:D (silent from T for D s), fail_next_grasp,\n"
-    "                  runstop_at=T, slow_camera[=HZ]\n"
+    "                  runstop_at=T, slow_camera[=HZ], move_object=ID:X,Y (object ID stands at\n"
+    "                  world X,Y from the start), block_path=X,Y (a 0.4x0.4x0.8 m box appears\n"
+    "                  there); times are simulated seconds\n"
     "  --camera-hz HZ  head-camera rate (default 10)\n"
     "  --camera WxH    head-camera size (default 640x480)\n"
     "  --unhomed       start not homed (motion refused until home_the_robot)\n"
     "  --urdf FILE     robot model (default config/stretch.urdf)\n"
-    "  --duration S    exit after S seconds\n"
+    "  --speed N       run the simulated clock N times faster than real time, 1..50 (default 1);\n"
+    "                  it goes out on /clock (rt/clock); the camera keeps --camera-hz of wall time\n"
+    "  --duration S    exit after S seconds (wall time)\n"
     "\n"
     "Use CYCLONEDDS_URI to choose interfaces (e.g. loopback only). Exit status: 0 ok, 1 failure,\n"
     "2 bad usage.\n";
@@ -147,6 +151,9 @@ int runSim(const std::vector<std::string>& args) {
         options.start_homed = false;
       } else if (a == "--urdf") {
         options.urdf_path = value();
+      } else if (a == "--speed") {
+        options.speed = parseNumber(value(), "--speed");
+        if (!(options.speed >= 1 && options.speed <= 50)) return usageError("--speed must be 1..50");
       } else if (a == "--duration") {
         duration = parseNumber(value(), "--duration");
       } else {
@@ -179,7 +186,8 @@ int runSim(const std::vector<std::string>& args) {
     std::signal(SIGTERM, onSignal);
     robot.start();
     const Eigen::Vector3d p = robot.basePoseWorld();
-    std::printf("okrobot sim: ready domain=%d start=%.3f,%.3f,%.3f\n", options.domain, p.x(), p.y(), p.z());
+    std::printf("okrobot sim: ready domain=%d start=%.3f,%.3f,%.3f speed=%g\n", options.domain, p.x(), p.y(), p.z(),
+                options.speed);
     std::fflush(stdout);
     const auto t0 = std::chrono::steady_clock::now();
     while (!g_stop) {
@@ -189,10 +197,11 @@ int runSim(const std::vector<std::string>& args) {
     robot.stop();
     const sim::SimStats st = robot.stats();
     std::fprintf(stderr,
-                 "okrobot sim: stopped; joint_states %llu, camera frames %llu (render %.1f ms), collisions %u, "
-                 "goals accepted %u rejected %u\n",
-                 static_cast<unsigned long long>(st.joint_state_msgs), static_cast<unsigned long long>(st.camera_frames),
-                 st.mean_render_ms, st.collisions, st.goals_accepted, st.goals_rejected);
+                 "okrobot sim: stopped; sim time %.1f s, joint_states %llu, camera frames %llu (render %.1f ms), "
+                 "collisions %u (hard %u), goals accepted %u rejected %u, control load %.0f%%\n",
+                 st.sim_time_s, static_cast<unsigned long long>(st.joint_state_msgs),
+                 static_cast<unsigned long long>(st.camera_frames), st.mean_render_ms, st.collisions,
+                 st.hard_collisions, st.goals_accepted, st.goals_rejected, 100 * st.control_load);
     return 0;
   } catch (const Error& e) {
     std::fprintf(stderr, "okrobot sim: %s: %s\n", std::string(codeName(e.code())).c_str(), e.what());
