@@ -68,8 +68,15 @@ BaseFor baseReaching(const Scene& scene, const Eigen::Vector2d& target, const ok
   return {};
 }
 
-/// A graspable object standing on furniture (not in a receptacle), small enough for the gripper.
-const Object* objectOnFurniture(const Scene& scene) {
+/// A graspable object standing on furniture (not in a receptacle), small enough for the gripper,
+/// and a base pose and arm extension that put the grasp centre on its centre.
+struct Reach {
+  const Object* object = nullptr;
+  BaseFor base;
+  double lift = 0, arm = 0;
+};
+
+Reach objectOnFurniture(const Scene& scene) {
   for (const auto& o : scene.objects) {
     if (o.kind != ObjectKind::graspable || o.support_id == kNoInstance) continue;
     const Object* support = scene.find(o.support_id);
@@ -77,25 +84,28 @@ const Object* objectOnFurniture(const Scene& scene) {
     const Aabb b = objectBounds(o);
     const Eigen::Vector3d ext = b.max - b.min;
     if (std::min(ext.x(), ext.y()) > 0.12 || ext.z() < 0.06) continue;
-    const double lift = 0.5 * (b.min.z() + b.max.z()) - 0.11;
+    const Eigen::Vector3d c = 0.5 * (b.min + b.max);
+    const double lift = c.z() - 0.11;
     if (lift < 0.3 || lift > 1.0) continue;
-    return &o;
+    for (double arm = 0.1; arm <= 0.45; arm += 0.05) {
+      const BaseFor base = baseReaching(scene, c.head<2>(), joints(lift, arm, 0.0, 0.0, 0.6),
+                                        [](const Eigen::Vector2d&) { return true; });
+      if (base.found) return {&o, base, lift, arm};
+    }
   }
-  return nullptr;
+  return {};
 }
 
 TEST(RobotCollider, StowedOnFreeFloorTouchesNothingAndAnArmInATableIsHard) {
   const Scene scene = generateScene({});
   RobotCollider collider(model());
   collider.setScene(scene, kNoInstance);
-  const Object* mug = objectOnFurniture(scene);
-  ASSERT_NE(mug, nullptr);
-  const Aabb b = objectBounds(*mug);
-  const Eigen::Vector3d c = 0.5 * (b.min + b.max);
-  const double lift = c.z() - 0.11;
-  const auto reach = joints(lift, 0.25, 0.0, 0.0, 0.6);
-  const BaseFor base = baseReaching(scene, c.head<2>(), reach, [](const Eigen::Vector2d&) { return true; });
-  ASSERT_TRUE(base.found);
+  const Reach setup = objectOnFurniture(scene);
+  ASSERT_NE(setup.object, nullptr);
+  const Object* mug = setup.object;
+  const double lift = setup.lift;
+  const BaseFor base = setup.base;
+  const auto reach = joints(lift, setup.arm, 0.0, 0.0, 0.6);
   const Eigen::Isometry3d T_world_base = yawPose(Eigen::Vector3d(base.x, base.y, 0), base.yaw);
   // Stowed at that spot: nothing.
   EXPECT_TRUE(collider.contacts(T_world_base, joints(0.2, 0.0, 3.0, 0.0, 0.0)).empty());
@@ -105,12 +115,12 @@ TEST(RobotCollider, StowedOnFreeFloorTouchesNothingAndAnArmInATableIsHard) {
     EXPECT_NE(contact.kind, ContactKind::hard)
         << collider.linkNames()[contact.link] << " / " << collider.objectLabel(contact.object);
   // 15 cm lower the gripper is in the table top: hard, and deeper than before.
-  const ContactSet in_table = collider.contacts(T_world_base, joints(lift - 0.15, 0.25, 0.0, 0.0, 0.6));
+  const ContactSet in_table = collider.contacts(T_world_base, joints(lift - 0.15, setup.arm, 0.0, 0.0, 0.6));
   const Contact* hit = deeperHardContact(in_table, at_object);
   ASSERT_NE(hit, nullptr);
   EXPECT_EQ(hit->object, mug->support_id) << collider.objectLabel(hit->object);
   // Backing out of it (going up again) is allowed.
-  EXPECT_EQ(deeperHardContact(collider.contacts(T_world_base, joints(lift - 0.1, 0.25, 0.0, 0.0, 0.6)), in_table),
+  EXPECT_EQ(deeperHardContact(collider.contacts(T_world_base, joints(lift - 0.1, setup.arm, 0.0, 0.0, 0.6)), in_table),
             nullptr);
 }
 
@@ -148,22 +158,19 @@ class SimCollision : public ::testing::Test {
 
 TEST_F(SimCollision, CorrectReachOverATableIsNoCollisionButLoweringThroughItAborts) {
   Scene scene = generateScene({});
-  const Object* mug = objectOnFurniture(scene);
-  ASSERT_NE(mug, nullptr);
-  const std::uint16_t mug_id = mug->id;
-  const std::string table = scene.find(mug->support_id)->label;
-  const Aabb b = objectBounds(*mug);
-  const Eigen::Vector3d c = 0.5 * (b.min + b.max);
-  const double lift = c.z() - 0.11;
-  const BaseFor base =
-      baseReaching(scene, c.head<2>(), joints(lift, 0.25, 0.0, 0.0, 0.6), [](const Eigen::Vector2d&) { return true; });
-  ASSERT_TRUE(base.found);
-  startAt(base, 51, std::move(scene));
+  const Reach setup = objectOnFurniture(scene);
+  ASSERT_NE(setup.object, nullptr);
+  const std::uint16_t mug_id = setup.object->id;
+  const std::string table = scene.find(setup.object->support_id)->label;
+  const double lift = setup.lift;
+  std::printf("[ setup    ] %s on the %s, lift %.3f, arm %.2f\n", setup.object->label.c_str(), table.c_str(), lift,
+              setup.arm);
+  startAt(setup.base, 51, std::move(scene));
   // Pre-grasp with the arm in, then out over the table to the object, then close: no collision.
   ASSERT_TRUE(move({{"joint_lift", lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0}, {"joint_wrist_pitch", 0.0},
                     {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
                   .succeeded());
-  ASSERT_TRUE(move({{"joint_arm", 0.25}}, 2).succeeded());
+  ASSERT_TRUE(move({{"joint_arm", setup.arm}}, 2).succeeded()) << sim_->stats().last_hard_collision;
   ASSERT_TRUE(move({{"gripper_aperture", -0.3}}, 2).succeeded());
   EXPECT_EQ(sim_->stats().held_object, mug_id);
   EXPECT_EQ(sim_->stats().collisions, 0u) << sim_->stats().last_hard_collision;
