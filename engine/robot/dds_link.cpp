@@ -41,7 +41,7 @@ using CancelClient = dds::ServiceClient<action_msgs_srv_dds__CancelGoal_Request_
 constexpr double kCmdVelPeriod = 0.05;  // robot seconds (20 Hz); the driver stops after 0.5 s
 constexpr double kControlPeriod = 0.05;  // robot seconds: driveTo / followPath step at 20 Hz robot time
 constexpr double kClockStale = 1.0;      // wall seconds without rt/clock -> steady clock
-constexpr double kMaxExtrapolation = 0.25;  // wall seconds past the newest clock sample
+constexpr double kMaxExtrapolation = 0.05;  // wall seconds past the newest clock sample (the sim sends every 5-10 ms)
 char kEmpty[] = "";
 
 double yawOf(const geometry_msgs_msg_dds__Quaternion_& q) {
@@ -352,7 +352,8 @@ struct DdsLink::Impl {
       steady_mode_anchored = false;
     } else if (clock_live && seconds(now - clock_last_sample) > kClockStale) {
       // The clock stopped: go on at real time from where it was.
-      clock_base = clock_base + clock_rate * std::min(seconds(clock_last_sample - clock_base_wall), kMaxExtrapolation);
+      // (From the last value handed out: it may be extrapolated past the last sample.)
+      clock_base = std::max(last_clock, clock_base);
       clock_base_wall = now;
       clock_rate = 1;
       clock_live = false;

@@ -44,7 +44,7 @@ class DdsLink final : public RobotLink {
                          const StopToken& stop,
                          const std::function<void(const FollowProgress&)>& on_progress) override;
   /// Robot seconds: the newest rt/clock sample extrapolated with the wall clock at the observed
-  /// clock rate (for at most 0.25 s past the sample); a steady clock (continuing from the last
+  /// clock rate (for at most 50 ms of wall time past the sample); a steady clock (continuing from the last
   /// robot time) when no sample arrived in the last second. Never goes backwards by less than a
   /// second (a larger jump means a new clock: a restarted simulator).
   double clockNow() const override;

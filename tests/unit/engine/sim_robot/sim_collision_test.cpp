@@ -3,7 +3,7 @@
 // gripper around a mug is a grasp, backing out is allowed), and end to end through DdsLink: a
 // correct reach over a table to an object and a close count no collision, lowering the arm
 // through the table top is aborted with "collision with <label>", lowering the gripper into a
-// sink (pointing down) is no collision.
+// sink (pointing down) is no collision, down onto the basin's bottom is.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -77,10 +77,15 @@ struct Reach {
 };
 
 Reach objectOnFurniture(const Scene& scene) {
+  // Tables and counters first: the arm reaches over their tops.
+  for (int pass = 0; pass < 2; ++pass)
   for (const auto& o : scene.objects) {
     if (o.kind != ObjectKind::graspable || o.support_id == kNoInstance) continue;
     const Object* support = scene.find(o.support_id);
     if (!support || support->kind != ObjectKind::furniture) continue;
+    const bool table = support->label.find("table") != std::string::npos ||
+                       support->label.find("counter") != std::string::npos || support->label == "desk";
+    if (pass == 0 && !table) continue;
     const Aabb b = objectBounds(o);
     const Eigen::Vector3d ext = b.max - b.min;
     if (std::min(ext.x(), ext.y()) > 0.12 || ext.z() < 0.06) continue;
@@ -166,10 +171,13 @@ TEST_F(SimCollision, CorrectReachOverATableIsNoCollisionButLoweringThroughItAbor
   std::printf("[ setup    ] %s on the %s, lift %.3f, arm %.2f\n", setup.object->label.c_str(), table.c_str(), lift,
               setup.arm);
   startAt(setup.base, 51, std::move(scene));
-  // Pre-grasp with the arm in, then out over the table to the object, then close: no collision.
+  // Lift first (the wrist tucked: swinging it out below the top would hit the table), then the
+  // pre-grasp with the arm in, then out over the table to the object, then close: no collision.
+  ASSERT_TRUE(move({{"joint_lift", lift + 0.02}}, 2).succeeded()) << sim_->stats().last_hard_collision;
   ASSERT_TRUE(move({{"joint_lift", lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0}, {"joint_wrist_pitch", 0.0},
                     {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
-                  .succeeded());
+                  .succeeded())
+      << sim_->stats().last_hard_collision;
   ASSERT_TRUE(move({{"joint_arm", setup.arm}}, 2).succeeded()) << sim_->stats().last_hard_collision;
   ASSERT_TRUE(move({{"gripper_aperture", -0.3}}, 2).succeeded());
   EXPECT_EQ(sim_->stats().held_object, mug_id);
@@ -197,25 +205,47 @@ TEST_F(SimCollision, LoweringTheGripperIntoASinkIsNoCollision) {
   const Aabb basin = partBounds(*sink, sink->parts.front());
   const double rim = basin.max.z();
   const Eigen::Vector2d centre = T_world_sink.translation().head<2>();
-  // Gripper pointing down (wrist pitch -1.57), grasp centre 15 cm above the rim.
-  const double pitch = -1.57, arm = 0.3;
-  const Eigen::Vector3d down_off = model().linkPose("link_grasp_center", joints(0.0, arm, 0.0, pitch, 0.6)).translation();
-  const double lift_above = rim + 0.15 - down_off.z();
-  // Stand in front of the sink (its +y side; the tap is behind it).
-  const BaseFor base = baseReaching(scene, centre, joints(lift_above, arm, 0.0, pitch, 0.6), [&](const Eigen::Vector2d& p) {
-    return (T_world_sink.inverse() * Eigen::Vector3d(p.x(), p.y(), 0)).y() > 0.2;
-  });
+  // Gripper pointing down (wrist pitch -1.57).
+  const double pitch = -1.57;
+  const Eigen::Vector3d down_off = model().linkPose("link_grasp_center", joints(0.0, 0.0, 0.0, pitch, 0.6)).translation();
+  // As high as the lift goes (1.1 m): the grasp centre then is about 5 cm above the rim.
+  const double lift_above = std::min(1.09, rim + 0.15 - down_off.z());
+  // Stand in front of the sink (its +y side; the tap is behind it), as close as the counter allows.
+  BaseFor base;
+  double arm = 0;
+  for (arm = 0.2; arm <= 0.5 && !base.found; arm += 0.02)
+    base = baseReaching(scene, centre, joints(lift_above, arm, 0.0, pitch, 0.6), [&](const Eigen::Vector2d& p) {
+      return (T_world_sink.inverse() * Eigen::Vector3d(p.x(), p.y(), 0)).y() > 0.2;
+    });
+  arm -= 0.02;
   if (!base.found) GTEST_SKIP() << "no free base pose in front of the sink";
+  std::printf("[ setup    ] sink rim at %.3f m, arm %.2f, lift %.3f\n", rim, arm, lift_above);
   startAt(base, 52, std::move(scene));
+  ASSERT_TRUE(move({{"joint_lift", lift_above}}, 3).succeeded()) << sim_->stats().last_hard_collision;
   ASSERT_TRUE(move({{"joint_lift", lift_above}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
                     {"joint_wrist_pitch", pitch}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
                   .succeeded())
       << sim_->stats().last_hard_collision;
   ASSERT_TRUE(move({{"joint_arm", arm}}, 2).succeeded()) << sim_->stats().last_hard_collision;
   // Down into the basin: the grasp centre 8 cm below the rim.
-  const robot::TrajectoryResult r = move({{"joint_lift", lift_above - 0.23}}, 2);
+  const double lift_in = rim - 0.08 - down_off.z();
+  ASSERT_LT(lift_in, lift_above - 0.1);
+  const robot::TrajectoryResult r = move({{"joint_lift", lift_in}}, 2);
   EXPECT_TRUE(r.succeeded()) << r.error_string;
   EXPECT_EQ(sim_->stats().hard_collisions, 0u) << sim_->stats().last_hard_collision;
+  // The grasp centre is inside the basin, below the rim.
+  const Eigen::Vector3d p = sim_->basePoseWorld();
+  const Eigen::Vector3d grasp = yawPose(Eigen::Vector3d(p.x(), p.y(), 0), p.z()) *
+                                model().linkPose("link_grasp_center", joints(lift_in, arm, 0.0, pitch, 0.6)).translation();
+  EXPECT_LT(grasp.z(), rim - 0.05);
+  EXPECT_GT(grasp.x(), basin.min.x() + 0.05);
+  EXPECT_LT(grasp.x(), basin.max.x() - 0.05);
+  EXPECT_GT(grasp.y(), basin.min.y() + 0.05);
+  EXPECT_LT(grasp.y(), basin.max.y() - 0.05);
+  // Further down the fingers meet the basin's bottom: that is a collision.
+  const robot::TrajectoryResult deeper = move({{"joint_lift", rim - 0.3 - down_off.z()}}, 2);
+  EXPECT_EQ(deeper.status, robot::GoalStatus::aborted);
+  EXPECT_NE(deeper.error_string.find("collision with sink"), std::string::npos) << deeper.error_string;
 }
 
 }  // namespace
