@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <condition_variable>
 #include <cmath>
 #include <cstring>
 #include <deque>
@@ -270,6 +271,8 @@ struct SimStretch::Impl {
   bool runstop_fired = false;
   double busy_s = 0, loop_s = 0;         // control thread: time spent stepping / in total (wall)
   std::atomic<bool> running{false};
+  std::mutex wake_mutex;                 // with `wake`: stop() wakes the camera thread at once
+  std::condition_variable wake;
   bool started = false;                  // start() ran once (a stopped sim stays stopped)
   std::thread control_thread, camera_thread;
 
@@ -488,7 +491,8 @@ struct SimStretch::Impl {
     // down rather than jumping).
     const double speed = options.speed;
     const double wall_tick = std::clamp(kTick / speed, 0.002, kTick);
-    const int max_steps = static_cast<int>(std::ceil(speed * wall_tick / kTick)) * 4 + 1;
+    // Catch up after up to 50 ms of lateness (a busy machine), beyond that the clock slows.
+    const int max_steps = static_cast<int>(std::ceil(speed * 0.05 / kTick)) + 1;
     auto next = Clock::now();
     auto last = next;
     double owed = 0;
@@ -509,7 +513,7 @@ struct SimStretch::Impl {
     while (running) {
       next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(wall_tick));
       const auto tick_start = Clock::now();
-      owed += speed * std::min(0.1, std::chrono::duration<double>(tick_start - last).count());
+      owed += speed * std::min(0.05, std::chrono::duration<double>(tick_start - last).count());
       last = tick_start;
       const double wall = std::chrono::duration<double>(tick_start - t_start).count();
       {
@@ -1224,7 +1228,11 @@ struct SimStretch::Impl {
         ++stats.camera_frames;
         stats.mean_render_ms = render_ms_sum / static_cast<double>(renders);
       }
-      std::this_thread::sleep_until(next);
+      {
+        // Wait for the next frame, or for stop() (so that stopping does not wait a camera period).
+        std::unique_lock lock(wake_mutex);
+        wake.wait_until(lock, next, [this] { return !running; });
+      }
       if (Clock::now() > next + std::chrono::seconds(1)) next = Clock::now();  // fell behind: don't burst
     }
   }
@@ -1305,6 +1313,10 @@ void SimStretch::start() {
 
 void SimStretch::stop() {
   if (!impl_->running.exchange(false)) return;
+  {
+    std::lock_guard lock(impl_->wake_mutex);
+  }
+  impl_->wake.notify_all();
   if (impl_->control_thread.joinable()) impl_->control_thread.join();
   if (impl_->camera_thread.joinable()) impl_->camera_thread.join();
 }

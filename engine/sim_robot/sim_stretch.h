@@ -3,8 +3,11 @@
 /// names and types of engine/robot/stretch_names.h) over a synthetic scene, so a RobotLink cannot
 /// tell it from a robot. Kinematic, not dynamic: the base follows cmd_vel through velocity and
 /// acceleration limits (differential drive), joints follow FollowJointTrajectory goals at
-/// realistic speeds, the head camera is rendered from the scene, a grasp attaches an object that
-/// lies between the fingers, and the ground truth goes out on its own topic.
+/// realistic speeds, the robot's collision shapes stop at furniture and walls (sim_collision.h:
+/// the base stalls, a trajectory is aborted "collision with <label>"), the head camera is
+/// rendered from the scene, a grasp attaches an object that lies between the fingers, and the
+/// ground truth goes out on its own topic. Its clock (rt/clock) may run up to 50x real time
+/// (SimStretchOptions::speed); everything robot-side follows it. docs/sim.md has the details.
 ///
 /// Frames: the scene's world frame (z up, floor z = 0); odom = the start pose (x forward).
 /// Thread-safety: construct, then start()/stop() from one thread; accessors are thread-safe.
