@@ -281,7 +281,7 @@ struct SimStretch::Impl {
         model(okrobot::model::StretchModel::load(o.urdf_path.empty() ? okrobot::model::StretchModel::defaultUrdfPath() : o.urdf_path)),
         collider(model),
         pp(o.domain),
-        clock_pub(pp, rosgraph_msgs_msg_dds__Clock__desc, names::kClock, dds::QosSpec{false, false, 1}),
+        clock_pub(pp, rosgraph_msgs_msg_dds__Clock__desc, names::kClock, dds::QosSpec{true, false, 1}),  // reliable: matches any reader
         cmd_vel(pp, geometry_msgs_msg_dds__Twist__desc, names::kCmdVel, dds::QosSpec{false, false, 1}),
         joint_states(pp, sensor_msgs_msg_dds__JointState__desc, names::kJointStates),
         odom(pp, nav_msgs_msg_dds__Odometry__desc, names::kOdom),

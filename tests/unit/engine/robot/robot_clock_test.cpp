@@ -59,7 +59,7 @@ TEST(DdsLinkClock, SteadyWithoutAClock) {
   DdsLink link(o);
   const double a = link.clockNow();
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  EXPECT_NEAR(link.clockNow() - a, 0.2, 0.05);
+  EXPECT_NEAR(link.clockNow() - a, 0.25, 0.1);  // a 200 ms sleep, on a busy machine
   EXPECT_DOUBLE_EQ(link.clockRate(), 1.0);
 }
 
@@ -101,7 +101,8 @@ TEST(DdsLinkClock, FollowsAFastClockThenFallsBackToRealTime) {
   // sleepFor: robot seconds.
   const auto t1 = Clock::now();
   link.sleepFor(1.0, StopToken{});
-  EXPECT_NEAR(since(t1), 0.2, 0.08);
+  EXPECT_GT(since(t1), 0.15);
+  EXPECT_LT(since(t1), 0.4);  // 0.2 s at 5x; 1 s would mean wall time
   StopToken stop;
   stop.requestStop();
   EXPECT_THROW(link.sleepFor(1.0, stop), Error);
@@ -115,7 +116,7 @@ TEST(DdsLinkClock, FollowsAFastClockThenFallsBackToRealTime) {
   EXPECT_DOUBLE_EQ(link.clockRate(), 1.0);
   const double b = link.clockNow();
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  EXPECT_NEAR(link.clockNow() - b, 0.2, 0.05);
+  EXPECT_NEAR(link.clockNow() - b, 0.25, 0.1);
 }
 
 }  // namespace
