@@ -136,11 +136,11 @@ class Job {
       throw Abort{FailCode::object_not_found, "the map has no semantic features (geometry-only backend)"};
 
     enter(Phase::localizing);
-    localize();
-
+    // The queries first: a job that cannot know what to pick or where to put it fails before moving.
     std::vector<Target> pick_targets = resolve(request_.pick, request_.confirm_pick, *encoder, true);
     std::vector<Target> place_targets = resolve(request_.place, request_.confirm_place, *encoder, false);
     outcome_.plan.place_target = place_targets.front().center_map;
+    localize();
 
     bool holding = false;
     std::string last_reason;
@@ -155,7 +155,7 @@ class Job {
       auto seen = perceiveObject(target, *encoder);
       if (!seen) {
         last_reason = "the " + query::parseQuery(request_.pick).object + " is not where the map says (" +
-                      fmt(target.center_map.x()) + ", " + fmt(target.center_map.y()) + ")";
+                      fmt(target.center_map.x()) + ", " + fmt(target.center_map.y()) + "); the camera saw " + last_seen_;
         continue;
       }
       enter(Phase::grasping, static_cast<int>(k) + 1);
@@ -211,6 +211,7 @@ class Job {
     if (answer.status == query::QueryStatus::not_found)
       throw Abort{FailCode::object_not_found, "no " + text + " in the map: " + answer.reason};
     if (answer.status == query::QueryStatus::ambiguous) {
+      outcome_.plan.ambiguous = is_pick ? "pick" : "place";
       for (const auto& c : answer.candidates) outcome_.plan.candidates.push_back(c.center.cast<double>());
       throw Abort{FailCode::ambiguous_query, answer.reason.empty()
                                                  ? "several objects match \"" + text + "\": confirm one"
@@ -401,15 +402,20 @@ class Job {
     const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
     std::optional<Seen> best;
     double best_distance = 0.6;  // farther than this from the expected place: not it
+    std::ostringstream seen;
+    seen.precision(2);
     for (const auto& instance : instances) {
-      if (perception::similarity(instance.embedding, text) < threshold) continue;
+      const float sim = perception::similarity(instance.embedding, text);
       const auto center = maskCentroid(image, instance.mask);
-      if (!center) continue;
+      seen << (seen.tellp() > 0 ? ", " : "") << instance.label << " " << sim;
+      if (center) seen << " at " << (center->head<2>() - near_odom.head<2>()).norm() << " m";
+      if (sim < threshold || !center) continue;
       const double d = (center->head<2>() - near_odom.head<2>()).norm();
       if (d >= best_distance) continue;
       best_distance = d;
       best = Seen{image, instance.mask, *center};
     }
+    last_seen_ = seen.str().empty() ? "nothing" : seen.str();
     return best;
   }
 
@@ -969,7 +975,8 @@ class Job {
   std::unique_ptr<planning::PathPlanner> planner_;
   std::uint64_t planner_version_ = ~0ull;
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
-  mutable std::string last_ik_failure_;  ///< why the last grasp was refused by IK (for messages)
+  mutable std::string last_ik_failure_;
+  std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages  ///< why the last grasp was refused by IK (for messages)
   Phase phase_ = Phase::localizing;
   double phase_started_ = -1;
   std::uint64_t frame_key_ = 0;

@@ -170,7 +170,9 @@ struct TaskPlan {
     bool accepted = false;
   };
   std::vector<Localization> localizations;
-  /// For ambiguous_query: the candidates a person can choose from (map frame centres).
+  /// For ambiguous_query: which query was ambiguous ("pick" or "place") and the candidates a
+  /// person can choose from (map frame centres).
+  std::string ambiguous;
   std::vector<Eigen::Vector3d> candidates;
 };
 

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
@@ -94,6 +95,33 @@ sim::Scene sceneFromScan(const std::string& path) {
   return scene;
 }
 
+/// The scene as it ended and the counters, for tests that check where things went.
+void writeTruth(const std::string& path, const sim::Scene& scene, const sim::SimStats& st) {
+  nlohmann::json objects = nlohmann::json::array();
+  for (const auto& o : scene.objects) {
+    const sim::Aabb box = sim::objectBounds(o);
+    const Eigen::Vector3d p = o.T_world_object.translation();
+    objects.push_back({{"id", o.id},
+                       {"label", o.label},
+                       {"position", {p.x(), p.y(), p.z()}},
+                       {"bounds", {{"min", {box.min.x(), box.min.y(), box.min.z()}},
+                                   {"max", {box.max.x(), box.max.y(), box.max.z()}}}},
+                       {"support_id", o.support_id}});
+  }
+  const nlohmann::json truth = {
+      {"objects", objects},
+      {"stats", {{"collisions", st.collisions}, {"hard_collisions", st.hard_collisions},
+                 {"grasp_failures", st.grasp_failures}, {"held_object", st.held_object},
+                 {"sim_time_s", st.sim_time_s}}}};
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << truth.dump(1) << "\n";
+    if (!out) throw Error(Code::io_error, "cannot write " + tmp, "--truth-out");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
 }  // namespace
 
 int runSim(const std::vector<std::string>& args) {
@@ -102,6 +130,7 @@ int runSim(const std::vector<std::string>& args) {
   std::string scene_path;
   int rooms = 3;
   double duration = -1;
+  std::string truth_out;
   if (const char* env = std::getenv("ROS_DOMAIN_ID"); env && *env) options.domain = std::atoi(env);
   try {
     for (std::size_t i = 0; i < args.size(); ++i) {
@@ -154,6 +183,8 @@ int runSim(const std::vector<std::string>& args) {
       } else if (a == "--speed") {
         options.speed = parseNumber(value(), "--speed");
         if (!(options.speed >= 1 && options.speed <= 50)) return usageError("--speed must be 1..50");
+      } else if (a == "--truth-out") {
+        truth_out = value();
       } else if (a == "--duration") {
         duration = parseNumber(value(), "--duration");
       } else {
@@ -202,6 +233,7 @@ int runSim(const std::vector<std::string>& args) {
                  st.sim_time_s, static_cast<unsigned long long>(st.joint_state_msgs),
                  static_cast<unsigned long long>(st.camera_frames), st.mean_render_ms, st.collisions,
                  st.hard_collisions, st.goals_accepted, st.goals_rejected, 100 * st.control_load);
+    if (!truth_out.empty()) writeTruth(truth_out, robot.sceneNow(), st);
     return 0;
   } catch (const Error& e) {
     std::fprintf(stderr, "okrobot sim: %s: %s\n", std::string(codeName(e.code())).c_str(), e.what());

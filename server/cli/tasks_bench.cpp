@@ -142,7 +142,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         const auto started = std::chrono::steady_clock::now();
         sim::SimStretchOptions so;
         so.domain = domain;
-        (void)speed;  // SIM-MERGE so.speed = speed;
+        so.speed = speed;
         sim::SimStretch simulated(home.scene, so);
         simulated.start();
         robot::RobotLinkOptions lo;
@@ -177,18 +177,23 @@ int runTasksBench(const std::vector<std::string>& args) {
           task::PickDropRequest request{t.pick.text, t.place.text, std::nullopt, std::nullopt};
           const StopToken stop;
           outcome = task::runPickDrop(ctx, request, options, {}, stop);
-          if (outcome.code == task::FailCode::ambiguous_query && !outcome.plan.candidates.empty()) {
-            // What a person does in the web app: confirm the candidate that is one of the objects meant.
+          // What a person does in the web app: confirm the candidate that is one of the objects
+          // meant (at most once for the pick and once for the place).
+          for (int round = 0; round < 2 && outcome.code == task::FailCode::ambiguous_query &&
+                              !outcome.plan.candidates.empty();
+               ++round) {
+            const bool pick = outcome.plan.ambiguous != "place";
+            std::vector<std::uint16_t> meant = pick ? t.pick.matches : t.place.matches;
             double best = 1e9;
             Eigen::Vector3d chosen = outcome.plan.candidates.front();
             for (const auto& c : outcome.plan.candidates)
               for (const auto& o : home.scene.objects)
-                if (std::find(t.pick.matches.begin(), t.pick.matches.end(), o.id) != t.pick.matches.end()) {
+                if (std::find(meant.begin(), meant.end(), o.id) != meant.end()) {
                   const double d = ((T_world_map * c) - o.T_world_object.translation()).head<2>().norm();
                   if (d < best) best = d, chosen = c;
                 }
-            request.confirm_pick = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
-            row["confirmed"] = true;
+            (pick ? request.confirm_pick : request.confirm_place) = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
+            row[pick ? "confirmed_pick" : "confirmed_place"] = true;
             outcome = task::runPickDrop(ctx, request, options, {}, stop);
           }
         }
@@ -213,7 +218,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         succeeded += ok;
         wall_total += wall;
         collisions += static_cast<int>(stats.collisions);
-        // SIM-MERGE hard_collisions += static_cast<int>(stats.hard_collisions);
+        hard_collisions += static_cast<int>(stats.hard_collisions);
         if (!ok) {
           ++failures[code];
           ++phase_failures[task::phaseName(outcome.phase)];
@@ -233,7 +238,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         row["message"] = outcome.message;
         row["attempts"] = outcome.attempts;
         row["collisions"] = stats.collisions;
-        // SIM-MERGE row["hard_collisions"] = stats.hard_collisions;
+        row["hard_collisions"] = stats.hard_collisions;
         row["wall_s"] = wall;
         rows.push_back(row);
         if (!common.quiet && !common.json)
