@@ -3,6 +3,9 @@
 #include "engine/task/pick_drop.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -416,6 +419,13 @@ class Job {
       best = Seen{image, instance.mask, *center};
     }
     last_seen_ = seen.str().empty() ? "nothing" : seen.str();
+    if (const char* dir = std::getenv("OKROBOT_TASK_DEBUG_DIR")) {  // developers: what the camera saw
+      std::ofstream f(std::string(dir) + "/frame" + std::to_string(frame_key_) + ".ppm", std::ios::binary);
+      f << "P6 " << image.rgb_width << " " << image.rgb_height << " 255\n";
+      f.write(reinterpret_cast<const char*>(image.rgb.data()), static_cast<std::streamsize>(image.rgb.size()));
+      std::fprintf(stderr, "frame %llu: %s | ids %zu\n", static_cast<unsigned long long>(frame_key_), last_seen_.c_str(),
+                   image.instance_ids.size());
+    }
     return best;
   }
 
@@ -672,6 +682,18 @@ class Job {
       return Eigen::Vector2d(c.x() / std::max(c.z(), 1e-3) - offset_m / std::max(c.z(), 0.3),
                              c.y() / std::max(c.z(), 1e-3));
     };
+    // Coarse search over the joint ranges for the view that looks most nearly at the target (the
+    // projection is meaningless while the target is behind the camera), then Newton on the pixel error.
+    const auto off_axis = [&](double p, double tl) {
+      q["joint_head_pan"] = p;
+      q["joint_head_tilt"] = tl;
+      const Eigen::Vector3d c = ctx_.model.linkPose("camera_color_optical_frame", q).inverse() * t;
+      return std::acos(std::clamp(c.z() / std::max(c.norm(), 1e-9), -1.0, 1.0));
+    };
+    double best = 1e9;
+    for (double p = -3.9; p <= 1.5; p += 0.1)
+      for (double tl = -1.53; tl <= 0.79; tl += 0.1)
+        if (const double a = off_axis(p, tl); a < best) best = a, pan = p, tilt = tl;
     for (int it = 0; it < 12; ++it) {
       const Eigen::Vector2d e = project(pan, tilt);
       if (e.norm() < 1e-3) break;
@@ -681,8 +703,8 @@ class Job {
       J.col(1) = (project(pan, tilt + h) - e) / h;
       if (std::abs(J.determinant()) < 1e-9) break;
       const Eigen::Vector2d step = J.inverse() * e;
-      pan = std::clamp(pan - std::clamp(step.x(), -0.5, 0.5), -3.9, 1.5);
-      tilt = std::clamp(tilt - std::clamp(step.y(), -0.5, 0.5), -1.53, 0.79);
+      pan = std::clamp(pan - std::clamp(step.x(), -0.3, 0.3), -3.9, 1.5);
+      tilt = std::clamp(tilt - std::clamp(step.y(), -0.3, 0.3), -1.53, 0.79);
     }
     moveHead(pan, tilt);
   }

@@ -32,7 +32,7 @@ namespace {
 int usage(const char* error) {
   if (error) std::fprintf(stderr, "okrobot bench tasks: %s\n", error);
   std::fprintf(error ? stderr : stdout,
-               "usage: okrobot bench tasks [--seeds A-B] [--frames F] [--cache DIR] [--max-tasks K]\n"
+               "usage: okrobot bench tasks [--seeds A-B] [--frames F] [--cache DIR] [--max-tasks K] [--task K]\n"
                "                           [--speed N] [--domain D] [--click-error M:DEG] [--json] [--quiet]\n"
                "Runs every feasible pick-and-drop task of each synthetic home against `okrobot sim`'s robot\n"
                "(in-process, real Cyclone DDS on loopback) and scores it with the simulator's ground truth.\n"
@@ -79,6 +79,7 @@ int runTasksBench(const std::vector<std::string>& args) {
   BenchCommonArgs common;
   common.seed_hi = 1;
   int max_tasks = 1000;
+  int only_task = -1;
   int domain = 77;
   double speed = 1;
   double click_m = 0.2, click_deg = 8;
@@ -93,6 +94,9 @@ int runTasksBench(const std::vector<std::string>& args) {
     const bool has_value = i + 1 < args.size();
     if (a == "--max-tasks" && has_value && parseBenchInt(args[i + 1], 1, 1000, x)) {
       max_tasks = static_cast<int>(x);
+      ++i;
+    } else if (a == "--task" && has_value && parseBenchInt(args[i + 1], 0, 999, x)) {
+      only_task = static_cast<int>(x);
       ++i;
     } else if (a == "--domain" && has_value && parseBenchInt(args[i + 1], 0, 232, x)) {
       domain = static_cast<int>(x);
@@ -138,6 +142,7 @@ int runTasksBench(const std::vector<std::string>& args) {
       const auto tasks = sim::generateTasks(home.scene, to);
       int seed_tasks = 0;
       for (std::size_t k = 0; k < tasks.size() && seed_tasks < max_tasks; ++k, ++seed_tasks) {
+        if (only_task >= 0 && static_cast<int>(k) != only_task) continue;
         const sim::Task& t = tasks[k];
         const auto started = std::chrono::steady_clock::now();
         sim::SimStretchOptions so;
