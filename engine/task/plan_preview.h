@@ -33,7 +33,10 @@ struct PlanPreviewOptions {
   query::QueryOptions query;
   planning::BasePlacementOptions placement;
   planning::PathPlannerOptions path;
-  std::size_t max_placement_candidates = 20;  ///< placeBaseWithinReach's IK budget
+  std::size_t max_placement_candidates = 20;  ///< placeBaseWithinReach's IK budget, 1..10000
+  /// The place leg's target: this far (metres, 0..1) above the top of the receptacle's voxels,
+  /// where the drop happens (REFERENCE step 9: 0.2 m over the highest point).
+  double drop_clearance_m = 0.2;
 };
 
 /// One leg of the plan: the target, where to stand, how to get there.
@@ -49,7 +52,8 @@ struct PlanLeg {
   bool ok() const noexcept { return reason == "ok"; }
 };
 
-/// The whole preview. `pick.path` starts at `start`; `place.path` starts at the pick base goal.
+/// The whole preview. `pick.path` starts at `start`; `place.path` starts at the pick base goal
+/// (at `start` when the pick leg found no base goal, so that a preview still shows the place leg).
 struct PlanPreview {
   PlanLeg pick;
   PlanLeg place;
@@ -62,9 +66,15 @@ PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& plan
                 const Eigen::Vector3d& target_map, const Pose2D& start, const PlanPreviewOptions& options,
                 const StopToken* stop = nullptr);
 
+/// The place leg's IK target over a receptacle candidate (map frame): its centre in x, y and
+/// `clearance_m` above the top of its voxels (candidate.max.z) in z.
+Eigen::Vector3d dropTarget(const query::Candidate& receptacle, double clearance_m = 0.2);
+
 /// Query `pick` and `place` over `map` with `encoder`, then plan both legs from `start` (map
-/// frame). Ambiguous or not-found answers end the leg with that reason (no target). Throws only
-/// for invalid options or a map without embeddings (Error(Code::conflict)).
+/// frame). Ambiguous or not-found answers end the leg with that reason (no target). The pick
+/// target is the best candidate's centre, the place target dropTarget(best candidate). Throws only
+/// for invalid options or text (Error(Code::invalid_argument)) or a map without embeddings
+/// (Error(Code::conflict)).
 PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::TextEncoder& encoder,
                             const model::StretchIk& ik, const std::string& pick, const std::string& place,
                             const Pose2D& start, const PlanPreviewOptions& options = {},

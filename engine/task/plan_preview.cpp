@@ -1,0 +1,116 @@
+// The plan preview: two queries, two base placements within the arm's reach, two A* paths. Every
+// expected failure ends its leg with a reason string; only bad options and maps without
+// embeddings throw (from the query and planner constructors), as the header says.
+#include "engine/task/plan_preview.h"
+
+#include "engine/core/error.h"
+#include "engine/mapping/map_builder.h"
+#include "engine/model/stretch_ik.h"
+#include "engine/perception/perception.h"
+
+namespace okrobot::task {
+
+namespace {
+
+/// The reason a stop token gives, or "" when it has not stopped.
+std::string stopReason(const StopToken* stop) {
+  if (!stop) return {};
+  switch (stop->reason()) {
+    case StopReason::none: return {};
+    case StopReason::requested: return planning::toString(planning::PlanReason::canceled);
+    case StopReason::deadline: return planning::toString(planning::PlanReason::timed_out);
+  }
+  return {};
+}
+
+/// Query `text`; fills leg.text, leg.query and (when found) returns the chosen candidate.
+const query::Candidate* queryLeg(PlanLeg& leg, const mapping::MapResult& map, const perception::TextEncoder& encoder,
+                                 const std::string& text, const query::QueryOptions& options) {
+  leg.text = text;
+  leg.query = query::runQuery(map.voxels, encoder, text, options);
+  if (leg.query.status != query::QueryStatus::found || leg.query.candidates.empty()) {
+    // ambiguous or not_found: the person (or script) has to say which one, or nothing is there.
+    leg.reason = leg.query.status == query::QueryStatus::found ? "not_found" : query::statusName(leg.query.status);
+    return nullptr;
+  }
+  return &leg.query.candidates.front();
+}
+
+void checkOptions(const PlanPreviewOptions& options) {
+  if (options.max_placement_candidates < 1 || options.max_placement_candidates > 10000)
+    throw Error(Code::invalid_argument,
+                "max_placement_candidates must be within 1..10000, got " + std::to_string(options.max_placement_candidates),
+                "max_placement_candidates");
+  if (!(options.drop_clearance_m >= 0 && options.drop_clearance_m <= 1.0))
+    throw Error(Code::invalid_argument,
+                "drop_clearance_m must be within 0..1 m, got " + std::to_string(options.drop_clearance_m), "drop_clearance_m");
+}
+
+}  // namespace
+
+PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& planner, const model::StretchIk& ik,
+                const Eigen::Vector3d& target_map, const Pose2D& start, const PlanPreviewOptions& options,
+                const StopToken* stop) {
+  (void)map;  // the planner holds the view of map.grid; kept in the signature for callers' symmetry
+  checkOptions(options);
+  PlanLeg leg;
+  leg.target = target_map;
+  if (const std::string why = stopReason(stop); !why.empty()) {
+    leg.reason = why;
+    return leg;
+  }
+  if (!target_map.allFinite() || !std::isfinite(start.x) || !std::isfinite(start.y) || !std::isfinite(start.yaw))
+    throw Error(Code::invalid_argument, "target and start must be finite", "start");
+  leg.placement = planning::placeBaseWithinReach(planner.view(), target_map, start, ik, options.placement,
+                                                 options.max_placement_candidates);
+  if (!leg.placement.ok()) {
+    leg.reason = planning::toString(leg.placement.placement.reason);
+    return leg;
+  }
+  if (const std::string why = stopReason(stop); !why.empty()) {
+    leg.reason = why;
+    return leg;
+  }
+  leg.path = planner.plan(start, leg.placement.placement.pose, stop);
+  if (!leg.path.ok()) leg.reason = planning::toString(leg.path.reason);
+  return leg;
+}
+
+Eigen::Vector3d dropTarget(const query::Candidate& receptacle, double clearance_m) {
+  return {receptacle.center.x(), receptacle.center.y(), receptacle.max.z() + clearance_m};
+}
+
+PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::TextEncoder& encoder,
+                            const model::StretchIk& ik, const std::string& pick, const std::string& place,
+                            const Pose2D& start, const PlanPreviewOptions& options, const StopToken* stop) {
+  checkOptions(options);
+  if (map.voxels.embedding_dim <= 0)
+    throw Error(Code::conflict,
+                "the map has no embeddings (built with perception backend '" + map.perception.backend +
+                    "'): rebuild it with a semantic backend to plan by text",
+                "map");
+  // Throws invalid_argument for an inconsistent grid or bad path options.
+  const planning::PathPlanner planner(map.grid, options.path);
+  PlanPreview out;
+
+  // Pick: the best candidate's centre is where the grasp centre goes.
+  if (const query::Candidate* object = queryLeg(out.pick, map, encoder, pick, options.query)) {
+    PlanLeg leg = planLeg(map, planner, ik, object->center.cast<double>(), start, options, stop);
+    leg.text = std::move(out.pick.text);
+    leg.query = std::move(out.pick.query);
+    out.pick = std::move(leg);
+  }
+
+  // Place: the drop point over the receptacle's top (its centre in x, y; top + clearance in z),
+  // from the pick base goal (or from `start` when the pick leg has none).
+  const Pose2D place_start = out.pick.placement.ok() ? out.pick.placement.placement.pose : start;
+  if (const query::Candidate* receptacle = queryLeg(out.place, map, encoder, place, options.query)) {
+    PlanLeg leg = planLeg(map, planner, ik, dropTarget(*receptacle, options.drop_clearance_m), place_start, options, stop);
+    leg.text = std::move(out.place.text);
+    leg.query = std::move(out.place.query);
+    out.place = std::move(leg);
+  }
+  return out;
+}
+
+}  // namespace okrobot::task
