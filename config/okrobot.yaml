@@ -79,6 +79,16 @@ perception:
   # labels: scores are drawn from [1 - score_jitter, 1]. 0..0.9
   score_jitter: 0.1
 
+planning:
+  # Arm motion planner (OMPL, joint space: lift, arm, wrist yaw/pitch/roll) for grasp and drop
+  # motions. An unknown name fails start-up listing the valid ones. rrtconnect|prm
+  arm: rrtconnect
+  # OMPL solve time per arm plan, seconds. 0.01..60
+  arm_time_budget_s: 1.0
+  # Plan previews (POST /api/v1/maps/{id}/plan) kept in memory per server, newest first, so that
+  # occupancy.png?overlay=plan:<plan_id> can draw them; older ones are forgotten. 1..10000
+  previews_kept: 64
+
 uploads:
   # Largest accepted scan upload, bytes (default 8 GiB). Refused with 413 before any byte is stored.
   max_bytes: 8589934592

@@ -13,6 +13,7 @@
 #include "engine/mapping/occupancy_image.h"
 #include "server/http/problem.h"
 #include "server/map_library.h"
+#include "server/routes_plan.h"
 #include "server/routes_query.h"
 #include "server/routes_common.h"
 #include "server/server.h"
@@ -21,9 +22,9 @@ namespace okrobot::server {
 
 namespace {
 
-/// Layers `?overlay=` accepts, comma-separated. Planning adds paths and base goals here.
+/// Layers `?overlay=` accepts, comma-separated; plus `plan:<plan_id>` (a stored plan preview).
 const std::vector<std::string>& overlayNames() {
-  static const std::vector<std::string> names = {"inflated", "voxels"};
+  static const std::vector<std::string> names = {"inflated", "voxels", "plan:<plan_id>"};
   return names;
 }
 
@@ -33,18 +34,29 @@ std::string joined(const std::vector<std::string>& names) {
   return out;
 }
 
-std::set<std::string> parseOverlays(const std::string& text) {
-  std::set<std::string> out;
+/// The parsed `?overlay=`: the named layers and the plan ids, in the order given.
+struct OverlayRequest {
+  std::set<std::string> names;
+  std::vector<std::string> plan_ids;
+};
+
+OverlayRequest parseOverlays(const std::string& text) {
+  OverlayRequest out;
   std::size_t start = 0;
   while (start <= text.size() && !text.empty()) {
     const std::size_t comma = std::min(text.find(',', start), text.size());
     const std::string name = text.substr(start, comma - start);
-    if (std::find(overlayNames().begin(), overlayNames().end(), name) == overlayNames().end())
+    if (name.rfind("plan:", 0) == 0 && name.size() > 5 && name.size() <= 5 + 64) {
+      out.plan_ids.push_back(name.substr(5));
+    } else if (name == "inflated" || name == "voxels") {
+      out.names.insert(name);
+    } else {
       throw Error(Code::invalid_argument,
                   "unknown overlay " + quoteInput(name) + "; valid overlays: " + joined(overlayNames()), "overlay");
-    out.insert(name);
+    }
     start = comma + 1;
   }
+  if (out.plan_ids.size() > 8) throw Error(Code::invalid_argument, "at most 8 plan overlays at once", "overlay");
   return out;
 }
 
@@ -200,15 +212,28 @@ void addMapRoutes(Services& services) {
                 reply(Response::json(mapJson(row, std::nullopt, backend)));
               }});
 
-  router.add({.method = "GET", .pattern = "/api/v1/maps/{id}/occupancy.png", .handler = [&services, library](Request& request, Reply reply) {
+  auto previews = std::make_shared<PlanPreviews>(static_cast<std::size_t>(services.config.planning.previews_kept));
+  router.add({.method = "GET", .pattern = "/api/v1/maps/{id}/occupancy.png", .handler = [&services, library, previews](Request& request, Reply reply) {
                 mapping::OccupancyImageOptions options;
                 options.pixels_per_cell = static_cast<int>(parseIntField(request.queryOr("scale", "4"), "scale", 1, 32));
                 const auto overlays = parseOverlays(request.queryOr("overlay", ""));
-                options.inflated = overlays.count("inflated") > 0;
-                offload(services.pool, request, reply, [library, options, overlays, id = request.params.at("id")] {
+                options.inflated = overlays.names.count("inflated") > 0;
+                const std::string id = request.params.at("id");
+                std::vector<std::shared_ptr<const StoredPlan>> plans;
+                for (const auto& plan_id : overlays.plan_ids) {
+                  auto plan = previews->find(plan_id, id);
+                  if (!plan)
+                    throw Error(Code::not_found,
+                                "no plan " + quoteInput(plan_id) + " of map " + quoteInput(id) +
+                                    " (plans are kept in memory, the last " + std::to_string(previews->capacity()) + ")",
+                                "overlay");
+                  plans.push_back(std::move(plan));
+                }
+                offload(services.pool, request, reply, [library, options, overlays, plans, id] {
                   auto map = library->loaded(id);
                   std::vector<mapping::OccupancyOverlay> layers;
-                  if (overlays.count("voxels")) layers.push_back(voxelOverlay(map));
+                  if (overlays.names.count("voxels")) layers.push_back(voxelOverlay(map));
+                  for (const auto& plan : plans) layers.push_back(planOverlay(plan));
                   mapping::RgbImage image;
                   try {
                     image = mapping::renderOccupancy(map->grid, options, layers);
@@ -255,6 +280,7 @@ void addMapRoutes(Services& services) {
   });
 
   addQueryRoutes(services, library);
+  addPlanRoutes(services, library, previews);
 
   // Builds stop before the engine pool is shut down (their rows say why).
   services.on_shutdown([library] { library->shutdown(); });

@@ -47,23 +47,6 @@ class RecentQueries {
 
 nlohmann::json vec(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
 
-nlohmann::json candidateJson(const query::Candidate& c, const std::string& url) {
-  nlohmann::json j = {{"center", vec(c.center)},
-                      {"min", vec(c.min)},
-                      {"max", vec(c.max)},
-                      {"score", c.score},
-                      {"similarity", c.similarity},
-                      {"rgb", {c.rgb[0], c.rgb[1], c.rgb[2]}},
-                      {"voxels", c.voxels},
-                      {"points", c.points},
-                      {"best_view", {{"frame", c.best.frame}, {"score", c.best.score},
-                                     {"box", {c.best.box[0], c.best.box[1], c.best.box[2], c.best.box[3]}}}},
-                      {"thumbnail", c.best.frame >= 0 ? nlohmann::json(url) : nlohmann::json(nullptr)}};
-  if (c.color_match >= 0) j["color_match"] = c.color_match;
-  if (c.anchor_distance >= 0) j["anchor_distance_m"] = c.anchor_distance;
-  return j;
-}
-
 // The frame's RGB cropped around `box` (plus a margin), as JPEG.
 std::vector<std::uint8_t> cropJpeg(const scan::Frame& f, const std::array<float, 4>& box) {
   const float w = box[2] - box[0], h = box[3] - box[1];
@@ -88,6 +71,37 @@ std::vector<std::uint8_t> cropJpeg(const scan::Frame& f, const std::array<float,
 }
 
 }  // namespace
+
+nlohmann::json candidateJson(const query::Candidate& c, const std::string& url) {
+  nlohmann::json j = {{"center", vec(c.center)},
+                      {"min", vec(c.min)},
+                      {"max", vec(c.max)},
+                      {"score", c.score},
+                      {"similarity", c.similarity},
+                      {"rgb", {c.rgb[0], c.rgb[1], c.rgb[2]}},
+                      {"voxels", c.voxels},
+                      {"points", c.points},
+                      {"best_view", {{"frame", c.best.frame}, {"score", c.best.score},
+                                     {"box", {c.best.box[0], c.best.box[1], c.best.box[2], c.best.box[3]}}}},
+                      {"thumbnail", c.best.frame >= 0 && !url.empty() ? nlohmann::json(url) : nlohmann::json(nullptr)}};
+  if (c.color_match >= 0) j["color_match"] = c.color_match;
+  if (c.anchor_distance >= 0) j["anchor_distance_m"] = c.anchor_distance;
+  return j;
+}
+
+const perception::TextEncoder& mapTextEncoder(const Services& services, const mapping::MapResult& map,
+                                              const std::string& map_id) {
+  const auto server_info = services.perception.info();
+  if (map.perception.model_id != server_info.model_id || map.perception.backend != server_info.backend)
+    throw Error(Code::encoder_mismatch,
+                "map " + map_id + " was built with " + map.perception.backend + " (" + map.perception.model_id +
+                    "); this server encodes text with " + server_info.backend + " (" + server_info.model_id +
+                    "): rebuild the map or start the server with perception.backend=" + map.perception.backend,
+                "perception.backend");
+  if (!services.perception.textEncoder())
+    throw Error(Code::conflict, "the server's perception backend has no text encoder", "perception.backend");
+  return *services.perception.textEncoder();
+}
 
 void addQueryRoutes(Services& services, const std::shared_ptr<MapLibrary>& library) {
   auto recent = std::make_shared<RecentQueries>();
@@ -117,16 +131,7 @@ void addQueryRoutes(Services& services, const std::shared_ptr<MapLibrary>& libra
          if (!services.store.map(map_id)) throw Error(Code::not_found, "no map " + quoteInput(map_id), "id");
          offload(services.pool, request, reply, [&services, library, recent, map_id, text, options] {
            const auto map = library->loaded(map_id);
-           const auto server_info = services.perception.info();
-           if (map->perception.model_id != server_info.model_id || map->perception.backend != server_info.backend)
-             throw Error(Code::encoder_mismatch,
-                         "map " + map_id + " was built with " + map->perception.backend + " (" + map->perception.model_id +
-                             "); this server encodes text with " + server_info.backend + " (" + server_info.model_id +
-                             "): rebuild the map or start the server with perception.backend=" + map->perception.backend,
-                         "perception.backend");
-           if (!services.perception.textEncoder())
-             throw Error(Code::conflict, "the server's perception backend has no text encoder", "perception.backend");
-           const query::QueryResult r = query::runQuery(map->voxels, *services.perception.textEncoder(), text, options);
+           const query::QueryResult r = query::runQuery(map->voxels, mapTextEncoder(services, *map, map_id), text, options);
            const std::string qid = store::newId("q");
            std::vector<mapping::BestView> views;
            nlohmann::json cands = nlohmann::json::array();

@@ -118,6 +118,10 @@ const std::vector<KeySpec>& keySpecs() {
       {"perception.confusion_rate", number(&Config::perception, &PerceptionConfig::confusion_rate, 0, 1)},
       {"perception.mask_jitter_px", number(&Config::perception, &PerceptionConfig::mask_jitter_px, 0, 8)},
       {"perception.score_jitter", number(&Config::perception, &PerceptionConfig::score_jitter, 0, 0.9)},
+      // The valid names come from the planning stage's registry (validatePluginChoices).
+      {"planning.arm", text(&Config::planning, &PlanningConfig::arm)},
+      {"planning.arm_time_budget_s", number(&Config::planning, &PlanningConfig::arm_time_budget_s, 0.01, 60)},
+      {"planning.previews_kept", number(&Config::planning, &PlanningConfig::previews_kept, 1, 10000)},
       {"uploads.max_bytes", number(&Config::uploads, &UploadsConfig::max_bytes, 1, 1e13)},
       {"uploads.expire_hours", number(&Config::uploads, &UploadsConfig::expire_hours, 0.001, 24 * 365)},
       {"events.ring_size", number(&Config::events, &EventsConfig::ring_size, 16, 1000000)},
@@ -194,6 +198,7 @@ void validate(const Config& config) {
 const std::string* pluginValue(const Config& config, const std::string& key) {
   if (key == "robot.link") return &config.robot.link;
   if (key == "perception.backend") return &config.perception.backend;
+  if (key == "planning.arm") return &config.planning.arm;
   return nullptr;
 }
 

@@ -67,6 +67,14 @@ struct PerceptionConfig {
   double score_jitter = 0.1;                 ///< scores drawn from [1 - jitter, 1] (0 = always 1)
 };
 
+/// Planning (engine/planning, the plan preview): which arm planner, its budget, previews kept.
+struct PlanningConfig {
+  /// A planning::armPlannerRegistry() name: rrtconnect (OMPL RRTConnect) or prm (OMPL PRM).
+  std::string arm = "rrtconnect";
+  double arm_time_budget_s = 1.0;            ///< OMPL solve time per arm plan, seconds (0.01..60)
+  int previews_kept = 64;                    ///< plan previews kept in memory for overlays (1..10000)
+};
+
 struct UploadsConfig {
   std::uint64_t max_bytes = 8ull << 30;      ///< largest accepted upload (scan file)
   double expire_hours = 24;                  ///< unfinished uploads older than this are removed
@@ -86,6 +94,7 @@ struct Config {
   LogConfig log;
   RobotConfig robot;
   PerceptionConfig perception;
+  PlanningConfig planning;
   UploadsConfig uploads;
   EventsConfig events;
   std::string data_dir = "./data";

@@ -219,4 +219,80 @@ int drawText(RgbImage& image, int x, int y, const std::string& text, const std::
   return textWidth(text, scale);
 }
 
+namespace {
+
+// Every pixel whose centre lies within `half_width` of the segment a-b.
+void paintSegment(RgbImage& image, const Eigen::Vector2d& a, const Eigen::Vector2d& b, double half_width,
+                  const std::array<std::uint8_t, 3>& rgb) {
+  if (!a.allFinite() || !b.allFinite() || !(half_width > 0)) return;
+  const double r = half_width;
+  const int x0 = static_cast<int>(std::floor(std::min(a.x(), b.x()) - r)), x1 = static_cast<int>(std::ceil(std::max(a.x(), b.x()) + r));
+  const int y0 = static_cast<int>(std::floor(std::min(a.y(), b.y()) - r)), y1 = static_cast<int>(std::ceil(std::max(a.y(), b.y()) + r));
+  const Eigen::Vector2d d = b - a;
+  const double len2 = d.squaredNorm();
+  for (int y = std::max(y0, 0); y <= std::min(y1, image.height - 1); ++y)
+    for (int x = std::max(x0, 0); x <= std::min(x1, image.width - 1); ++x) {
+      const Eigen::Vector2d p(x + 0.5, y + 0.5);
+      const double t = len2 > 0 ? std::clamp((p - a).dot(d) / len2, 0.0, 1.0) : 0.0;
+      if ((a + t * d - p).squaredNorm() <= r * r) image.set(x, y, rgb);
+    }
+}
+
+}  // namespace
+
+void drawLine(RgbImage& image, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+              const std::array<std::uint8_t, 3>& rgb, double width) {
+  paintSegment(image, a, b, std::max(0.5, width / 2), rgb);
+}
+
+void drawDisc(RgbImage& image, const Eigen::Vector2d& center, double radius, const std::array<std::uint8_t, 3>& rgb) {
+  paintSegment(image, center, center, std::max(0.5, radius), rgb);
+}
+
+void drawRing(RgbImage& image, const Eigen::Vector2d& center, double radius, const std::array<std::uint8_t, 3>& rgb,
+              double width) {
+  if (!center.allFinite() || !(radius > 0)) return;
+  const double outer = radius + width / 2, inner = std::max(0.0, radius - width / 2);
+  const int x0 = static_cast<int>(std::floor(center.x() - outer)), x1 = static_cast<int>(std::ceil(center.x() + outer));
+  const int y0 = static_cast<int>(std::floor(center.y() - outer)), y1 = static_cast<int>(std::ceil(center.y() + outer));
+  for (int y = std::max(y0, 0); y <= std::min(y1, image.height - 1); ++y)
+    for (int x = std::max(x0, 0); x <= std::min(x1, image.width - 1); ++x) {
+      const double d = (Eigen::Vector2d(x + 0.5, y + 0.5) - center).norm();
+      if (d <= outer && d >= inner) image.set(x, y, rgb);
+    }
+}
+
+void drawArrow(RgbImage& image, const Eigen::Vector2d& from, const Eigen::Vector2d& to,
+               const std::array<std::uint8_t, 3>& rgb, double width) {
+  const Eigen::Vector2d d = to - from;
+  const double len = d.norm();
+  if (!(len > 0) || !std::isfinite(len)) return;
+  const Eigen::Vector2d u = d / len, n(-u.y(), u.x());
+  const double head = std::min(len, std::max(4.0, 3 * width));
+  drawLine(image, from, to - 0.5 * head * u, rgb, width);
+  // The head: a filled triangle (tip at `to`, base `head` back, as wide as it is long).
+  const Eigen::Vector2d base = to - head * u;
+  const Eigen::Vector2d p1 = base + 0.5 * head * n, p2 = base - 0.5 * head * n;
+  const int x0 = static_cast<int>(std::floor(std::min({to.x(), p1.x(), p2.x()})));
+  const int x1 = static_cast<int>(std::ceil(std::max({to.x(), p1.x(), p2.x()})));
+  const int y0 = static_cast<int>(std::floor(std::min({to.y(), p1.y(), p2.y()})));
+  const int y1 = static_cast<int>(std::ceil(std::max({to.y(), p1.y(), p2.y()})));
+  const auto side = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& p) {
+    return (b.x() - a.x()) * (p.y() - a.y()) - (b.y() - a.y()) * (p.x() - a.x());
+  };
+  for (int y = std::max(y0, 0); y <= std::min(y1, image.height - 1); ++y)
+    for (int x = std::max(x0, 0); x <= std::min(x1, image.width - 1); ++x) {
+      const Eigen::Vector2d p(x + 0.5, y + 0.5);
+      const double s1 = side(to, p1, p), s2 = side(p1, p2, p), s3 = side(p2, to, p);
+      if ((s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0)) image.set(x, y, rgb);
+    }
+}
+
+void drawCross(RgbImage& image, const Eigen::Vector2d& center, double half_size, const std::array<std::uint8_t, 3>& rgb,
+               double width) {
+  const Eigen::Vector2d a(half_size, half_size), b(half_size, -half_size);
+  drawLine(image, center - a, center + a, rgb, width);
+  drawLine(image, center - b, center + b, rgb, width);
+}
+
 }  // namespace okrobot::mapping

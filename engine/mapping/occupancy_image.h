@@ -98,4 +98,22 @@ std::vector<std::uint8_t> encodePng(const RgbImage& image);
 int drawText(RgbImage& image, int x, int y, const std::string& text, const std::array<std::uint8_t, 3>& rgb,
              int scale = 1);
 
+/// Layer drawing primitives, in image pixels (real coordinates: ImageFrame::toPixel's output).
+/// Pixels outside the image are skipped, so shapes may cross the border.
+
+/// A line from `a` to `b`, `width` pixels wide (round caps), painted with `rgb`.
+void drawLine(RgbImage& image, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+              const std::array<std::uint8_t, 3>& rgb, double width = 2.0);
+/// A filled disc of `radius` pixels centred at `center`.
+void drawDisc(RgbImage& image, const Eigen::Vector2d& center, double radius, const std::array<std::uint8_t, 3>& rgb);
+/// A circle outline of `radius` pixels, `width` pixels thick.
+void drawRing(RgbImage& image, const Eigen::Vector2d& center, double radius, const std::array<std::uint8_t, 3>& rgb,
+              double width = 1.5);
+/// An arrow from `from` to `to` (a shaft `width` wide and a filled head about 3 widths long at `to`).
+void drawArrow(RgbImage& image, const Eigen::Vector2d& from, const Eigen::Vector2d& to,
+               const std::array<std::uint8_t, 3>& rgb, double width = 2.0);
+/// An X cross centred at `center`, `half_size` pixels from the centre to each arm's end.
+void drawCross(RgbImage& image, const Eigen::Vector2d& center, double half_size, const std::array<std::uint8_t, 3>& rgb,
+               double width = 2.0);
+
 }  // namespace okrobot::mapping

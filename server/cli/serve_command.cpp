@@ -8,6 +8,7 @@
 #include "engine/core/config.h"
 #include "engine/core/error.h"
 #include "engine/perception/perception.h"
+#include "engine/planning/arm_planner.h"
 #include "engine/robot/robot_link.h"
 #include "server/cli/commands.h"
 #include "server/cli/logging.h"
@@ -48,7 +49,9 @@ int runServe(const std::vector<std::string>& args) {
     config_path = std::filesystem::exists(in_source) ? in_source.string() : "";
   }
   if (!listen.empty()) overrides.push_back("server.listen=" + listen);
-  Config config = loadConfig(config_path, overrides, {robot::linkRegistry().choice(), perception::backendRegistry().choice()});
+  Config config = loadConfig(config_path, overrides,
+                             {robot::linkRegistry().choice(), perception::backendRegistry().choice(),
+                              planning::armPlannerRegistry().choice()});
   config.data_dir = data_dir;
   setUpLogging(config.log);
   server::Server server(std::move(config));
