@@ -13,6 +13,10 @@ namespace okrobot::cli {
 int runMapBench(const std::vector<std::string>& args);
 /// `okrobot bench query ...` (server/cli/query_bench.cpp).
 int runQueryBench(const std::vector<std::string>& args);
+/// `okrobot bench plan ...` (server/cli/plan_bench.cpp).
+int runPlanBench(const std::vector<std::string>& args);
+/// `okrobot bench grasp ...` (server/cli/grasp_bench.cpp).
+int runGraspBench(const std::vector<std::string>& args);
 
 /// The flags every harness takes.
 struct BenchCommonArgs {

@@ -12,7 +12,9 @@ namespace {
 constexpr const char* kUsage =
     "usage: okrobot bench map   [--seeds A-B] [--frames F] [--threads LIST] [--json]   map quality and speed\n"
     "       okrobot bench query [--seeds A-B] [--json]                                 query accuracy and latency\n"
-    "       okrobot bench plan|grasp|tasks                                              (later issues)\n"
+    "       okrobot bench plan  [--seeds A-B] [--arm rrtconnect|prm] [--json]             base goals, A*, arm plans\n"
+    "       okrobot bench grasp [--seeds A-B] [--json]                                 grasp found rate and time\n"
+    "       okrobot bench tasks                                                         (a later issue)\n"
     "\n"
     "Run `okrobot bench <what> --help` for the options of one harness. With --json each prints one\n"
     "JSON object whose keys the README documents.\n";
@@ -99,7 +101,8 @@ BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& 
 }
 
 int runBench(const std::vector<std::string>& args) {
-  static const Harness harnesses[] = {{"map", runMapBench}, {"query", runQueryBench}};
+  static const Harness harnesses[] = {
+      {"map", runMapBench}, {"query", runQueryBench}, {"plan", runPlanBench}, {"grasp", runGraspBench}};
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {
     std::fputs(kUsage, args.empty() ? stderr : stdout);
     return args.empty() ? 2 : 0;
@@ -107,7 +110,7 @@ int runBench(const std::vector<std::string>& args) {
   const std::vector<std::string> rest(args.begin() + 1, args.end());
   for (const auto& h : harnesses)
     if (args[0] == h.name) return h.run(rest);
-  for (const char* later : {"plan", "grasp", "tasks"})
+  for (const char* later : {"tasks"})
     if (args[0] == later) return notYet(later);
   std::fprintf(stderr, "okrobot bench: unknown harness '%s'\n%s", args[0].c_str(), kUsage);
   return 2;

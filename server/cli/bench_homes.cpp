@@ -1,5 +1,6 @@
 #include "server/cli/bench_homes.h"
 
+#include <cmath>
 #include <cstdio>
 
 #include "engine/core/error.h"
@@ -56,6 +57,33 @@ mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& b
   mapping::MapResult m = mapping::buildMap(*scan, {}, backend.info(), detector.get(), pool);
   mapping::writeMapFile(dir, m);
   return m;
+}
+
+Eigen::Isometry3d baseToWorld(const Pose2D& base) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(base.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(base.x, base.y, 0);
+  return T;
+}
+
+Pose2D mapPoseToWorld(const Eigen::Isometry3d& T_world_map, const Pose2D& pose_map) {
+  const Eigen::Vector3d p = T_world_map * Eigen::Vector3d(pose_map.x, pose_map.y, 0);
+  const Eigen::Vector3d x_axis = T_world_map.linear() * Eigen::Vector3d(std::cos(pose_map.yaw), std::sin(pose_map.yaw), 0);
+  return {p.x(), p.y(), std::atan2(x_axis.y(), x_axis.x())};
+}
+
+manipulation::ReachCheck stretchReach(const model::StretchIk& ik, const Pose2D& base_world) {
+  const Eigen::Isometry3d T_base_world = baseToWorld(base_world).inverse();
+  return [&ik, T_base_world](const manipulation::Grasp& g) {
+    for (const Eigen::Vector3d& p_world : {Eigen::Vector3d(g.center - 0.20 * g.approach), g.center})
+      if (!ik.solve({T_base_world * p_world, std::nullopt}).ok()) return false;
+    return true;
+  };
+}
+
+model::JointValues stowedPosture() {
+  return {{"joint_lift", 0.2}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 3.0}, {"joint_wrist_pitch", 0.0},
+          {"joint_wrist_roll", 0.0}};
 }
 
 }  // namespace okrobot::cli

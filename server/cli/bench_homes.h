@@ -6,7 +6,11 @@
 #include <filesystem>
 #include <memory>
 
+#include "engine/core/pose2d.h"
+#include "engine/manipulation/grasp.h"
+#include "engine/manipulation/grasp_proposer.h"
 #include "engine/mapping/map_builder.h"
+#include "engine/model/stretch_ik.h"
 #include "engine/perception/perception.h"
 #include "engine/scan/scan.h"
 #include "engine/sim/scene.h"
@@ -35,5 +39,19 @@ perception::DetectorContext benchDetectorContext(const scan::Scan& scan, std::ui
 /// earlier run built it (folder home-S-F.<backend>.map), else built on `pool` and cached.
 mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& backend, ThreadPool& pool,
                              const std::filesystem::path& cache);
+
+/// base_link -> world for a base standing at `base` (world x, y, yaw; base_link on the floor, z = 0).
+Eigen::Isometry3d baseToWorld(const Pose2D& base);
+
+/// The planar pose `pose_map` (map frame) in the world frame of `T_world_map` (z up in both).
+Pose2D mapPoseToWorld(const Eigen::Isometry3d& T_world_map, const Pose2D& pose_map);
+
+/// The grasp reach check of the benchmarks, wired to the Stretch IK: a grasp is reachable from a
+/// base at `base_world` when `ik` solves (position only) both its pre-grasp p - 0.20a and its
+/// centre p in that base's frame. `ik` must outlive the returned check.
+manipulation::ReachCheck stretchReach(const model::StretchIk& ik, const Pose2D& base_world);
+
+/// The Stretch's stowed arm: lift 0.2 m, arm retracted, wrist yawed back over the base (3.0 rad).
+model::JointValues stowedPosture();
 
 }  // namespace okrobot::cli

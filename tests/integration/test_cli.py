@@ -39,7 +39,7 @@ class CliTest(unittest.TestCase):
         p = run("map", "build")
         self.assertEqual(p.returncode, 2)  # usage: SCAN and --out are missing
         self.assertIn("missing SCAN", p.stderr)
-        p = run("bench", "plan")
+        p = run("bench", "tasks")
         self.assertEqual(p.returncode, 3)
         self.assertIn("not_implemented", p.stderr)
 
