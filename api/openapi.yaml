@@ -35,6 +35,67 @@ components:
         application/problem+json:
           schema: {$ref: "#/components/schemas/Problem"}
   schemas:
+    Pose2D:
+      type: object
+      properties: {x: {type: number}, y: {type: number}, yaw: {type: number, description: radians, counter-clockwise from +x}}
+    PlanLeg:
+      type: object
+      properties:
+        text: {type: string}
+        ok: {type: boolean}
+        reason: {type: string, description: "ok | not_found | ambiguous | start_outside_grid | start_blocked | goal_blocked | goal_unreachable | no_free_cell_near_target | target_out_of_reach | canceled | timed_out"}
+        query:
+          type: object
+          description: "the query answer: {status, reason, parsed, best_similarity, threshold, candidates (as POST .../query, thumbnail null), anchor?}"
+        target:
+          description: "map frame [x, y, z] (metres): pick = the candidate's centre, place = the drop point; null when the query did not resolve"
+          type: array
+          nullable: true
+          items: {type: number}
+        base_goal:
+          type: object
+          nullable: true
+          description: "null when no placement candidate was scored"
+          properties:
+            ok: {type: boolean}
+            reason: {type: string}
+            pose: {$ref: "#/components/schemas/Pose2D"}
+            cell: {type: array, items: {type: integer}, description: "[i, j] of the grid"}
+            score: {type: object, properties: {distance_m: {type: number}, standoff: {type: number}, clearance: {type: number}, total: {type: number}}}
+            candidates: {type: integer, description: free reachable cells within 1 m of the target}
+            ik:
+              type: object
+              description: "the IK at the goal (or the best candidate's report when none reaches)"
+              properties:
+                status: {type: string, description: "ok | too_high | too_low | too_far | too_close | orientation_unreachable | no_solution"}
+                message: {type: string}
+                tried: {type: integer}
+                base_translation_m: {type: number}
+                base_rotation_rad: {type: number}
+                joints: {type: object, additionalProperties: {type: number}}
+                position_error_m: {type: number}
+        path:
+          type: object
+          nullable: true
+          description: "null when there is no base goal"
+          properties:
+            ok: {type: boolean}
+            reason: {type: string}
+            waypoints: {type: array, items: {$ref: "#/components/schemas/Pose2D"}}
+            length_m: {type: number}
+            cost: {type: number}
+            expanded: {type: integer}
+    PlanPreview:
+      type: object
+      properties:
+        plan_id: {type: string}
+        map_id: {type: string}
+        frame: {type: string, enum: [map]}
+        ok: {type: boolean, description: both legs ok}
+        start: {$ref: "#/components/schemas/Pose2D"}
+        pick: {$ref: "#/components/schemas/PlanLeg"}
+        place: {$ref: "#/components/schemas/PlanLeg"}
+        overlay: {type: string, description: "the occupancy.png URL that draws this plan"}
     Problem:
       type: object
       required: [type, title, status, detail, code]
@@ -480,7 +541,7 @@ paths:
         - name: overlay
           in: query
           schema: {type: string}
-          description: "Comma-separated layers: `inflated` (the inflation margin), `voxels` (voxel colours from above). Unknown names are a 400 listing the valid ones."
+          description: "Comma-separated layers: `inflated` (the inflation margin), `voxels` (voxel colours from above), `plan:<plan_id>` (a plan preview of this map: start as a green disc, the pick path blue and the place path orange, each base goal as the base's 0.17 m circle with an arrow along its heading (+x of base_link) and a grey line to its target, targets as red crosses; at most 8). Unknown names are a 400 listing the valid ones; a plan that is unknown, of another map, or no longer kept (the server keeps the last planning.previews_kept in memory) is a 404 naming `overlay`."
       responses:
         "200": {description: PNG, content: {image/png: {}}}
         "400": {$ref: "#/components/responses/Problem"}
@@ -545,6 +606,56 @@ paths:
         "400": {$ref: "#/components/responses/Problem"}
         "404": {$ref: "#/components/responses/Problem"}
         "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/maps/{id}/plan:
+    parameters: [{$ref: "#/components/parameters/Id"}]
+    post:
+      summary: A pick-and-drop plan preview on a ready map, without a robot
+      description: |
+        Queries `pick` and `place` as POST .../query does; the pick target is the best
+        candidate's centre, the place target the drop point over the best receptacle candidate
+        (its centre in x, y, 0.2 m over the top of its voxels in z). For each target: the base
+        goal (the method's placement score in metres over free cells reachable from the start,
+        the arm (-y of base_link) facing the target, the best-scoring candidate from which the
+        Stretch IK reaches the target), then the A* path (obstacle-proximity cost, line-of-sight
+        smoothing, waypoints with headings) from `start` (pick) or from the pick base goal
+        (place; from `start` when the pick leg has none). Every expected failure is a `reason`
+        of its leg with status 200: `not_found`, `ambiguous` (choose a candidate and ask again
+        with a more precise text), `start_outside_grid`, `start_blocked`, `goal_unreachable`,
+        `no_free_cell_near_target`, `target_out_of_reach` (with the IK's report). Computed on
+        the engine pool; the answer is kept in memory under `plan_id` (the last
+        planning.previews_kept, default 64, per server; a restart forgets them) for the overlay
+        `occupancy.png?overlay=plan:<plan_id>`. Map frame, metres, radians. A map that is not
+        ready is 409; a geometry-only map or one built by another encoder is 409
+        (`conflict` / `encoder_mismatch`); without the Stretch model (config/stretch.urdf or
+        $OKROBOT_URDF) the route is 503.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              required: [pick, place, start]
+              additionalProperties: false
+              properties:
+                pick: {type: string, minLength: 1, maxLength: 500, example: "blue mug"}
+                place: {type: string, minLength: 1, maxLength: 500, example: "kitchen sink"}
+                start:
+                  type: object
+                  required: [x, y]
+                  additionalProperties: false
+                  description: the robot's base pose in the map frame (yaw is not used by the planners)
+                  properties:
+                    x: {type: number, minimum: -10000, maximum: 10000}
+                    y: {type: number, minimum: -10000, maximum: 10000}
+                    yaw: {type: number, default: 0}
+      responses:
+        "200":
+          description: The preview
+          content: {application/json: {schema: {$ref: "#/components/schemas/PlanPreview"}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+        "503": {$ref: "#/components/responses/Problem"}
   /api/v1/maps/{id}/candidates/{n}.jpg:
     parameters:
       - {$ref: "#/components/parameters/Id"}
