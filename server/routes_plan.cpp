@@ -121,7 +121,10 @@ std::string requiredText(const json& body, const char* field) {
   if (!body.contains(field) || !body[field].is_string() || body[field].get<std::string>().empty() ||
       body[field].get<std::string>().size() > 500)
     throw Error(Code::invalid_argument, std::string(field) + " must be a non-empty string of at most 500 bytes", field);
-  return body[field].get<std::string>();
+  const std::string text = body[field].get<std::string>();
+  if (query::parseQuery(text).object.empty())
+    throw Error(Code::invalid_argument, std::string(field) + " " + quoteInput(text) + " names no object", field);
+  return text;
 }
 
 double startNumber(const json& start, const char* key, bool required) {

@@ -176,6 +176,7 @@ class PlanApi(unittest.TestCase):
         ok = {"pick": "mug", "place": "sink", "start": {"x": 0, "y": 0}}
         cases = [({"place": "sink", "start": ok["start"]}, "pick"),
                  ({"pick": "", "place": "sink", "start": ok["start"]}, "pick"),
+                 ({"pick": "the", "place": "sink", "start": ok["start"]}, "pick"),
                  ({"pick": "mug", "start": ok["start"]}, "place"),
                  ({"pick": "mug", "place": 3, "start": ok["start"]}, "place"),
                  ({"pick": "mug", "place": "sink"}, "start"),
