@@ -103,7 +103,8 @@ PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::Tex
 
   // Place: the drop point over the receptacle's top (its centre in x, y; top + clearance in z),
   // from the pick base goal (or from `start` when the pick leg has none).
-  const Pose2D place_start = out.pick.placement.ok() ? out.pick.placement.placement.pose : start;
+  // (A leg without a target has a default, meaningless placement: check the target first.)
+  const Pose2D place_start = out.pick.target && out.pick.placement.ok() ? out.pick.placement.placement.pose : start;
   if (const query::Candidate* receptacle = queryLeg(out.place, map, encoder, place, options.query)) {
     PlanLeg leg = planLeg(map, planner, ik, dropTarget(*receptacle, options.drop_clearance_m), place_start, options, stop);
     leg.text = std::move(out.place.text);

@@ -360,7 +360,7 @@ int runPlanBench(const std::vector<std::string>& args) {
           };
           const std::optional<task::PlanLeg> pick = resolve(preview.pick, t.pick, false, start, false);
           const bool pick_replanned = pick && preview.pick.query.status != query::QueryStatus::found;
-          const Pose2D place_from = pick && pick->placement.ok() ? pick->placement.placement.pose : start;
+          const Pose2D place_from = pick && pick->target && pick->placement.ok() ? pick->placement.placement.pose : start;
           const std::optional<task::PlanLeg> place = resolve(preview.place, t.place, true, place_from, pick_replanned || !pick);
           const std::pair<const std::optional<task::PlanLeg>*, Pose2D> both[2] = {{&pick, start}, {&place, place_from}};
           for (int k = 0; k < 2; ++k) {
