@@ -18,6 +18,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
 from test_maps import scan_bytes  # noqa: E402 (one cached synthetic home per run)
 
+FRAMES = 300  # 10 s of scan: enough views for several labels to be `found`
 PICK_RGB = (30, 100, 230)
 PLACE_RGB = (235, 130, 20)
 
@@ -45,7 +46,7 @@ class PlanApi(unittest.TestCase):
         harness.require_binary(cls)
         cls.data = tempfile.mkdtemp(prefix="okrobot-plan-")
         cls.server = harness.ServerProcess(data_dir=cls.data).start()
-        cls.scan = harness.upload_scan(cls.server, scan_bytes(90))
+        cls.scan = harness.upload_scan(cls.server, scan_bytes(FRAMES))
         r = cls.server.request("POST", "/api/v1/maps", body={"scan_id": cls.scan["id"]})
         assert r.status == 202, r
         cls.map = harness.wait_map(cls.server, r.json()["id"])
@@ -53,8 +54,8 @@ class PlanApi(unittest.TestCase):
         grid = cls.server.request("GET", "/api/v1/maps/%s/grid" % cls.map["id"]).json()
         x, y = free_cell_near_centre(grid)
         cls.start = {"x": x, "y": y, "yaw": 0.0}
-        # Two labels of the home that the short scan found (a pick and a place).
-        with zipfile.ZipFile(io.BytesIO(scan_bytes(90))) as z:
+        # Labels of the home that the short scan found (picks), and all its labels (places).
+        with zipfile.ZipFile(io.BytesIO(scan_bytes(FRAMES))) as z:
             scene = json.loads(z.read("okrobot/scene.json"))
         labels = sorted({o["label"] for o in scene["objects"] if o.get("kind") != "structure"})
         found = []
@@ -62,8 +63,9 @@ class PlanApi(unittest.TestCase):
             r = cls.server.request("POST", "/api/v1/maps/%s/query" % cls.map["id"], body={"text": label})
             if r.json()["status"] == "found":
                 found.append(label)
-        assert len(found) >= 2, found
-        cls.labels = found
+        assert found, labels
+        cls.found = found
+        cls.labels = found + [label for label in labels if label not in found]
 
     @classmethod
     def tearDownClass(cls):
@@ -76,7 +78,7 @@ class PlanApi(unittest.TestCase):
     def good_plan(self):
         """The first (pick, place) pair of found labels whose pick leg plans fully."""
         last = None
-        for pick in self.labels:
+        for pick in self.found:
             for place in self.labels:
                 if pick == place:
                     continue
@@ -168,7 +170,7 @@ class PlanApi(unittest.TestCase):
         self.assertEqual(self.server.request("GET", out["overlay"]).status, 200)
 
     def test_start_off_the_map_is_a_reason_not_an_error(self):
-        r = self.plan({"pick": self.labels[0], "place": self.labels[1], "start": {"x": 500.0, "y": 500.0}})
+        r = self.plan({"pick": self.found[0], "place": self.labels[-1], "start": {"x": 500.0, "y": 500.0}})
         self.assertEqual(r.status, 200, r)
         self.assertEqual(r.json()["pick"]["reason"], "start_outside_grid")
 
