@@ -90,3 +90,56 @@ events:
   ring_size: 1024
   # Messages queued for one WebSocket client before it is dropped with close code 1008. 1..100000
   client_queue: 256
+
+jobs:
+  # Pick-and-drop jobs (POST /api/v1/jobs). The task's limits (engine/task TaskOptions):
+  # a job is refused (409 low_battery) when the battery is below this fraction; unknown passes. 0..1
+  min_battery_fraction: 0.15
+  # Objects tried when the first is not where the map says. 1..20
+  max_candidates: 3
+  # Grasps tried per object. 1..20
+  max_grasp_attempts: 3
+  # Base placements tried per target. 1..20
+  max_base_poses: 3
+  # Base re-plans per navigation leg. 0..20
+  max_replans: 3
+  # Robot-clock seconds allowed per navigation leg / perception / grasp / drop / localisation. 1..3600
+  navigate_timeout_s: 180
+  perceive_timeout_s: 30
+  grasp_timeout_s: 120
+  drop_timeout_s: 90
+  localize_timeout_s: 30
+  # Localisation (ICP of head-camera depth against the map) fails above this mean distance, m. 0.001..1
+  icp_max_fitness_m: 0.06
+  # Run ICP at the start and after each navigation leg.
+  refine_localization: true
+  # Head-camera frames update the live grid and voxels while a job runs.
+  update_map: true
+  # The job runner (server/job_runner.h): one job at a time on its own thread, the rest wait
+  # FIFO; beyond this many waiting jobs POST /api/v1/jobs answers 503 overloaded. 1..10000
+  queue_limit: 100
+  # Hub progress events per job at most this often, seconds (phase changes always go out). 0.05..60
+  progress_event_interval_s: 0.25
+  # Hours an Idempotency-Key replays its first answer (Stripe: 24). 0.001..8760
+  idempotency_ttl_h: 24
+  # GET /api/v1/status reports "error" for this many minutes after a job failed. 0..1440
+  status_error_minutes: 10
+  # The Stretch model (URDF) jobs plan with. Empty: config/stretch.urdf of the source tree.
+  urdf_path: ""
+  # Webhook deliveries: tries per event (waits of webhook_backoff_s, doubling: 1, 2, 4, 8 s). 1..10
+  webhook_max_attempts: 5
+  # Seconds before the second try. 0.01..3600
+  webhook_backoff_s: 1
+  # Seconds one try may take (connect, send, answer). 0.1..60
+  webhook_timeout_s: 5
+
+# Webhooks: every job state change whose state is listed in `events` ("*" = all) is POSTed as
+# {"type": "job.<state>", "job": {...}, "time": <unix s>} to `url`, with the header
+# Okrobot-Signature: t=<unix s>,v1=<hex HMAC-SHA256 of "<t>.<body>" keyed by `secret`> (verify it
+# as the README's Jobs section shows). http:// only (https is refused at start-up: no TLS client
+# yet). A secret has at least 8 characters. Example:
+#   webhooks:
+#     - url: http://homeassistant.local:8123/api/webhook/okrobot-jobs
+#       secret: change-me-please
+#       events: [succeeded, failed, canceled]
+webhooks: []

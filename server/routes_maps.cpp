@@ -139,7 +139,8 @@ store::MapRow mapRow(Services& services, const std::string& id) {
 }  // namespace
 
 void addMapRoutes(Services& services) {
-  auto library = std::make_shared<MapLibrary>(services, services.perception);
+  // The Server's library (the job runner loads maps from it too).
+  auto library = services.maps ? services.maps : std::make_shared<MapLibrary>(services, services.perception);
   auto& router = services.router;
   const auto backend = services.perception.info();
 

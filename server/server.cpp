@@ -10,7 +10,11 @@
 #include <fstream>
 
 #include "engine/core/error.h"
+#include "engine/scan/scan.h"
 #include "server/http/session.h"
+#include "server/job_runner.h"
+#include "server/map_library.h"
+#include "server/webhooks.h"
 
 namespace okrobot::server {
 
@@ -97,12 +101,49 @@ Server::Server(Config config) : config_(std::move(config)) {
     return out;
   });
 
+  maps_ = std::make_shared<MapLibrary>(*services_, *perception_);
+  services_->maps = maps_;
+  // Webhooks: every URL checked here (https and malformed URLs fail start-up naming webhooks[i].url).
+  webhooks_ = std::make_unique<WebhookDispatcher>(
+      *store_, WebhookOptions{.hooks = config_.webhooks,
+                              .max_attempts = config_.jobs.webhook_max_attempts,
+                              .backoff_s = config_.jobs.webhook_backoff_s,
+                              .timeout_s = config_.jobs.webhook_timeout_s});
+  // What a job reads: the map (the library's loaded copy) and a head-camera detector built from
+  // the map's scan (the labels backend needs the scan's okrobot/scene.json).
+  JobInputsLoader inputs = [this](const std::string& map_id) {
+    JobInputs in;
+    in.map = maps_->loaded(map_id);
+    const auto map_row = store_->map(map_id);
+    const auto scan_row = map_row ? store_->scan(map_row->scan_id) : std::nullopt;
+    if (!scan_row) {
+      spdlog::warn("job on map {}: its scan is gone; no head-camera detector (the map alone guides the job)", map_id);
+      return in;
+    }
+    fs::path path(scan_row->path);
+    if (path.is_relative()) path = fs::path(config_.data_dir) / path;
+    try {
+      const auto scan = scan::openScan(path);
+      in.head_detector = perception_->makeDetector(detectorContext(*scan, in.map->options));
+    } catch (const Error& e) {
+      if (e.code() != Code::perception_unavailable && e.code() != Code::not_found && e.code() != Code::io_error) throw;
+      spdlog::warn("job on map {}: no head-camera detector ({}); the map alone guides the job", map_id, e.what());
+    }
+    return in;
+  };
+  jobs_ = std::make_unique<JobRunner>(*store_, *hub_, *robot_, *perception_, std::move(inputs),
+                                      jobRunnerOptionsFrom(config_.jobs), task::runPickDrop, webhooks_.get());
+  services_->jobs = jobs_.get();
+  store_->purgeIdempotent(store::nowSeconds() - config_.jobs.idempotency_ttl_h * 3600);
+
   addSystemRoutes(*services_);
   addEventRoutes(*services_);
   addJobRoutes(*services_);
   addScanRoutes(*services_);
   addMapRoutes(*services_);
   addRobotRoutes(*services_);
+  // After the routes (the map library's recovery ran): interrupted jobs fail, queued ones run on.
+  jobs_->start();
 }
 
 Server::~Server() { shutdown(); }
@@ -117,6 +158,11 @@ void Server::shutdown() noexcept {
       spdlog::error("shutdown: {} failed: {}", what, e.what());
     }
   };
+  // 0. Jobs first: the running job is stopped and recorded (the robot told to stop) while the
+  //    link, the store and the hub are all still there; then the webhook worker (undone
+  //    deliveries stay stored and resume at the next start).
+  if (jobs_) step("job runner", [&] { jobs_->shutdown(); });
+  if (webhooks_) step("webhooks", [&] { webhooks_->shutdown(); });
   // 1. Routes' own hooks (robot telemetry unsubscribes, so nothing publishes from the link).
   for (auto& hook : shutdown_hooks_) step("a shutdown hook", hook);
   // 2. Running work is asked to stop (every task's StopToken), queued work dropped, workers joined:
@@ -126,10 +172,12 @@ void Server::shutdown() noexcept {
   step("robot executor", [&] { robot_work_->shutdown(); });
   // 3. The robot: stop it moving, then close the link.
   step("robot stop", [&] { robot_->stop(); });
+  step("jobs", [&] { jobs_.reset(); });
   step("robot link", [&] { robot_.reset(); });
   step("perception backend", [&] { perception_.reset(); });
   // 4. Hub and store last.
   step("event hub", [&] { hub_.reset(); });
+  step("webhook dispatcher", [&] { webhooks_.reset(); });
   step("store", [&] { store_.reset(); });
 }
 

@@ -23,6 +23,9 @@
 namespace okrobot::server {
 
 class Listener;
+class JobRunner;
+class MapLibrary;
+class WebhookDispatcher;
 
 class Server {
  public:
@@ -52,7 +55,8 @@ class Server {
   unsigned short port() const { return port_.load(); }
 
  private:
-  /// The one shutdown sequence, after the I/O threads have stopped: run the routes' shutdown
+  /// The one shutdown sequence, after the I/O threads have stopped: end the job runner (the
+  /// running job is stopped and recorded, the robot told to stop) and the webhook worker, run the routes' shutdown
   /// hooks, cancel and join the engine work (its tasks' StopTokens stop), the file-I/O and robot
   /// executors, stop and close the robot link, then close the hub and the store. Idempotent.
   void shutdown() noexcept;
@@ -69,6 +73,9 @@ class Server {
   std::unique_ptr<robot::RobotLink> robot_;
   std::unique_ptr<perception::Backend> perception_;
   std::unique_ptr<Services> services_;
+  std::shared_ptr<MapLibrary> maps_;
+  std::unique_ptr<WebhookDispatcher> webhooks_;
+  std::unique_ptr<JobRunner> jobs_;
   std::string web_root_;
   std::atomic<bool> stopping_{false};
   std::atomic<bool> shut_down_{false};

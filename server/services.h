@@ -4,6 +4,7 @@
 /// route, and its shutdown order (server.cpp) ends the work that uses them before they go.
 
 #include <functional>
+#include <memory>
 #include <string>
 
 #include "engine/core/config.h"
@@ -18,6 +19,9 @@
 #include "server/metrics.h"
 
 namespace okrobot::server {
+
+class JobRunner;
+class MapLibrary;
 
 struct Services {
   const Config& config;
@@ -44,6 +48,11 @@ struct Services {
   /// Register `fn` to run once during shutdown, after the I/O threads stopped and before the
   /// engine pools are shut down.
   std::function<void(std::function<void()>)> on_shutdown;
+  /// The maps (builds, loaded maps); set by the Server before any route is added.
+  std::shared_ptr<MapLibrary> maps;
+  /// The job runner (server/job_runner.h); set by the Server before any route is added. The
+  /// Server ends it first at shutdown, before the link and the store go.
+  JobRunner* jobs = nullptr;
 };
 
 }  // namespace okrobot::server

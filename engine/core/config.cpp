@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "engine/core/error.h"
+#include "engine/core/states.h"
 
 namespace okrobot {
 
@@ -73,6 +74,52 @@ Setter text(Section Config::*section, std::string Section::*field, std::vector<s
   };
 }
 
+// `webhooks: [{url, secret, events}]`: every entry checked here, once, naming webhooks[i].<field>.
+std::vector<WebhookConfig> parseWebhooks(const YAML::Node& n, const std::string& key) {
+  std::vector<WebhookConfig> hooks;
+  if (n.IsNull()) return hooks;
+  if (!n.IsSequence()) bad(key, "expected a list of {url, secret, events}");
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const std::string at = key + "[" + std::to_string(i) + "]";
+    const YAML::Node item = n[i];
+    if (!item.IsMap()) bad(at, "expected a mapping with url, secret, events");
+    WebhookConfig hook;
+    bool has_events = false;
+    for (const auto& entry : item) {
+      const std::string name = entry.first.as<std::string>();
+      const std::string field = at + "." + name;
+      if (name == "url") {
+        hook.url = scalarAs<std::string>(entry.second, field, "a URL string");
+      } else if (name == "secret") {
+        hook.secret = scalarAs<std::string>(entry.second, field, "a string");
+      } else if (name == "events") {
+        has_events = true;
+        if (!entry.second.IsSequence()) bad(field, "expected a list of job state names or \"*\"");
+        for (const auto& event : entry.second) {
+          const auto value = scalarAs<std::string>(event, field, "a job state name or \"*\"");
+          if (value != "*" && !parseJobState(value)) {
+            std::string names;
+            for (const auto state : allJobStates()) names += std::string(toString(state)) + "|";
+            bad(field, "'" + value + "' is not one of " + names + "*");
+          }
+          hook.events.push_back(value);
+        }
+      } else {
+        bad(field, "unknown webhook field (fields: url, secret, events)");
+      }
+    }
+    if (hook.url.rfind("https://", 0) == 0)
+      bad(at + ".url", "https webhooks are not implemented (no TLS client yet): use an http:// URL on a trusted "
+                       "network, or a local relay");
+    if (hook.url.rfind("http://", 0) != 0 || hook.url.size() <= 7 || hook.url[7] == '/')
+      bad(at + ".url", "expected http://host[:port]/path, got '" + hook.url + "'");
+    if (hook.secret.size() < 8) bad(at + ".secret", "a secret of at least 8 characters is required");
+    if (!has_events || hook.events.empty()) bad(at + ".events", "list the job states to send, or [\"*\"] for all");
+    hooks.push_back(std::move(hook));
+  }
+  return hooks;
+}
+
 const std::vector<KeySpec>& keySpecs() {
   static const std::vector<KeySpec> specs = {
       {"server.listen", [](Config& c, const YAML::Node& n, const std::string& key) {
@@ -122,6 +169,28 @@ const std::vector<KeySpec>& keySpecs() {
       {"uploads.expire_hours", number(&Config::uploads, &UploadsConfig::expire_hours, 0.001, 24 * 365)},
       {"events.ring_size", number(&Config::events, &EventsConfig::ring_size, 16, 1000000)},
       {"events.client_queue", number(&Config::events, &EventsConfig::client_queue, 1, 100000)},
+      {"jobs.min_battery_fraction", number(&Config::jobs, &JobsConfig::min_battery_fraction, 0, 1)},
+      {"jobs.max_candidates", number(&Config::jobs, &JobsConfig::max_candidates, 1, 20)},
+      {"jobs.max_grasp_attempts", number(&Config::jobs, &JobsConfig::max_grasp_attempts, 1, 20)},
+      {"jobs.max_base_poses", number(&Config::jobs, &JobsConfig::max_base_poses, 1, 20)},
+      {"jobs.max_replans", number(&Config::jobs, &JobsConfig::max_replans, 0, 20)},
+      {"jobs.navigate_timeout_s", number(&Config::jobs, &JobsConfig::navigate_timeout_s, 1, 3600)},
+      {"jobs.perceive_timeout_s", number(&Config::jobs, &JobsConfig::perceive_timeout_s, 1, 3600)},
+      {"jobs.grasp_timeout_s", number(&Config::jobs, &JobsConfig::grasp_timeout_s, 1, 3600)},
+      {"jobs.drop_timeout_s", number(&Config::jobs, &JobsConfig::drop_timeout_s, 1, 3600)},
+      {"jobs.localize_timeout_s", number(&Config::jobs, &JobsConfig::localize_timeout_s, 1, 3600)},
+      {"jobs.icp_max_fitness_m", number(&Config::jobs, &JobsConfig::icp_max_fitness_m, 0.001, 1)},
+      {"jobs.refine_localization", boolean(&Config::jobs, &JobsConfig::refine_localization)},
+      {"jobs.update_map", boolean(&Config::jobs, &JobsConfig::update_map)},
+      {"jobs.queue_limit", number(&Config::jobs, &JobsConfig::queue_limit, 1, 10000)},
+      {"jobs.progress_event_interval_s", number(&Config::jobs, &JobsConfig::progress_event_interval_s, 0.05, 60)},
+      {"jobs.idempotency_ttl_h", number(&Config::jobs, &JobsConfig::idempotency_ttl_h, 0.001, 24 * 365)},
+      {"jobs.status_error_minutes", number(&Config::jobs, &JobsConfig::status_error_minutes, 0, 24 * 60)},
+      {"jobs.urdf_path", text(&Config::jobs, &JobsConfig::urdf_path)},
+      {"jobs.webhook_max_attempts", number(&Config::jobs, &JobsConfig::webhook_max_attempts, 1, 10)},
+      {"jobs.webhook_backoff_s", number(&Config::jobs, &JobsConfig::webhook_backoff_s, 0.01, 3600)},
+      {"jobs.webhook_timeout_s", number(&Config::jobs, &JobsConfig::webhook_timeout_s, 0.1, 60)},
+      {"webhooks", [](Config& c, const YAML::Node& n, const std::string& key) { c.webhooks = parseWebhooks(n, key); }},
   };
   return specs;
 }

@@ -77,6 +77,39 @@ struct EventsConfig {
   int client_queue = 256;                    ///< queued messages per WebSocket client before it is dropped
 };
 
+/// Pick-and-drop jobs: the task's limits (engine/task TaskOptions, same names and defaults) and
+/// the job runner's own knobs.
+struct JobsConfig {
+  double min_battery_fraction = 0.15;        ///< below: a job is refused (low_battery); 0..1
+  int max_candidates = 3;                    ///< objects tried when the first is not where the map says
+  int max_grasp_attempts = 3;                ///< grasps tried per object
+  int max_base_poses = 3;                    ///< base placements tried per target
+  int max_replans = 3;                       ///< base re-plans per navigation leg
+  double navigate_timeout_s = 180;           ///< robot-clock seconds per navigation leg
+  double perceive_timeout_s = 30;
+  double grasp_timeout_s = 120;
+  double drop_timeout_s = 90;
+  double localize_timeout_s = 30;
+  double icp_max_fitness_m = 0.06;           ///< localisation fails above this ICP fitness, metres
+  bool refine_localization = true;           ///< ICP at the start and after each navigation leg
+  bool update_map = true;                    ///< head-camera frames update the live grid and voxels
+  int queue_limit = 100;                     ///< jobs that may wait behind the running one; beyond: 503
+  double progress_event_interval_s = 0.25;   ///< hub progress events per job at most this often
+  double idempotency_ttl_h = 24;             ///< an Idempotency-Key replays its first answer this long
+  double status_error_minutes = 10;          ///< GET /api/v1/status says "error" this long after a failed job
+  std::string urdf_path;                     ///< the Stretch model; empty = config/stretch.urdf of the source tree
+  int webhook_max_attempts = 5;              ///< tries per webhook delivery (1, 2, 4, 8 s apart)
+  double webhook_backoff_s = 1;              ///< wait before the second try; doubles each time
+  double webhook_timeout_s = 5;              ///< connect + send + answer, per try
+};
+
+/// One webhook: job events are POSTed to `url`, signed with `secret` (see server/webhooks.h).
+struct WebhookConfig {
+  std::string url;                  ///< http://host[:port]/path (https is not implemented)
+  std::string secret;               ///< HMAC-SHA256 key, at least 8 characters
+  std::vector<std::string> events;  ///< job state names (queued, executing, ...) or "*"
+};
+
 /// The whole configuration. `data_dir` comes from `--data`, not from the file.
 struct Config {
   ServerConfig server;
@@ -88,6 +121,8 @@ struct Config {
   PerceptionConfig perception;
   UploadsConfig uploads;
   EventsConfig events;
+  JobsConfig jobs;
+  std::vector<WebhookConfig> webhooks;
   std::string data_dir = "./data";
 
   /// Resolved SQLite path (store.path or <data>/okrobot.db).

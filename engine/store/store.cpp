@@ -44,6 +44,23 @@ const char* const kMigrations[] = {
       scope TEXT NOT NULL, key TEXT NOT NULL, request_hash TEXT NOT NULL, status INTEGER NOT NULL,
       body TEXT NOT NULL, created REAL NOT NULL, PRIMARY KEY (scope, key)) WITHOUT ROWID;
     )sql",
+    // 2: pick-and-drop jobs (request, timings, start/end times), alignments, webhook deliveries.
+    R"sql(
+    ALTER TABLE jobs ADD COLUMN request TEXT NOT NULL DEFAULT '{}';
+    ALTER TABLE jobs ADD COLUMN timings TEXT NOT NULL DEFAULT '[]';
+    ALTER TABLE jobs ADD COLUMN started REAL NOT NULL DEFAULT 0;
+    ALTER TABLE jobs ADD COLUMN finished REAL NOT NULL DEFAULT 0;
+    CREATE INDEX jobs_by_state ON jobs (state, created);
+    CREATE TABLE alignments (
+      map_id TEXT PRIMARY KEY, map_x REAL NOT NULL, map_y REAL NOT NULL, map_yaw REAL NOT NULL,
+      odom_x REAL NOT NULL, odom_y REAL NOT NULL, odom_yaw REAL NOT NULL, method TEXT NOT NULL,
+      input TEXT NOT NULL, created REAL NOT NULL);
+    CREATE TABLE webhook_deliveries (
+      id TEXT PRIMARY KEY, job_id TEXT NOT NULL, url TEXT NOT NULL, event_type TEXT NOT NULL, body TEXT NOT NULL,
+      attempts INTEGER NOT NULL, status_code INTEGER NOT NULL, last_error TEXT NOT NULL, delivered INTEGER NOT NULL,
+      done INTEGER NOT NULL, next_at REAL NOT NULL, created REAL NOT NULL, updated REAL NOT NULL);
+    CREATE INDEX deliveries_by_job ON webhook_deliveries (job_id, created);
+    )sql",
 };
 
 /// One prepared statement; binds by position (1-based), finalizes on destruction.
@@ -161,10 +178,48 @@ JobRow readJob(const Stmt& s) {
   j.plan_json = s.text(10);
   j.created = s.real(11);
   j.updated = s.real(12);
+  j.request_json = s.text(13);
+  j.timings_json = s.text(14);
+  j.started = s.real(15);
+  j.finished = s.real(16);
   return j;
 }
 constexpr const char* kJobCols =
-    "id, map_id, pick, place, state, phase, progress, attempts, error_code, error_msg, plan, created, updated";
+    "id, map_id, pick, place, state, phase, progress, attempts, error_code, error_msg, plan, created, updated, "
+    "request, timings, started, finished";
+
+AlignmentRow readAlignment(const Stmt& s) {
+  AlignmentRow a;
+  a.map_id = s.text(0);
+  a.robot_in_map = {s.real(1), s.real(2), s.real(3)};
+  a.robot_in_odom = {s.real(4), s.real(5), s.real(6)};
+  a.method = s.text(7);
+  a.input_json = s.text(8);
+  a.created = s.real(9);
+  return a;
+}
+constexpr const char* kAlignmentCols =
+    "map_id, map_x, map_y, map_yaw, odom_x, odom_y, odom_yaw, method, input, created";
+
+DeliveryRow readDelivery(const Stmt& s) {
+  DeliveryRow d;
+  d.id = s.text(0);
+  d.job_id = s.text(1);
+  d.url = s.text(2);
+  d.event_type = s.text(3);
+  d.body = s.text(4);
+  d.attempts = static_cast<int>(s.integer(5));
+  d.status_code = static_cast<int>(s.integer(6));
+  d.last_error = s.text(7);
+  d.delivered = s.integer(8) != 0;
+  d.done = s.integer(9) != 0;
+  d.next_at = s.real(10);
+  d.created = s.real(11);
+  d.updated = s.real(12);
+  return d;
+}
+constexpr const char* kDeliveryCols =
+    "id, job_id, url, event_type, body, attempts, status_code, last_error, delivered, done, next_at, created, updated";
 
 std::string sql(const std::string& a, const char* cols, const std::string& b) { return a + cols + b; }
 
@@ -491,16 +546,59 @@ std::vector<MapRow> Store::maps() {
 bool Store::deleteMap(const std::string& id) {
   std::lock_guard lock(mutex_);
   pending_map_progress_.erase(id);
+  Stmt(db_, "DELETE FROM alignments WHERE map_id = ?").bind(1, id).run();
   return deleteById(db_, "maps", id);
 }
 
-void Store::insertJob(const JobRow& j) {
-  checkState(parseJobState(j.state), j.state);
-  std::lock_guard lock(mutex_);
-  Stmt(db_, sql("INSERT INTO jobs (", kJobCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
+void Store::insertJob(const JobRow& j) { insertJob(j, {}, nullptr); }
+
+namespace {
+void insertJobRow(sqlite3* db, const JobRow& j) {
+  Stmt(db, sql("INSERT INTO jobs (", kJobCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
       .bind(1, j.id).bind(2, j.map_id).bind(3, j.pick).bind(4, j.place).bind(5, j.state).bind(6, j.phase)
       .bind(7, j.progress).bind(8, j.attempts).bind(9, j.error_code).bind(10, j.error_msg).bind(11, j.plan_json)
-      .bind(12, j.created).bind(13, j.updated).run();
+      .bind(12, j.created).bind(13, j.updated).bind(14, j.request_json).bind(15, j.timings_json).bind(16, j.started)
+      .bind(17, j.finished).run();
+}
+}  // namespace
+
+bool Store::insertJob(const JobRow& j, const std::string& job_event_json, const IdempotentInsert* idempotency) {
+  checkState(parseJobState(j.state), j.state);
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  if (idempotency) {
+    Stmt(db_, "DELETE FROM idempotency_keys WHERE scope = ? AND key = ? AND created < ?")
+        .bind(1, idempotency->scope).bind(2, idempotency->row.key).bind(3, idempotency->replace_before).run();
+    Stmt(db_,
+         "INSERT OR IGNORE INTO idempotency_keys (scope, key, request_hash, status, body, created) "
+         "VALUES (?, ?, ?, ?, ?, ?)")
+        .bind(1, idempotency->scope).bind(2, idempotency->row.key).bind(3, idempotency->row.request_hash)
+        .bind(4, idempotency->row.status).bind(5, idempotency->row.body).bind(6, idempotency->row.created).run();
+    if (sqlite3_changes(db_) == 0) return false;  // held by another request: roll back
+  }
+  insertJobRow(db_, j);
+  if (!job_event_json.empty())
+    Stmt(db_, "INSERT INTO job_events (job_id, seq, time, data) VALUES (?, 1, ?, ?)")
+        .bind(1, j.id).bind(2, j.created).bind(3, job_event_json).run();
+  tx.commit();
+  return true;
+}
+
+std::vector<JobRow> Store::unfinishedJobs() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kJobCols,
+                  " FROM jobs WHERE state IN ('queued', 'executing', 'canceling') ORDER BY created, id").c_str());
+  std::vector<JobRow> rows;
+  while (s.step()) rows.push_back(readJob(s));
+  for (auto& row : rows) overlay(pending_job_progress_, row);
+  return rows;
+}
+
+std::optional<JobRow> Store::lastFinishedJob() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kJobCols, " FROM jobs WHERE finished > 0 ORDER BY finished DESC LIMIT 1").c_str());
+  if (!s.step()) return std::nullopt;
+  return readJob(s);
 }
 
 void Store::updateJob(const JobRow& j) {
@@ -509,9 +607,10 @@ void Store::updateJob(const JobRow& j) {
   pending_job_progress_.erase(j.id);
   Stmt(db_,
        "UPDATE jobs SET state = ?, phase = ?, progress = ?, attempts = ?, error_code = ?, error_msg = ?, "
-       "plan = ?, updated = ? WHERE id = ?")
+       "plan = ?, updated = ?, timings = ?, started = ?, finished = ? WHERE id = ?")
       .bind(1, j.state).bind(2, j.phase).bind(3, j.progress).bind(4, j.attempts).bind(5, j.error_code)
-      .bind(6, j.error_msg).bind(7, j.plan_json).bind(8, j.updated).bind(9, j.id).run();
+      .bind(6, j.error_msg).bind(7, j.plan_json).bind(8, j.updated).bind(9, j.timings_json).bind(10, j.started)
+      .bind(11, j.finished).bind(12, j.id).run();
 }
 
 bool Store::updateJobIf(const std::string& id, JobState expected, const JobPatch& patch,
@@ -530,6 +629,9 @@ bool Store::updateJobIf(const std::string& id, JobState expected, const JobPatch
   if (patch.error_code) set += ", error_code = ?";
   if (patch.error_msg) set += ", error_msg = ?";
   if (patch.plan_json) set += ", plan = ?";
+  if (patch.timings_json) set += ", timings = ?";
+  if (patch.started) set += ", started = ?";
+  if (patch.finished) set += ", finished = ?";
   const double now = nowSeconds();
 
   Transaction tx(db_);
@@ -544,6 +646,9 @@ bool Store::updateJobIf(const std::string& id, JobState expected, const JobPatch
     if (patch.error_code) s.bind(i++, *patch.error_code);
     if (patch.error_msg) s.bind(i++, *patch.error_msg);
     if (patch.plan_json) s.bind(i++, *patch.plan_json);
+    if (patch.timings_json) s.bind(i++, *patch.timings_json);
+    if (patch.started) s.bind(i++, *patch.started);
+    if (patch.finished) s.bind(i++, *patch.finished);
     s.bind(i, id);
     s.bind(i + 1, std::string(toString(expected)));
     s.run();
@@ -604,7 +709,7 @@ std::optional<JobRow> Store::job(const std::string& id) {
 }
 
 std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state, const std::string& page_token,
-                                                        int page_size) {
+                                                        int page_size, const std::string& map_id) {
   // The page token is "<created>/<id>" of the last row returned: keyset pagination, stable under inserts.
   double after_created = 1e300;
   std::string after_id;
@@ -625,11 +730,11 @@ std::pair<std::vector<JobRow>, std::string> Store::jobs(const std::string& state
   }
   std::lock_guard lock(mutex_);
   Stmt s(db_, sql("SELECT ", kJobCols,
-                  " FROM jobs WHERE (? = '' OR state = ?) AND (created < ? OR (created = ? AND id < ?)) "
-                  "ORDER BY created DESC, id DESC LIMIT ?")
+                  " FROM jobs WHERE (? = '' OR state = ?) AND (? = '' OR map_id = ?) AND "
+                  "(created < ? OR (created = ? AND id < ?)) ORDER BY created DESC, id DESC LIMIT ?")
                   .c_str());
-  s.bind(1, state).bind(2, state).bind(3, after_created).bind(4, after_created).bind(5, after_id)
-      .bind(6, page_size + 1);
+  s.bind(1, state).bind(2, state).bind(3, map_id).bind(4, map_id).bind(5, after_created).bind(6, after_created)
+      .bind(7, after_id).bind(8, page_size + 1);
   std::vector<JobRow> rows;
   while (s.step()) rows.push_back(readJob(s));
   for (auto& row : rows) overlay(pending_job_progress_, row);
@@ -666,6 +771,70 @@ void Store::putIdempotent(const std::string& scope, const IdempotencyRow& row) {
        "VALUES (?, ?, ?, ?, ?, ?)")
       .bind(1, scope).bind(2, row.key).bind(3, row.request_hash).bind(4, row.status).bind(5, row.body)
       .bind(6, row.created).run();
+}
+
+int Store::purgeIdempotent(double before) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, "DELETE FROM idempotency_keys WHERE created < ?").bind(1, before).run();
+  return sqlite3_changes(db_);
+}
+
+void Store::putAlignment(const AlignmentRow& a) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, sql("INSERT OR REPLACE INTO alignments (", kAlignmentCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)").c_str())
+      .bind(1, a.map_id).bind(2, a.robot_in_map.x).bind(3, a.robot_in_map.y).bind(4, a.robot_in_map.yaw)
+      .bind(5, a.robot_in_odom.x).bind(6, a.robot_in_odom.y).bind(7, a.robot_in_odom.yaw).bind(8, a.method)
+      .bind(9, a.input_json).bind(10, a.created).run();
+}
+
+std::optional<AlignmentRow> Store::alignment(const std::string& map_id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kAlignmentCols, " FROM alignments WHERE map_id = ?").c_str());
+  s.bind(1, map_id);
+  if (!s.step()) return std::nullopt;
+  return readAlignment(s);
+}
+
+std::optional<AlignmentRow> Store::latestAlignment() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kAlignmentCols, " FROM alignments ORDER BY created DESC LIMIT 1").c_str());
+  if (!s.step()) return std::nullopt;
+  return readAlignment(s);
+}
+
+void Store::insertDelivery(const DeliveryRow& d) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_, sql("INSERT INTO webhook_deliveries (", kDeliveryCols, ") VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
+                .c_str())
+      .bind(1, d.id).bind(2, d.job_id).bind(3, d.url).bind(4, d.event_type).bind(5, d.body).bind(6, d.attempts)
+      .bind(7, d.status_code).bind(8, d.last_error).bind(9, d.delivered ? 1 : 0).bind(10, d.done ? 1 : 0)
+      .bind(11, d.next_at).bind(12, d.created).bind(13, d.updated).run();
+}
+
+void Store::updateDelivery(const DeliveryRow& d) {
+  std::lock_guard lock(mutex_);
+  Stmt(db_,
+       "UPDATE webhook_deliveries SET attempts = ?, status_code = ?, last_error = ?, delivered = ?, done = ?, "
+       "next_at = ?, updated = ? WHERE id = ?")
+      .bind(1, d.attempts).bind(2, d.status_code).bind(3, d.last_error).bind(4, d.delivered ? 1 : 0)
+      .bind(5, d.done ? 1 : 0).bind(6, d.next_at).bind(7, d.updated).bind(8, d.id).run();
+}
+
+std::vector<DeliveryRow> Store::deliveries(const std::string& job_id) {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kDeliveryCols, " FROM webhook_deliveries WHERE job_id = ? ORDER BY created, id").c_str());
+  s.bind(1, job_id);
+  std::vector<DeliveryRow> rows;
+  while (s.step()) rows.push_back(readDelivery(s));
+  return rows;
+}
+
+std::vector<DeliveryRow> Store::pendingDeliveries() {
+  std::lock_guard lock(mutex_);
+  Stmt s(db_, sql("SELECT ", kDeliveryCols, " FROM webhook_deliveries WHERE done = 0 ORDER BY next_at, id").c_str());
+  std::vector<DeliveryRow> rows;
+  while (s.step()) rows.push_back(readDelivery(s));
+  return rows;
 }
 
 }  // namespace okrobot::store

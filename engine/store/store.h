@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/core/pose2d.h"
 #include "engine/core/states.h"
 
 struct sqlite3;
@@ -83,6 +84,13 @@ struct JobRow {
   std::string plan_json;
   double created = 0;
   double updated = 0;
+  /// What was asked, as JSON text: pick, place and the optional confirmed targets (the jobs
+  /// issue's request body less map_id); "{}" for rows written before it existed.
+  std::string request_json = "{}";
+  /// Seconds per phase as a JSON array of {"phase", "seconds"} (filled when the job ends).
+  std::string timings_json = "[]";
+  double started = 0;   ///< unix seconds the job began executing; 0 = not yet
+  double finished = 0;  ///< unix seconds the job reached a terminal state; 0 = not yet
 };
 
 /// The fields of a job that one updateJobIf changes; unset fields keep their stored value.
@@ -94,6 +102,9 @@ struct JobPatch {
   std::optional<std::string> error_code;
   std::optional<std::string> error_msg;
   std::optional<std::string> plan_json;
+  std::optional<std::string> timings_json;
+  std::optional<double> started;
+  std::optional<double> finished;
 };
 
 /// One entry of a job's own history (the `job_events` table), seq 1, 2, ... per job.
@@ -111,6 +122,44 @@ struct IdempotencyRow {
   int status = 0;
   std::string body;
   double created = 0;
+};
+
+/// Where the robot stands in a map, as the user gave it, and the robot's odometry pose at that
+/// moment (POST /api/v1/robot/alignment). One per map: a new one replaces the old.
+struct AlignmentRow {
+  std::string map_id;
+  Pose2D robot_in_map;   ///< map frame, metres and radians
+  Pose2D robot_in_odom;  ///< odom frame, metres and radians
+  std::string method;    ///< two_points | pose
+  std::string input_json;  ///< the request's points or pose, as JSON text
+  double created = 0;      ///< unix seconds
+};
+
+/// One webhook delivery of one job event: its body and how its tries went.
+struct DeliveryRow {
+  std::string id;
+  std::string job_id;
+  std::string url;
+  std::string event_type;   ///< job.<state>
+  std::string body;         ///< the exact JSON text that is signed and POSTed
+  int attempts = 0;         ///< tries made so far
+  int status_code = 0;      ///< HTTP status of the last try; 0 = no answer
+  std::string last_error;   ///< why the last try failed (empty after a 2xx)
+  bool delivered = false;   ///< a try got a 2xx
+  bool done = false;        ///< no more tries: delivered, or every try used
+  double next_at = 0;       ///< unix seconds of the next try (when not done)
+  double created = 0;
+  double updated = 0;
+};
+
+/// An Idempotency-Key to record together with a new row (insertJob): the key is taken in the
+/// same transaction, so two concurrent requests with one key cannot both create a job.
+struct IdempotentInsert {
+  std::string scope;            ///< e.g. "POST /api/v1/jobs"
+  IdempotencyRow row;
+  /// A stored row for the same key created before this (unix seconds) has expired and is
+  /// replaced; a newer one makes the insert fail.
+  double replace_before = 0;
 };
 
 /// Current time as unix seconds (double, microsecond resolution).
@@ -177,6 +226,14 @@ class Store {
 
   // Jobs. Rows' `state` must be a JobState name (Error(Code::internal) otherwise).
   void insertJob(const JobRow& job);
+  /// Insert `job` and, in the same transaction, its first history entry `job_event_json` (if
+  /// not empty) and the Idempotency-Key row `idempotency` (if given). Returns false, writing
+  /// nothing, when that key is already held by an unexpired row (a concurrent request won).
+  bool insertJob(const JobRow& job, const std::string& job_event_json, const IdempotentInsert* idempotency);
+  /// Jobs in queued, executing or canceling, oldest first (restart recovery, the run queue).
+  std::vector<JobRow> unfinishedJobs();
+  /// The most recently finished job (largest `finished`), if any: GET /api/v1/status.
+  std::optional<JobRow> lastFinishedJob();
   /// Unconditional write of every mutable field (drops any pending setJobProgress value).
   void updateJob(const JobRow& job);
   /// Compare-and-set: apply `patch` only if the job's stored state is `expected` (so a cancel
@@ -194,8 +251,9 @@ class Store {
   std::optional<JobRow> job(const std::string& id);
   /// Jobs newest first, optionally filtered by state; `page_token` is the opaque token of the
   /// previous page ("" = first). Returns the page and the next token ("" = no more).
+  /// `map_id` (if not empty) keeps only that map's jobs.
   std::pair<std::vector<JobRow>, std::string> jobs(const std::string& state, const std::string& page_token,
-                                                   int page_size);
+                                                   int page_size, const std::string& map_id = {});
   /// Number of jobs per state, for /metrics.
   std::vector<std::pair<std::string, std::int64_t>> jobCounts();
 
@@ -206,6 +264,23 @@ class Store {
   // Idempotency keys (scope = route, e.g. "POST /api/v1/jobs").
   std::optional<IdempotencyRow> idempotent(const std::string& scope, const std::string& key);
   void putIdempotent(const std::string& scope, const IdempotencyRow& row);
+  /// Delete idempotency rows created before `before` (unix seconds); returns how many.
+  int purgeIdempotent(double before);
+
+  // Alignments (one per map; deleteMap removes the map's).
+  void putAlignment(const AlignmentRow& alignment);
+  std::optional<AlignmentRow> alignment(const std::string& map_id);
+  /// The alignment given last, over all maps.
+  std::optional<AlignmentRow> latestAlignment();
+
+  // Webhook deliveries.
+  void insertDelivery(const DeliveryRow& delivery);
+  /// Writes attempts, status_code, last_error, delivered, done, next_at, updated.
+  void updateDelivery(const DeliveryRow& delivery);
+  /// A job's deliveries, oldest first.
+  std::vector<DeliveryRow> deliveries(const std::string& job_id);
+  /// Deliveries not done (to resume after a restart), by next_at.
+  std::vector<DeliveryRow> pendingDeliveries();
 
  private:
   void migrate();
