@@ -88,20 +88,109 @@ components:
         updated: {type: number}
     Job:
       type: object
+      description: |
+        A pick-and-drop job. `state`: queued -> executing -> succeeded | failed, or -> canceling
+        -> canceled (a queued job goes straight to canceled). `error_code` (failed/canceled):
+        object_not_found, ambiguous_query, no_path, unreachable, grasp_failed, object_dropped,
+        drop_failed, localization_failed, robot_link_lost, runstopped, not_homed, low_battery,
+        not_aligned, timeout, canceled, interrupted (the server stopped while it ran), or an
+        engine code (not_implemented, conflict, ...) when the job could not start.
       properties:
         id: {type: string}
         map_id: {type: string}
         pick: {type: string}
         place: {type: string}
+        confirm: {nullable: true, allOf: [{$ref: "#/components/schemas/ConfirmedTarget"}]}
+        confirm_place: {nullable: true, allOf: [{$ref: "#/components/schemas/ConfirmedTarget"}]}
         state: {type: string, enum: [queued, executing, canceling, succeeded, failed, canceled]}
-        phase: {type: string}
-        progress: {type: number}
-        attempts: {type: integer}
+        phase: {type: string, description: "localizing, navigating_to_object, perceiving_object, grasping, lifting, navigating_to_receptacle, perceiving_receptacle, dropping, done ('' while queued)"}
+        progress: {type: number, minimum: 0, maximum: 1}
+        attempts: {type: integer, description: recoveries used (retries of grasps, base poses, candidates)}
         error_code: {type: string}
         error_msg: {type: string}
         created: {type: number}
         updated: {type: number}
-        plan: {type: object}
+        started: {type: number, nullable: true}
+        finished: {type: number, nullable: true}
+        timings: {type: array, items: {type: object, properties: {phase: {type: string}, seconds: {type: number}}}}
+        plan: {$ref: "#/components/schemas/JobPlan"}
+        links: {type: object}
+        events: {type: array, description: "GET /jobs/{id} only: the job's history, oldest first", items: {type: object, properties: {seq: {type: integer}, time: {type: number}, data: {$ref: "#/components/schemas/JobEvent"}}}}
+        webhooks: {type: array, description: "GET /jobs/{id} only: webhook deliveries", items: {$ref: "#/components/schemas/WebhookDelivery"}}
+    ConfirmedTarget:
+      type: object
+      description: |
+        A candidate the user chose from a /query answer (its `center`, and `extent` or `min` and
+        `max`; the other candidate fields are accepted and ignored). Map frame, metres.
+      required: [center]
+      properties:
+        center: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
+        extent: {type: array, items: {type: number, minimum: 0}, minItems: 3, maxItems: 3}
+    JobPlan:
+      type: object
+      description: What the task planned and did, map frame (`{}` until the job ends).
+      properties:
+        frame: {type: string, enum: [map]}
+        pick_target: {type: array, items: {type: number}, nullable: true}
+        place_target: {type: array, items: {type: number}, nullable: true}
+        base_goals: {type: array, items: {$ref: "#/components/schemas/Pose2D"}}
+        path: {type: array, items: {$ref: "#/components/schemas/Pose2D"}}
+        grasp: {type: object, nullable: true, properties: {center: {type: array, items: {type: number}}, approach: {type: array, items: {type: number}}, width: {type: number}, score: {type: number}, source: {type: string}}}
+        drop_point: {type: array, items: {type: number}, nullable: true}
+        localizations: {type: array, items: {type: object, properties: {dx: {type: number}, dy: {type: number}, dyaw: {type: number}, fitness_m: {type: number}, accepted: {type: boolean}}}}
+        candidates: {type: array, items: {type: array, items: {type: number}}}
+    Pose2D:
+      type: object
+      properties: {x: {type: number}, y: {type: number}, yaw: {type: number, description: radians}}
+    JobEvent:
+      type: object
+      description: "An event of the `jobs` and `jobs/<id>` topics (see api/events.md)"
+      properties:
+        event: {type: string, enum: [state, phase, progress]}
+        job_id: {type: string}
+        state: {type: string}
+        phase: {type: string}
+        progress: {type: number}
+        attempt: {type: integer}
+        distance_remaining: {type: number, description: metres left on a navigation leg}
+        pose_map: {$ref: "#/components/schemas/Pose2D"}
+        message: {type: string}
+        error_code: {type: string}
+        error_msg: {type: string}
+    WebhookDelivery:
+      type: object
+      properties:
+        id: {type: string}
+        url: {type: string}
+        event: {type: string, example: job.succeeded}
+        attempts: {type: integer}
+        status_code: {type: integer, nullable: true}
+        last_error: {type: string}
+        delivered: {type: boolean}
+        done: {type: boolean, description: no more tries (delivered, or all jobs.webhook_max_attempts used)}
+        next_attempt_at: {type: number, nullable: true}
+        created: {type: number}
+        updated: {type: number}
+    Alignment:
+      type: object
+      properties:
+        map_id: {type: string}
+        pose: {$ref: "#/components/schemas/Pose2D"}
+        odom_pose: {$ref: "#/components/schemas/Pose2D"}
+        map_from_odom: {$ref: "#/components/schemas/Pose2D"}
+        method: {type: string, enum: [two_points, pose]}
+        input: {type: object}
+        created: {type: number}
+    Status:
+      type: object
+      description: Flat, for Home Assistant's RESTful sensor (value_template "{{ value_json.state }}").
+      properties:
+        state: {type: string, enum: [idle, busy, error, offline], description: "offline: robot link down; error: run-stopped, or the last job failed within jobs.status_error_minutes; busy: a job runs"}
+        reason: {type: string}
+        job: {type: object, nullable: true, properties: {id: {type: string}, state: {type: string}, phase: {type: string}, progress: {type: number}, pick: {type: string}, place: {type: string}}}
+        queued: {type: integer}
+        last_job: {type: object, nullable: true}
+        robot: {type: object, properties: {connected: {type: boolean}, battery: {type: number, nullable: true}, runstopped: {type: boolean}, homed: {type: boolean}}}
     MapOptions:
       type: object
       additionalProperties: false
@@ -220,6 +309,7 @@ components:
         battery: {type: object}
         pose: {type: object}
         joints: {type: object}
+        alignment: {nullable: true, description: "the alignment given last (POST /robot/alignment), any map", allOf: [{$ref: "#/components/schemas/Alignment"}]}
 paths:
   /healthz:
     get:
@@ -561,6 +651,7 @@ paths:
       summary: List jobs, newest first
       parameters:
         - {name: state, in: query, schema: {type: string, enum: [queued, executing, canceling, succeeded, failed, canceled]}}
+        - {name: map_id, in: query, schema: {type: string}}
         - {name: page_token, in: query, schema: {type: string}}
         - {name: page_size, in: query, schema: {type: integer, minimum: 1, maximum: 500, default: 50}}
       responses:
@@ -569,13 +660,45 @@ paths:
         "400": {$ref: "#/components/responses/Problem"}
         "401": {$ref: "#/components/responses/Problem"}
     post:
-      summary: Create a pick-and-drop job (not implemented yet; answers 501)
+      summary: Create a pick-and-drop job (202 at once; it runs when the robot is free)
+      description: |
+        The job row and its first event are stored before the answer. One robot runs one job at
+        a time; the others wait FIFO (jobs.queue_limit). Refused with 409 problem+json whose
+        `gate` names why: runstopped, not_homed, low_battery, robot_link_lost (robot not
+        connected), not_aligned (no POST /robot/alignment for this map); 409 for a map that is not
+        ready or is geometry-only; 409 encoder_mismatch for a map built by another encoder.
+        `Idempotency-Key` (1..255 visible ASCII): a retry with the same key and body within
+        jobs.idempotency_ttl_h replays the first answer (header `Idempotent-Replayed: true`); the
+        same key with another body is 422 naming Idempotency-Key.
+      parameters:
+        - {name: Idempotency-Key, in: header, schema: {type: string, maxLength: 255}}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              required: [map_id, pick, place]
+              additionalProperties: false
+              properties:
+                map_id: {type: string}
+                pick: {type: string, maxLength: 500, example: blue mug}
+                place: {type: string, maxLength: 500, example: kitchen sink}
+                confirm: {$ref: "#/components/schemas/ConfirmedTarget"}
+                confirm_place: {$ref: "#/components/schemas/ConfirmedTarget"}
       responses:
-        "501": {$ref: "#/components/responses/Problem"}
+        "202":
+          description: The job, state queued (Location names it)
+          content: {application/json: {schema: {$ref: "#/components/schemas/Job"}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+        "422": {$ref: "#/components/responses/Problem"}
+        "503": {$ref: "#/components/responses/Problem"}
   /api/v1/jobs/{id}:
     parameters: [{$ref: "#/components/parameters/Id"}]
     get:
-      summary: One job
+      summary: One job, with its history (`events`) and webhook deliveries (`webhooks`)
       responses:
         "200":
           description: The job
@@ -584,10 +707,21 @@ paths:
   /api/v1/jobs/{id}/cancel:
     parameters: [{$ref: "#/components/parameters/Id"}]
     post:
-      summary: Cancel a job (not implemented yet)
+      summary: Cancel a job
+      description: A queued job becomes canceled at once; an executing one canceling, then canceled when the task has stopped the robot (about a control period). A finished or canceling job is 409.
       responses:
+        "200":
+          description: The job after the change
+          content: {application/json: {schema: {$ref: "#/components/schemas/Job"}}}
         "404": {$ref: "#/components/responses/Problem"}
-        "501": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/status:
+    get:
+      summary: Flat status for home automation (idle, busy, error, offline)
+      responses:
+        "200":
+          description: Status
+          content: {application/json: {schema: {$ref: "#/components/schemas/Status"}}}
   /api/v1/robot:
     get:
       summary: Robot state (link, connected, mode, runstopped, homed, battery, odom pose, joints)
@@ -597,15 +731,45 @@ paths:
           content: {application/json: {schema: {$ref: "#/components/schemas/RobotState"}}}
   /api/v1/robot/stop:
     post:
-      summary: Stop the robot (zero velocity, cancel the active trajectory, stop_the_robot)
+      summary: Stop the robot (zero velocity, cancel the active trajectory, stop_the_robot); a running job is canceled
       responses:
-        "200": {description: "{\"stopped\":true,\"robot\":RobotState}"}
+        "200": {description: "{\"stopped\":true,\"canceled_job\":id|null,\"robot\":RobotState}"}
         "503": {$ref: "#/components/responses/Problem"}
   /api/v1/robot/alignment:
     post:
-      summary: Scan-to-robot transform (not implemented yet; answers 501)
+      summary: Tell the server where the robot stands in a map (the map-to-odom alignment)
+      description: |
+        Either two floor points of the map (`stand`: where the robot stands, `face`: a point it
+        faces, at least 5 cm apart; the web page's `points: [stand, face]` is the same) or a
+        `pose` {x, y, yaw}. The robot's current odom pose is recorded with it, so map <- odom is
+        known from then on. One alignment per map (a new one replaces it; 201 for the first, 200
+        after); stored before the answer; shown by GET /robot under `alignment`. The stand point
+        must lie on the map's grid and not in an obstacle cell (400 naming the field).
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              required: [map_id]
+              additionalProperties: false
+              properties:
+                map_id: {type: string}
+                stand: {type: object, properties: {x: {type: number}, y: {type: number}}}
+                face: {type: object, properties: {x: {type: number}, y: {type: number}}}
+                points: {type: array, minItems: 2, maxItems: 2, items: {type: object, properties: {x: {type: number}, y: {type: number}}}}
+                pose: {$ref: "#/components/schemas/Pose2D"}
       responses:
-        "501": {$ref: "#/components/responses/Problem"}
+        "200": {description: Replaced, content: {application/json: {schema: {$ref: "#/components/schemas/Alignment"}}}}
+        "201": {description: Stored, content: {application/json: {schema: {$ref: "#/components/schemas/Alignment"}}}}
+        "400": {$ref: "#/components/responses/Problem"}
+        "404": {$ref: "#/components/responses/Problem"}
+        "409": {$ref: "#/components/responses/Problem"}
+  /api/v1/debug/jobs/hold:
+    post:
+      summary: "Test only (server.debug_routes: true): {\"hold\": true} keeps queued jobs waiting; false releases them"
+      responses:
+        "200": {description: "{\"hold\":bool,\"queued\":N}"}
   /api/v1/debug/publish:
     post:
       summary: "Test only (server.debug_routes: true): publish events on a topic"

@@ -367,6 +367,7 @@ void JobRunner::runJob(const std::string& id) {
     std::lock_guard lock(mutex_);
     stop = running_->stop;
   }
+  if (stop.stopRequested()) return;  // shut down before it started: it stays queued for the next start
   store::JobPatch start;
   start.state = JobState::executing;
   start.phase = task::phaseName(task::Phase::localizing);

@@ -81,6 +81,8 @@ Server::Server(Config config) : config_(std::move(config)) {
       .perception = *perception_,
       .stopping = [this] { return stopping_.load(); },
       .on_shutdown = [this](std::function<void()> fn) { shutdown_hooks_.push_back(std::move(fn)); },
+      .maps = nullptr,  // set below, before the routes
+      .jobs = nullptr,
   });
 
   metrics_.addGauge("okrobot_engine_queue_depth", "Engine tasks waiting for a worker.",
