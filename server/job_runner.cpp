@@ -160,10 +160,10 @@ void JobRunner::start() {
       interrupted = true;
     }
   }
-  if (interrupted) stopRobot("a job was interrupted by a restart");
   {
     std::lock_guard lock(mutex_);
     for (auto& id : queued) queue_.push_back(id);
+    stop_at_start_ = interrupted;
   }
   if (!queued.empty()) spdlog::info("jobs: {} queued job(s) from before the restart run on, in order", queued.size());
   thread_ = std::thread([this] { loop(); });
@@ -306,6 +306,15 @@ std::optional<JobState> JobRunner::patchActive(const std::string& id, const stor
 }
 
 void JobRunner::loop() {
+  if (stop_at_start_) {
+    // A job was interrupted: the robot may still hold its last command. Right after start-up the
+    // link is often still discovering the robot, so wait for it a little before the stop.
+    for (int i = 0; i < 100 && !robot_.state().connected; ++i) {
+      std::unique_lock lock(mutex_);
+      if (wake_.wait_for(lock, std::chrono::milliseconds(50), [&] { return stopping_; })) break;
+    }
+    stopRobot("a job was interrupted by a restart");
+  }
   for (;;) {
     std::string id;
     {

@@ -154,6 +154,7 @@ class JobRunner {
   std::optional<Running> running_;
   bool stopping_ = false;
   bool held_ = false;
+  bool stop_at_start_ = false;  // start() found interrupted jobs: stop the robot once it is reachable
   std::thread thread_;
 };
 

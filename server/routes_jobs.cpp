@@ -250,8 +250,7 @@ void addJobRoutes(Services& services) {
                 response.body = answer;
                 response.header("Location", "/api/v1/jobs/" + job.id);
                 reply(std::move(response));
-              },
-              .max_body_bytes = 64 * 1024});
+              }});
 
   router.add({.method = "POST", .pattern = "/api/v1/jobs/{id}/cancel", .handler = [&services](Request& request, Reply reply) {
                 const auto row = services.jobs->cancel(request.params.at("id"));

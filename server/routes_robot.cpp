@@ -231,8 +231,7 @@ void addRobotRoutes(Services& services) {
                                                                   {"alignment", alignmentJson(row)}});
                           return Response::json(alignmentJson(row), replaced ? 200 : 201);
                         });
-              },
-              .max_body_bytes = 16 * 1024});
+              }});
 }
 
 }  // namespace okrobot::server

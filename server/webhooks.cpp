@@ -328,9 +328,11 @@ void WebhookDispatcher::jobChanged(const std::string& job_id, const std::string&
     row.next_at = now;
     row.created = row.updated = now;
     bool full = false;
+    bool stopping = false;
     {
       std::lock_guard lock(mutex_);
-      full = queue_.size() >= options_.queue_limit || stopping_;
+      full = queue_.size() >= options_.queue_limit;
+      stopping = stopping_;  // stored undone: the next start sends it
     }
     if (full) {
       row.done = true;
@@ -346,6 +348,7 @@ void WebhookDispatcher::jobChanged(const std::string& job_id, const std::string&
       spdlog::warn("webhook {}: {} of {} dropped (queue full)", hook.url, type, job_id);
       continue;
     }
+    if (stopping) continue;
     {
       std::lock_guard lock(mutex_);
       queue_.emplace(row.next_at, std::move(row));

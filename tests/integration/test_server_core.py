@@ -107,10 +107,11 @@ class ServerCoreTest(unittest.TestCase):
         r = self.server.request("GET", "/api/v1/jobs?state=bogus", token=TOKEN)
         self.assertEqual(self.assertProblem(r, 400, "invalid_argument")["field"], "state")
 
-    def test_jobs_creation_says_not_implemented(self):
+    def test_jobs_creation_checks_the_map(self):
+        # The jobs API itself is tested in test_jobs_api.py; here: an unknown map is a 404 naming it.
         r = self.server.request("POST", "/api/v1/jobs", body={"map_id": "m", "pick": "mug", "place": "sink"},
                                 token=TOKEN)
-        self.assertProblem(r, 501, "not_implemented")
+        self.assertEqual(self.assertProblem(r, 404, "not_found")["field"], "map_id")
 
     def test_metrics(self):
         self.server.request("GET", "/healthz")

@@ -433,8 +433,8 @@ TEST_F(JobRunnerTest, RestartFailsInterruptedJobsAndRunsQueuedOnesInOrder) {
   const auto interrupted = waitState(executing.id, "failed");
   EXPECT_EQ(interrupted.error_code, "interrupted");
   EXPECT_EQ(waitState(canceling.id, "failed").error_code, "interrupted");
-  EXPECT_GE(link_.stops.load(), 1);
   waitState(second.id, "succeeded");
+  EXPECT_GE(link_.stops.load(), 1);  // told to stop before the queued jobs ran
   EXPECT_EQ(fake.order, (std::vector<std::string>{"first", "second"}));
 }
 
