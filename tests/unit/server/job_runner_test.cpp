@@ -203,6 +203,7 @@ class JobRunnerTest : public ::testing::Test {
   std::shared_ptr<mapping::MapResult> map_;
   FakeLink link_;
   JobRunnerOptions options_;
+  FakeTask fake_;  // outlives runner_ (TearDown ends the runner first)
   std::unique_ptr<JobRunner> runner_;
 };
 
@@ -225,7 +226,7 @@ TEST(JobRunnerOptions, DefaultsMatchTheTaskDefaults) {
 }
 
 TEST_F(JobRunnerTest, RunsOneJobAtATimeInSubmissionOrder) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   makeRunner(fake.fn()).start();
   const auto a = submit("a"), b = submit("b"), c = submit("c");
   ASSERT_TRUE(fake.waitStarted(1));
@@ -250,7 +251,7 @@ TEST_F(JobRunnerTest, RunsOneJobAtATimeInSubmissionOrder) {
 }
 
 TEST_F(JobRunnerTest, CancelOfAQueuedJobIsImmediateAndItNeverRuns) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   makeRunner(fake.fn()).start();
   const auto a = submit("a"), b = submit("b");
   ASSERT_TRUE(fake.waitStarted(1));
@@ -278,7 +279,7 @@ TEST_F(JobRunnerTest, CancelOfAQueuedJobIsImmediateAndItNeverRuns) {
 }
 
 TEST_F(JobRunnerTest, CancelOfAnExecutingJobGoesThroughCanceling) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   std::atomic<bool> saw_canceling{false};
   fake.outcome_for = [&](const std::string&, const StopToken& stop, const auto&) {
     task::TaskOutcome o;
@@ -308,7 +309,7 @@ TEST_F(JobRunnerTest, CancelOfAnExecutingJobGoesThroughCanceling) {
 }
 
 TEST_F(JobRunnerTest, PhaseChangesArePersistedAndProgressReachesTheHub) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   fake.release_all = true;
   fake.outcome_for = [&](const std::string&, const StopToken&, const std::function<void(const task::TaskUpdate&)>& up) {
     task::TaskUpdate u;
@@ -368,7 +369,7 @@ TEST_F(JobRunnerTest, PhaseChangesArePersistedAndProgressReachesTheHub) {
 }
 
 TEST_F(JobRunnerTest, OutcomesMapToStates) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   fake.release_all = true;
   fake.outcome_for = [&](const std::string& pick, const StopToken&, const auto&) -> task::TaskOutcome {
     if (pick == "throws") throw Error(Code::not_implemented, "the state machine is not written yet");
@@ -396,7 +397,7 @@ TEST_F(JobRunnerTest, OutcomesMapToStates) {
 }
 
 TEST_F(JobRunnerTest, GatesAndAlignmentAreCheckedWhenTheJobStarts) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   fake.release_all = true;
   makeRunner(fake.fn()).start();
   link_.set([](robot::RobotState& s) { s.runstopped = true; });
@@ -427,7 +428,7 @@ TEST_F(JobRunnerTest, RestartFailsInterruptedJobsAndRunsQueuedOnesInOrder) {
   auto second = newJob("second");
   second.created += 0.003;
   store_->insertJob(second);
-  FakeTask fake;
+  FakeTask& fake = fake_;
   fake.release_all = true;
   makeRunner(fake.fn()).start();
   const auto interrupted = waitState(executing.id, "failed");
@@ -439,7 +440,7 @@ TEST_F(JobRunnerTest, RestartFailsInterruptedJobsAndRunsQueuedOnesInOrder) {
 }
 
 TEST_F(JobRunnerTest, ShutdownStopsTheRunningJobAsInterruptedAndKeepsQueuedOnes) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   makeRunner(fake.fn()).start();
   const auto a = submit("a"), b = submit("b");
   ASSERT_TRUE(fake.waitStarted(1));
@@ -459,7 +460,7 @@ TEST_F(JobRunnerTest, ShutdownStopsTheRunningJobAsInterruptedAndKeepsQueuedOnes)
 
 TEST_F(JobRunnerTest, QueueLimitRefusesWithOverloaded) {
   options_.queue_limit = 1;
-  FakeTask fake;
+  FakeTask& fake = fake_;
   makeRunner(fake.fn()).start();
   submit("a");
   ASSERT_TRUE(fake.waitStarted(1));
@@ -475,7 +476,7 @@ TEST_F(JobRunnerTest, QueueLimitRefusesWithOverloaded) {
 }
 
 TEST_F(JobRunnerTest, IdempotencyKeyIsTakenOnce) {
-  FakeTask fake;
+  FakeTask& fake = fake_;
   fake.release_all = true;
   makeRunner(fake.fn()).start();
   store::IdempotentInsert key{.scope = "POST /api/v1/jobs", .row = {"k1", "h", 202, "{}", store::nowSeconds()},
