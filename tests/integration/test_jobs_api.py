@@ -100,6 +100,7 @@ class JobsApi(unittest.TestCase):
         cls.hook_url = "http://127.0.0.1:%d/hook" % cls.httpd.server_address[1]
         cls.domain = unique_domain(31)
         cls.data = os.path.join(cls.tmp, "data")
+        os.makedirs(cls.data)
         cls.sim = Sim(cls.domain, cls.scan_path)
         cls.server = cls.start_server()
         scan = harness.upload_scan(cls.server, scan_bytes(90))
@@ -125,6 +126,7 @@ class JobsApi(unittest.TestCase):
         if cls.sim:
             cls.sim.kill()
         cls.httpd.shutdown()
+        cls.httpd.server_close()
         shutil.rmtree(cls.tmp, ignore_errors=True)
 
     @classmethod
