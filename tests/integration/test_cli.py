@@ -32,16 +32,16 @@ class CliTest(unittest.TestCase):
         for flag in ("--config", "--listen", "--data", "--set"):
             self.assertIn(flag, p.stdout)
 
-    def test_unknown_command_and_not_implemented(self):
+    def test_unknown_command_and_bad_arguments(self):
         p = run("frobnicate")
         self.assertEqual(p.returncode, 2)
         self.assertIn("unknown command", p.stderr)
         p = run("map", "build")
         self.assertEqual(p.returncode, 2)  # usage: SCAN and --out are missing
         self.assertIn("missing SCAN", p.stderr)
-        p = run("bench", "tasks")
-        self.assertEqual(p.returncode, 3)
-        self.assertIn("not_implemented", p.stderr)
+        p = run("bench", "tasks", "--max-tasks", "0")
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("--max-tasks", p.stderr)
 
     def test_synth_then_inspect_json(self):
         with tempfile.TemporaryDirectory() as tmp:

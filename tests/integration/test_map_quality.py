@@ -62,9 +62,9 @@ class MapQuality(unittest.TestCase):
         out = subprocess.run([harness.BINARY, "bench", "map", "--seeds", "5-1"], capture_output=True, text=True)
         self.assertEqual(out.returncode, 2)
         self.assertIn("--seeds", out.stderr)
-        out = subprocess.run([harness.BINARY, "bench", "tasks"], capture_output=True, text=True)
-        self.assertEqual(out.returncode, 3)
-        self.assertIn("not_implemented", out.stderr)
+        out = subprocess.run([harness.BINARY, "bench", "tasks", "--click-error", "x"], capture_output=True, text=True)
+        self.assertEqual(out.returncode, 2)
+        self.assertIn("--click-error", out.stderr)
 
 
 if __name__ == "__main__":
