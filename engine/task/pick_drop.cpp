@@ -2,6 +2,8 @@
 // limits, failures as an internal Abort that becomes the TaskOutcome at the top.
 #include "engine/task/pick_drop.h"
 
+#include "engine/task/clearance.h"
+
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +22,7 @@
 #include "engine/planning/path_planner.h"
 #include "engine/query/query.h"
 #include "engine/robot/robot_link.h"
+#include "engine/task/clearance.h"
 #include "engine/task/live_map.h"
 #include "engine/task/localizer.h"
 #include "engine/task/plan_preview.h"
@@ -95,6 +98,7 @@ struct Target {
   Eigen::Vector3d center_map = Eigen::Vector3d::Zero();
   Eigen::Vector3d min_map = Eigen::Vector3d::Zero();
   Eigen::Vector3d max_map = Eigen::Vector3d::Zero();
+  Eigen::AlignedBox3d box() const { return {min_map, max_map}; }
 };
 
 class Job {
@@ -153,7 +157,9 @@ class Job {
       outcome_.plan.pick_target = target.center_map;
       enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
       const Eigen::Vector3d reach_point = target.center_map;
-      if (!navigateToReach(reach_point, Phase::navigating_to_object, &last_reason)) continue;
+      if (!navigateToReach(reach_point, target.box(), Phase::navigating_to_object, &last_reason,
+                           target.max_map.z() + 0.1))
+        continue;
       enter(Phase::perceiving_object, static_cast<int>(k) + 1);
       auto seen = perceiveObject(target, *encoder);
       if (!seen) {
@@ -184,7 +190,8 @@ class Job {
     Eigen::Vector3d drop_guess = place.center_map;
     drop_guess.z() = place.max_map.z() + 0.2;
     std::string reason;
-    if (!navigateToReach(drop_guess, Phase::navigating_to_receptacle, &reason)) {
+    if (!navigateToReach(drop_guess, place.box(), Phase::navigating_to_receptacle, &reason,
+                         place.max_map.z() + 0.2)) {
       const FailCode code = reason.find("no path") != std::string::npos ? FailCode::no_path : FailCode::unreachable;
       throw Abort{code, "cannot reach the " + request_.place + ": " + reason};
     }
@@ -261,8 +268,12 @@ class Job {
   // ------------------------------------------------------------------ navigation
   /// Drives to a base pose from which the arm reaches `point_map`; tries several placements and
   /// re-plans when the base is blocked. False (with `reason`) when no placement works.
-  bool navigateToReach(const Eigen::Vector3d& point_map, Phase phase, std::string* reason) {
+  bool navigateToReach(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, Phase phase,
+                       std::string* reason, double carry_z) {
     stowForDriving();
+    // Drive with the arm already over the furniture it will reach onto: raising it beside a counter
+    // catches the counter's overhang.
+    raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
     for (int pose_try = 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
       if (pose_try > 0) ++outcome_.attempts;
@@ -270,7 +281,7 @@ class Job {
         checkTime(deadline, "navigating");
         if (replan > 0) ++outcome_.attempts;
         const Pose2D start = robotInMap();
-        const PlanLeg leg = planTo(point_map, start, pose_try);
+        const PlanLeg leg = planTo(point_map, object, start, pose_try);
         if (!leg.ok()) {
           *reason = leg.reason == "goal_unreachable" || leg.reason == "start_blocked" ? "no path (" + leg.reason + ")"
                                                                                      : "unreachable (" + leg.reason + ")";
@@ -292,29 +303,51 @@ class Job {
     return false;
   }
 
-  /// The plan to reach `point_map` from `start`, using the pose_try-th best placement.
-  PlanLeg planTo(const Eigen::Vector3d& point_map, const Pose2D& start, int pose_try) {
+  /// The plan to reach `point_map` from `start`, using the pose_try-th best placement. Placements
+  /// from which the arm's line and the camera's view of `object` are clear of the map's voxels come
+  /// first (in the placement score's order), then the others.
+  PlanLeg planTo(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, const Pose2D& start,
+                 int pose_try) {
     ensurePlanner();
     PlanPreviewOptions po;
     po.placement.arm_x_offset_m = armXOffset();
     PlanLeg leg = planLeg(mapWithLiveGrid(), *planner_, ik_, point_map, start, po, &stop_);
-    if (pose_try == 0 || !leg.ok()) return leg;
-    // Another base pose: the next-ranked placements from which IK reaches the point.
-    const auto ranked = planning::rankPlacements(planner_->view(), point_map.head<2>(), start, po.placement,
-                                                 static_cast<std::size_t>(8 * (pose_try + 1)));
-    int found = 0;
+    if (!leg.placement.ok()) return leg;  // no free cell, out of reach: the reason stands
+    const auto ranked = planning::rankPlacements(planner_->view(), point_map.head<2>(), start, po.placement, 48);
+    std::vector<planning::BasePlacement> clear, blocked;
     for (const auto& placement : ranked) {
-      const Eigen::Isometry3d T_map_base = baseInOdom(placement.pose);  // same maths, map frame
       model::IkRequest request;
-      request.position = T_map_base.inverse() * point_map;
+      request.position = baseInOdom(placement.pose).inverse() * point_map;  // same maths, map frame
       if (!ik_.solve(request).ok()) continue;
-      if (found++ < pose_try) continue;
-      leg.placement.placement = placement;
-      leg.path = planner_->plan(start, placement.pose, &stop_);
-      leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
+      (reachView(occupancy(), placement.pose, object, reachGeometry()).clear() ? clear : blocked).push_back(placement);
+    }
+    clear.insert(clear.end(), blocked.begin(), blocked.end());
+    if (clear.empty()) return leg;
+    if (static_cast<std::size_t>(pose_try) >= clear.size()) {
+      leg.reason = "target_out_of_reach";  // every placement tried
       return leg;
     }
+    const planning::BasePlacement& chosen = clear[static_cast<std::size_t>(pose_try)];
+    leg.placement.placement = chosen;
+    leg.path = planner_->plan(start, chosen.pose, &stop_);
+    leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
     return leg;
+  }
+
+  const VoxelOccupancy& occupancy() {
+    if (!occupancy_) occupancy_.emplace(ctx_.map.voxels);
+    return *occupancy_;
+  }
+
+  ReachGeometry reachGeometry() const {
+    model::JointValues q = currentJoints();
+    q["joint_arm"] = 0.0;
+    q["joint_head_pan"] = 0.0;
+    q["joint_head_tilt"] = -0.6;
+    ReachGeometry g;
+    g.arm_x_m = armXOffset();
+    g.camera_base = ctx_.model.linkPose("camera_color_optical_frame", q).translation();
+    return g;
   }
 
   robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline) {
@@ -529,11 +562,12 @@ class Job {
     moveJoints({{"gripper_aperture", kGripperOpen}, {"joint_arm", 0.0}}, "open the gripper");
     const auto& pre = plan.waypoints.front();
     // Lift and wrist first with the arm in, so the arm then extends level at the right height.
-    moveJoints({{"joint_lift", pre.at("joint_lift")},
-                {"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
+    // The lift before the wrist: a wrist unfolding on the way up sweeps through a table's edge.
+    moveJoints({{"joint_lift", pre.at("joint_lift")}}, "raise the lift");
+    moveJoints({{"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
                 {"joint_wrist_pitch", pre.at("joint_wrist_pitch")},
                 {"joint_wrist_roll", pre.at("joint_wrist_roll")}},
-               "raise the lift");
+               "unfold the wrist");
     if (std::abs(plan.base_translation) > 1e-3)
       moveJoints({{"translate_mobile_base", plan.base_translation}}, "line up the base");
     if (std::abs(plan.base_rotation) > 1e-3)
@@ -653,6 +687,14 @@ class Job {
   }
 
   // ------------------------------------------------------------------ robot helpers
+  /// Sets the lift so that the retracted gripper hangs `z` metres above the floor (0.2..1.05 m of lift).
+  void raiseArmTo(double z) {
+    const model::JointValues q = currentJoints();
+    const double offset = ctx_.model.linkPose("link_grasp_center", q).translation().z() - q.at("joint_lift");
+    const double lift = std::clamp(z - offset, 0.2, 1.05);
+    if (std::abs(lift - q.at("joint_lift")) > 0.02) moveJoints({{"joint_lift", lift}}, "set the lift for driving");
+  }
+
   void stowForDriving() {
     ctx_.robot.setMode("position");
     if (jointNow("joint_arm") > 0.02) moveJoints({{"joint_arm", 0.0}}, "retract the arm");
@@ -997,6 +1039,7 @@ class Job {
   std::unique_ptr<planning::PathPlanner> planner_;
   std::uint64_t planner_version_ = ~0ull;
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
+  std::optional<VoxelOccupancy> occupancy_;
   mutable std::string last_ik_failure_;
   std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages  ///< why the last grasp was refused by IK (for messages)
   Phase phase_ = Phase::localizing;

@@ -1,0 +1,77 @@
+#include "engine/task/clearance.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace okrobot::task {
+
+namespace {
+
+constexpr std::int64_t kKeyBits = 21;  // +-1M voxels per axis: +-52 km at 5 cm
+constexpr std::int64_t kKeyBias = std::int64_t{1} << (kKeyBits - 1);
+
+std::int64_t pack(std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+  const std::int64_t mask = (std::int64_t{1} << kKeyBits) - 1;
+  return (((ix + kKeyBias) & mask) << (2 * kKeyBits)) | (((iy + kKeyBias) & mask) << kKeyBits) |
+         ((iz + kKeyBias) & mask);
+}
+
+}  // namespace
+
+VoxelOccupancy::VoxelOccupancy(const mapping::VoxelMap& map) : size_(map.voxel_size > 0 ? map.voxel_size : 0.05) {
+  keys_.reserve(map.voxels.size());
+  for (const auto& v : map.voxels)
+    if (v.points > 0) keys_.insert(keyOf(v.position.cast<double>()));
+}
+
+std::int64_t VoxelOccupancy::keyOf(const Eigen::Vector3d& p) const {
+  return pack(static_cast<std::int64_t>(std::floor(p.x() / size_)), static_cast<std::int64_t>(std::floor(p.y() / size_)),
+              static_cast<std::int64_t>(std::floor(p.z() / size_)));
+}
+
+bool VoxelOccupancy::occupied(const Eigen::Vector3d& p) const { return keys_.count(keyOf(p)) > 0; }
+
+int VoxelOccupancy::blockedAlong(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                 const Eigen::AlignedBox3d& ignore) const {
+  const double length = (b - a).norm();
+  const int steps = std::max(1, static_cast<int>(std::ceil(length / (0.5 * size_))));
+  std::unordered_set<std::int64_t> met;
+  for (int k = 0; k <= steps; ++k) {
+    const Eigen::Vector3d p = a + (b - a) * (static_cast<double>(k) / steps);
+    const std::int64_t key = keyOf(p);
+    if (!keys_.count(key)) continue;
+    const Eigen::Vector3d centre = (p / size_).array().floor().matrix() * size_ + Eigen::Vector3d::Constant(0.5 * size_);
+    if (ignore.contains(centre)) continue;
+    met.insert(key);
+  }
+  return static_cast<int>(met.size());
+}
+
+ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, const Eigen::AlignedBox3d& object,
+                    const ReachGeometry& geometry) {
+  const double c = std::cos(base_map.yaw), s = std::sin(base_map.yaw);
+  const auto toMap = [&](double x, double y, double z) {
+    return Eigen::Vector3d(base_map.x + c * x - s * y, base_map.y + s * x + c * y, z);
+  };
+  // The object's own voxels (and a voxel's slack around them) are what the lines aim at.
+  Eigen::AlignedBox3d ignore = object;
+  ignore.min() -= Eigen::Vector3d::Constant(0.04);
+  ignore.max() += Eigen::Vector3d::Constant(0.04);
+  const Eigen::Vector3d centre = object.center();
+
+  ReachView view;
+  // The arm: from the end of the retracted arm to the object, at the object's centre height (a
+  // side grasp) or just over its top (a top-down grasp); the better of the two counts.
+  int best = 1 << 30;
+  for (const double z : {centre.z(), object.max().z() + 0.08}) {
+    const Eigen::Vector3d from = toMap(geometry.arm_x_m, geometry.arm_start_y_m, z);
+    const Eigen::Vector3d to(centre.x(), centre.y(), z);
+    best = std::min(best, occupancy.blockedAlong(from, to, ignore));
+  }
+  view.arm_blocked = best;
+  const Eigen::Vector3d camera = toMap(geometry.camera_base.x(), geometry.camera_base.y(), geometry.camera_base.z());
+  view.camera_blocked = occupancy.blockedAlong(camera, centre, ignore);
+  return view;
+}
+
+}  // namespace okrobot::task

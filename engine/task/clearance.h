@@ -1,0 +1,55 @@
+#pragma once
+/// Straight-line clearance through the map's voxels: is the arm's line from the base to an object
+/// free of shelves and walls, and does the head camera see the object from there? Base placement
+/// (REFERENCE step 6) scores distance and obstacle clearance on the 2-D grid only, so it happily
+/// puts the base beside a bookcase's side panel, from where the arm would extend through the panel
+/// and the camera sees the panel instead of the book. These checks rank such placements last.
+
+#include <cstdint>
+#include <unordered_set>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "engine/core/pose2d.h"
+#include "engine/mapping/voxel_map.h"
+
+namespace okrobot::task {
+
+/// Occupied voxels of a map (any voxel with a point), looked up by their integer key.
+class VoxelOccupancy {
+ public:
+  explicit VoxelOccupancy(const mapping::VoxelMap& map);
+
+  bool occupied(const Eigen::Vector3d& p) const;
+
+  /// Occupied voxels met along the segment a -> b (sampled every half voxel, each voxel counted
+  /// once), not counting those whose centre lies inside `ignore`.
+  int blockedAlong(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::AlignedBox3d& ignore) const;
+
+ private:
+  std::int64_t keyOf(const Eigen::Vector3d& p) const;
+
+  double size_;
+  std::unordered_set<std::int64_t> keys_;
+};
+
+/// Where the Stretch's arm and head camera are, relative to base_link (metres).
+struct ReachGeometry {
+  double arm_x_m = 0;          ///< x of the arm's line of extension
+  double arm_start_y_m = -0.2; ///< y where the retracted arm ends (the arm extends along -y)
+  Eigen::Vector3d camera_base = Eigen::Vector3d(0, 0, 1.3);  ///< head camera
+};
+
+/// What a base pose offers for reaching `object` (map frame box).
+struct ReachView {
+  int arm_blocked = 0;     ///< occupied voxels on the best arm line (centre height or over the top)
+  int camera_blocked = 0;  ///< occupied voxels between the camera and the object's centre
+  /// At most `tolerance` voxels on each line (a stray voxel is noise).
+  bool clear(int tolerance = 1) const noexcept { return arm_blocked <= tolerance && camera_blocked <= tolerance; }
+};
+
+ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, const Eigen::AlignedBox3d& object,
+                    const ReachGeometry& geometry = {});
+
+}  // namespace okrobot::task
