@@ -45,8 +45,9 @@ struct ReachGeometry {
 struct ReachView {
   int arm_blocked = 0;     ///< occupied voxels on the best arm line (centre height or over the top)
   int camera_blocked = 0;  ///< occupied voxels between the camera and the object's centre
-  /// At most `tolerance` voxels on each line (a stray voxel is noise).
-  bool clear(int tolerance = 1) const noexcept { return arm_blocked <= tolerance && camera_blocked <= tolerance; }
+  /// At most `tolerance` voxels on each line. A 5 cm panel crossed square-on is one voxel, so the
+  /// default is none; placements that are not clear are only ranked later, never refused.
+  bool clear(int tolerance = 0) const noexcept { return arm_blocked <= tolerance && camera_blocked <= tolerance; }
 };
 
 ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, const Eigen::AlignedBox3d& object,

@@ -50,7 +50,8 @@ constexpr double kGripperClosed = -0.3;
 /// An aperture above this after closing means the fingers stopped on something.
 constexpr double kGripperHolding = -0.24;
 constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
-constexpr double kStowYaw = 3.0;      ///< wrist yaw that tucks the empty gripper
+constexpr double kStowYaw = 3.0;
+constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first      ///< wrist yaw that tucks the empty gripper
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
 struct Abort {
@@ -314,14 +315,21 @@ class Job {
     PlanLeg leg = planLeg(mapWithLiveGrid(), *planner_, ik_, point_map, start, po, &stop_);
     if (!leg.placement.ok()) return leg;  // no free cell, out of reach: the reason stands
     const auto ranked = planning::rankPlacements(planner_->view(), point_map.head<2>(), start, po.placement, 48);
-    std::vector<planning::BasePlacement> clear, blocked;
+    // Ranks: clear and with arm to spare, clear, the rest (each in the placement score's order). The
+    // spare: a grasp's approach and wrist orientation need more reach than the centre point does.
+    std::vector<planning::BasePlacement> ranks[3];
+    const ReachGeometry geometry = reachGeometry();
     for (const auto& placement : ranked) {
       model::IkRequest request;
       request.position = baseInOdom(placement.pose).inverse() * point_map;  // same maths, map frame
-      if (!ik_.solve(request).ok()) continue;
-      (reachView(occupancy(), placement.pose, object, reachGeometry()).clear() ? clear : blocked).push_back(placement);
+      const model::IkSolution s = ik_.solve(request);
+      if (!s.ok()) continue;
+      const bool clear = reachView(occupancy(), placement.pose, object, geometry).clear();
+      const bool spare = s.joints.count("joint_arm") && s.joints.at("joint_arm") <= kArmSpareExtension;
+      ranks[clear ? (spare ? 0 : 1) : 2].push_back(placement);
     }
-    clear.insert(clear.end(), blocked.begin(), blocked.end());
+    std::vector<planning::BasePlacement> clear = ranks[0];
+    for (int r = 1; r < 3; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
     if (clear.empty()) return leg;
     if (static_cast<std::size_t>(pose_try) >= clear.size()) {
       leg.reason = "target_out_of_reach";  // every placement tried
@@ -612,7 +620,8 @@ class Job {
   void liftAndStow() {
     ctx_.robot.setMode("position");
     const double lift = jointNow("joint_lift");
-    moveJoints({{"joint_lift", std::min(1.05, lift + 0.08)}}, "lift the object");
+    // Off its support only a little: inside a shelf the board above is close.
+    moveJoints({{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object");
     moveJoints({{"joint_arm", 0.0}}, "retract the arm");
     moveJoints({{"joint_lift", std::max(kCarryLift, std::min(1.05, lift + 0.08))}}, "carry height");
   }

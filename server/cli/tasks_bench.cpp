@@ -98,7 +98,7 @@ int runTasksBench(const std::vector<std::string>& args) {
     } else if (a == "--task" && has_value && parseBenchInt(args[i + 1], 0, 999, x)) {
       only_task = static_cast<int>(x);
       ++i;
-    } else if (a == "--domain" && has_value && parseBenchInt(args[i + 1], 0, 232, x)) {
+    } else if (a == "--domain" && has_value && parseBenchInt(args[i + 1], 0, 216, x)) {
       domain = static_cast<int>(x);
       ++i;
     } else if (a == "--speed" && has_value && parseBenchInt(args[i + 1], 1, 50, x)) {
@@ -146,13 +146,15 @@ int runTasksBench(const std::vector<std::string>& args) {
         const sim::Task& t = tasks[k];
         const auto started = std::chrono::steady_clock::now();
         sim::SimStretchOptions so;
-        so.domain = domain;
+        // A fresh domain per task (of 16): nothing of the last task's participants is still discovered.
+        const int task_domain = domain + static_cast<int>(tasks_run % 16);
+        so.domain = task_domain;
         so.speed = speed;
         sim::SimStretch simulated(home.scene, so);
         simulated.start();
         robot::RobotLinkOptions lo;
         lo.link = "dds";
-        lo.domain = domain;
+        lo.domain = task_domain;
         const auto link = robot::makeRobotLink(lo);
         json row = {{"seed", seed}, {"task", k}, {"pick", t.pick.text}, {"place", t.place.text}};
         task::TaskOutcome outcome;

@@ -52,13 +52,13 @@ TEST(Clearance, ThePanelBlocksTheArmAndTheCameraFromTheSideButNotFromTheFront) {
   const VoxelOccupancy occupancy(shelfMap(true));
   // From -x the panel at x = 1.725 lies between the base and the book.
   const ReachView side = reachView(occupancy, facing(M_PI), kBook);
-  EXPECT_GT(side.arm_blocked, 1);
-  EXPECT_GT(side.camera_blocked, 1);
+  EXPECT_GE(side.arm_blocked, 1);
+  EXPECT_GE(side.camera_blocked, 1);
   EXPECT_FALSE(side.clear());
   // From +y (the shelf's open front) nothing is in the way.
   const ReachView front = reachView(occupancy, facing(M_PI / 2), kBook);
-  EXPECT_LE(front.arm_blocked, 1) << front.arm_blocked;
-  EXPECT_LE(front.camera_blocked, 1) << front.camera_blocked;
+  EXPECT_EQ(front.arm_blocked, 0);
+  EXPECT_EQ(front.camera_blocked, 0);
   EXPECT_TRUE(front.clear());
 }
 
