@@ -46,9 +46,10 @@ async function runQuery(mapId, text) {
       return;
     }
     const c = candidates[index];
-    const img = el('img', { alt: `Candidate ${index + 1}` });
-    const url = c.thumbnail_url || c.thumbnail || `/api/v1/maps/${mapId}/candidates/${c.n ?? index}.jpg`;
-    imageUrl(url).then((u) => { img.src = u; }).catch(() => {});
+    // The server names each candidate's crop (`thumbnail`, null when no frame saw it well).
+    const url = c.thumbnail || c.thumbnail_url;
+    const img = url ? el('img', { alt: `Candidate ${index + 1}` }) : el('p', { class: 'muted thumb-missing', text: 'no picture' });
+    if (url) imageUrl(url).then((u) => { img.src = u; }).catch(() => img.replaceWith(el('p', { class: 'muted', text: 'picture expired' })));
     const p = centerOf(c);
     box.replaceChildren(el('div', { class: 'card candidate', 'data-candidate': String(index) }, img,
       el('div', {},

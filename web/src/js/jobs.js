@@ -1,10 +1,9 @@
 // Jobs: the pick + place form (with the object confirmed on Find), a live timeline of phases,
 // progress and attempts from the jobs/<id> topic, cancel, failure reasons in words, and history.
-import { api, describe, el, fmtDuration, fmtTime, isUnavailable, setResult } from './api.js';
+import { api, describe, el, fmtDuration, fmtTime, imageUrl, isUnavailable, setResult } from './api.js';
 import { fillMapSelect } from './find.js';
 import { unavailableNote } from './maps.js';
 import { MapView } from './mapview.js';
-import { api as apiCall, imageUrl } from './api.js';
 
 const SUBMIT = 'POST /api/v1/jobs';
 let ctxRef;
@@ -26,7 +25,32 @@ const REASONS = {
   canceled: 'The job was cancelled.',
   timeout: 'A phase took too long and was stopped.',
   interrupted: 'The server restarted while this job ran; the robot was stopped.',
+  low_battery: 'The battery is too low to start: charge the robot first.',
+  not_aligned: 'The map has no alignment: on the Maps page press "Set alignment" and click where the robot stands.',
+  not_implemented: 'This server cannot run the task yet (not implemented).',
+  unknown: 'The task stopped for a reason the server did not name.',
 };
+
+/** What each phase means, for the timeline. */
+export const PHASES = {
+  localizing: 'finding itself on the map',
+  navigating_to_object: 'driving to the object',
+  perceiving_object: 'looking at the object',
+  grasping: 'grasping it',
+  lifting: 'lifting it',
+  navigating_to_receptacle: 'driving to the receptacle',
+  perceiving_receptacle: 'looking at the receptacle',
+  dropping: 'putting it down',
+  done: 'done',
+};
+const TERMINAL = ['succeeded', 'failed', 'canceled'];
+
+/** A refused job (409 with a `gate`) in words a person can act on. */
+function refusalText(err) {
+  const gate = err.problem?.gate;
+  if (gate && REASONS[gate]) return 'The robot cannot start: ' + REASONS[gate] + ` (${err.message})`;
+  return describe(err);
+}
 export function reasonText(job) {
   if (!job.error_code) return job.error_msg || '';
   return (REASONS[job.error_code] || job.error_code) + (job.error_msg ? ` (${job.error_msg})` : '');
@@ -34,20 +58,22 @@ export function reasonText(job) {
 
 function jobCard(job) {
   const canCancel = ['queued', 'executing'].includes(job.state) && ctxRef.has('POST /api/v1/jobs/{id}/cancel');
-  return el('li', { class: 'card', 'data-job': job.id },
+  return el('li', { class: 'card', 'data-job': job.id, 'data-state': job.state },
     el('h3', { text: `${job.pick} → ${job.place}` }),
     el('p', {}, el('span', { class: 'state ' + job.state, text: job.state }),
       job.phase ? ' ' + job.phase : '', job.progress ? ` · ${Math.round(job.progress * 100)}%` : '',
       job.attempts ? ` · attempt ${job.attempts}` : ''),
     job.state === 'failed' ? el('p', { class: 'error', text: reasonText(job) }) : null,
-    el('p', { class: 'muted', text: `${fmtTime(job.created)} · map ${job.map_id}` }),
+    el('p', { class: 'muted', text: `${fmtTime(job.created)} · map ${job.map_id}` +
+      (job.started && job.finished ? ` · took ${fmtDuration(job.finished - job.started)}` : '') }),
     el('div', { class: 'row' },
-      el('button', { type: 'button', class: 'secondary', text: 'Watch', onclick: () => watch(job) }),
-      canCancel ? el('button', { type: 'button', class: 'danger', text: 'Cancel', onclick: () => cancel(job.id) }) : null));
+      el('button', { type: 'button', class: 'secondary', text: 'Watch', 'aria-label': `Watch job ${job.id}`, onclick: () => watch(job) }),
+      canCancel ? el('button', { type: 'button', class: 'danger', text: 'Cancel', 'aria-label': `Cancel job ${job.id}`,
+        onclick: () => cancel(job.id) }) : null));
 }
 
 async function cancel(id) {
-  try { await api(`/api/v1/jobs/${id}/cancel`, { method: 'POST' }); ctxRef.toast('Cancel requested.'); }
+  try { await api(`/api/v1/jobs/${id}/cancel`, { method: 'POST' }); ctxRef.toast('Cancel requested: the robot stops.'); }
   catch (err) { ctxRef.toast(describe(err)); }
 }
 
@@ -67,51 +93,110 @@ async function refreshList(append = false) {
   } catch (err) { list.replaceChildren(el('li', { class: 'error', text: describe(err) })); }
 }
 
+const phaseText = (phase) => (phase ? phase + (PHASES[phase] ? ` (${PHASES[phase]})` : '') : '');
+
+/**
+ * The live view of one job: its state, phase, progress, attempt and distance to go; a timeline of
+ * its state and phase changes (its history from GET /jobs/{id}, then the jobs/<id> events); the
+ * robot's trail on the map; at the end the failure reason in words and the time per phase.
+ */
 function watch(job) {
   liveOff?.();
   const box = document.getElementById('job-live');
   const head = el('div');
   const timeline = el('ol', { class: 'timeline', 'aria-label': 'Job timeline' });
-  const started = performance.now();
+  const timings = el('p', { class: 'muted timings' });
+  const card = el('div', { class: 'card', 'data-live-job': job.id }, head, timeline, timings);
+  box.replaceChildren(card);
+  let distance = null;
   const update = (j) => {
-    job = { ...job, ...j };
-    const done = ['succeeded', 'failed', 'canceled'].includes(job.state);
+    const { event, job_id, message, ...fields } = j;
+    job = { ...job, ...fields };
+    if (fields.attempt) job.attempts = Math.max(job.attempts || 0, fields.attempt);
+    if (fields.distance_remaining !== undefined) distance = fields.distance_remaining;
+    if (fields.phase && !String(fields.phase).startsWith('navigating')) distance = null;
+    const done = TERMINAL.includes(job.state);
+    card.dataset.state = job.state;
     head.replaceChildren(
       el('h2', { text: `Job ${job.id}: ${job.pick} → ${job.place}` }),
-      el('p', {}, el('span', { class: 'state ' + job.state, text: job.state }), ' ', job.phase || ''),
+      el('p', { class: 'now' }, el('span', { class: 'state ' + job.state, text: job.state }), ' ', phaseText(job.phase),
+        !done && job.attempts ? ` · attempt ${job.attempts}` : '',
+        !done && distance !== null ? ` · ${Number(distance).toFixed(1)} m to go` : ''),
       el('progress', { max: 1, value: job.progress || 0, 'aria-label': 'Job progress' }),
-      job.state === 'failed' ? el('p', { class: 'error', text: reasonText(job) }) : '',
-      !done && ctxRef.has('POST /api/v1/jobs/{id}/cancel')
+      job.state === 'failed' || (job.state === 'canceled' && job.error_msg && job.error_msg !== 'canceled')
+        ? el('p', { class: 'error reason', text: reasonText(job) }) : '',
+      job.state === 'succeeded' ? el('p', { class: 'ok', text: `Done: "${job.pick}" is at "${job.place}".` }) : '',
+      job.state === 'canceled' ? el('p', { class: 'muted', text: 'Canceled: the robot stopped.' }) : '',
+      !done && job.state !== 'canceling' && ctxRef.has('POST /api/v1/jobs/{id}/cancel')
         ? el('button', { type: 'button', class: 'danger', text: 'Cancel job', onclick: () => cancel(job.id) }) : '');
   };
   update(job);
-  box.replaceChildren(el('div', { class: 'card' }, head, timeline));
-  const mapView = showJobMap(job, box.firstChild);
-  let lastPhase = '';
-  liveOff = ctxRef.events.on('jobs/' + job.id, (data) => {
-    const j = data.job || data;
-    update(j);
-    mapView?.then((v) => { if (v && drawJob(v, j)) v.draw(); });
-    const phase = j.phase || '';
-    if (phase !== lastPhase || j.state !== undefined) {
-      lastPhase = phase;
-      timeline.append(el('li', { text: `${fmtDuration((performance.now() - started) / 1000)} · ${j.state || ''} ${phase}` +
-        (j.attempt || j.attempts ? ` · attempt ${j.attempt || j.attempts}` : '') +
-        (j.distance_remaining !== undefined ? ` · ${Number(j.distance_remaining).toFixed(1)} m to go` : '') }));
-    }
-    if (['succeeded', 'failed', 'canceled'].includes(job.state)) refreshList();
+
+  // Timeline entries: one per state or phase change, timed from the job's creation.
+  let last = null;
+  const t0 = () => job.created || 0;
+  const addEntry = (time, d) => {
+    const state = d.state || last?.state || job.state;
+    const phase = d.phase || last?.phase || '';
+    if (last && last.state === state && last.phase === phase) return;
+    last = { state, phase, time };
+    const attempt = d.attempt || d.attempts;
+    timeline.append(el('li', { 'data-phase': phase, 'data-state': state,
+      text: `+${fmtDuration(Math.max(0, time - t0()))} · ${state} · ${phaseText(phase) || '—'}` + (attempt ? ` · attempt ${attempt}` : '') }));
+  };
+
+  const mapView = showJobMap(job, card);
+  const onMap = (j) => mapView.then((v) => { if (v && drawJob(v, j)) v.draw(); });
+  const finished = async () => {
+    refreshList();
+    try {
+      const detail = await api(`/api/v1/jobs/${job.id}`);
+      update(detail);
+      onMap(detail);
+      timings.textContent = (detail.timings || []).length
+        ? 'Time per phase: ' + detail.timings.map((t) => `${t.phase} ${fmtDuration(t.seconds)}`).join(', ') : '';
+    } catch (err) { timings.textContent = describe(err); }
+  };
+
+  // Live events first (buffered), then the stored history, then the buffer: nothing is missed.
+  let pending = [];
+  const apply = (data, time) => {
+    update(data);
+    onMap(data);
+    if (data.state !== undefined || data.event === 'phase') addEntry(time, data);
+    if (data.state && TERMINAL.includes(data.state)) finished();
+  };
+  liveOff = ctxRef.events.on('jobs/' + job.id, (data, message) => {
+    const time = message?.time || Date.now() / 1000;
+    if (pending) pending.push([data, time]); else apply(data, time);
+  });
+  api(`/api/v1/jobs/${job.id}`).then((detail) => {
+    const { events: history, ...fields } = detail;
+    job = { ...job, ...fields };
+    for (const e of history || []) if (e.data) addEntry(e.time, e.data);
+    update(job);
+    if (TERMINAL.includes(job.state)) finished();
+  }).catch(() => {}).finally(() => {
+    const queued = pending;
+    pending = null;
+    for (const [data, time] of queued) apply(data, time);
   });
 }
 
 const xy = (p) => (Array.isArray(p) ? { x: p[0], y: p[1], yaw: p[2] } : p);
 
-/** Put the job's path and the robot's map pose (when the event carries them) on `view`. */
+/** Put the job's plan path and the robot (its map pose, and the trail it leaves) on `view`. */
 function drawJob(view, j) {
   let changed = false;
   const path = j.plan?.path || j.path;
-  if (Array.isArray(path)) { view.path = path.map(xy); changed = true; }
-  const pose = j.pose_map || j.robot_pose || j.pose;
-  if (pose && pose.x !== undefined) { view.robot = xy(pose); changed = true; }
+  if (Array.isArray(path) && path.length) { view.path = path.map(xy); changed = true; }
+  const pose = j.pose_map;
+  if (pose && pose.x !== undefined) {
+    view.robot = xy(pose);
+    const prev = view.trail[view.trail.length - 1];
+    if (!prev || Math.hypot(prev.x - pose.x, prev.y - pose.y) > 0.02) view.trail.push({ x: pose.x, y: pose.y });
+    changed = true;
+  }
   return changed;
 }
 
@@ -124,7 +209,7 @@ async function showJobMap(job, card) {
   try {
     const [png, grid] = await Promise.all([
       ctxRef.has('GET /api/v1/maps/{id}/occupancy.png') ? imageUrl(`/api/v1/maps/${job.map_id}/occupancy.png`) : null,
-      apiCall(`/api/v1/maps/${job.map_id}/grid`)]);
+      api(`/api/v1/maps/${job.map_id}/grid`)]);
     await view.setMap({ pngUrl: png, grid });
     drawJob(view, job);
     view.draw();
@@ -147,6 +232,7 @@ export function init(ctx) {
       pick: document.getElementById('job-pick').value.trim(),
       place: document.getElementById('job-place').value.trim(),
     };
+    if (!body.map_id) { setResult(out, 'Choose a ready map first: build one on the Maps page.', 'error'); return; }
     if (!body.pick || !body.place) { setResult(out, 'Say what to pick and where to place it.', 'error'); return; }
     const c = ctx.confirmed;
     if (c && c.map_id === body.map_id && c.text === body.pick) body.confirm = c.candidate;
@@ -157,10 +243,13 @@ export function init(ctx) {
       watch(job);
       refreshList();
     } catch (err) {
-      setResult(out, isUnavailable(err) ? 'Jobs are not available on this server yet: ' + err.message : describe(err), 'error');
+      setResult(out, isUnavailable(err) ? 'Jobs are not available on this server yet: ' + err.message : refusalText(err), 'error');
     }
   });
-  ctx.events.on('jobs', () => { if (!document.getElementById('sec-jobs').hidden) refreshList(); });
+  // The list follows state changes (progress events come at up to 4/s and change no card much).
+  ctx.events.on('jobs', (data) => {
+    if (data.state !== undefined && !document.getElementById('sec-jobs').hidden) refreshList();
+  });
 }
 
 function applyAvailability(ctx) {
@@ -172,10 +261,16 @@ function applyAvailability(ctx) {
 }
 
 export function onConnected(ctx) { applyAvailability(ctx); }
-export function show(ctx) {
+export async function show(ctx, hash = '') {
   if (!ctx.connected) return;
   applyAvailability(ctx);
-  fillMapSelect(ctx, document.getElementById('job-map'));
+  // #/jobs?pick=..&place=..&map=.. fills the form (scripts/demo prints such a link: one click to start).
+  const params = new URLSearchParams(hash.split('?')[1] || '');
+  if (params.get('pick')) document.getElementById('job-pick').value = params.get('pick');
+  if (params.get('place')) document.getElementById('job-place').value = params.get('place');
+  const select = document.getElementById('job-map');
+  await fillMapSelect(ctx, select);
+  if (params.get('map') && [...select.options].some((o) => o.value === params.get('map'))) select.value = params.get('map');
   const c = ctx.confirmed;
   document.getElementById('job-confirmed').textContent = c
     ? `Confirmed on Find: "${c.text}" (score ${Number(c.candidate.score).toFixed(2)}); it is pinned when Pick says the same.` : '';

@@ -29,8 +29,9 @@ export function unavailableNote(what, route) {
 
 /** Progress of a map as words: phase, frames, percent, ETA (whatever the server reports). */
 export function progressText(m) {
-  const p = typeof m.progress === 'object' && m.progress !== null ? m.progress : m;
-  const fraction = typeof m.progress === 'number' ? m.progress : p.fraction ?? p.progress;
+  // GET /maps/{id} puts the build's progress under `build`; maps/<id> events carry it at the top.
+  const p = m.build || (typeof m.progress === 'object' && m.progress !== null ? m.progress : m);
+  const fraction = typeof p.progress === 'number' ? p.progress : typeof m.progress === 'number' ? m.progress : p.fraction;
   const parts = [];
   if (p.phase) parts.push(p.phase);
   if (p.frames_done !== undefined) parts.push(`${p.frames_done}${p.frames_total ? ' of ' + p.frames_total : ''} frames`);
@@ -94,8 +95,12 @@ function renderProgress(m) {
   box.replaceChildren(...children);
   const facts = document.getElementById('map-facts');
   const rows = [];
-  for (const key of ['backend', 'voxels', 'memory_bytes', 'floor', 'bounds', 'timing']) {
-    if (m[key] !== undefined) rows.push([key, typeof m[key] === 'object' ? JSON.stringify(m[key]) : String(m[key])]);
+  if (m.backend?.name) rows.push(['backend', m.backend.name + (m.backend.semantic ? ' (semantic: jobs can use it)' : ' (geometry only)')]);
+  // The build's summary: its plain numbers and words (frames used, voxels, timings...).
+  for (const [key, value] of Object.entries(m.result || {})) {
+    if (rows.length >= 10) break;
+    if (typeof value === 'number') rows.push([key.replaceAll('_', ' '), Number.isInteger(value) ? String(value) : value.toFixed(3)]);
+    else if (typeof value === 'string' && value.length < 60) rows.push([key.replaceAll('_', ' '), value]);
   }
   facts.replaceChildren(...rows.flatMap(([k, v]) => [el('dt', { text: k }), el('dd', { text: v })]));
 }
@@ -108,14 +113,31 @@ async function openMap(id) {
   try { m = await api('/api/v1/maps/' + id); }
   catch (err) { document.getElementById('map-progress').replaceChildren(el('p', { class: 'error', text: describe(err) })); return; }
   current = m;
+  setResult(document.getElementById('map-align-result'), '');
   document.getElementById('map-title').textContent = 'Map ' + (m.name || m.id);
   renderProgress(m);
   unsubscribe = ctxRef.events.on('maps/' + id, (data) => {
-    current = { ...current, ...(data.map || data) };
+    if (data.event === 'aligned') {
+      if (data.alignment) {
+        view.robot = data.alignment.pose;
+        view.draw();
+        setResult(document.getElementById('map-align-result'), alignmentText(data.alignment), 'ok');
+      }
+      return;
+    }
+    const d = data.map || data;
+    // Progress events carry the build's fields; the end is told by `event` (ready, failed, ...).
+    const end = ['ready', 'failed', 'canceled', 'invalid', 'deleted'].includes(d.event) ? d.event : null;
+    current = { ...current, ...d, ...(end ? { state: end } : {}), ...(d.phase ? { build: d } : {}) };
     renderProgress(current);
-    if (['ready', 'failed', 'canceled', 'invalid'].includes(current.state)) {
+    if (end) {
       refreshList();
-      if (current.state === 'ready') loadLayers(current);
+      api('/api/v1/maps/' + id).then((fresh) => {
+        if (current?.id !== id) return;
+        current = fresh;
+        renderProgress(fresh);
+        if (fresh.state === 'ready') loadLayers(fresh);
+      }).catch((err) => ctxRef.toast(describe(err)));
     }
   });
   if (m.state === 'ready') loadLayers(m);
@@ -130,8 +152,10 @@ async function loadLayers(m) {
       const [png, grid] = await Promise.all([
         ctxRef.has(ROUTES.png) ? imageUrl(`/api/v1/maps/${m.id}/occupancy.png`) : null,
         ctxRef.has(ROUTES.grid) ? api(`/api/v1/maps/${m.id}/grid`) : null]);
-      view.setMap({ pngUrl: png, grid });
+      view.robot = null;
+      await view.setMap({ pngUrl: png, grid });
       view.markers = ctxRef.markers || [];
+      showAlignment(m.id);
     } catch (err) { help.textContent = describe(err); }
   }
   const out = document.getElementById('points-result');
@@ -152,15 +176,47 @@ async function loadLayers(m) {
   } catch (err) { out.textContent = describe(err); }
 }
 
+const deg = (rad) => Math.round(rad * 180 / Math.PI);
+
+/** Words for a stored alignment (GET /api/v1/robot's `alignment`, or the POST answer). */
+export function alignmentText(a) {
+  const p = a.pose;
+  return `Aligned: the robot stood at (${p.x.toFixed(2)}, ${p.y.toFixed(2)}) m facing ${deg(p.yaw)}° ` +
+    `(${a.method === 'pose' ? 'a pose' : 'two clicks'}, ${fmtTime(a.created)}). Jobs on this map can start.`;
+}
+
+/** Draw the stored alignment of map `id` (if the latest one is for it) and say so. */
+async function showAlignment(id) {
+  if (!ctxRef.has('GET /api/v1/robot')) return;
+  try {
+    const robot = await api('/api/v1/robot');
+    const a = robot.alignment;
+    if (current?.id !== id) return;
+    const out = document.getElementById('map-align-result');
+    if (a && a.map_id === id) {
+      view.robot = a.pose;
+      view.draw();
+      setResult(out, alignmentText(a), 'ok');
+    } else if (!out.textContent) {
+      setResult(out, 'Not aligned yet: jobs need to know where the robot stands. Press "Set alignment".');
+    }
+  } catch { /* the robot panel reports link problems */ }
+}
+
 async function align(a, b) {
   const out = document.getElementById('map-align-result');
   if (!ctxRef.has(ROUTES.align)) { setResult(out, unavailableNote('Alignment', ROUTES.align), 'error'); return; }
-  const body = { map_id: current?.id, points: [{ x: a.x, y: a.y }, { x: b.x, y: b.y }] };
+  const body = { map_id: current?.id, stand: { x: a.x, y: a.y }, face: { x: b.x, y: b.y } };
   setResult(out, `Sending: robot at (${a.x.toFixed(2)}, ${a.y.toFixed(2)}) facing (${b.x.toFixed(2)}, ${b.y.toFixed(2)})…`);
   try {
-    await api('/api/v1/robot/alignment', { method: 'POST', body });
-    setResult(out, 'Alignment stored for this map.', 'ok');
+    const stored = await api('/api/v1/robot/alignment', { method: 'POST', body });
+    view.picks = [];
+    view.robot = stored.pose;
+    view.draw();
+    setResult(out, alignmentText(stored), 'ok');
   } catch (err) {
+    view.picks = [];
+    view.draw();
     setResult(out, isUnavailable(err) ? 'Alignment is not available on this server yet: ' + err.message : describe(err), 'error');
   }
 }
@@ -168,6 +224,7 @@ async function align(a, b) {
 export function init(ctx) {
   ctxRef = ctx;
   view = new MapView(document.getElementById('map-canvas'));
+  ctx.mapView = view;  // for the console and the browser tests (map <-> page coordinates)
   document.getElementById('map-zoom-in').addEventListener('click', () => view.zoom(1.25));
   document.getElementById('map-zoom-out').addEventListener('click', () => view.zoom(0.8));
   document.getElementById('map-fit').addEventListener('click', () => view.fit());

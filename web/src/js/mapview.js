@@ -18,7 +18,8 @@ export class MapView {
     this.frame = null;          // {origin:{x,y}, ppm, height}: image pixel <-> map metres
     this.scale = 1; this.tx = 0; this.ty = 0;
     this.markers = [];          // [{x, y, label, color}]
-    this.path = [];             // [{x, y}] planned or driven path, map frame
+    this.path = [];             // [{x, y}] planned path, map frame
+    this.trail = [];            // [{x, y}] where the robot has been (live poses), map frame
     this.robot = null;          // {x, y, yaw} in the map frame
     this.picks = [];
     this.picker = null;
@@ -70,6 +71,13 @@ export class MapView {
   toMap(px, py) {
     const f = this.frame;
     return { x: f.origin.x + px / f.ppm, y: f.origin.y + (f.height - py) / f.ppm };
+  }
+  /** Page (CSS) coordinates of map point (x, y) as drawn now: for tests and tooltips. */
+  clientPoint(x, y) {
+    const { px, py } = this.toPixel(x, y);
+    const r = this.canvas.getBoundingClientRect();
+    const css = r.width / this.canvas.width;
+    return { x: r.left + (px * this.scale + this.tx) * css, y: r.top + (py * this.scale + this.ty) * css };
   }
   toPixel(x, y) {
     const f = this.frame;
@@ -134,12 +142,17 @@ export class MapView {
       if (label) { g.font = `${12 / this.scale}px system-ui`; g.fillStyle = '#000'; g.fillText(label, px + r, py - r); }
     };
     for (const m of this.markers) dot(m.x, m.y, m.color || '#d0312d', m.label);
-    if (this.path.length > 1) {
-      g.strokeStyle = '#e07b00'; g.lineWidth = 3 / this.scale;
+    const line = (points, color, dash) => {
+      if (points.length < 2) return;
+      g.strokeStyle = color; g.lineWidth = 3 / this.scale;
+      g.setLineDash(dash.map((d) => d / this.scale));
       g.beginPath();
-      this.path.forEach((p, k) => { const q = this.toPixel(p.x, p.y); if (k) g.lineTo(q.px, q.py); else g.moveTo(q.px, q.py); });
+      points.forEach((p, k) => { const q = this.toPixel(p.x, p.y); if (k) g.lineTo(q.px, q.py); else g.moveTo(q.px, q.py); });
       g.stroke();
-    }
+      g.setLineDash([]);
+    };
+    line(this.path, '#e07b00', [8, 5]);
+    line(this.trail, '#1c7c3c', []);
     if (this.robot) {
       const q = this.toPixel(this.robot.x, this.robot.y);
       const len = 14 / this.scale;

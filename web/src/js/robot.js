@@ -1,7 +1,8 @@
 // Robot: link, mode, run-stop, homed, battery, pose, joints, and a big Stop button.
-import { api, describe, el, isUnavailable, setResult } from './api.js';
+import { api, describe, el, fmtTime, isUnavailable, setResult } from './api.js';
 
 let ctxRef;
+let alignment = null;  // the latest stored alignment (GET /api/v1/robot)
 
 function render(s) {
   const dl = document.getElementById('robot-facts');
@@ -19,6 +20,12 @@ function render(s) {
     ['velocity', s.velocity ? `${s.velocity.linear.toFixed(2)} m/s, ${s.velocity.angular.toFixed(2)} rad/s` : '—'],
     ['updates', s.updates ?? '—'],
   ];
+  // GET /api/v1/robot carries the latest alignment (robot events do not): keep the last one seen.
+  if (s.alignment !== undefined) alignment = s.alignment;
+  rows.push(['alignment', alignment
+    ? `map ${alignment.map_id}: stood at (${alignment.pose.x.toFixed(2)}, ${alignment.pose.y.toFixed(2)}) m, ` +
+      `${Math.round(alignment.pose.yaw * 180 / Math.PI)}° (${fmtTime(alignment.created)})`
+    : 'none yet (Maps page: Set alignment)']);
   const joints = Object.entries(s.joints || {});
   dl.replaceChildren(...rows.flatMap(([k, v]) => [el('dt', { text: k }), el('dd', { text: String(v), 'data-fact': k })]));
   if (joints.length) {
@@ -52,8 +59,10 @@ export function init(ctx) {
     };
     setResult(out, 'Sending…');
     try {
-      await api('/api/v1/robot/alignment', { method: 'POST', body });
+      const stored = await api('/api/v1/robot/alignment', { method: 'POST', body });
       setResult(out, 'Alignment stored.', 'ok');
+      alignment = stored;
+      load();
     } catch (err) {
       setResult(out, isUnavailable(err) ? 'Alignment is not available on this server yet: ' + err.message : describe(err), 'error');
     }
@@ -64,8 +73,9 @@ export function init(ctx) {
     const now = performance.now();
     if (!document.getElementById('sec-robot').hidden && now - last > 250) { last = now; render(s); }
   });
+  // The server reads head-camera frames for jobs (RobotLink) but has no HTTP route for them yet.
   document.getElementById('robot-camera').textContent =
-    'Head-camera snapshots are not available on this server yet (no camera endpoint in the API).';
+    'Head-camera pictures are not available on this server yet: the API has no camera endpoint.';
 }
 
 export function onConnected() { load(); }
