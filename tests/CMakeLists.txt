@@ -68,10 +68,10 @@ set_tests_properties(packaging.runtime_packages PROPERTIES LABELS packaging TIME
 # against the real server + sim. A test prints "SKIP: <why>" and exits 77 when chromium,
 # web/node_modules or web/dist is missing. Screenshots go to <build>/screenshots.
 find_program(OKROBOT_NODE node)
-# browser.contract checks Maps/Find/Jobs against the specified shapes of APIs still to come.
-foreach(name desktop phone contract)
-  if(name STREQUAL "contract")
-    set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/contract_test.mjs)
+# browser.jobs: Maps/Find/Jobs against the real server + `okrobot sim --speed 10` (map, alignment, jobs, cancel).
+foreach(name desktop phone jobs)
+  if(name STREQUAL "jobs")
+    set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/jobs_test.mjs)
   else()
     set(args ${CMAKE_CURRENT_SOURCE_DIR}/browser/app_test.mjs ${name})
   endif()

@@ -1,7 +1,7 @@
 // The web app in Debian's chromium against the real server + `okrobot sim` with a synthetic
 // home: connect (missing and wrong token explained), upload a scan through the page with tus and
 // resume it after a forced reload, see it ready with its thumbnail and frames, the robot panel
-// shows the simulated robot and Stop works, sections the server lacks say so, the event stream
+// shows the simulated robot and Stop works, an unknown map and a missing map are explained, the event stream
 // reconnects, keyboard focus is visible. Any console error fails. Usage: node app_test.mjs
 // phone|desktop. Screenshots: build/screenshots/<size>-*.png.
 import { mkdirSync, statSync } from 'node:fs';
@@ -130,15 +130,16 @@ try {
     await shot('robot');
   });
 
-  await step('alignment and jobs say "not available on this server yet" (501), maps/find too', async () => {
+  await step('alignment for an unknown map and a job without a map are explained', async () => {
     const has = await page.evaluate(() => ({
       maps: window.okrobot.has('GET /api/v1/maps'),
       query: window.okrobot.has('POST /api/v1/maps/{id}/query'),
     }));
-    consoleWatch.expect([501]);
+    consoleWatch.expect([404]);
     await page.fill('#align-map', 'map_x');
     await page.click('#robot-align button[type=submit]');
-    await page.waitForFunction(() => /not available on this server yet|Alignment stored|no map/i.test(document.getElementById('robot-align-result').textContent));
+    await page.waitForFunction(() => /no map 'map_x'/i.test(document.getElementById('robot-align-result').textContent));
+    consoleWatch.expect([]);
     await page.goto(stack.url + '/#/maps');
     await page.waitForSelector('body[data-ready="1"]');
     if (!has.maps) {
@@ -150,16 +151,14 @@ try {
     await page.goto(stack.url + '/#/find');
     await page.waitForSelector('body[data-ready="1"]');
     if (!has.query) check(/not available on this server yet/.test(await page.textContent('#find-unavailable')), 'find note');
-    await page.goto(stack.url + '/#/jobs');
+    await page.goto(stack.url + '/#/jobs?pick=blue%20mug&place=kitchen%20sink');
     await page.waitForSelector('body[data-ready="1"]');
-    await page.fill('#job-pick', 'blue mug');
-    await page.fill('#job-place', 'kitchen sink');
+    check(await page.inputValue('#job-place') === 'kitchen sink', 'the link fills the job form');
     await page.click('#job-form button[type=submit]');
     await page.waitForFunction(() => document.getElementById('job-result').textContent.length > 0);
     const jobText = await page.textContent('#job-result');
-    check(/not available on this server yet|Job /.test(jobText), 'job answer explained: ' + jobText);
+    check(/Choose a ready map first/.test(jobText), 'job without a map explained: ' + jobText);
     await shot('jobs');
-    consoleWatch.expect([]);
   });
 
   await step('event stream reconnects after a drop and resumes', async () => {

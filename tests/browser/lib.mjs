@@ -2,7 +2,7 @@
 // on free ports with a temp data dir, write a synthetic home with `okrobot synth`, and launch
 // Debian's chromium through playwright-core. Exit code 77 = skipped (ctest SKIP_RETURN_CODE).
 import { spawn, spawnSync } from 'node:child_process';
-import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync } from 'node:fs';
+import { copyFileSync, existsSync, mkdirSync, mkdtempSync, readFileSync, renameSync, rmSync, statSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { createInterface } from 'node:readline';
@@ -57,22 +57,41 @@ export class Stack {
     this.env = { ...process.env, CYCLONEDDS_URI: LOOPBACK_DDS };
   }
 
-  synth(name = 'home_seed3.r3d', frames = 30, seed = 3) {
+  /**
+   * Write a synthetic home with `okrobot synth`. With `cache` (a folder) the file is kept there,
+   * named by seed, frames and the binary's mtime, and reused by later runs.
+   */
+  synth(name = 'home_seed3.r3d', frames = 30, seed = 3, { cache = '' } = {}) {
     const out = join(this.dir, name);
+    let cached = '';
+    if (cache) {
+      mkdirSync(cache, { recursive: true });
+      cached = join(cache, `home_seed${seed}_f${frames}_${Math.round(statSync(BINARY).mtimeMs)}.r3d`);
+      if (existsSync(cached)) { copyFileSync(cached, out); return out; }
+    }
     const r = spawnSync(BINARY, ['synth', '--seed', String(seed), '--frames', String(frames), '--out', out],
       { encoding: 'utf8', timeout: 300000 });
     if (r.status === 3) skip('okrobot synth is not implemented in this build');
     if (r.status !== 0) throw new Error('synth failed: ' + r.stderr);
+    if (cached) { copyFileSync(out, cached + '.part'); renameSync(cached + '.part', cached); }
     return out;
   }
 
-  async startSim() {
-    const proc = spawn(BINARY, ['sim', '--seed', '1', '--domain', String(this.domain)],
-      { env: this.env, stdio: ['ignore', 'pipe', 'pipe'] });
+  /**
+   * Start `okrobot sim` (a generated home, or `scene`: the .r3d the map is built from) on this
+   * stack's DDS domain. Returns the robot's start pose in the scene's world frame {x, y, yaw}.
+   */
+  async startSim({ scene = '', speed = 1, extra = [] } = {}) {
+    const args = ['sim', ...(scene ? ['--scene', scene] : ['--seed', '1']), '--domain', String(this.domain),
+      '--speed', String(speed), ...extra];
+    const proc = spawn(BINARY, args, { env: this.env, stdio: ['ignore', 'pipe', 'pipe'] });
     this.procs.push(proc);
-    proc.stderr.on('data', () => {});
-    await readyLine(proc, 'okrobot sim: ready', 30000, 'okrobot sim');
+    this.simLog = '';
+    proc.stderr.on('data', (d) => { this.simLog = (this.simLog + d).slice(-4000); });
+    const line = await readyLine(proc, 'okrobot sim: ready', 30000, 'okrobot sim');
     this.sim = proc;
+    const [x, y, yaw] = (line.match(/start=(\S+)/)?.[1] || '0,0,0').split(',').map(Number);
+    return { x, y, yaw };
   }
 
   async startServer({ link = 'dds', overrides = [] } = {}) {
@@ -174,5 +193,45 @@ export function png(width, height, pixel) {
   return Buffer.concat([Buffer.from([137, 80, 78, 71, 13, 10, 26, 10]), chunk('IHDR', header),
     chunk('IDAT', zlib.deflateSync(raw)), chunk('IEND', Buffer.alloc(0))]);
 }
+
+/** One entry of a zip file (a .r3d is one) as a Buffer: stored or deflated, no zip64. */
+export function zipEntry(zip, name) {
+  let eocd = zip.length - 22;
+  while (eocd >= 0 && zip.readUInt32LE(eocd) !== 0x06054b50) eocd--;
+  if (eocd < 0) throw new Error('not a zip file');
+  const count = zip.readUInt16LE(eocd + 10);
+  let p = zip.readUInt32LE(eocd + 16);
+  for (let k = 0; k < count; k++) {
+    const method = zip.readUInt16LE(p + 10), size = zip.readUInt32LE(p + 20);
+    const nameLength = zip.readUInt16LE(p + 28), extra = zip.readUInt16LE(p + 30), comment = zip.readUInt16LE(p + 32);
+    const local = zip.readUInt32LE(p + 42);
+    if (zip.toString('utf8', p + 46, p + 46 + nameLength) === name) {
+      const data = local + 30 + zip.readUInt16LE(local + 26) + zip.readUInt16LE(local + 28);
+      const bytes = zip.subarray(data, data + size);
+      return method === 0 ? Buffer.from(bytes) : zlib.inflateRawSync(bytes);
+    }
+    p += 46 + nameLength + extra + comment;
+  }
+  throw new Error('no ' + name + ' in the zip');
+}
+
+// 4x4 rigid transforms as nested arrays, for the sim's world frame -> the map's frame.
+export const matmul = (a, b) => a.map((row) => [0, 1, 2, 3].map((j) => row.reduce((sum, v, k) => sum + v * b[k][j], 0)));
+export function inverse(T) {
+  const R = [0, 1, 2].map((i) => [0, 1, 2].map((j) => T[j][i]));
+  const t = R.map((row) => -row.reduce((sum, v, k) => sum + v * T[k][3], 0));
+  return [[...R[0], t[0]], [...R[1], t[1]], [...R[2], t[2]], [0, 0, 0, 1]];
+}
+/** A {"t": [x, y, z], "q_xyzw": [...]} pose (the synthetic scan's scene.json) as a matrix. */
+export function quatPose({ t, q_xyzw: [x, y, z, w] }) {
+  return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), t[0]],
+    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), t[1]],
+    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), t[2]], [0, 0, 0, 1]];
+}
+export function planarPose(x, y, yaw) {
+  const c = Math.cos(yaw), s = Math.sin(yaw);
+  return [[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, 0], [0, 0, 0, 1]];
+}
+export const planar = (T) => ({ x: T[0][3], y: T[1][3], yaw: Math.atan2(T[1][0], T[0][0]) });
 
 export { readFileSync };
