@@ -164,6 +164,11 @@ try {
     await page.waitForSelector(`#job-map option[value="${mapId}"]`, { state: 'attached' });
     check(await page.inputValue('#job-pick') === task.pick.text, 'pick prefilled from Find');
     await page.fill('#job-place', task.place.text);
+    // The plan preview from where the robot stands (POST /maps/{id}/plan, the overlay picture).
+    await page.click('#job-preview-button');
+    await page.waitForSelector('#job-preview [data-plan] img.plan-overlay[src^="blob:"]');
+    seen.preview = (await page.textContent('#job-preview')).replace(/\s+/g, ' ').trim();
+    check(/Pick ".+": /.test(seen.preview) && /Place ".+": /.test(seen.preview), 'both legs in words: ' + seen.preview);
     await page.click('#job-form button[type=submit]');
     await page.waitForFunction(() => /Job job_\w+ queued/.test(document.getElementById('job-result').textContent));
     jobId = (await page.textContent('#job-result')).match(/job_\w+/)[0];

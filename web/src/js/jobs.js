@@ -9,6 +9,7 @@ const SUBMIT = 'POST /api/v1/jobs';
 let ctxRef;
 let nextPage = '';
 let liveOff = null;
+let previewed = null;  // the last plan preview {map_id, pick, place, path}: drawn under a job that matches it
 
 const REASONS = {
   object_not_found: 'The robot could not find the object where the map says it is, nor anywhere it looked.',
@@ -211,6 +212,9 @@ async function showJobMap(job, card) {
       ctxRef.has('GET /api/v1/maps/{id}/occupancy.png') ? imageUrl(`/api/v1/maps/${job.map_id}/occupancy.png`) : null,
       api(`/api/v1/maps/${job.map_id}/grid`)]);
     await view.setMap({ pngUrl: png, grid });
+    if (previewed && previewed.map_id === job.map_id && previewed.pick === job.pick && previewed.place === job.place) {
+      view.path = previewed.path.map(xy);
+    }
     drawJob(view, job);
     view.draw();
     return view;
@@ -220,7 +224,45 @@ async function showJobMap(job, card) {
   }
 }
 
+/** The robot's pose in map `mapId` now: its odometry through the stored alignment, or null. */
+async function robotInMap(mapId) {
+  const robot = await api('/api/v1/robot');
+  const a = robot.alignment;
+  if (!a || a.map_id !== mapId || !robot.pose) return null;
+  const t = a.map_from_odom, p = robot.pose;
+  const c = Math.cos(t.yaw), s = Math.sin(t.yaw);
+  return { x: t.x + c * p.x - s * p.y, y: t.y + s * p.x + c * p.y, yaw: t.yaw + p.yaw };
+}
+
+const legText = (name, leg) => {
+  if (!leg) return '';
+  if (leg.ok) return `${name} "${leg.text}": reachable` + (leg.path?.length_m ? `, ${leg.path.length_m.toFixed(1)} m to drive` : '') + '.';
+  return `${name} "${leg.text}": ${leg.reason || leg.path?.reason || leg.base_goal?.reason || 'not reachable'}.`;
+};
+
+/** POST /maps/{id}/plan from where the robot stands: the legs in words and the server's overlay picture. */
+async function previewPlan() {
+  const out = document.getElementById('job-preview');
+  const map_id = document.getElementById('job-map').value;
+  const pick = document.getElementById('job-pick').value.trim(), place = document.getElementById('job-place').value.trim();
+  if (!map_id || !pick || !place) { out.replaceChildren(el('p', { class: 'error', text: 'Choose a map and say what to pick and where to place it.' })); return; }
+  out.replaceChildren(el('p', { class: 'muted', text: 'Planning…' }));
+  try {
+    const start = await robotInMap(map_id);
+    if (!start) { out.replaceChildren(el('p', { class: 'error', text: REASONS.not_aligned })); return; }
+    const plan = await api(`/api/v1/maps/${map_id}/plan`, { method: 'POST', body: { pick, place, start } });
+    previewed = { map_id, pick, place, path: [plan.pick, plan.place].flatMap((l) => l?.path?.waypoints || []) };
+    const img = el('img', { class: 'plan-overlay', alt: 'The plan on the map: base goals, paths and targets' });
+    imageUrl(plan.overlay).then((u) => { img.src = u; }).catch(() => img.remove());
+    out.replaceChildren(el('div', { class: 'card', 'data-plan': plan.plan_id },
+      el('p', { class: plan.ok ? 'ok' : 'error', text: plan.ok ? 'The plan works from where the robot stands.' : 'The plan does not work yet:' }),
+      el('p', { text: legText('Pick', plan.pick) }), el('p', { text: legText('Place', plan.place) }), img));
+  } catch (err) { out.replaceChildren(el('p', { class: 'error', text: describe(err) })); }
+}
+
 export function init(ctx) {
+  document.getElementById('job-preview-button').addEventListener('click', previewPlan);
+  document.getElementById('job-preview-button').hidden = !ctx.has?.('POST /api/v1/maps/{id}/plan');
   ctxRef = ctx;
   document.getElementById('job-filter').addEventListener('change', () => refreshList());
   document.getElementById('jobs-more').addEventListener('click', () => refreshList(true));
@@ -260,7 +302,10 @@ function applyAvailability(ctx) {
     'Starting a job may answer "not implemented" until the jobs release.';
 }
 
-export function onConnected(ctx) { applyAvailability(ctx); }
+export function onConnected(ctx) {
+  applyAvailability(ctx);
+  document.getElementById('job-preview-button').hidden = !ctx.has('POST /api/v1/maps/{id}/plan');
+}
 export async function show(ctx, hash = '') {
   if (!ctx.connected) return;
   applyAvailability(ctx);
