@@ -75,7 +75,7 @@ try {
   const scene = JSON.parse(zipEntry(zip, 'okrobot/scene.json'));
   const tasks = JSON.parse(zipEntry(zip, 'okrobot/tasks.json')).tasks;
   const plain = tasks.filter((t) => t.pick.kind === 'plain' && t.place.kind === 'plain');
-  const [task, task2] = [(plain.length ? plain : tasks)[0], (plain.length > 1 ? plain : tasks)[1] || tasks[0]];
+  const task = (plain.length ? plain : tasks)[0];
   const start = await stack.startSim({ scene: scanPath, speed: SPEED });
   await stack.startServer();
   const up = await stack.api(`/api/v1/scans?name=home_seed${SEED}.r3d`, { method: 'POST', raw: zip });
@@ -122,13 +122,19 @@ try {
 
   await step('align by two clicks on the map; GET /api/v1/robot shows it', async () => {
     await page.click('#map-fit');
+    await page.locator('#map-canvas').scrollIntoViewIfNeeded();
     await page.click('#map-align');
     const a = await page.evaluate(([x, y]) => window.okrobot.mapView.clientPoint(x, y), [robotInMap.x, robotInMap.y]);
     const b = await page.evaluate(([x, y]) => window.okrobot.mapView.clientPoint(x, y), [face.x, face.y]);
+    const box = await page.locator('#map-canvas').boundingBox();
+    const inside = (p) => p.x > box.x && p.x < box.x + box.width && p.y > box.y && p.y < box.y + box.height;
+    check(inside(a) && inside(b), `both points on the canvas: ${JSON.stringify({ a, b, box, robotInMap })}`);
     await page.mouse.click(a.x, a.y);
     await page.waitForFunction(() => /now click a point it faces/.test(document.getElementById('map-align-result').textContent));
     await page.mouse.click(b.x, b.y);
-    await page.waitForFunction(() => /^Aligned: the robot stood at/.test(document.getElementById('map-align-result').textContent));
+    await page.waitForFunction(() => /^Aligned|HTTP|not/.test(document.getElementById('map-align-result').textContent));
+    const said = await page.textContent('#map-align-result');
+    check(/^Aligned: the robot stood at/.test(said), 'the page says it is aligned: ' + said);
     const robot = (await stack.api('/api/v1/robot')).json;
     const al = robot.alignment;
     check(al && al.map_id === mapId && al.method === 'two_points', 'alignment stored: ' + JSON.stringify(al));
@@ -174,26 +180,30 @@ try {
     jobId = (await page.textContent('#job-result')).match(/job_\w+/)[0];
     const posted = (await stack.api('/api/v1/jobs/' + jobId)).json;
     check(posted.confirm && posted.confirm.center, 'the confirmed object is pinned: ' + JSON.stringify(posted.confirm));
-    // Running: a navigation phase from the real jobs/<id> events, with the robot drawn on the map.
-    await page.waitForFunction(() => {
-      const lis = [...document.querySelectorAll('#job-live .timeline li')];
-      return lis.some((li) => li.dataset.phase.startsWith('navigating')) ||
-        ['succeeded', 'failed', 'canceled'].includes(document.querySelector('#job-live [data-live-job]')?.dataset.state);
-    }, null, { timeout: JOB_TIMEOUT_MS });
-    const view = await liveView(page);
-    check(view.phases.includes('localizing'), 'timeline starts with localizing: ' + view.phases.join(','));
-    await page.waitForSelector('#job-live canvas.map-canvas');
-    check(!/null|undefined|NaN/.test(view.text), 'no null/undefined/NaN in the job view: ' + view.text);
-    await page.locator('#job-live').scrollIntoViewIfNeeded();
-    await desk.shot('job-running');
+    // The phone watches the same job from the history list (its timeline filled from the job's history).
     await go(phone.page, '#/jobs');
     await phone.page.click(`[data-job="${jobId}"] button:has-text("Watch")`);
-    await phone.page.waitForFunction(() => document.querySelectorAll('#job-live .timeline li').length >= 2);
-    await phone.page.waitForSelector('#job-live canvas.map-canvas');
-    await phone.page.waitForTimeout(500);
-    await phone.page.locator('#job-live').scrollIntoViewIfNeeded();
-    await phone.shot('job-running');
-    seen.runningPhone = (await liveView(phone.page)).now;
+    // Running: driving to the object (the real jobs/<id> events), the robot and its trail on the map.
+    const driving = (p) => p.waitForFunction(() => {
+      const card = document.querySelector('#job-live [data-live-job]');
+      return card && (card.dataset.state !== 'executing' && card.dataset.state !== 'queued' ||
+        [...card.querySelectorAll('.timeline li')].some((li) => li.dataset.phase === 'navigating_to_object'));
+    }, null, { timeout: JOB_TIMEOUT_MS });
+    await Promise.all([driving(page), driving(phone.page)]);
+    await page.waitForTimeout(1000);  // a little trail
+    for (const w of [desk, phone]) {
+      await w.page.waitForSelector('#job-live canvas.map-canvas[data-ready="1"]');
+      await w.page.evaluate(() => document.getElementById('job-live').scrollIntoView({ block: 'start' }));
+      await w.page.evaluate(() => window.scrollBy(0, -document.querySelector('header')?.offsetHeight || 0));
+    }
+    await Promise.all([desk.shot('job-running'), phone.shot('job-running')]);
+    const view = await liveView(page);
+    seen.runningDesktop = view.now.trim();
+    seen.runningPhone = (await liveView(phone.page)).now.trim();
+    check(view.phases.includes('localizing'), 'timeline starts with localizing: ' + view.phases.join(','));
+    check(view.state !== 'executing' || view.phases.includes('navigating_to_object'), 'driving shown: ' + view.phases);
+    check(!/null|undefined|NaN/.test(view.text), 'no null/undefined/NaN in the job view: ' + view.text);
+    check((await liveView(phone.page)).phases.includes('localizing'), 'the phone\'s timeline has the history');
   });
 
   await step('the job ends: succeeded, or the state and the reason in words', async () => {
@@ -210,6 +220,7 @@ try {
     if (job.state === 'succeeded') {
       check(/Done:/.test(view.text), 'success said in words');
       check(/Time per phase/.test(view.text), 'timings shown');
+      check(view.text.includes(job.error_msg || 'Done'), 'the server\'s words for it');
     } else {
       check(view.reason.length > 20 && !/^[a-z_]+$/.test(view.reason), 'failure reason in words: ' + view.reason);
       check(!job.error_code || view.reason.includes(job.error_msg || ''), 'the server\'s message is shown too');
@@ -219,7 +230,8 @@ try {
   });
 
   await step('a second job canceled mid-way ends canceled', async () => {
-    const body = { map_id: mapId, pick: task2.pick.text, place: task2.place.text };
+    // The same words again (found in this map for sure); the robot sets off for the object.
+    const body = { map_id: mapId, pick: task.pick.text, place: task.place.text };
     await page.fill('#job-pick', body.pick);
     await page.fill('#job-place', body.place);
     await page.click('#job-form button[type=submit]');
@@ -228,12 +240,21 @@ try {
       return m && m[1] !== prev;
     }, jobId);
     const second = (await page.textContent('#job-result')).match(/job_\w+/)[0];
-    await page.waitForFunction(() => document.querySelector('#job-live [data-live-job]')?.dataset.state === 'executing' &&
-      document.querySelectorAll('#job-live .timeline li').length >= 2, null, { timeout: 60000 });
+    // Cancel while the robot drives (or, if the task fails before, whatever it does then).
+    await page.waitForFunction(() => {
+      const card = document.querySelector('#job-live [data-live-job]');
+      return card && card.dataset.state !== 'queued' && (card.dataset.state !== 'executing' ||
+        [...card.querySelectorAll('.timeline li')].some((li) => li.dataset.phase.startsWith('navigating')));
+    }, null, { timeout: JOB_TIMEOUT_MS });
+    check((await liveView(page)).state === 'executing', 'the second job is running: ' + (await liveView(page)).state);
     const before = await liveView(page);
+    seen.lastJob = second;
+    const cancelPosted = page.waitForResponse((r) => r.url().endsWith(`/api/v1/jobs/${second}/cancel`), { timeout: 10000 });
     await page.click('#job-live button:has-text("Cancel job")');
-    await page.waitForFunction(() => document.querySelector('#job-live [data-live-job]')?.dataset.state === 'canceled',
-      null, { timeout: 60000 });
+    const answer = await cancelPosted;
+    check(answer.status() === 200, 'cancel answered ' + answer.status() + ' ' + (await answer.text()).slice(0, 200));
+    await page.waitForFunction(() => ['canceled', 'failed', 'succeeded'].includes(
+      document.querySelector('#job-live [data-live-job]')?.dataset.state), null, { timeout: 60000 });
     const view = await liveView(page);
     check(view.states.includes('canceled'), 'the timeline shows canceled: ' + view.states.join(','));
     check(/Canceled: the robot stopped/.test(view.text), 'said in words');
@@ -253,6 +274,11 @@ try {
 } catch (err) {
   console.error('not ok - jobs: ' + (err.stack || err));
   console.error('# saw: ' + JSON.stringify(seen));
+  if (seen.lastJob) {
+    const j = (await stack.api('/api/v1/jobs/' + seen.lastJob).catch(() => ({})))?.json;
+    console.error('# last job: ' + JSON.stringify({ state: j?.state, error_code: j?.error_code,
+      events: (j?.events || []).map((e) => [e.time, e.data?.state, e.data?.phase]) }));
+  }
   if (stack.serverLog) console.error('--- server log (tail)\n' + stack.serverLog.slice(-4000));
   if (stack.simLog) console.error('--- sim log (tail)\n' + stack.simLog.slice(-1500));
   console.log(`${passed} passed, 1 failed`);

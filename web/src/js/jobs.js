@@ -105,9 +105,13 @@ function watch(job) {
   liveOff?.();
   const box = document.getElementById('job-live');
   const head = el('div');
+  // One button for the whole view (the head is redrawn at every event; a button in it would be
+  // replaced under the pointer).
+  const cancelButton = el('button', { type: 'button', class: 'danger', text: 'Cancel job', onclick: () => cancel(job.id) });
   const timeline = el('ol', { class: 'timeline', 'aria-label': 'Job timeline' });
   const timings = el('p', { class: 'muted timings' });
-  const card = el('div', { class: 'card', 'data-live-job': job.id }, head, timeline, timings);
+  const mapSlot = el('div');
+  const card = el('div', { class: 'card', 'data-live-job': job.id }, head, cancelButton, mapSlot, timeline, timings);
   box.replaceChildren(card);
   let distance = null;
   const update = (j) => {
@@ -122,14 +126,13 @@ function watch(job) {
       el('h2', { text: `Job ${job.id}: ${job.pick} → ${job.place}` }),
       el('p', { class: 'now' }, el('span', { class: 'state ' + job.state, text: job.state }), ' ', phaseText(job.phase),
         !done && job.attempts ? ` · attempt ${job.attempts}` : '',
-        !done && distance !== null ? ` · ${Number(distance).toFixed(1)} m to go` : ''),
+        !done && distance > 0.05 ? ` · ${Number(distance).toFixed(1)} m to go` : ''),
       el('progress', { max: 1, value: job.progress || 0, 'aria-label': 'Job progress' }),
       job.state === 'failed' || (job.state === 'canceled' && job.error_msg && job.error_msg !== 'canceled')
         ? el('p', { class: 'error reason', text: reasonText(job) }) : '',
-      job.state === 'succeeded' ? el('p', { class: 'ok', text: `Done: "${job.pick}" is at "${job.place}".` }) : '',
-      job.state === 'canceled' ? el('p', { class: 'muted', text: 'Canceled: the robot stopped.' }) : '',
-      !done && job.state !== 'canceling' && ctxRef.has('POST /api/v1/jobs/{id}/cancel')
-        ? el('button', { type: 'button', class: 'danger', text: 'Cancel job', onclick: () => cancel(job.id) }) : '');
+      job.state === 'succeeded' ? el('p', { class: 'ok', text: `Done: ${job.error_msg || `"${job.pick}" is at "${job.place}"`}.` }) : '',
+      job.state === 'canceled' ? el('p', { class: 'muted', text: 'Canceled: the robot stopped.' }) : '');
+    cancelButton.hidden = done || job.state === 'canceling' || !ctxRef.has('POST /api/v1/jobs/{id}/cancel');
   };
   update(job);
 
@@ -142,11 +145,15 @@ function watch(job) {
     if (last && last.state === state && last.phase === phase) return;
     last = { state, phase, time };
     const attempt = d.attempt || d.attempts;
-    timeline.append(el('li', { 'data-phase': phase, 'data-state': state,
-      text: `+${fmtDuration(Math.max(0, time - t0()))} · ${state} · ${phaseText(phase) || '—'}` + (attempt ? ` · attempt ${attempt}` : '') }));
+    // "executing" is implied by a phase; other states (queued, canceling, the end) are said.
+    const words = [state !== 'executing' || !phase ? state : '', phase ? PHASES[phase] || phase : ''].filter(Boolean).join(' · ');
+    timeline.append(el('li', { 'data-phase': phase, 'data-state': state },
+      el('span', { class: 'when', text: `+${fmtDuration(Math.max(0, time - t0()))}` }), ' ', words,
+      phase && PHASES[phase] ? el('span', { class: 'muted', text: ` (${phase})` }) : '',
+      attempt > 1 ? ` · attempt ${attempt}` : ''));
   };
 
-  const mapView = showJobMap(job, card);
+  const mapView = showJobMap(job, mapSlot);
   const onMap = (j) => mapView.then((v) => { if (v && drawJob(v, j)) v.draw(); });
   const finished = async () => {
     refreshList();
@@ -155,7 +162,7 @@ function watch(job) {
       update(detail);
       onMap(detail);
       timings.textContent = (detail.timings || []).length
-        ? 'Time per phase: ' + detail.timings.map((t) => `${t.phase} ${fmtDuration(t.seconds)}`).join(', ') : '';
+        ? 'Time per phase (robot clock): ' + detail.timings.map((t) => `${t.phase} ${fmtDuration(t.seconds)}`).join(', ') : '';
     } catch (err) { timings.textContent = describe(err); }
   };
 
@@ -217,6 +224,7 @@ async function showJobMap(job, card) {
     }
     drawJob(view, job);
     view.draw();
+    canvas.dataset.ready = '1';
     return view;
   } catch (err) {
     canvas.replaceWith(el('p', { class: 'error', text: describe(err) }));
