@@ -44,7 +44,8 @@ async function openPage(size) {
   const page = await context.newPage();
   page.setDefaultTimeout(30000);
   const consoleWatch = watchConsole(page);
-  const shot = (name) => page.screenshot({ path: join(SCREENSHOTS, `${size}-${name}.png`) });
+  // CSS pixels (390x844 on the phone, not 2x): small enough to commit under docs/images.
+  const shot = (name) => page.screenshot({ path: join(SCREENSHOTS, `${size}-${name}.png`), scale: 'css' });
   return { page, consoleWatch, shot, context };
 }
 
