@@ -241,12 +241,12 @@ try {
       return m && m[1] !== prev;
     }, jobId);
     const second = (await page.textContent('#job-result')).match(/job_\w+/)[0];
-    // Cancel while the robot drives (or, if the task fails before, whatever it does then).
-    await page.waitForFunction(() => {
-      const card = document.querySelector('#job-live [data-live-job]');
-      return card && card.dataset.state !== 'queued' && (card.dataset.state !== 'executing' ||
-        [...card.querySelectorAll('.timeline li')].some((li) => li.dataset.phase.startsWith('navigating')));
-    }, null, { timeout: JOB_TIMEOUT_MS });
+    // Cancel mid-way: once it executes, as soon as it drives or after 3 s of localizing (which
+    // takes 10-20 s here; a job that fails in it would leave nothing to cancel).
+    await page.waitForFunction(() => document.querySelector('#job-live [data-live-job]')?.dataset.state !== 'queued',
+      null, { timeout: JOB_TIMEOUT_MS });
+    await page.waitForFunction(() => [...document.querySelectorAll('#job-live .timeline li')]
+      .some((li) => li.dataset.phase.startsWith('navigating')), null, { timeout: 3000 }).catch(() => {});
     check((await liveView(page)).state === 'executing', 'the second job is running: ' + (await liveView(page)).state);
     const before = await liveView(page);
     seen.lastJob = second;
