@@ -262,7 +262,9 @@ try {
     const job = (await stack.api('/api/v1/jobs/' + second)).json;
     check(job.state === 'canceled', 'the server says canceled: ' + job.state);
     await page.waitForSelector(`[data-job="${second}"][data-state="canceled"]`);
-    seen.cancel = `canceled during ${before.phases.slice(-1)[0]} (${before.now.trim()})`;
+    const at = (st) => job.events.find((e) => e.data?.state === st)?.time;
+    seen.cancel = `canceled during ${before.phases.slice(-1)[0]}; canceling -> canceled in ` +
+      `${(at('canceled') - at('canceling')).toFixed(2)} s`;
     const status = (await stack.api('/api/v1/status')).json;
     seen.status = JSON.stringify(status).slice(0, 120);
   });

@@ -2,7 +2,7 @@
 // on free ports with a temp data dir, write a synthetic home with `okrobot synth`, and launch
 // Debian's chromium through playwright-core. Exit code 77 = skipped (ctest SKIP_RETURN_CODE).
 import { spawn, spawnSync } from 'node:child_process';
-import { copyFileSync, existsSync, mkdirSync, mkdtempSync, readFileSync, renameSync, rmSync, statSync } from 'node:fs';
+import { copyFileSync, existsSync, mkdirSync, mkdtempSync, readdirSync, readFileSync, renameSync, rmSync, statSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { createInterface } from 'node:readline';
@@ -73,7 +73,13 @@ export class Stack {
       { encoding: 'utf8', timeout: 300000 });
     if (r.status === 3) skip('okrobot synth is not implemented in this build');
     if (r.status !== 0) throw new Error('synth failed: ' + r.stderr);
-    if (cached) { copyFileSync(out, cached + '.part'); renameSync(cached + '.part', cached); }
+    if (cached) {
+      // One file per seed and frame count: older binaries' copies go.
+      const stem = `home_seed${seed}_f${frames}_`;
+      for (const f of readdirSync(cache)) if (f.startsWith(stem)) rmSync(join(cache, f), { force: true });
+      copyFileSync(out, cached + '.part');
+      renameSync(cached + '.part', cached);
+    }
     return out;
   }
 
