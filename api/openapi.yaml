@@ -846,6 +846,13 @@ paths:
       responses:
         "200": {description: "{\"stopped\":true,\"canceled_job\":id|null,\"robot\":RobotState}"}
         "503": {$ref: "#/components/responses/Problem"}
+  /api/v1/robot/camera.png:
+    get:
+      summary: The head camera's next colour frame as a PNG (what the robot sees now)
+      responses:
+        "200": {description: The frame, content: {image/png: {}}}
+        "503": {$ref: "#/components/responses/Problem"}
+        "504": {$ref: "#/components/responses/Problem"}
   /api/v1/robot/alignment:
     post:
       summary: Tell the server where the robot stands in a map (the map-to-odom alignment)

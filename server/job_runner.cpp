@@ -296,11 +296,13 @@ void JobRunner::announce(const std::string& id, const nlohmann::json& event) {
 
 std::optional<JobState> JobRunner::patchActive(const std::string& id, const store::JobPatch& patch,
                                                const nlohmann::json& event) {
-  const std::string text = event.is_null() ? std::string() : dumpJson(event);
   for (const JobState from : {JobState::executing, JobState::canceling}) {
     store::JobPatch p = patch;
     if (!p.state) p.state = from;  // a phase change keeps the state it finds
-    if (store_.updateJobIf(id, from, p, text)) return from;
+    // The stored event says the state it was recorded in, as the published one does.
+    nlohmann::json stored = event;
+    if (stored.is_object() && !stored.contains("state")) stored["state"] = std::string(toString(*p.state));
+    if (store_.updateJobIf(id, from, p, stored.is_null() ? std::string() : dumpJson(stored))) return from;
   }
   return std::nullopt;
 }

@@ -10,6 +10,7 @@
 #include "engine/core/json_io.h"
 #include "engine/mapping/map_builder.h"
 #include "engine/robot/robot_link.h"
+#include "engine/scan/image_codec.h"
 #include "engine/task/pick_drop.h"
 #include "server/http/problem.h"
 #include "server/job_runner.h"
@@ -142,6 +143,31 @@ void addRobotRoutes(Services& services) {
                     reply(Response::json({{"stopped", true},
                                           {"canceled_job", canceled},
                                           {"robot", robotStateJson(link->state(), link_name)}}));
+                  } catch (const Error& e) {
+                    reply(problemResponse(e, path));
+                  }
+                });
+              }});
+
+  // The head camera's next colour frame as a PNG (the web app's Robot page polls it). Waiting for
+  // a frame is robot I/O: off the I/O thread.
+  router.add({.method = "GET", .pattern = "/api/v1/robot/camera.png", .handler = [&services, link, link_name](Request& request, Reply reply) {
+                if (link_name == "none")
+                  throw Error(Code::unavailable, "no robot configured (robot.link: none): no camera", "robot.link");
+                if (!link->state().connected)
+                  throw Error(Code::unavailable, "the robot is not connected: no camera frame", "robot");
+                const std::string path = request.path;
+                services.robot_work.post([link, reply, path] {
+                  try {
+                    const robot::CameraFrame frame = link->cameraFrame(2.0);
+                    if (frame.width <= 0 || frame.rgb.size() != static_cast<std::size_t>(frame.width) * frame.height * 3)
+                      throw Error(Code::unavailable, "no head-camera frame within 2 s", "robot");
+                    Response response;
+                    response.content_type = "image/png";
+                    const auto png = scan::encodePng(frame.rgb, frame.width, frame.height, scan::PngPixels::rgb);
+                    response.body.assign(png.begin(), png.end());
+                    response.header("Cache-Control", "no-store");
+                    reply(std::move(response));
                   } catch (const Error& e) {
                     reply(problemResponse(e, path));
                   }

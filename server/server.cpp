@@ -24,10 +24,15 @@ namespace {
 
 std::string findWebRoot(const Config& config) {
   if (!config.server.web_root.empty()) return config.server.web_root;
-  for (const char* candidate : {"web/dist", "web"}) {
-    const fs::path path = fs::path(OKROBOT_SOURCE_DIR) / candidate;
-    if (fs::is_regular_file(path / "index.html")) return path.string();
-  }
+  // The working directory's build of the web app first (a checkout run from its root), then the
+  // source tree the binary was built from.
+  std::error_code ec;
+  const fs::path cwd = fs::current_path(ec);
+  for (const fs::path& base : {cwd, fs::path(OKROBOT_SOURCE_DIR)})
+    for (const char* candidate : {"web/dist", "web"}) {
+      const fs::path path = base / candidate;
+      if (fs::is_regular_file(path / "index.html")) return path.string();
+    }
   return (fs::path(OKROBOT_SOURCE_DIR) / "web").string();
 }
 

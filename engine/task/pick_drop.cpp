@@ -75,6 +75,11 @@ Eigen::Isometry3d baseInOdom(const Pose2D& pose) {
 }
 
 /// Progress of the whole job at the start of each phase (the rest of the phase fills the gap).
+/// "the mug" for "mug", "the green mug" as it is (messages read "dropped the mug at the sink").
+std::string withArticle(const std::string& text) {
+  return text.rfind("the ", 0) == 0 || text.rfind("a ", 0) == 0 ? text : "the " + text;
+}
+
 double phaseStart(Phase phase) {
   switch (phase) {
     case Phase::localizing: return 0.0;
@@ -123,7 +128,7 @@ class Job {
       execute();
       outcome_.succeeded = true;
       outcome_.phase = Phase::done;
-      outcome_.message = "dropped the " + request_.pick + " at the " + request_.place;
+      outcome_.message = "dropped " + withArticle(request_.pick) + " at " + withArticle(request_.place);
       closePhase();
       report(Phase::done, 1.0, -1, "done");
     } catch (const Abort& abort) {

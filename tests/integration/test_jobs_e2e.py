@@ -96,6 +96,7 @@ class PickAndDrop(unittest.TestCase):
             cls.tasks = json.loads(z.read("okrobot/tasks.json"))["tasks"]
         cls.domain = unique_domain(31)
         cls.data = os.path.join(cls.tmp, "data")
+        os.makedirs(cls.data)
         cls.server = cls.start_server()
         row = harness.upload_scan(cls.server, open(cls.scan, "rb").read())
         r = cls.server.request("POST", "/api/v1/maps", {"scan_id": row["id"]})
@@ -193,6 +194,12 @@ class PickAndDrop(unittest.TestCase):
             job = self.submit()
             self.assertEqual(job["state"], "queued")
             done = self.wait_job(job["id"])
+            # The head camera, as the web app's Robot page shows it.
+            r = self.server.request("GET", "/api/v1/robot/camera.png")
+            self.assertEqual(r.status, 200, r)
+            self.assertEqual(r.headers.get("content-type"), "image/png")
+            width, height = harness.decode_png(r.body)[:2]
+            self.assertGreater(width * height, 0)
         finally:
             truth = sim.stop()
         self.assertEqual(done["state"], "succeeded", done)

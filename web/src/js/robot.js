@@ -2,11 +2,13 @@
 import { api, describe, el, fmtTime, isUnavailable, setResult } from './api.js';
 
 let ctxRef;
+let robotConnected = false;  // from the last robot state: the camera is polled only while connected
 let alignment = null;  // the latest stored alignment (GET /api/v1/robot)
 
 function render(s) {
   const dl = document.getElementById('robot-facts');
   if (!s) return;
+  robotConnected = !!s.connected;
   const rows = [
     ['link', s.link],
     ['connected', s.connected ? 'yes' : 'no'],
@@ -73,9 +75,35 @@ export function init(ctx) {
     const now = performance.now();
     if (!document.getElementById('sec-robot').hidden && now - last > 250) { last = now; render(s); }
   });
-  // The server reads head-camera frames for jobs (RobotLink) but has no HTTP route for them yet.
-  document.getElementById('robot-camera').textContent =
-    'Head-camera pictures are not available on this server yet: the API has no camera endpoint.';
+  // The head camera: GET /api/v1/robot/camera.png every 2 s while the Robot page is open.
+  setInterval(refreshCamera, 2000);
+}
+
+let cameraUrl = null;
+let cameraBusy = false;
+async function refreshCamera() {
+  const note = document.getElementById('robot-camera');
+  const img = document.getElementById('robot-camera-img');
+  if (document.getElementById('sec-robot').hidden || cameraBusy) return;
+  if (!robotConnected) {
+    img.hidden = true;
+    note.textContent = 'No head-camera picture: the robot is not connected.';
+    return;
+  }
+  cameraBusy = true;
+  try {
+    const blob = await api('/api/v1/robot/camera.png', { as: 'blob' });
+    if (cameraUrl) URL.revokeObjectURL(cameraUrl);
+    cameraUrl = URL.createObjectURL(blob);
+    img.src = cameraUrl;
+    img.hidden = false;
+    note.textContent = 'Last head-camera frame, ' + new Date().toLocaleTimeString();
+  } catch (err) {
+    img.hidden = true;
+    note.textContent = 'No head-camera picture: ' + describe(err);
+  } finally {
+    cameraBusy = false;
+  }
 }
 
 export function onConnected() { load(); }
