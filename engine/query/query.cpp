@@ -43,6 +43,27 @@ bool isFiller(const std::string& w) {
   return false;
 }
 
+// Rooms: words that say where, not what. Maps know no rooms.
+bool isRoomPhrase(std::string_view phrase) {
+  static const char* kRooms[] = {"kitchen",     "bedroom", "second bedroom", "bathroom", "living room", "dining room",
+                                 "office",      "hallway", "hall",           "garage",   "laundry room", "study",
+                                 "guest room",  "nursery", "playroom",       "den"};
+  for (const char* r : kRooms)
+    if (phrase == r) return true;
+  return false;
+}
+
+// "kitchen sink" -> "sink" (and the room in `room`); "" when the phrase does not start with a
+// room followed by more words.
+std::string withoutLeadingRoom(const std::string& phrase, std::string& room) {
+  for (std::size_t cut = phrase.find(' '); cut != std::string::npos; cut = phrase.find(' ', cut + 1))
+    if (isRoomPhrase(std::string_view(phrase).substr(0, cut))) {
+      room = phrase.substr(0, cut);
+      return phrase.substr(cut + 1);
+    }
+  return "";
+}
+
 void splitPart(const std::vector<std::string>& ws, std::size_t from, std::size_t to, std::string& object,
                std::string& color) {
   std::string obj;
@@ -53,6 +74,12 @@ void splitPart(const std::vector<std::string>& ws, std::size_t from, std::size_t
       continue;
     }
     obj += (obj.empty() ? "" : " ") + ws[i];
+  }
+  // A colour word with nothing after it names the thing itself ("the orange" is the fruit,
+  // "the orange on the table" too): it is the object, not a colour.
+  if (obj.empty() && !color.empty()) {
+    obj = color;
+    color.clear();
   }
   object = obj;
 }
@@ -68,12 +95,33 @@ std::int64_t cellKey(const Eigen::Vector3f& p, double size) {
   return iz << 42 | iy << 21 | ix;
 }
 
-// Voxels above `floor`, grouped by connectivity within two voxels.
-std::vector<Component> components(const mapping::VoxelMap& map, const std::vector<float>& voxel_sim, float floor) {
+// Per-voxel similarity to one text (voxels without an embedding: -1) and the map's typical
+// detection rate.
+struct VoxelScores {
+  std::vector<float> sim;
+  /// Weight-weighted mean over the voxels of weight / points: how often, typically, the detector
+  /// covered a detected voxel when the scan saw it (labels backend ~0.7; real detectors, whose
+  /// scores are lower, less). The reference for "supported by few views".
+  double typical_rate = 0;
+};
+
+double detectionRate(const mapping::Voxel& v) {
+  return v.points > 0 ? static_cast<double>(v.weight) / v.points : 0.0;
+}
+
+// Whether voxel `v` may belong to a candidate of this text.
+bool eligible(const mapping::VoxelMap& map, const VoxelScores& scores, std::uint32_t v, float floor,
+              double min_rate) {
+  return scores.sim[v] >= floor && detectionRate(map.voxels[v]) >= min_rate;
+}
+
+// Eligible voxels, grouped by connectivity within two voxels.
+std::vector<Component> components(const mapping::VoxelMap& map, const VoxelScores& scores, float floor,
+                                  double min_rate) {
   std::unordered_map<std::int64_t, std::uint32_t> index;
   std::vector<std::uint32_t> members;
   for (std::uint32_t v = 0; v < map.voxels.size(); ++v)
-    if (voxel_sim[v] >= floor) {
+    if (eligible(map, scores, v, floor, min_rate)) {
       index.emplace(cellKey(map.voxels[v].position, map.voxel_size), static_cast<std::uint32_t>(members.size()));
       members.push_back(v);
     }
@@ -91,11 +139,11 @@ std::vector<Component> components(const mapping::VoxelMap& map, const std::vecto
       stack.pop_back();
       out[id].voxels.push_back(members[cur]);
       const std::int64_t key = cellKey(map.voxels[members[cur]].position, map.voxel_size);
-      // Neighbours up to two voxels away: a one-voxel gap (an occluded strip, a missed
-      // detection) does not split an object.
-      for (std::int64_t dz = -2; dz <= 2; ++dz)
-        for (std::int64_t dy = -2; dy <= 2; ++dy)
-          for (std::int64_t dx = -2; dx <= 2; ++dx) {
+      // Touching voxels (26-neighbours); pieces split by gaps join later, by their size
+      // (joinPieces), so that two apples a voxel apart stay two.
+      for (std::int64_t dz = -1; dz <= 1; ++dz)
+        for (std::int64_t dy = -1; dy <= 1; ++dy)
+          for (std::int64_t dx = -1; dx <= 1; ++dx) {
             const auto it = index.find(key + (dz << 42) + (dy << 21) + dx);
             if (it == index.end() || label[it->second] >= 0) continue;
             label[it->second] = id;
@@ -106,9 +154,10 @@ std::vector<Component> components(const mapping::VoxelMap& map, const std::vecto
   return out;
 }
 
-Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std::vector<float>& voxel_sim) {
+Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std::vector<float>& voxel_sim,
+                    double typical_rate) {
   Candidate out;
-  double wsum = 0, ssum = 0, r = 0, g = 0, b = 0, csum = 0;
+  double wsum = 0, ssum = 0, r = 0, g = 0, b = 0, csum = 0, detected = 0, observed = 0;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   out.min = Eigen::Vector3f::Constant(1e30f);
   out.max = Eigen::Vector3f::Constant(-1e30f);
@@ -118,6 +167,8 @@ Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std:
     const double w = std::max(vox.weight, 1e-6f);
     wsum += w;
     ssum += w * voxel_sim[v];
+    detected += vox.weight;
+    observed += vox.points;
     centre += w * vox.position.cast<double>();
     out.min = out.min.cwiseMin(vox.position - Eigen::Vector3f::Constant(half));
     out.max = out.max.cwiseMax(vox.position + Eigen::Vector3f::Constant(half));
@@ -131,25 +182,37 @@ Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std:
   out.voxels = static_cast<int>(c.voxels.size());
   out.center = (centre / wsum).cast<float>();
   out.similarity = static_cast<float>(ssum / wsum);
+  out.support = observed > 0 && typical_rate > 0 ? static_cast<float>(detected / observed / typical_rate) : 0.0f;
   if (csum > 0)
     out.rgb = {static_cast<std::uint8_t>(std::lround(r / csum)), static_cast<std::uint8_t>(std::lround(g / csum)),
                static_cast<std::uint8_t>(std::lround(b / csum))};
   return out;
 }
 
-// Per-voxel similarity (voxels without an embedding: -1).
-std::vector<float> voxelSimilarities(const mapping::VoxelMap& map, const std::vector<float>& text) {
+VoxelScores voxelSimilarities(const mapping::VoxelMap& map, const std::vector<float>& text) {
   const std::vector<float> rows = rowSimilarities(map, text);
-  std::vector<float> out(map.voxels.size(), -1.0f);
-  for (std::size_t v = 0; v < map.voxels.size(); ++v)
-    if (map.voxels[v].embedding_row >= 0) out[v] = rows[static_cast<std::size_t>(map.voxels[v].embedding_row)];
+  VoxelScores out;
+  out.sim.assign(map.voxels.size(), -1.0f);
+  double rate_sum = 0, weight_sum = 0;
+  for (std::size_t v = 0; v < map.voxels.size(); ++v) {
+    const mapping::Voxel& vox = map.voxels[v];
+    if (vox.embedding_row < 0) continue;
+    out.sim[v] = rows[static_cast<std::size_t>(vox.embedding_row)];
+    rate_sum += static_cast<double>(vox.weight) * detectionRate(vox);
+    weight_sum += vox.weight;
+  }
+  out.typical_rate = weight_sum > 0 ? rate_sum / weight_sum : 0;
   return out;
 }
 
 // Pieces of one object seen apart (a counter behind a chair, a bed behind its pillows) join
-// when the gap between their boxes is small for their size: 0.1 m, or half the larger piece's
-// longest side. Two mugs 20 cm apart stay two.
+// when the gap between their boxes is small for their size: half the larger piece's longest
+// side, at least 1.5 voxels. Two mugs 20 cm apart stay two, and so do two apples with a bowl's
+// wall between them.
 std::vector<Component> joinPieces(const mapping::VoxelMap& map, std::vector<Component> parts) {
+  // Bounds are of voxel centres: one empty voxel between two pieces is a centre gap of two
+  // voxel sizes; small objects join only across less (diagonal contact).
+  const float gap_floor = static_cast<float>(1.5 * map.voxel_size);
   auto bounds = [&](const Component& c) {
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = Eigen::Vector3f::Constant(-1e30f);
     for (std::uint32_t v : c.voxels) {
@@ -167,7 +230,7 @@ std::vector<Component> joinPieces(const mapping::VoxelMap& map, std::vector<Comp
         const auto [blo, bhi] = bounds(parts[b]);
         const float gap = (alo - bhi).cwiseMax(blo - ahi).cwiseMax(Eigen::Vector3f::Zero()).norm();
         const float size = std::max((ahi - alo).maxCoeff(), (bhi - blo).maxCoeff());
-        if (gap <= std::max(0.1f, 0.5f * size)) {
+        if (gap <= std::max(gap_floor, 0.5f * size)) {
           parts[a].voxels.insert(parts[a].voxels.end(), parts[b].voxels.begin(), parts[b].voxels.end());
           parts.erase(parts.begin() + static_cast<long>(b));
           merged = true;
@@ -179,12 +242,18 @@ std::vector<Component> joinPieces(const mapping::VoxelMap& map, std::vector<Comp
 }
 
 // Ranked candidates of one part of the query.
-std::vector<Candidate> rankPart(const mapping::VoxelMap& map, const std::vector<float>& voxel_sim,
-                                const std::string& color, float threshold, const QueryOptions& o) {
+// Candidates: eligible voxels (similarity >= floor, detection rate not far under the map's
+// typical) grouped into objects; kept when similar enough as a whole (>= found) and supported
+// by the detector about as often as objects usually are.
+std::vector<Candidate> rankPart(const mapping::VoxelMap& map, const VoxelScores& scores, const std::string& color,
+                                float floor, float found, const QueryOptions& o) {
   std::vector<Candidate> out;
-  for (const Component& c : joinPieces(map, components(map, voxel_sim, threshold))) {
-    Candidate cand = summarize(map, c, voxel_sim);
-    if (static_cast<int>(cand.points) < o.min_points || cand.similarity < threshold) continue;
+  const double min_rate = o.min_relative_support * scores.typical_rate;
+  for (const Component& c : joinPieces(map, components(map, scores, floor, min_rate))) {
+    Candidate cand = summarize(map, c, scores.sim, scores.typical_rate);
+    if (static_cast<int>(cand.points) < o.min_points || cand.similarity < found ||
+        cand.support < o.min_relative_support)
+      continue;
     cand.score = cand.similarity;
     if (!color.empty()) {
       cand.color_match = static_cast<float>(colorMatch(color, srgbToLab(cand.rgb[0], cand.rgb[1], cand.rgb[2])).value_or(0));
@@ -193,8 +262,20 @@ std::vector<Candidate> rankPart(const mapping::VoxelMap& map, const std::vector<
     out.push_back(cand);
   }
   std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
-    return a.score != b.score ? a.score > b.score : a.points > b.points;
+    return a.score != b.score ? a.score > b.score : a.voxels > b.voxels;
   });
+  // A fragment (under a fifth of the size, in voxels, of a candidate that scores within the
+  // ambiguity margin of it) does not lead: a few voxels a mask spilled onto the wall behind an
+  // object score as high as the object itself. It moves behind the first such larger one.
+  for (std::size_t i = 0; i < out.size(); ++i)
+    for (std::size_t guard = 0; guard < out.size(); ++guard) {
+      std::size_t larger = i;
+      for (std::size_t j = i + 1; j < out.size() && larger == i; ++j)
+        if (out[i].score - out[j].score <= o.ambiguity_margin && out[i].voxels * 5 < out[j].voxels) larger = j;
+      if (larger == i) break;
+      std::rotate(out.begin() + static_cast<long>(i), out.begin() + static_cast<long>(i) + 1,
+                  out.begin() + static_cast<long>(larger) + 1);
+    }
   return out;
 }
 
@@ -253,6 +334,13 @@ ParsedQuery parseQuery(std::string_view text) {
   splitPart(ws, 0, split, q.object, q.color);
   if (split < ws.size()) splitPart(ws, split + skip, ws.size(), q.anchor, q.anchor_color);
   if (q.relation != Relation::none && q.anchor.empty()) q.relation = Relation::none;
+  if (q.relation != Relation::none && isRoomPhrase(q.anchor)) {
+    // "the mug in the kitchen": a place, not an object to measure distances to.
+    q.room = q.anchor;
+    q.anchor.clear();
+    q.anchor_color.clear();
+    q.relation = Relation::none;
+  }
   return q;
 }
 
@@ -262,9 +350,40 @@ float defaultMinSimilarity(const perception::BackendInfo& info) {
   return 0.25f;
 }
 
+float defaultFoundSimilarity(const perception::BackendInfo& info) {
+  // The lexical encoder is a bag of words plus light trigrams: one shared word of two
+  // ("can" / "trash can") gives 0.67-0.69, the same text 1. Between the two, with room for
+  // voxels whose embedding mixes in a neighbour's label.
+  if (info.model_id.rfind("lexical", 0) == 0) return 0.72f;
+  return defaultMinSimilarity(info);
+}
+
+namespace {
+
+// How far candidate `c` is from standing in `relation` to anchor `a`, metres (0: it does).
+// "on"/"in"/"from": its centre over the anchor's footprint, its bottom not above the anchor's
+// top, its centre not under the anchor's bottom. "near"/"next to": the gap between the boxes.
+float relationDistance(Relation relation, const Candidate& c, const Candidate& a) {
+  if (relation == Relation::on || relation == Relation::in || relation == Relation::from) {
+    const Eigen::Vector2f p = c.center.head<2>();
+    const Eigen::Vector2f out_xy =
+        (a.min.head<2>() - p).cwiseMax(p - a.max.head<2>()).cwiseMax(Eigen::Vector2f::Zero());
+    const float above = std::max(0.0f, c.min.z() - a.max.z());
+    const float below = std::max(0.0f, a.min.z() - c.center.z());
+    return std::sqrt(out_xy.squaredNorm() + (above + below) * (above + below));
+  }
+  return (c.min - a.max).cwiseMax(a.min - c.max).cwiseMax(Eigen::Vector3f::Zero()).norm();
+}
+
+std::string shortNumber(float x) { return std::to_string(x).substr(0, 5); }
+
+}  // namespace
+
 QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder& encoder, std::string_view text,
                      const QueryOptions& o) {
   if (o.k < 1 || o.k > 50) throw Error(Code::invalid_argument, "k must be within 1..50", "k");
+  if (!(o.min_relative_support >= 0 && o.min_relative_support <= 1))
+    throw Error(Code::invalid_argument, "min_relative_support must be within 0..1", "min_relative_support");
   if (map.embedding_dim == 0 || map.embeddingRows() == 0)
     throw Error(Code::conflict, "this map has no semantic features (built with the none backend): it cannot be queried",
                 "map");
@@ -272,66 +391,82 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
   result.parsed = parseQuery(text);
   if (result.parsed.object.empty())
     throw Error(Code::invalid_argument, "the query names no object", "text");
-  result.threshold = o.min_similarity > 0 ? o.min_similarity : defaultMinSimilarity(encoder.info());
+  const perception::BackendInfo info = encoder.info();
+  result.threshold = o.min_similarity > 0 ? o.min_similarity : defaultFoundSimilarity(info);
+  const float floor = std::min(result.threshold, defaultMinSimilarity(info));
 
-  const std::vector<float> sim = voxelSimilarities(map, encoder.encode(result.parsed.object));
-  for (float s : sim) result.best_similarity = std::max(result.best_similarity, s);
-  std::vector<Candidate> cands = rankPart(map, sim, result.parsed.color, result.threshold, o);
+  // Candidates of one phrase; a phrase that matches nothing as a whole and starts with a room
+  // ("kitchen sink") is tried again without it: the room says where, the rest what.
+  auto findPart = [&](std::string& phrase, const std::string& color, VoxelScores& scores, float* best) {
+    scores = voxelSimilarities(map, encoder.encode(phrase));
+    if (best)
+      for (float x : scores.sim) *best = std::max(*best, x);
+    std::vector<Candidate> found = rankPart(map, scores, color, floor, result.threshold, o);
+    std::string room;
+    const std::string rest = found.empty() ? withoutLeadingRoom(phrase, room) : "";
+    if (!rest.empty()) {
+      VoxelScores again = voxelSimilarities(map, encoder.encode(rest));
+      std::vector<Candidate> other = rankPart(map, again, color, floor, result.threshold, o);
+      if (!other.empty()) {
+        phrase = rest;
+        result.parsed.room = room;
+        scores = std::move(again);
+        found = std::move(other);
+      }
+    }
+    return found;
+  };
+
+  VoxelScores scores;
+  std::vector<Candidate> cands = findPart(result.parsed.object, result.parsed.color, scores, &result.best_similarity);
+  const std::string room_note =
+      result.parsed.room.empty() ? "" : " (this map knows no rooms: '" + result.parsed.room + "' was not used)";
   if (cands.empty()) {
     result.status = QueryStatus::not_found;
     result.reason = "nothing in this map looks like '" + result.parsed.object + "' (best similarity " +
-                    std::to_string(result.best_similarity).substr(0, 5) + ", needs " +
-                    std::to_string(result.threshold).substr(0, 5) + ")";
+                    shortNumber(result.best_similarity) + ", needs " + shortNumber(result.threshold) + ")";
     return result;
   }
 
   if (result.parsed.relation != Relation::none) {
-    // The method: top-10 of A, top-50 voxels of B, the A whose nearest B voxel is closest.
-    const std::vector<float> anchor_sim = voxelSimilarities(map, encoder.encode(result.parsed.anchor));
-    std::vector<Candidate> anchors = rankPart(map, anchor_sim, result.parsed.anchor_color, result.threshold, o);
+    // The method: top-10 of A, then the A nearest to B. B is taken as whole objects (its
+    // candidates, at most top_anchor) rather than its top-50 voxels: many voxels tie at the top
+    // (every voxel of every B), and stray ones sit on other things.
+    VoxelScores anchor_scores;
+    std::vector<Candidate> anchors = findPart(result.parsed.anchor, result.parsed.anchor_color, anchor_scores, nullptr);
     if (anchors.empty()) {
       result.status = QueryStatus::not_found;
       result.reason = "found '" + result.parsed.object + "' but nothing that looks like '" + result.parsed.anchor + "'";
       result.candidates.assign(cands.begin(), cands.begin() + std::min<std::size_t>(cands.size(), o.k));
       return result;
     }
-    std::vector<std::uint32_t> order;
-    for (std::uint32_t v = 0; v < map.voxels.size(); ++v)
-      if (anchor_sim[v] >= result.threshold) order.push_back(v);
-    const std::size_t top = std::min<std::size_t>(order.size(), static_cast<std::size_t>(o.top_anchor));
-    std::partial_sort(order.begin(), order.begin() + static_cast<long>(top), order.end(),
-                      [&](std::uint32_t a, std::uint32_t b) { return anchor_sim[a] > anchor_sim[b]; });
-    order.resize(top);
+    if (anchors.size() > static_cast<std::size_t>(o.top_anchor)) anchors.resize(static_cast<std::size_t>(o.top_anchor));
     if (cands.size() > static_cast<std::size_t>(o.top_object)) cands.resize(static_cast<std::size_t>(o.top_object));
-    for (Candidate& c : cands) {
+    std::vector<std::size_t> nearest_anchor(cands.size(), 0);
+    for (std::size_t i = 0; i < cands.size(); ++i) {
       float best = 1e30f;
-      for (std::uint32_t v : order) {
-        // Distance from the anchor voxel to the candidate's box (0 inside it).
-        const Eigen::Vector3f p = map.voxels[v].position;
-        const Eigen::Vector3f d = (c.min - p).cwiseMax(p - c.max).cwiseMax(Eigen::Vector3f::Zero());
-        best = std::min(best, d.norm());
+      for (std::size_t a = 0; a < anchors.size(); ++a) {
+        const float d = relationDistance(result.parsed.relation, cands[i], anchors[a]);
+        if (d < best) {
+          best = d;
+          nearest_anchor[i] = a;
+        }
       }
-      c.anchor_distance = best;
+      cands[i].anchor_distance = best;
     }
-    std::stable_sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) {
-      return a.anchor_distance < b.anchor_distance;
-    });
-    // The anchor reported: the anchor candidate nearest to the chosen object.
+    std::vector<std::size_t> order(cands.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return cands[a].anchor_distance < cands[b].anchor_distance; });
+    std::vector<Candidate> sorted;
+    for (std::size_t i : order) sorted.push_back(cands[i]);
+    result.anchor = anchors[nearest_anchor[order.front()]];
+    cands = std::move(sorted);
     const Candidate& chosen = cands.front();
-    std::size_t nearest = 0;
-    float nearest_d = 1e30f;
-    for (std::size_t i = 0; i < anchors.size(); ++i) {
-      const float d = (anchors[i].center - chosen.center).norm();
-      if (d < nearest_d) {
-        nearest_d = d;
-        nearest = i;
-      }
-    }
-    result.anchor = anchors[nearest];
-    // Ambiguous when another object is about as close to the anchor (within 10 cm).
+    // Ambiguous when another object of some size stands about as well to the anchor (3 cm).
     int tied = 1;
     while (tied < static_cast<int>(cands.size()) && cands[tied].anchor_distance - chosen.anchor_distance < 0.03f &&
-           cands[tied].points * 5 >= chosen.points)
+           cands[tied].voxels * 5 >= chosen.voxels)
       ++tied;
     result.status = tied > 1 ? QueryStatus::ambiguous : QueryStatus::found;
     if (tied > 1)
@@ -339,10 +474,11 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
                       result.parsed.anchor + "': choose one";
   } else {
     int tied = 1;
-    // A tie needs a real rival: close in score and at least a fifth of the best one's evidence
-    // (a few stray voxels of a confused detection are not a second object).
+    // A tie needs a real rival: close in score and at least a fifth of the best one's size in
+    // voxels (a few voxels of a confused detection are not a second object). Size, not
+    // observed points: points grow with how close the scan passed, not with the object.
     while (tied < static_cast<int>(cands.size()) && cands.front().score - cands[tied].score <= o.ambiguity_margin &&
-           cands[tied].points * 5 >= cands.front().points)
+           cands[tied].voxels * 5 >= cands.front().voxels)
       ++tied;
     result.status = tied > 1 ? QueryStatus::ambiguous : QueryStatus::found;
     if (tied > 1)
@@ -350,6 +486,7 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
                       (result.parsed.color.empty() ? "" : result.parsed.color + " ") + result.parsed.object +
                       "' about equally well: choose one";
   }
+  if (!room_note.empty()) result.reason += result.reason.empty() ? room_note.substr(1) : room_note;
   if (cands.size() > static_cast<std::size_t>(o.k)) cands.resize(static_cast<std::size_t>(o.k));
   result.candidates = std::move(cands);
   return result;

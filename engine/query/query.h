@@ -32,6 +32,11 @@ struct ParsedQuery {
   Relation relation = Relation::none;
   std::string anchor;        ///< the other thing, for relations
   std::string anchor_color;
+  /// A room named as a place, not a thing: the leading room word of an object phrase that matched
+  /// nothing as a whole ("kitchen sink" -> object "sink", room "kitchen"; set by runQuery), or a
+  /// room as the anchor ("the mug in the kitchen": relation dropped, room "kitchen"; set by
+  /// parseQuery). Maps know no rooms, so it narrows nothing; answers say it was not used.
+  std::string room;
 };
 
 /// Parse free text (lower-cased, articles and "pick up"/"find"-style verbs dropped). Never throws;
@@ -41,8 +46,9 @@ ParsedQuery parseQuery(std::string_view text);
 /// Query knobs.
 struct QueryOptions {
   int k = 5;                       ///< candidates returned, 1..50
-  /// Similarity under which nothing counts as found; <= 0: the encoder's default
-  /// (defaultMinSimilarity).
+  /// Candidate similarity (weighted mean over its voxels) under which it does not count as
+  /// found; <= 0: the encoder's default (defaultFoundSimilarity). Voxels join candidates from
+  /// min(this, defaultMinSimilarity) up.
   float min_similarity = 0;
   /// Candidates whose scores lie within this of the best are "ambiguous" together.
   float ambiguity_margin = 0.15f;
@@ -50,11 +56,23 @@ struct QueryOptions {
   int top_anchor = 50;             ///< relations: voxels of B considered (method: top-50)
   double color_weight = 0.5;       ///< score bonus of a perfect colour match
   int min_points = 20;             ///< candidates with fewer observed points are dropped (noise)
+  /// Detection support, relative to the map's typical: a voxel's detection rate is its detection
+  /// weight over its observed points (how often the detector covered it when the scan saw it).
+  /// Voxels, and candidates as a whole, whose rate is under this fraction of the map's typical
+  /// rate (weight-weighted mean over all voxels) are left out: wall and table patches that
+  /// dilated masks reached in a few of many views, not objects. 0 keeps everything; 0..1.
+  float min_relative_support = 0.25f;
 };
 
-/// The threshold that separates "found" from "not found" for an encoder, by its model id:
-/// lexical-ngram (labels backend) 0.6, OWL-ViT/CLIP class embeddings 0.2, else 0.25.
+/// The similarity under which a voxel or a detection is not the text at all, for an encoder, by
+/// its model id: lexical-ngram (labels backend) 0.6, OWL-ViT/CLIP class embeddings 0.2, else 0.25.
 float defaultMinSimilarity(const perception::BackendInfo& info);
+
+/// The similarity an object candidate needs to count as found: lexical-ngram 0.72 (with that
+/// encoder a text scores 1 with itself and at most ~0.69 with a text that differs by a whole
+/// word: "can" vs "trash can", "box" vs "small box"), else defaultMinSimilarity (CLIP-family
+/// similarities have no such gap).
+float defaultFoundSimilarity(const perception::BackendInfo& info);
 
 /// One object the text may mean, in the map frame.
 struct Candidate {
@@ -65,6 +83,10 @@ struct Candidate {
   float similarity = 0;     ///< weighted mean similarity of its voxels to the text
   float color_match = -1;   ///< 0..1 when the query named a colour, else -1
   std::array<std::uint8_t, 3> rgb{0, 0, 0};  ///< its mean measured colour
+  /// Detection support: its voxels' detection weight over their observed points, relative to
+  /// the map's typical rate (about 1 for an object the detector saw as usual; near 0 for a wall
+  /// patch that a dilated mask reached in a few of its many views).
+  float support = 0;
   int voxels = 0;
   std::uint32_t points = 0;
   mapping::BestView best;   ///< the frame and box that saw it best (thumbnails)

@@ -3,6 +3,7 @@
 // latency on a 200k-voxel 512-d map next to a naive scalar loop in the same run.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -36,6 +37,69 @@ bool candidateIs(const query::Candidate& c, const BenchHome& h, const Eigen::Iso
     if ((p.array() >= (box.min - pad).array()).all() && (p.array() <= (box.max + pad).array()).all()) return true;
   }
   return false;
+}
+
+/// What a candidate is in truth: the label and id of the smallest object whose box (padded by
+/// 10 cm) holds its centre, or "nothing".
+std::string truthAt(const query::Candidate& c, const BenchHome& h, const Eigen::Isometry3d& T_world_map) {
+  const Eigen::Vector3d p = T_world_map * c.center.cast<double>();
+  const sim::Object* best = nullptr;
+  double best_volume = 1e30;
+  for (const auto& o : h.scene.objects) {
+    if (o.kind == sim::ObjectKind::structure) continue;
+    const sim::Aabb box = sim::objectBounds(o);
+    const Eigen::Vector3d pad = Eigen::Vector3d::Constant(0.10);
+    if (!((p.array() >= (box.min - pad).array()).all() && (p.array() <= (box.max + pad).array()).all())) continue;
+    const double volume = (box.max - box.min).prod();
+    if (volume < best_volume) {
+      best_volume = volume;
+      best = &o;
+    }
+  }
+  return best ? best->label + "#" + std::to_string(best->id) : "nothing";
+}
+
+/// The first candidates of an answer, for the failure list: what they are in truth and why they ranked.
+json describeCandidates(const query::QueryResult& r, const BenchHome& h, const Eigen::Isometry3d& T_world_map) {
+  json out = json::array();
+  for (std::size_t i = 0; i < r.candidates.size() && i < 6; ++i) {
+    const auto& c = r.candidates[i];
+    out.push_back({{"truth", truthAt(c, h, T_world_map)},
+                   {"score", std::round(c.score * 1000) / 1000},
+                   {"similarity", std::round(c.similarity * 1000) / 1000},
+                   {"support", std::round(c.support * 1000) / 1000},
+                   {"voxels", c.voxels},
+                   {"points", c.points},
+                   {"color_match", std::round(c.color_match * 100) / 100},
+                   {"anchor_distance", std::round(c.anchor_distance * 100) / 100}});
+  }
+  return out;
+}
+
+/// What the map holds inside the boxes of the objects `ids`: voxels (all, and with an embedding)
+/// and the best similarity of those to `text` (misses: was the object mapped at all?).
+json mappedInside(const mapping::VoxelMap& map, const perception::TextEncoder& encoder, const std::string& text,
+                  const BenchHome& h, const Eigen::Isometry3d& T_world_map, const std::vector<std::uint16_t>& ids) {
+  const std::vector<float> e = encoder.encode(query::parseQuery(text).object);
+  const std::vector<float> rows = query::rowSimilarities(map, e);
+  json out = json::array();
+  for (std::uint16_t id : ids) {
+    const sim::Object* o = h.scene.find(id);
+    if (!o) continue;
+    const sim::Aabb box = sim::objectBounds(*o);
+    int all = 0, embedded = 0;
+    float best = -1;
+    for (const auto& v : map.voxels) {
+      const Eigen::Vector3d p = T_world_map * v.position.cast<double>();
+      if (!((p.array() >= box.min.array() - 0.03).all() && (p.array() <= box.max.array() + 0.03).all())) continue;
+      ++all;
+      if (v.embedding_row < 0) continue;
+      ++embedded;
+      best = std::max(best, rows[static_cast<std::size_t>(v.embedding_row)]);
+    }
+    out.push_back({{"id", id}, {"voxels", all}, {"embedded", embedded}, {"best_similarity", std::round(best * 1000) / 1000}});
+  }
+  return out;
 }
 
 /// Labels of many generated homes: the pool that absent-label queries are drawn from.
@@ -127,11 +191,12 @@ Latency measureLatency(int voxels, int dim, int runs) {
 int usage(const char* why) {
   if (why) std::fprintf(stderr, "okrobot bench query: %s\n", why);
   std::fprintf(why ? stderr : stdout,
-               "usage: okrobot bench query [--seeds A-B] [--frames F] [--cache DIR] [--runs N] [--json]\n"
+               "usage: okrobot bench query [--seeds A-B] [--frames F] [--cache DIR] [--runs N] [--verbose] [--json]\n"
                "\n"
                "Answers every task query (pick and place) of each synthetic home on its map (labels\n"
                "backend, realism on; maps cached in DIR), plus queries for labels the home lacks, and\n"
-               "times queries on a 200k-voxel 512-d float16 map (one core) next to a naive scalar loop.\n");
+               "times queries on a 200k-voxel 512-d float16 map (one core) next to a naive scalar loop.\n"
+               "--verbose lists every query with its answer (misses are always listed, up to 60).\n");
   return why ? 2 : 0;
 }
 
@@ -140,6 +205,7 @@ int usage(const char* why) {
 int runQueryBench(const std::vector<std::string>& args) {
   BenchCommonArgs common;
   int runs = 200;
+  bool verbose = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     if (a == "--help" || a == "-h") return usage(nullptr);
@@ -148,7 +214,9 @@ int runQueryBench(const std::vector<std::string>& args) {
     if (parsed == BenchArg::bad) return usage(error.c_str());
     if (parsed == BenchArg::consumed) continue;
     long long x = 0;
-    if (a == "--runs" && i + 1 < args.size() && parseBenchInt(args[i + 1], 10, 100000, x)) {
+    if (a == "--verbose") {
+      verbose = true;
+    } else if (a == "--runs" && i + 1 < args.size() && parseBenchInt(args[i + 1], 10, 100000, x)) {
       runs = static_cast<int>(x);
       ++i;
     } else {
@@ -190,14 +258,24 @@ int runQueryBench(const std::vector<std::string>& args) {
                  candidateIs(r.candidates.front(), h, T_world_map, tq->matches);
             if (ok && r.status == query::QueryStatus::ambiguous) ++needless_ambiguous;
           }
+          if (verbose && !as_json)
+            std::printf("  %s %-9s %-10s %s -> %s\n", ok ? "ok  " : "MISS", sim::queryKindName(tq->kind),
+                        query::statusName(r.status), quoteInput(tq->text).c_str(),
+                        dumpJson(describeCandidates(r, h, T_world_map)).c_str());
           ++queries;
           ++seed_q;
           top1 += ok;
           seed_ok += ok;
-          if (!ok && failures.size() < 40)
+          if (!ok && failures.size() < 60) {
+            std::string intended;
+            for (std::uint16_t id : tq->matches)
+              if (const sim::Object* o = h.scene.find(id)) intended += (intended.empty() ? "" : ",") + o->label + "#" + std::to_string(id);
             failures.push_back({{"seed", seed}, {"query", tq->text}, {"kind", sim::queryKindName(tq->kind)},
-                                {"status", query::statusName(r.status)}, {"reason", r.reason},
-                                {"candidates", r.candidates.size()}});
+                                {"status", query::statusName(r.status)}, {"reason", r.reason}, {"intended", intended},
+                                {"best_similarity", std::round(r.best_similarity * 1000) / 1000},
+                                {"top", describeCandidates(r, h, T_world_map)},
+                                {"mapped", mappedInside(m.voxels, *backend->textEncoder(), tq->text, h, T_world_map, tq->matches)}});
+          }
         }
       }
       std::set<std::string> present;
@@ -209,10 +287,14 @@ int runQueryBench(const std::vector<std::string>& args) {
         ++asked;
         ++absent;
         const bool ok = r.status == query::QueryStatus::not_found;
+        if (verbose && !as_json)
+          std::printf("  %s %-9s %-10s %s -> %s\n", ok ? "ok  " : "MISS", "absent", query::statusName(r.status),
+                      quoteInput(label).c_str(), dumpJson(describeCandidates(r, h, T_world_map)).c_str());
         absent_right += ok;
-        if (!ok && failures.size() < 40)
+        if (!ok && failures.size() < 60)
           failures.push_back({{"seed", seed}, {"query", label}, {"kind", "absent"}, {"status", query::statusName(r.status)},
-                              {"best_similarity", r.best_similarity}});
+                              {"best_similarity", std::round(r.best_similarity * 1000) / 1000},
+                              {"top", describeCandidates(r, h, T_world_map)}});
       }
       per_seed.push_back({{"seed", seed}, {"queries", seed_q}, {"top1", seed_ok}, {"absent", asked}});
       if (!quiet && !as_json)
