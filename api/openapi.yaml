@@ -667,11 +667,15 @@ paths:
       description: |
         Splits the text into object, colour word, relation (on, in, near, from, next to) and
         anchor; scores every voxel embedding against the object text with the server's encoder;
-        joins voxels above the encoder's threshold into candidates; scores colour words against
-        the voxels' measured colour (CIELAB); resolves relations as OK-Robot (top-10 object
-        candidates, top-50 anchor voxels, nearest). `status` is `found`, `ambiguous` (several
-        distinct candidates score alike: choose one) or `not_found` (best similarity under the
-        threshold), with `reason` in words. Candidates are in the map frame (metres). A map
+        joins voxels above the encoder's voxel floor that detections covered about as often as
+        the map's voxels typically are into candidates; scores colour words against the voxels'
+        measured colour (CIELAB); resolves relations as OK-Robot (top-10 object candidates, the
+        one standing best to an anchor candidate: over its footprint for on/in/from, nearest box
+        for near/next to). A leading room word of a phrase that matches nothing whole is read as
+        a place ("kitchen sink" -> sink), and a room as the anchor narrows nothing; `reason` says
+        so. `status` is `found`, `ambiguous` (several distinct candidates score alike: choose
+        one) or `not_found` (no candidate reaches `threshold`, the encoder's found similarity
+        unless `min_similarity` is given), with `reason` in words. Candidates are in the map frame (metres). A map
         built by another encoder than the server's is 409 `encoder_mismatch` naming both; a
         geometry-only map is 409 `conflict`.
       requestBody:
