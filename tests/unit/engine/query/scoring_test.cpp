@@ -16,9 +16,7 @@ namespace {
 /// Builds a map of labelled boxes of voxels (embedding = the lexical encoding of the label).
 class MapBuilder {
  public:
-  MapBuilder() {
-    map_.embedding_dim = perception::LexicalEncoder::kDim;
-  }
+  MapBuilder() { map_.embedding_dim = perception::LexicalEncoder::kDim; }
   /// nx x ny x nz voxels from `corner` (metres), each observed `points` times, `weight` of them
   /// inside a detection of `label`.
   MapBuilder& box(const std::string& label, const Eigen::Vector3f& corner, int nx, int ny, int nz = 1,
@@ -28,7 +26,8 @@ class MapBuilder {
       for (int y = 0; y < ny; ++y)
         for (int x = 0; x < nx; ++x) {
           mapping::Voxel v;
-          v.position = corner + 0.05f * Eigen::Vector3f(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+          v.position = corner + 0.05f * Eigen::Vector3f(static_cast<float>(x), static_cast<float>(y),
+                                                        static_cast<float>(z));
           v.rgb = {128, 128, 128};
           v.points = points;
           v.weight = weight;
@@ -50,7 +49,8 @@ class MapBuilder {
         e[k] = mapping::halfToFloat(map_.embeddings_f16[row * dim + k]) + amount * add[k];
         norm += e[k] * e[k];
       }
-      for (std::size_t k = 0; k < dim; ++k) map_.embeddings_f16[row * dim + k] = mapping::floatToHalf(e[k] / std::sqrt(norm));
+      for (std::size_t k = 0; k < dim; ++k)
+        map_.embeddings_f16[row * dim + k] = mapping::floatToHalf(e[k] / std::sqrt(norm));
     }
     return *this;
   }
@@ -71,7 +71,8 @@ TEST(QueryScoring, APatchTheDetectorRarelyCoveredIsNoObject) {
   ASSERT_EQ(r.status, QueryStatus::found) << r.reason;
   ASSERT_EQ(r.candidates.size(), 1u);
   EXPECT_LT(r.candidates.front().center.x(), 0.5f);
-  EXPECT_GT(r.candidates.front().support, 1.0f) << "the table is covered more often than the map's typical voxel";
+  EXPECT_GT(r.candidates.front().support, 1.0f)
+      << "the table is covered more often than the map's typical voxel";
   // With the support check off, the patch is a rival again.
   QueryOptions off;
   off.min_relative_support = 0;
@@ -158,7 +159,9 @@ TEST(QueryScoring, TwoSmallThingsAVoxelApartStayTwo) {
 TEST(QueryScoring, InMeansOverTheAnchorsFootprint) {
   // A bowl (20 x 20 cm, 10 cm high) with an apple inside, and another apple touching its side.
   MapBuilder b;
-  b.box("bowl", {0, 0, 0.9f}, 5, 5, 1).box("bowl", {0, 0, 0.95f}, 1, 5, 1).box("bowl", {0.2f, 0, 0.95f}, 1, 5, 1);
+  b.box("bowl", {0, 0, 0.9f}, 5, 5, 1)
+      .box("bowl", {0, 0, 0.95f}, 1, 5, 1)
+      .box("bowl", {0.2f, 0, 0.95f}, 1, 5, 1);
   b.box("apple", {0.075f, 0.075f, 0.95f}, 2, 2, 2);  // inside
   b.box("apple", {0.25f, 0.075f, 0.9f}, 2, 2, 2);    // outside, against the wall
   QueryResult r = runQuery(b.map(), b.encoder(), "the apple in the bowl");
