@@ -51,6 +51,7 @@ constexpr double kGripperClosed = -0.3;
 constexpr double kGripperHolding = -0.24;
 constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
 constexpr double kStowYaw = 3.0;
+constexpr double kPlanningInflation = 0.24;  ///< metres: the base box's half diagonal
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first      ///< wrist yaw that tucks the empty gripper
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
@@ -529,6 +530,8 @@ class Job {
     std::vector<model::JointValues> waypoints;  ///< p - 0.20a, p - 0.08a, p - 0.04a, p
   };
 
+  /// A grasp's joint plan: the pre-grasp with the base free to line up (translation, turn), the
+  /// approach with the base held still (arm and lift only).
   std::optional<GraspPlan> solveGrasp(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_odom) const {
     const Eigen::Vector3d a = (T_base_odom.linear() * g.approach).normalized();
     Eigen::Vector3d c = T_base_odom.linear() * g.closing;
@@ -562,7 +565,9 @@ class Job {
       request.orientation = R_new;
       const model::IkSolution s = locked_ik_.solve(request);
       if (!s.ok()) {
-        last_ik_failure_ = "approach waypoint " + std::to_string(k) + ": " + s.message;
+        last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " + fmt(a.y()) +
+                           ", " + fmt(a.z()) + " in the base frame; base moved " + fmt(pre.base_translation_m) + " m, " +
+                           fmt(pre.base_rotation_rad) + " rad): " + s.message;
         return std::nullopt;
       }
       plan.waypoints.push_back(s.joints);
@@ -961,6 +966,7 @@ class Job {
     LiveGridOptions o;
     o.obstacle_min_z = map.options.obstacle_min_z;
     o.obstacle_max_z = map.options.obstacle_max_z;
+    o.min_inflation_m = kPlanningInflation;
     return o;
   }
 

@@ -246,6 +246,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         row["attempts"] = outcome.attempts;
         row["collisions"] = stats.collisions;
         row["hard_collisions"] = stats.hard_collisions;
+        if (stats.hard_collisions > 0) row["last_hard_collision"] = stats.last_hard_collision;
         row["wall_s"] = wall;
         rows.push_back(row);
         if (!common.quiet && !common.json)
