@@ -7,14 +7,7 @@
 namespace okrobot::task {
 
 LiveGrid::LiveGrid(const mapping::ObstacleGrid& map_grid, const LiveGridOptions& options)
-    : grid_(map_grid), options_(options) {
-  if (options_.min_inflation_m > grid_.inflation_radius && grid_.width > 0 && grid_.height > 0) {
-    grid_.inflation_radius = options_.min_inflation_m;
-    grid_.inflated = mapping::inflateObstacles(grid_, grid_.inflation_radius);
-    grid_.largest_free_region_cells = mapping::largestFreeRegion(grid_.inflated, grid_.width, grid_.height);
-    ++version_;
-  }
-}
+    : grid_(map_grid), options_(options) {}
 
 LiveGridChange LiveGrid::update(const std::vector<Eigen::Vector3d>& points_map, const Eigen::Vector3d& camera_map) {
   LiveGridChange change;

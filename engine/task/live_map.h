@@ -23,9 +23,6 @@ struct LiveGridOptions {
   double slice_m = 0.1;          ///< height slices of the see-through test
   double max_range_m = 3.0;      ///< points farther from the camera are not used
   double step_m = 0.05;          ///< ray-walk step of the see-through test
-  /// The job plans with at least this inflation (the map's may be smaller): the Stretch's base is
-  /// a 0.34 m x 0.33 m box whose corners reach farther than a 0.2 m disc.
-  double min_inflation_m = 0;
 };
 
 /// Counts of one update.

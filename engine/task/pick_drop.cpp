@@ -51,7 +51,6 @@ constexpr double kGripperClosed = -0.3;
 constexpr double kGripperHolding = -0.24;
 constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
 constexpr double kStowYaw = 3.0;
-constexpr double kPlanningInflation = 0.24;  ///< metres: the base box's half diagonal
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first      ///< wrist yaw that tucks the empty gripper
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
@@ -966,7 +965,6 @@ class Job {
     LiveGridOptions o;
     o.obstacle_min_z = map.options.obstacle_min_z;
     o.obstacle_max_z = map.options.obstacle_max_z;
-    o.min_inflation_m = kPlanningInflation;
     return o;
   }
 
