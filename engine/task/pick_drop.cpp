@@ -118,6 +118,7 @@ class Job {
         stop_(stop),
         ik_(context.model),
         locked_ik_(context.model, lockedBase()),
+        sliding_ik_(context.model, slidingBase()),
         map_from_odom_(context.alignment.mapFromOdom()),
         live_(context.map.grid, liveOptions(context.map)) {}
 
@@ -527,6 +528,9 @@ class Job {
     double base_translation = 0;
     double base_rotation = 0;
     std::vector<model::JointValues> waypoints;  ///< p - 0.20a, p - 0.08a, p - 0.04a, p
+    /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
+    /// approach is not along the arm and the base slides with it; empty: the base is held still.
+    std::vector<double> slide;
   };
 
   /// A grasp's joint plan: the pre-grasp with the base free to line up (translation, turn), the
@@ -558,20 +562,33 @@ class Job {
     T_moved_base.rotate(Eigen::AngleAxisd(pre.base_rotation_rad, Eigen::Vector3d::UnitZ()));
     const Eigen::Isometry3d T_new_base_odom = T_moved_base.inverse() * T_base_odom;
     const Eigen::Matrix3d R_new = T_moved_base.linear().transpose() * R_base_gc;
-    for (std::size_t k = 1; k < g.waypoints.size(); ++k) {
-      model::IkRequest request;
-      request.position = T_new_base_odom * g.waypoints[k];
-      request.orientation = R_new;
-      const model::IkSolution s = locked_ik_.solve(request);
-      if (!s.ok()) {
-        last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " + fmt(a.y()) +
-                           ", " + fmt(a.z()) + " in the base frame; base moved " + fmt(pre.base_translation_m) + " m, " +
-                           fmt(pre.base_rotation_rad) + " rad): " + s.message;
-        return std::nullopt;
+    // The approach with the base held still; when that cannot follow it (an approach with a
+    // component along the base's x, which neither arm nor lift moves along), with the base sliding
+    // along its x, one short base move per waypoint.
+    for (const bool sliding : {false, true}) {
+      std::vector<model::JointValues> approach;
+      std::vector<double> slide;
+      for (std::size_t k = 1; k < g.waypoints.size(); ++k) {
+        model::IkRequest request;
+        request.position = T_new_base_odom * g.waypoints[k];
+        request.orientation = R_new;
+        const model::IkSolution s = (sliding ? sliding_ik_ : locked_ik_).solve(request);
+        if (!s.ok()) {
+          last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " +
+                             fmt(a.y()) + ", " + fmt(a.z()) + " in the base frame; base moved " +
+                             fmt(pre.base_translation_m) + " m, " + fmt(pre.base_rotation_rad) + " rad" +
+                             (sliding ? ", sliding" : "") + "): " + s.message;
+          break;
+        }
+        approach.push_back(s.joints);
+        slide.push_back(s.base_translation_m);
       }
-      plan.waypoints.push_back(s.joints);
+      if (approach.size() + 1 != g.waypoints.size()) continue;
+      plan.waypoints.insert(plan.waypoints.end(), approach.begin(), approach.end());
+      if (sliding) plan.slide = slide;
+      return plan;
     }
-    return plan;
+    return std::nullopt;
   }
 
   bool executeGrasp(const GraspPlan& plan) {
@@ -604,7 +621,18 @@ class Job {
       approach.points.push_back(p);
       previous = w;
     }
-    runTrajectory(approach, "approach the object");
+    double slid = 0;
+    if (plan.slide.empty()) {
+      runTrajectory(approach, "approach the object");
+    } else {
+      // Base and arm in turns along the approach: 12 cm, then 4 cm steps.
+      for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
+        const double step = plan.slide[k - 1] - slid;
+        if (std::abs(step) > 1e-3) moveJoints({{"translate_mobile_base", step}}, "slide the base along the approach");
+        slid = plan.slide[k - 1];
+        moveJoints(jointTargets(plan.waypoints[k]), "approach the object", 0.8);
+      }
+    }
     moveJoints({{"gripper_aperture", kGripperClosed}}, "close the gripper", 2.0);
     ctx_.robot.sleepFor(0.3, stop_);
     const double aperture = jointNow("gripper_aperture");
@@ -612,6 +640,7 @@ class Job {
     // Missed: open and back off along the approach.
     moveJoints({{"gripper_aperture", kGripperOpen}}, "open the gripper");
     moveJoints(jointTargets(pre), "back off");
+    if (std::abs(slid) > 1e-3) moveJoints({{"translate_mobile_base", -slid}}, "slide the base back");
     return false;
   }
 
@@ -968,6 +997,13 @@ class Job {
     return o;
   }
 
+  static model::IkOptions slidingBase() {
+    model::IkOptions o;
+    o.max_base_translation_m = 0.3;
+    o.max_base_rotation_rad = 1e-4;
+    return o;
+  }
+
   static model::IkOptions lockedBase() {
     model::IkOptions o;
     o.max_base_translation_m = 1e-4;
@@ -1050,6 +1086,7 @@ class Job {
   const StopToken& stop_;
   model::StretchIk ik_;
   model::StretchIk locked_ik_;
+  model::StretchIk sliding_ik_;  ///< the base may translate along its x, not turn
   Transform2D map_from_odom_;
   LiveGrid live_;
   std::shared_ptr<mapping::MapResult> live_map_;
