@@ -219,6 +219,32 @@ int runTasksBench(const std::vector<std::string>& args) {
           ok = false;
           code = "not_in_receptacle";
           outcome.phase = task::Phase::done;
+          // Where the moved object ended, what under it, and where the robot meant to drop it.
+          const auto labelOf = [&](std::uint16_t id) {
+            for (const auto& o : after.objects)
+              if (o.id == id) return o.label;
+            return std::string(id == sim::kNoInstance ? "floor" : "?");
+          };
+          for (std::uint16_t id : t.pick.matches)
+            for (std::size_t i = 0; i < after.objects.size() && i < home.scene.objects.size(); ++i) {
+              const auto& now = after.objects[i];
+              if (now.id != id) continue;
+              const Eigen::Vector3d p = now.T_world_object.translation();
+              if ((p - home.scene.objects[i].T_world_object.translation()).norm() < 0.05) continue;
+              const sim::Aabb box = [&] {
+                for (const auto& o : after.objects)
+                  if (o.id == t.place_id) return sim::objectBounds(o);
+                return sim::Aabb{};
+              }();
+              row["ended"] = {{"position", {p.x(), p.y(), p.z()}},
+                              {"on", labelOf(now.support_id)},
+                              {"receptacle_min", {box.min.x(), box.min.y(), box.min.z()}},
+                              {"receptacle_max", {box.max.x(), box.max.y(), box.max.z()}}};
+            }
+          if (outcome.plan.drop_point) {
+            const Eigen::Vector3d d = T_world_map * *outcome.plan.drop_point;
+            row["drop_point_world"] = {d.x(), d.y(), d.z()};
+          }
         }
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
         ++tasks_run;
