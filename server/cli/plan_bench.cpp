@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -17,6 +18,7 @@
 #include "engine/model/stretch_model.h"
 #include "engine/planning/arm_collision.h"
 #include "engine/planning/arm_planner.h"
+#include "engine/planning/base_placement.h"
 #include "engine/planning/path_planner.h"
 #include "engine/sim/ground_truth.h"
 #include "engine/sim/tasks.h"
@@ -231,9 +233,18 @@ std::pair<std::vector<double>, int> time30m(int pairs) {
     const auto c = planner.view().cellOf({p.x, p.y});
     return planner.view().passable(c);
   };
-  while (static_cast<int>(queries.size()) < pairs + 2) {
+  // Random boxes can wall off pockets (or a door, once inflated): a pair counts only when its ends
+  // are connected, so every query has a path to find.
+  const auto connected = [&](const Pose2D& a, const Pose2D& b) {
+    const auto mask = planning::reachableFrom(planner.view(), planner.view().cellOf({a.x, a.y}));
+    const auto c = planner.view().cellOf({b.x, b.y});
+    return mask[static_cast<std::size_t>(c.j) * static_cast<std::size_t>(g.width) + static_cast<std::size_t>(c.i)] != 0;
+  };
+  // The corner-to-corner queries too (a corner may lie in a walled-off pocket of this seed).
+  std::erase_if(queries, [&](const auto& q) { return !isFree(q.first) || !isFree(q.second) || !connected(q.first, q.second); });
+  for (int tries = 0; static_cast<int>(queries.size()) < pairs + 2 && tries < 100000; ++tries) {
     const Pose2D a{u(rng), u(rng), 0}, b{u(rng), u(rng), 0};
-    if (isFree(a) && isFree(b) && distance(a, b) >= 10) queries.push_back({a, b});
+    if (isFree(a) && isFree(b) && distance(a, b) >= 10 && connected(a, b)) queries.push_back({a, b});
   }
   std::vector<double> ms;
   int found = 0;
@@ -242,6 +253,9 @@ std::pair<std::vector<double>, int> time30m(int pairs) {
     const auto path = planner.plan(a, b);
     ms.push_back(msSince(t0));
     found += path.ok();
+    if (!path.ok() && std::getenv("OKROBOT_BENCH_DEBUG"))
+      std::fprintf(stderr, "30 m grid: no path (%.2f, %.2f) -> (%.2f, %.2f): %s\n", a.x, a.y, b.x, b.y,
+                   planning::toString(path.reason).c_str());
   }
   return {ms, found};
 }
