@@ -157,6 +157,17 @@ class PickAndDrop(unittest.TestCase):
         self.assertEqual(r.status, 202, r)
         return r.json()
 
+    def submit_until_driving(self):
+        """A job that is driving to the object: a job that fails before it (localisation refused,
+        say) is submitted again, up to three times."""
+        for _ in range(3):
+            job = self.submit()
+            seen = self.wait_job(job["id"], until=("navigating_to_object",) + TERMINAL)
+            if seen["state"] not in TERMINAL:
+                return job
+            print("before driving: %s (%s)" % (seen.get("error_code"), seen.get("error_msg")), file=sys.stderr)
+        self.fail("no job reached navigating_to_object in three tries")
+
     def wait_job(self, job_id, timeout=600, until=TERMINAL):
         deadline = time.time() + timeout
         job = None
@@ -257,8 +268,7 @@ class PickAndDrop(unittest.TestCase):
         sim = self.sim()
         try:
             self.align(sim)
-            job = self.submit()
-            self.wait_job(job["id"], until=("navigating_to_object",) + TERMINAL)
+            job = self.submit_until_driving()
             r = self.server.request("POST", "/api/v1/jobs/%s/cancel" % job["id"])
             self.assertIn(r.status, (200, 202), r)
             t0 = time.time()
@@ -286,8 +296,7 @@ class PickAndDrop(unittest.TestCase):
         sim = self.sim()
         try:
             self.align(sim)
-            job = self.submit()
-            self.wait_job(job["id"], until=("navigating_to_object",) + TERMINAL)
+            job = self.submit_until_driving()
             self.server.kill9()
             type(self).server = self.start_server()
             done = self.wait_job(job["id"], timeout=30)
