@@ -425,6 +425,11 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
     result.status = QueryStatus::not_found;
     result.reason = "nothing in this map looks like '" + result.parsed.object + "' (best similarity " +
                     shortNumber(result.best_similarity) + ", needs " + shortNumber(result.threshold) + ")";
+    if (result.best_similarity >= result.threshold)
+      result.reason += result.parsed.color.empty()
+                           ? ": the voxels that match were inside a detection too rarely to count as an object"
+                           : ": the voxels that match are not " + result.parsed.color +
+                                 ", or were inside a detection too rarely to count as an object";
     return result;
   }
 
