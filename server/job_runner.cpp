@@ -179,12 +179,13 @@ bool JobRunner::submit(const store::JobRow& job, const store::IdempotentInsert* 
   const nlohmann::json event = {{"event", "state"}, {"job_id", job.id}, {"state", job.state}, {"phase", job.phase},
                                 {"progress", 0.0}, {"pick", job.pick}, {"place", job.place}, {"map_id", job.map_id}};
   if (!store_.insertJob(job, dumpJson(event), idempotency)) return false;
+  // Announced before the runner can take it: `queued` reaches listeners and webhooks first.
+  announce(job.id, event);
   {
     std::lock_guard lock(mutex_);
     queue_.push_back(job.id);
   }
   wake_.notify_all();
-  announce(job.id, event);
   return true;
 }
 
@@ -288,7 +289,12 @@ void JobRunner::announce(const std::string& id, const nlohmann::json& event) {
   publish(id, event);
   if (!webhooks_ || !webhooks_->enabled()) return;
   try {
-    if (const auto job = store_.job(id)) webhooks_->jobChanged(id, job->state, jobJson(*job));
+    // The state the event announces (the job may already have moved on when this runs).
+    if (const auto job = store_.job(id))
+      webhooks_->jobChanged(id, event.is_object() && event.contains("state") && event["state"].is_string()
+                                    ? event["state"].get<std::string>()
+                                    : job->state,
+                            jobJson(*job));
   } catch (const Error& e) {
     spdlog::error("job {}: webhook not queued: {}", id, e.what());
   }

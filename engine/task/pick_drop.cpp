@@ -739,7 +739,14 @@ class Job {
     const model::JointValues q = currentJoints();
     const double offset = ctx_.model.linkPose("link_grasp_center", q).translation().z() - q.at("joint_lift");
     const double lift = std::clamp(z - offset, 0.2, 1.05);
-    if (std::abs(lift - q.at("joint_lift")) > 0.02) moveJoints({{"joint_lift", lift}}, "set the lift for driving");
+    if (std::abs(lift - q.at("joint_lift")) <= 0.02) return;
+    try {
+      moveJoints({{"joint_lift", lift}}, "set the lift for driving");
+    } catch (const Abort& abort) {
+      // Something overhead where the robot stands now (a shelf): drive at the old height instead.
+      if (abort.message.find("hit something") == std::string::npos) throw;
+      moveJoints({{"joint_lift", q.at("joint_lift")}}, "lower the lift again");
+    }
   }
 
   void stowForDriving() {

@@ -131,13 +131,17 @@ class PickAndDrop(unittest.TestCase):
         return sim
 
     def wait_connected(self, timeout=30):
+        """Until the server sees the new simulator: connected, and its odometry (which starts at
+        zero) replacing the last simulator's, so the alignment records the new robot's pose."""
         deadline = time.time() + timeout
         while time.time() < deadline:
             r = self.server.request("GET", "/api/v1/robot")
             if r.status == 200 and r.json().get("connected"):
-                return
+                pose = r.json().get("pose") or {}
+                if abs(pose.get("x", 1)) + abs(pose.get("y", 1)) < 0.05:
+                    return
             time.sleep(0.1)
-        self.fail("the server never saw the simulated robot")
+        self.fail("the server never saw the new simulated robot at its start: %r" % r.json())
 
     def align(self, sim, error_m=0.15, error_deg=5.0):
         """Tell the server where the robot stands, off as a person's click would be."""
