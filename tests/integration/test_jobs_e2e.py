@@ -161,6 +161,21 @@ class PickAndDrop(unittest.TestCase):
         self.assertEqual(r.status, 202, r)
         return r.json()
 
+    def run_until_phase(self, faults, phases):
+        """Runs a job on a fresh simulator with `faults`, again (up to three tries) when it failed
+        before any of `phases`, where the fault under test matters (localisation refused, say)."""
+        for attempt in range(3):
+            sim = self.sim(*faults)
+            try:
+                self.align(sim)
+                done = self.wait_job(self.submit()["id"])
+            finally:
+                truth = sim.stop()
+            reached = {t.get("phase") for t in done.get("timings", [])} | {done.get("phase")}
+            if done["state"] == "succeeded" or reached & set(phases) or attempt == 2:
+                return done, truth
+            print("before %s: %s (%s)" % (phases[0], done.get("error_code"), done.get("error_msg")), file=sys.stderr)
+
     def submit_until_driving(self):
         """A job that is driving to the object: a job that fails before it (localisation refused,
         say) is submitted again, up to three times."""
@@ -237,12 +252,7 @@ class PickAndDrop(unittest.TestCase):
             self.assertIn(phase, phases, done)
 
     def test_2_failed_grasp_is_retried(self):
-        sim = self.sim("fail_next_grasp")
-        try:
-            self.align(sim)
-            done = self.wait_job(self.submit()["id"])
-        finally:
-            truth = sim.stop()
+        done, truth = self.run_until_phase(["fail_next_grasp"], ("grasping",))
         self.assertIn(done["state"], ("succeeded", "failed"), done)
         if done["state"] == "failed":
             self.assertEqual(done["error_code"], "grasp_failed", done)
@@ -256,12 +266,8 @@ class PickAndDrop(unittest.TestCase):
         obj = next(o for o in self.scene["objects"] if o["id"] == oid)
         x, y = obj["pose_world"]["t"][0], obj["pose_world"]["t"][1]
         # Moved far away (into the first room's opposite side): the map no longer shows it there.
-        sim = self.sim("move_object=%d:%.3f,%.3f" % (oid, x + 0.25, y))
-        try:
-            self.align(sim)
-            done = self.wait_job(self.submit()["id"])
-        finally:
-            truth = sim.stop()
+        done, truth = self.run_until_phase(["move_object=%d:%.3f,%.3f" % (oid, x + 0.25, y)],
+                                           ("perceiving_object", "grasping"))
         self.assertIn(done["state"], ("succeeded", "failed"), done)
         if done["state"] == "failed":
             self.assertIn(done["error_code"], ("object_not_found", "grasp_failed"), done)
