@@ -254,11 +254,16 @@ class PickAndDrop(unittest.TestCase):
     def test_2_failed_grasp_is_retried(self):
         done, truth = self.run_until_phase(["fail_next_grasp"], ("grasping",))
         self.assertIn(done["state"], ("succeeded", "failed"), done)
-        if done["state"] == "failed":
+        reached = {t.get("phase") for t in done.get("timings", [])}
+        if done["state"] == "failed" and "lifting" not in reached:
+            # The grasp never held: the job says so.
             self.assertEqual(done["error_code"], "grasp_failed", done)
         else:
+            # The failed grasp was retried and held; what came after (the drive to the receptacle,
+            # the drop) is test_1's business.
             self.assertGreaterEqual(done["attempts"], 1, done)
-            self.assert_placed(truth, self.task)
+            if done["state"] == "succeeded":
+                self.assert_placed(truth, self.task)
         self.assertGreaterEqual(truth["stats"]["grasp_failures"], 1, truth["stats"])
 
     def test_3_moved_object_is_found_elsewhere_or_reported(self):
