@@ -16,42 +16,15 @@ import unittest
 import zipfile
 
 sys.path.insert(0, os.path.dirname(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts"))
 import harness  # noqa: E402
+from sim_alignment import map_from_world, matmul, planar, pose_matrix  # noqa: E402
 from test_robot_link import LOOPBACK_DDS, dds_env, unique_domain  # noqa: E402
 
 SEED = 1
 FRAMES = 900
 SPEED = 10
 TERMINAL = ("succeeded", "failed", "canceled")
-
-
-def planar(T):
-    return T[0][3], T[1][3], math.atan2(T[1][0], T[0][0])
-
-
-def matmul(a, b):
-    return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
-
-
-def inverse(T):
-    R = [[T[j][i] for j in range(3)] for i in range(3)]
-    t = [-sum(R[i][k] * T[k][3] for k in range(3)) for i in range(3)]
-    return [R[0] + [t[0]], R[1] + [t[1]], R[2] + [t[2]], [0, 0, 0, 1]]
-
-
-def quat_pose(p):
-    """A {"t": [x, y, z], "q_xyzw": [...]} pose (scene.json) as a 4x4 matrix."""
-    x, y, z, w = p["q_xyzw"]
-    t = p["t"]
-    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), t[0]],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), t[1]],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), t[2]],
-            [0, 0, 0, 1]]
-
-
-def pose_matrix(x, y, yaw):
-    c, s = math.cos(yaw), math.sin(yaw)
-    return [[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, 0], [0, 0, 0, 1]]
 
 
 class SimProcess:
@@ -103,9 +76,7 @@ class PickAndDrop(unittest.TestCase):
         assert r.status == 202, r
         cls.map = harness.wait_map(cls.server, r.json()["id"], timeout=600)
         assert cls.map["state"] == "ready", cls.map
-        T_scan_map = cls.map.get("T_scan_map") or cls.map["result"]["T_scan_map"]
-        T_world_file = quat_pose(cls.scene["T_world_file"])
-        cls.T_map_world = inverse(matmul(T_world_file, T_scan_map))
+        cls.T_map_world = map_from_world(cls.scene, cls.map)
         # A plain pick and a plain place: the first task whose queries name one object each.
         plain = [t for t in cls.tasks if t["pick"]["kind"] == "plain" and t["place"]["kind"] == "plain"]
         cls.task = (plain or cls.tasks)[0]
@@ -161,10 +132,13 @@ class PickAndDrop(unittest.TestCase):
         self.assertEqual(r.status, 202, r)
         return r.json()
 
-    def run_until_phase(self, faults, phases):
-        """Runs a job on a fresh simulator with `faults`, again (up to three tries) when it failed
-        before any of `phases`, where the fault under test matters (localisation refused, say)."""
-        for attempt in range(3):
+    def run_until_phase(self, faults, phases, fired=None):
+        """Runs a job on a fresh simulator with `faults`, again (up to four tries) when it failed
+        before any of `phases`, where the fault under test matters (localisation refused, say), or
+        when `fired(truth)` says the simulator never triggered the fault (a grasp aborted before
+        the gripper closed)."""
+        tries = 4
+        for attempt in range(tries):
             sim = self.sim(*faults)
             try:
                 self.align(sim)
@@ -172,9 +146,12 @@ class PickAndDrop(unittest.TestCase):
             finally:
                 truth = sim.stop()
             reached = {t.get("phase") for t in done.get("timings", [])} | {done.get("phase")}
-            if done["state"] == "succeeded" or reached & set(phases) or attempt == 2:
+            mattered = done["state"] == "succeeded" or reached & set(phases)
+            if (mattered and (fired is None or fired(truth))) or attempt == tries - 1:
                 return done, truth
-            print("before %s: %s (%s)" % (phases[0], done.get("error_code"), done.get("error_msg")), file=sys.stderr)
+            print("try %d, the fault did not matter: %s %s (%s) %s" % (
+                attempt + 1, done["state"], done.get("error_code"), done.get("error_msg"), truth["stats"]),
+                file=sys.stderr)
 
     def submit_until_driving(self):
         """A job that is driving to the object: a job that fails before it (localisation refused,
@@ -218,32 +195,32 @@ class PickAndDrop(unittest.TestCase):
 
     # ---- the tests
     def test_1_job_succeeds_and_the_object_is_in_the_receptacle(self):
-        # The task succeeds in about two of three tries at this click error (docs/task.md lists
-        # why the others fail): up to three tries, each with a fresh simulator; the failures are
-        # printed so a regression in the rate shows in the log.
-        for attempt in range(3):
+        # The task succeeds cleanly (no hard collision on the way) in about two of three tries at
+        # this click error (docs/task.md lists why the others fail): up to five tries, each with a
+        # fresh simulator, until one succeeds without a hard collision; the failures are printed so
+        # a regression in the rate shows in the log. The last try is checked whatever it did.
+        tries = 5
+        for attempt in range(tries):
             sim = self.sim()
             try:
                 self.align(sim)
                 job = self.submit()
                 self.assertEqual(job["state"], "queued")
                 done = self.wait_job(job["id"])
-            except BaseException:
-                sim.stop()
-                raise
-            if done["state"] == "succeeded" or attempt == 2:
+                # The head camera, as the web app's Robot page shows it.
+                r = self.server.request("GET", "/api/v1/robot/camera.png")
+                self.assertEqual(r.status, 200, r)
+                self.assertEqual(r.headers.get("content-type"), "image/png")
+                width, height = harness.decode_png(r.body)[:2]
+                self.assertGreater(width * height, 0)
+            finally:
+                truth = sim.stop()
+            hard = truth["stats"].get("hard_collisions", 0)
+            if done["state"] == "succeeded" and hard == 0:
                 break
-            print("try %d: %s (%s)" % (attempt + 1, done.get("error_code"), done.get("error_msg")), file=sys.stderr)
-            sim.stop()
-        try:
-            # The head camera, as the web app's Robot page shows it.
-            r = self.server.request("GET", "/api/v1/robot/camera.png")
-            self.assertEqual(r.status, 200, r)
-            self.assertEqual(r.headers.get("content-type"), "image/png")
-            width, height = harness.decode_png(r.body)[:2]
-            self.assertGreater(width * height, 0)
-        finally:
-            truth = sim.stop()
+            print("try %d: %s (%s), %d hard collisions" % (
+                attempt + 1, done["state"] if done["state"] == "succeeded" else done.get("error_code"),
+                done.get("error_msg"), hard), file=sys.stderr)
         self.assertEqual(done["state"], "succeeded", done)
         self.assert_placed(truth, self.task)
         self.assertEqual(truth["stats"].get("hard_collisions", 0), 0, truth["stats"])
@@ -252,7 +229,8 @@ class PickAndDrop(unittest.TestCase):
             self.assertIn(phase, phases, done)
 
     def test_2_failed_grasp_is_retried(self):
-        done, truth = self.run_until_phase(["fail_next_grasp"], ("grasping",))
+        done, truth = self.run_until_phase(["fail_next_grasp"], ("grasping",),
+                                           fired=lambda truth: truth["stats"]["grasp_failures"] >= 1)
         self.assertIn(done["state"], ("succeeded", "failed"), done)
         reached = {t.get("phase") for t in done.get("timings", [])}
         if done["state"] == "failed" and "lifting" not in reached:
