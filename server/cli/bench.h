@@ -4,6 +4,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,13 +32,20 @@ struct BenchCommonArgs {
   bool quiet = false;                          ///< --quiet
 };
 
-/// Outcome of parseCommonBenchArg.
-enum class BenchArg { not_common, consumed, bad };
+/// One of a harness's own arguments, args[i] of parseBenchArgs: "" when it took it (advancing i
+/// past its value), else what is wrong with it (unknownBenchArg for one it does not know).
+using BenchOwnArg = std::function<std::string(std::size_t& i)>;
 
-/// When args[i] is a common flag, consume it (advancing i past its value) and fill `out`;
-/// `error` says what is wrong for BenchArg::bad.
-BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& i, BenchCommonArgs& out,
-                             std::string& error);
+/// Parses the arguments of `okrobot bench <name>`: --help/-h prints `usage` to stdout, the common
+/// flags fill `common`, every other argument goes to `own`. On an error prints
+/// "okrobot bench <name>: <why>" and the usage to stderr. Returns the exit status when the harness
+/// must not run (0 after --help, 2 after an error), std::nullopt when it should.
+std::optional<int> parseBenchArgs(const std::vector<std::string>& args, const char* name, const char* usage,
+                                  BenchCommonArgs& common, const BenchOwnArg& own);
+/// "unknown argument 'x'", the error for an argument a harness does not take.
+std::string unknownBenchArg(const std::string& arg);
+/// When args[i + 1] is a decimal integer within [lo, hi]: stores it, advances i, true.
+bool takeBenchInt(const std::vector<std::string>& args, std::size_t& i, long long lo, long long hi, long long& out);
 
 /// "A-B" (or "A") with 1 <= A <= B <= 1e6 -> [lo, hi]; false when malformed.
 bool parseSeedRange(const std::string& text, std::uint64_t& lo, std::uint64_t& hi);

@@ -2,6 +2,7 @@
 #include <charconv>
 #include <cstdio>
 
+#include "engine/core/json_io.h"
 #include "server/cli/bench.h"
 #include "server/cli/commands.h"
 
@@ -60,6 +61,13 @@ bool parseThreadList(const std::string& text, std::vector<std::size_t>& out) {
   return !out.empty();
 }
 
+namespace {
+
+/// Outcome of parseCommonBenchArg.
+enum class BenchArg { not_common, consumed, bad };
+
+/// When args[i] is a common flag, consume it (advancing i past its value) and fill `out`;
+/// `error` says what is wrong for BenchArg::bad.
 BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& i, BenchCommonArgs& out,
                              std::string& error) {
   const std::string& a = args[i];
@@ -93,6 +101,35 @@ BenchArg parseCommonBenchArg(const std::vector<std::string>& args, std::size_t& 
     return BenchArg::not_common;
   }
   return BenchArg::consumed;
+}
+
+}  // namespace
+
+std::optional<int> parseBenchArgs(const std::vector<std::string>& args, const char* name, const char* usage,
+                                  BenchCommonArgs& common, const BenchOwnArg& own) {
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--help" || args[i] == "-h") {
+      std::fputs(usage, stdout);
+      return 0;
+    }
+    std::string error;
+    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
+    if (parsed == BenchArg::not_common) error = own(i);
+    if (!error.empty()) {
+      std::fprintf(stderr, "okrobot bench %s: %s\n", name, error.c_str());
+      std::fputs(usage, stderr);
+      return 2;
+    }
+  }
+  return std::nullopt;
+}
+
+std::string unknownBenchArg(const std::string& arg) { return "unknown argument " + quoteInput(arg); }
+
+bool takeBenchInt(const std::vector<std::string>& args, std::size_t& i, long long lo, long long hi, long long& out) {
+  if (i + 1 >= args.size() || !parseBenchInt(args[i + 1], lo, hi, out)) return false;
+  ++i;
+  return true;
 }
 
 int runBench(const std::vector<std::string>& args) {

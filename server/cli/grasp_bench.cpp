@@ -45,37 +45,30 @@ bool graspValid(const sim::Scene& scene, const sim::Object& object, const manipu
   return views::fingersCollisionFree(scene, gripper, g);
 }
 
-int usage(const char* why) {
-  if (why) std::fprintf(stderr, "okrobot bench grasp: %s\n", why);
-  std::fprintf(why ? stderr : stdout,
-               "usage: okrobot bench grasp [--seeds A-B] [--reach ik|conservative] [--json] [--quiet]\n"
-               "\n"
-               "Renders a head-camera frame (320 x 240, 1.2 m high) from each feasible task's stand point\n"
-               "towards each distinct graspable pick object of the synthetic homes, takes the ground-truth\n"
-               "mask and runs proposeGrasp; the reach check is the Stretch IK from the stand pose (pre-grasp\n"
-               "and grasp centre, position only) unless --reach conservative. Prints found and valid rates\n"
-               "and the time per grasp computation (p50, p99).\n");
-  return why ? 2 : 0;
-}
+constexpr char kUsage[] =
+    "usage: okrobot bench grasp [--seeds A-B] [--reach ik|conservative] [--json] [--quiet]\n"
+    "\n"
+    "Renders a head-camera frame (320 x 240, 1.2 m high) from each feasible task's stand point\n"
+    "towards each distinct graspable pick object of the synthetic homes, takes the ground-truth\n"
+    "mask and runs proposeGrasp; the reach check is the Stretch IK from the stand pose (pre-grasp\n"
+    "and grasp centre, position only) unless --reach conservative. Prints found and valid rates\n"
+    "and the time per grasp computation (p50, p99).\n";
 
 }  // namespace
 
 int runGraspBench(const std::vector<std::string>& args) {
   BenchCommonArgs common;
   bool ik_reach = true;
-  for (std::size_t i = 0; i < args.size(); ++i) {
+  const auto status = parseBenchArgs(args, "grasp", kUsage, common, [&](std::size_t& i) -> std::string {
     const std::string& a = args[i];
-    if (a == "--help" || a == "-h") return usage(nullptr);
-    std::string error;
-    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
-    if (parsed == BenchArg::bad) return usage(error.c_str());
-    if (parsed == BenchArg::consumed) continue;
-    if (a == "--reach" && i + 1 < args.size() && (args[i + 1] == "ik" || args[i + 1] == "conservative")) {
-      ik_reach = args[++i] == "ik";
-    } else {
-      return usage(a == "--reach" ? "--reach expects ik or conservative" : ("unknown argument " + quoteInput(a)).c_str());
-    }
-  }
+    if (a != "--reach") return unknownBenchArg(a);
+    if (i + 1 >= args.size() || (args[i + 1] != "ik" && args[i + 1] != "conservative"))
+      return "--reach expects ik or conservative";
+    ik_reach = args[++i] == "ik";
+    return "";
+  });
+  if (status) return *status;
+
   try {
     const model::StretchModel model = model::StretchModel::load(model::StretchModel::defaultUrdfPath());
     const model::StretchIk ik(model);

@@ -242,28 +242,24 @@ auto onPool(std::size_t threads, Fn fn) {
   return pool.submit([&pool, &fn] { return fn(pool); }).get();
 }
 
-int usage(const char* why) {
-  if (why) std::fprintf(stderr, "okrobot bench map: %s\n", why);
-  std::fprintf(why ? stderr : stdout,
-               "usage: okrobot bench map [--seeds A-B] [--frames F] [--threads LIST] [--backend B]\n"
-               "                         [--cache DIR] [--json] [--quiet]\n"
-               "\n"
-               "Builds the map of each synthetic home (okrobot synth, cached in DIR) and scores it in\n"
-               "the scene's world frame against the true 10 cm occupancy, with a one-cell tolerance:\n"
-               "obstacle precision, recall (over true obstacle cells the scan saw within the map's\n"
-               "depth range), free cells inside true obstacles, strict cell IoU, floor height and tilt\n"
-               "error, and each seen object's voxel centre error. Then times the build of the first\n"
-               "home at each thread count next to decoding the same frames alone.\n"
-               "\n"
-               "  --seeds A-B      homes (default 1-5)\n"
-               "  --frames F       frames per scan (default 1800 = 60 s)\n"
-               "  --threads LIST   thread counts to time, comma-separated (default 1,2)\n"
-               "  --backend B      perception backend: labels (default) or none\n"
-               "  --options JSON   map options (as in POST /api/v1/maps), e.g. '{\"stride\":2}'\n"
-               "  --cache DIR      where synthetic scans are kept (default /tmp/okrobot-bench)\n"
-               "  --json           one JSON object on stdout (keys documented in the README)\n");
-  return why ? 2 : 0;
-}
+constexpr char kUsage[] =
+    "usage: okrobot bench map [--seeds A-B] [--frames F] [--threads LIST] [--backend B]\n"
+    "                         [--cache DIR] [--json] [--quiet]\n"
+    "\n"
+    "Builds the map of each synthetic home (okrobot synth, cached in DIR) and scores it in\n"
+    "the scene's world frame against the true 10 cm occupancy, with a one-cell tolerance:\n"
+    "obstacle precision, recall (over true obstacle cells the scan saw within the map's\n"
+    "depth range), free cells inside true obstacles, strict cell IoU, floor height and tilt\n"
+    "error, and each seen object's voxel centre error. Then times the build of the first\n"
+    "home at each thread count next to decoding the same frames alone.\n"
+    "\n"
+    "  --seeds A-B      homes (default 1-5)\n"
+    "  --frames F       frames per scan (default 1800 = 60 s)\n"
+    "  --threads LIST   thread counts to time, comma-separated (default 1,2)\n"
+    "  --backend B      perception backend: labels (default) or none\n"
+    "  --options JSON   map options (as in POST /api/v1/maps), e.g. '{\"stride\":2}'\n"
+    "  --cache DIR      where synthetic scans are kept (default /tmp/okrobot-bench)\n"
+    "  --json           one JSON object on stdout (keys documented in the README)\n";
 
 }  // namespace
 
@@ -272,30 +268,26 @@ int runMapBench(const std::vector<std::string>& args) {
   std::vector<std::size_t> thread_counts = {1, 2};
   std::string backend_name = "labels";
   std::string options_json;
-  for (std::size_t i = 0; i < args.size(); ++i) {
+  const auto status = parseBenchArgs(args, "map", kUsage, common, [&](std::size_t& i) -> std::string {
     const std::string& a = args[i];
-    auto value = [&]() -> const std::string* { return i + 1 < args.size() ? &args[++i] : nullptr; };
-    if (a == "--help" || a == "-h") return usage(nullptr);
-    std::string error;
-    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
-    if (parsed == BenchArg::bad) return usage(error.c_str());
-    if (parsed == BenchArg::consumed) continue;
+    const std::string* v = i + 1 < args.size() ? &args[i + 1] : nullptr;
     if (a == "--threads") {
-      const std::string* v = value();
       thread_counts.clear();
-      if (!v || !parseThreadList(*v, thread_counts)) return usage("--threads expects e.g. 1,2");
+      if (!v || !parseThreadList(*v, thread_counts)) return "--threads expects e.g. 1,2";
     } else if (a == "--backend") {
-      const std::string* v = value();
-      if (!v) return usage("--backend expects a name");
+      if (!v) return "--backend expects a name";
       backend_name = *v;
     } else if (a == "--options") {
-      const std::string* v = value();
-      if (!v) return usage("--options expects a JSON object of map options");
+      if (!v) return "--options expects a JSON object of map options";
       options_json = *v;
     } else {
-      return usage(("unknown argument " + quoteInput(a)).c_str());
+      return unknownBenchArg(a);
     }
-  }
+    ++i;
+    return "";
+  });
+  if (status) return *status;
+
   const std::uint64_t seed_lo = common.seed_lo, seed_hi = common.seed_hi;
   const int frames = common.frames;
   const fs::path cache = common.cache;

@@ -260,21 +260,17 @@ std::pair<std::vector<double>, int> time30m(int pairs) {
   return {ms, found};
 }
 
-int usage(const char* why) {
-  if (why) std::fprintf(stderr, "okrobot bench plan: %s\n", why);
-  std::fprintf(why ? stderr : stdout,
-               "usage: okrobot bench plan [--seeds A-B] [--frames F] [--cache DIR] [--arm rrtconnect|prm]\n"
-               "                          [--arm-budget S] [--no-arm] [--json] [--quiet]\n"
-               "\n"
-               "Plans every task of each synthetic home on its map (labels backend, realism on; maps cached\n"
-               "in DIR, shared with `bench map|query`): queries, base goals within the arm's reach, A* paths.\n"
-               "Ambiguous answers are resolved as a person would (the candidate that is the intended object).\n"
-               "Scores base goals against the ground truth (the Stretch's base box on the true occupancy,\n"
-               "IK ok), times A* on every leg and on a 30 m x 30 m grid, and plans the arm (OMPL, S s budget\n"
-               "per plan, default 1) from the stowed posture to the pre-grasp and along the approach of the\n"
-               "grasp found from each pick base goal. Counts exceptions per task as crashes.\n");
-  return why ? 2 : 0;
-}
+constexpr char kUsage[] =
+    "usage: okrobot bench plan [--seeds A-B] [--frames F] [--cache DIR] [--arm rrtconnect|prm]\n"
+    "                          [--arm-budget S] [--no-arm] [--json] [--quiet]\n"
+    "\n"
+    "Plans every task of each synthetic home on its map (labels backend, realism on; maps cached\n"
+    "in DIR, shared with `bench map|query`): queries, base goals within the arm's reach, A* paths.\n"
+    "Ambiguous answers are resolved as a person would (the candidate that is the intended object).\n"
+    "Scores base goals against the ground truth (the Stretch's base box on the true occupancy,\n"
+    "IK ok), times A* on every leg and on a 30 m x 30 m grid, and plans the arm (OMPL, S s budget\n"
+    "per plan, default 1) from the stowed posture to the pre-grasp and along the approach of the\n"
+    "grasp found from each pick base goal. Counts exceptions per task as crashes.\n";
 
 }  // namespace
 
@@ -283,29 +279,28 @@ int runPlanBench(const std::vector<std::string>& args) {
   std::string arm = "rrtconnect";
   double arm_budget_s = 1.0;
   bool arm_plans = true;
-  for (std::size_t i = 0; i < args.size(); ++i) {
+  const auto status = parseBenchArgs(args, "plan", kUsage, common, [&](std::size_t& i) -> std::string {
     const std::string& a = args[i];
-    if (a == "--help" || a == "-h") return usage(nullptr);
-    std::string error;
-    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
-    if (parsed == BenchArg::bad) return usage(error.c_str());
-    if (parsed == BenchArg::consumed) continue;
     long long x = 0;
-    if (a == "--arm" && i + 1 < args.size() && planning::armPlannerRegistry().find(args[i + 1])) {
+    if (a == "--arm") {
+      if (i + 1 >= args.size() || !planning::armPlannerRegistry().find(args[i + 1])) {
+        std::string names;
+        for (const auto& n : planning::armPlannerRegistry().names()) names += (names.empty() ? "" : "|") + n;
+        return "--arm expects " + names;
+      }
       arm = args[++i];
-    } else if (a == "--arm-budget" && i + 1 < args.size() && parseBenchInt(args[i + 1], 1, 60, x)) {
+    } else if (a == "--arm-budget") {
+      if (!takeBenchInt(args, i, 1, 60, x)) return "--arm-budget expects 1..60 (seconds)";
       arm_budget_s = static_cast<double>(x);
-      ++i;
     } else if (a == "--no-arm") {
       arm_plans = false;
-    } else if (a == "--arm") {
-      std::string names;
-      for (const auto& n : planning::armPlannerRegistry().names()) names += (names.empty() ? "" : "|") + n;
-      return usage(("--arm expects " + names).c_str());
     } else {
-      return usage(a == "--arm-budget" ? "--arm-budget expects 1..60 (seconds)" : ("unknown argument " + quoteInput(a)).c_str());
+      return unknownBenchArg(a);
     }
-  }
+    return "";
+  });
+  if (status) return *status;
+
   try {
     PerceptionConfig pc;
     const auto backend = perception::makeBackend(pc);  // labels, realism on

@@ -188,17 +188,13 @@ Latency measureLatency(int voxels, int dim, int runs) {
   return l;
 }
 
-int usage(const char* why) {
-  if (why) std::fprintf(stderr, "okrobot bench query: %s\n", why);
-  std::fprintf(why ? stderr : stdout,
-               "usage: okrobot bench query [--seeds A-B] [--frames F] [--cache DIR] [--runs N] [--verbose] [--json]\n"
-               "\n"
-               "Answers every task query (pick and place) of each synthetic home on its map (labels\n"
-               "backend, realism on; maps cached in DIR), plus queries for labels the home lacks, and\n"
-               "times queries on a 200k-voxel 512-d float16 map (one core) next to a naive scalar loop.\n"
-               "--verbose lists every query with its answer (misses are always listed, up to 60).\n");
-  return why ? 2 : 0;
-}
+constexpr char kUsage[] =
+    "usage: okrobot bench query [--seeds A-B] [--frames F] [--cache DIR] [--runs N] [--verbose] [--json]\n"
+    "\n"
+    "Answers every task query (pick and place) of each synthetic home on its map (labels\n"
+    "backend, realism on; maps cached in DIR), plus queries for labels the home lacks, and\n"
+    "times queries on a 200k-voxel 512-d float16 map (one core) next to a naive scalar loop.\n"
+    "--verbose lists every query with its answer (misses are always listed, up to 60).\n";
 
 }  // namespace
 
@@ -206,23 +202,21 @@ int runQueryBench(const std::vector<std::string>& args) {
   BenchCommonArgs common;
   int runs = 200;
   bool verbose = false;
-  for (std::size_t i = 0; i < args.size(); ++i) {
+  const auto status = parseBenchArgs(args, "query", kUsage, common, [&](std::size_t& i) -> std::string {
     const std::string& a = args[i];
-    if (a == "--help" || a == "-h") return usage(nullptr);
-    std::string error;
-    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
-    if (parsed == BenchArg::bad) return usage(error.c_str());
-    if (parsed == BenchArg::consumed) continue;
     long long x = 0;
     if (a == "--verbose") {
       verbose = true;
-    } else if (a == "--runs" && i + 1 < args.size() && parseBenchInt(args[i + 1], 10, 100000, x)) {
+    } else if (a == "--runs") {
+      if (!takeBenchInt(args, i, 10, 100000, x)) return "--runs expects 10..100000";
       runs = static_cast<int>(x);
-      ++i;
     } else {
-      return usage(a == "--runs" ? "--runs expects 10..100000" : ("unknown argument " + quoteInput(a)).c_str());
+      return unknownBenchArg(a);
     }
-  }
+    return "";
+  });
+  if (status) return *status;
+
   const std::uint64_t seed_lo = common.seed_lo, seed_hi = common.seed_hi;
   const int frames = common.frames;
   const fs::path cache = common.cache;

@@ -29,17 +29,13 @@ using nlohmann::json;
 
 namespace {
 
-int usage(const char* error) {
-  if (error) std::fprintf(stderr, "okrobot bench tasks: %s\n", error);
-  std::fprintf(error ? stderr : stdout,
-               "usage: okrobot bench tasks [--seeds A-B] [--frames F] [--cache DIR] [--max-tasks K] [--task K]\n"
-               "                           [--speed N] [--domain D] [--click-error M:DEG] [--json] [--quiet]\n"
-               "Runs every feasible pick-and-drop task of each synthetic home against `okrobot sim`'s robot\n"
-               "(in-process, real Cyclone DDS on loopback) and scores it with the simulator's ground truth.\n"
-               "The alignment is given as a user would click it: off by up to M metres and DEG degrees\n"
-               "(default 0.2:8), seeded per task.\n");
-  return error ? 2 : 0;
-}
+constexpr char kUsage[] =
+    "usage: okrobot bench tasks [--seeds A-B] [--frames F] [--cache DIR] [--max-tasks K] [--task K]\n"
+    "                           [--speed N] [--domain D] [--click-error M:DEG] [--json] [--quiet]\n"
+    "Runs every feasible pick-and-drop task of each synthetic home against `okrobot sim`'s robot\n"
+    "(in-process, real Cyclone DDS on loopback) and scores it with the simulator's ground truth.\n"
+    "The alignment is given as a user would click it: off by up to M metres and DEG degrees\n"
+    "(default 0.2:8), seeded per task.\n";
 
 /// Is object `id` in or on `place` in `scene`? (On its surface, or inside its bounds in x, y and
 /// above its bottom.)
@@ -83,28 +79,18 @@ int runTasksBench(const std::vector<std::string>& args) {
   int domain = 77;
   double speed = 1;
   double click_m = 0.2, click_deg = 8;
-  for (std::size_t i = 0; i < args.size(); ++i) {
+  const auto status = parseBenchArgs(args, "tasks", kUsage, common, [&](std::size_t& i) -> std::string {
     const std::string& a = args[i];
-    if (a == "--help" || a == "-h") return usage(nullptr);
-    std::string error;
-    const BenchArg parsed = parseCommonBenchArg(args, i, common, error);
-    if (parsed == BenchArg::bad) return usage(error.c_str());
-    if (parsed == BenchArg::consumed) continue;
     long long x = 0;
-    const bool has_value = i + 1 < args.size();
-    if (a == "--max-tasks" && has_value && parseBenchInt(args[i + 1], 1, 1000, x)) {
+    if (a == "--max-tasks" && takeBenchInt(args, i, 1, 1000, x)) {
       max_tasks = static_cast<int>(x);
-      ++i;
-    } else if (a == "--task" && has_value && parseBenchInt(args[i + 1], 0, 999, x)) {
+    } else if (a == "--task" && takeBenchInt(args, i, 0, 999, x)) {
       only_task = static_cast<int>(x);
-      ++i;
-    } else if (a == "--domain" && has_value && parseBenchInt(args[i + 1], 0, 216, x)) {
+    } else if (a == "--domain" && takeBenchInt(args, i, 0, 216, x)) {
       domain = static_cast<int>(x);
-      ++i;
-    } else if (a == "--speed" && has_value && parseBenchInt(args[i + 1], 1, 50, x)) {
+    } else if (a == "--speed" && takeBenchInt(args, i, 1, 50, x)) {
       speed = static_cast<double>(x);
-      ++i;
-    } else if (a == "--click-error" && has_value) {
+    } else if (a == "--click-error" && i + 1 < args.size()) {
       const std::string v = args[++i];
       const auto colon = v.find(':');
       try {
@@ -112,14 +98,17 @@ int runTasksBench(const std::vector<std::string>& args) {
         click_m = std::stod(v.substr(0, colon));
         click_deg = std::stod(v.substr(colon + 1));
       } catch (const std::exception&) {
-        return usage("--click-error expects METRES:DEGREES, e.g. 0.2:8");
+        return "--click-error expects METRES:DEGREES, e.g. 0.2:8";
       }
       if (!(click_m >= 0 && click_m <= 1 && click_deg >= 0 && click_deg <= 45))
-        return usage("--click-error: metres 0..1, degrees 0..45");
+        return "--click-error: metres 0..1, degrees 0..45";
     } else {
-      return usage(("unknown or incomplete argument " + quoteInput(a)).c_str());
+      return "unknown or incomplete argument " + quoteInput(a);
     }
-  }
+    return "";
+  });
+  if (status) return *status;
+
   try {
     PerceptionConfig pc;
     const auto backend = perception::makeBackend(pc);  // labels, realism on

@@ -18,21 +18,15 @@
 #include "engine/sim/scene_generator.h"
 #include "engine/sim_robot/sim_collision.h"
 #include "engine/sim_robot/sim_stretch.h"
+#include "tests/unit/engine/sim_robot/sim_link_fixture.h"
 
 namespace okrobot::sim {
 namespace {
 
+using namespace okrobot::sim::testing;
 using robot::JointTrajectory;
 using Clock = std::chrono::steady_clock;
 
-const char* kLoopback =
-    "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-    "</Discovery></Domain></CycloneDDS>";
-
-int domainFor(int salt) { return 100 + static_cast<int>((getpid() * 7 + salt) % 130); }
-std::string urdf() { return std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf"; }
 
 const okrobot::model::StretchModel& model() {
   static const okrobot::model::StretchModel m = okrobot::model::StretchModel::load(urdf());
@@ -132,8 +126,8 @@ TEST(RobotCollider, StowedOnFreeFloorTouchesNothingAndAnArmInATableIsHard) {
 class SimCollision : public ::testing::Test {
  protected:
   void startAt(const BaseFor& base, int salt, Scene scene) {
-    setenv("CYCLONEDDS_URI", kLoopback, 0);
-    const int domain = domainFor(salt);
+    useLoopbackDds();
+    const int domain = uniqueDomain(salt);
     SimStretchOptions opt;
     opt.domain = domain;
     opt.urdf_path = urdf();

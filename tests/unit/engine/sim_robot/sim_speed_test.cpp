@@ -19,41 +19,15 @@
 #include "engine/robot/robot_link.h"
 #include "engine/sim/scene_generator.h"
 #include "engine/sim_robot/sim_stretch.h"
+#include "tests/unit/engine/sim_robot/sim_link_fixture.h"
 
 namespace okrobot::sim {
 namespace {
 
+using namespace okrobot::sim::testing;
 using Clock = std::chrono::steady_clock;
 
-const char* kLoopback =
-    "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-    "</Discovery></Domain></CycloneDDS>";
-
-int domainFor(int salt) { return 100 + static_cast<int>((getpid() * 7 + salt) % 130); }
-std::string urdf() { return std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf"; }
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-template <class Pred>
-bool waitFor(Pred pred, double seconds) {
-  const auto end = Clock::now() + std::chrono::duration<double>(seconds);
-  while (Clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return pred();
-}
-
-std::unique_ptr<robot::DdsLink> connect(int domain) {
-  robot::RobotLinkOptions o;
-  o.link = "dds";
-  o.domain = domain;
-  o.urdf_path = urdf();
-  auto link = std::make_unique<robot::DdsLink>(o);
-  EXPECT_TRUE(waitFor([&] { return link->state().connected; }, 15));
-  return link;
-}
 
 /// A start pose with `length` metres of free floor straight ahead (footprint disc + margin).
 struct Lane {
@@ -102,8 +76,8 @@ robot::DriveOptions quick() {
 }
 
 TEST(SimSpeed, ClockRunsNTimesFasterAndTheLinkFollowsIt) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(31);
+  useLoopbackDds();
+  const int domain = uniqueDomain(31);
   SimStretchOptions opt;
   opt.domain = domain;
   opt.urdf_path = urdf();
@@ -144,7 +118,7 @@ TEST(SimSpeed, ClockRunsNTimesFasterAndTheLinkFollowsIt) {
 
 /// Drives `distance` metres straight ahead with driveTo or followPath; returns the wall seconds.
 double driveAhead(double speed, double distance, bool follow, int salt, double* error_m) {
-  const int domain = domainFor(salt);
+  const int domain = uniqueDomain(salt);
   const Scene scene = generateScene({});
   const Lane lane = findLane(scene, distance);
   EXPECT_TRUE(lane.found);
@@ -176,7 +150,7 @@ double driveAhead(double speed, double distance, bool follow, int salt, double* 
 }
 
 TEST(SimSpeed, DriveAndFollowAtSpeed10TakeATenthOfTheWallTime) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
+  useLoopbackDds();
   double e1 = 0, e10 = 0, ef = 0;
   const double w1 = driveAhead(1, 2.5, false, 32, &e1);
   const double w10 = driveAhead(10, 2.5, false, 33, &e10);
@@ -192,8 +166,8 @@ TEST(SimSpeed, DriveAndFollowAtSpeed10TakeATenthOfTheWallTime) {
 }
 
 TEST(SimSpeed, WallStopsFollowPathAsBlockedAndCountsAHardCollision) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(35);
+  useLoopbackDds();
+  const int domain = uniqueDomain(35);
   const Scene scene = generateScene({});
   const Lane lane = findLane(scene, 1.0);
   ASSERT_TRUE(lane.found);
@@ -245,8 +219,8 @@ TEST(SimFaults, ParseMoveObjectAndBlockPath) {
 }
 
 TEST(SimFaults, MoveObjectAndBlockPathChangeTheScene) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(36);
+  useLoopbackDds();
+  const int domain = uniqueDomain(36);
   const Scene scene = generateScene({});
   const Lane lane = findLane(scene, 2.0);
   ASSERT_TRUE(lane.found);
@@ -280,7 +254,7 @@ TEST(SimFaults, MoveObjectAndBlockPathChangeTheScene) {
   EXPECT_NEAR(0.5 * (b.min.x() + b.max.x()), block.x(), 1e-6);
   // Bad ids and places are refused, naming the item.
   SimStretchOptions bad = opt;
-  bad.domain = domainFor(37);
+  bad.domain = uniqueDomain(37);
   bad.faults = parseFaults("move_object=9999:1,1");
   EXPECT_THROW((SimStretch{scene, bad}), Error);
   bad.faults = parseFaults("block_path=500,500");
@@ -321,12 +295,12 @@ int threadCount() {
 }
 
 TEST(SimLifecycle, ManySimsAndLinksInOneProcess) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
+  useLoopbackDds();
   const Scene scene = generateScene({});
   // Warm-up pair (Cyclone's process-wide threads start with the first participant).
   {
     SimStretchOptions opt;
-    opt.domain = domainFor(40);
+    opt.domain = uniqueDomain(40);
     opt.urdf_path = urdf();
     SimStretch sim(scene, opt);
     sim.start();
@@ -335,7 +309,7 @@ TEST(SimLifecycle, ManySimsAndLinksInOneProcess) {
   const int n = 6;
   double construct_s = 0, connect_s = 0, destroy_s = 0;
   for (int i = 0; i < n; ++i) {
-    const int domain = domainFor(41 + i);
+    const int domain = uniqueDomain(41 + i);
     SimStretchOptions opt;
     opt.domain = domain;
     opt.urdf_path = urdf();

@@ -19,40 +19,15 @@
 #include "engine/sim/renderer.h"
 #include "engine/sim/scene_generator.h"
 #include "engine/sim_robot/sim_stretch.h"
+#include "tests/unit/engine/sim_robot/sim_link_fixture.h"
 
 namespace okrobot::sim {
 namespace {
 
+using namespace okrobot::sim::testing;
 using robot::JointTrajectory;
 
-const char* kLoopback =
-    "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers>"
-    "</Discovery></Domain></CycloneDDS>";
 
-int domainFor(int salt) { return 100 + static_cast<int>((getpid() * 7 + salt) % 130); }
-std::string urdf() { return std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf"; }
-
-template <class Pred>
-bool waitFor(Pred pred, double seconds) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return pred();
-}
-
-std::unique_ptr<robot::RobotLink> connect(int domain) {
-  robot::RobotLinkOptions o;
-  o.link = "dds";
-  o.domain = domain;
-  o.urdf_path = urdf();
-  auto link = robot::makeRobotLink(o);
-  EXPECT_TRUE(waitFor([&] { return link->state().connected; }, 15));
-  return link;
-}
 
 TEST(SimFaults, Parse) {
   const SimFaults f = parseFaults("drop_link=5:2,fail_next_grasp,runstop_at=7.5,slow_camera");
@@ -67,8 +42,8 @@ TEST(SimFaults, Parse) {
 }
 
 TEST(SimStretch, HeadCameraDepthIsTheRenderersTruth) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(21);
+  useLoopbackDds();
+  const int domain = uniqueDomain(21);
   SimStretchOptions opt;
   opt.domain = domain;
   opt.urdf_path = urdf();
@@ -103,8 +78,8 @@ TEST(SimStretch, HeadCameraDepthIsTheRenderersTruth) {
 }
 
 TEST(SimStretch, CmdVelOnlyInNavigationModeAndWallsStopTheBase) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(24);
+  useLoopbackDds();
+  const int domain = uniqueDomain(24);
   SimStretchOptions opt;
   opt.domain = domain;
   opt.urdf_path = urdf();
@@ -151,8 +126,8 @@ TEST(SimStretch, CmdVelOnlyInNavigationModeAndWallsStopTheBase) {
 }
 
 TEST(SimStretch, DropLinkAndRunstopFaults) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(25);
+  useLoopbackDds();
+  const int domain = uniqueDomain(25);
   SimStretchOptions opt;
   opt.domain = domain;
   opt.urdf_path = urdf();
@@ -176,8 +151,8 @@ TEST(SimStretch, DropLinkAndRunstopFaults) {
 }
 
 TEST(SimStretch, UnhomedRefusesMotionUntilHomedThenStows) {
-  setenv("CYCLONEDDS_URI", kLoopback, 0);
-  const int domain = domainFor(26);
+  useLoopbackDds();
+  const int domain = uniqueDomain(26);
   SimStretchOptions opt;
   opt.domain = domain;
   opt.urdf_path = urdf();
@@ -236,8 +211,8 @@ GraspSetup findGraspSetup(const Scene& scene, double arm) {
 class SimGrasp : public ::testing::Test {
  protected:
   void startSim(bool fail_next_grasp, int salt) {
-    setenv("CYCLONEDDS_URI", kLoopback, 0);
-    const int domain = domainFor(salt);
+    useLoopbackDds();
+    const int domain = uniqueDomain(salt);
     Scene scene = generateScene({});
     setup_ = findGraspSetup(scene, kArm);
     if (!setup_.object) GTEST_SKIP() << "no reachable graspable object in seed 1";
