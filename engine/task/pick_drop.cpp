@@ -194,20 +194,28 @@ class Job {
 
     const Target& place = place_targets.front();
     enter(Phase::navigating_to_receptacle);
-    Eigen::Vector3d drop_guess = place.center_map;
-    drop_guess.z() = place.max_map.z() + 0.2;
+    // Over the receptacle's centre first; a large one (a bed, a counter) may have its centre out of
+    // the arm's reach from every free cell: then over the part of its top nearest the robot, then
+    // over the middles of its sides.
     std::string reason;
-    if (!navigateToReach(drop_guess, place.box(), Phase::navigating_to_receptacle, &reason,
-                         place.max_map.z() + 0.2)) {
+    std::optional<Eigen::Vector3d> reached;
+    for (const Eigen::Vector3d& drop_guess : dropAims(place)) {
+      if (navigateToReach(drop_guess, place.box(), Phase::navigating_to_receptacle, &reason,
+                          place.max_map.z() + 0.2)) {
+        reached = drop_guess;
+        break;
+      }
+      if (reason.find("unreachable") == std::string::npos) break;  // blocked on the way: no other aim helps
+    }
+    if (!reached) {
       const FailCode code = reason.find("no path") != std::string::npos ? FailCode::no_path : FailCode::unreachable;
       throw Abort{code, "cannot reach the " + request_.place + ": " + reason};
     }
     requireHolding("on the way to the receptacle");
     enter(Phase::perceiving_receptacle);
-    const Eigen::Vector3d drop_map = dropPointAt(place, *encoder);
-    outcome_.plan.drop_point = drop_map;
+    const Eigen::Vector3d drop_map = dropPointAt(place, *reached, *encoder);
     enter(Phase::dropping);
-    drop(drop_map);
+    drop(drop_map, *reached);
   }
 
   /// Candidates for a query (or the confirmed one), best first; aborts when none is usable.
@@ -282,6 +290,7 @@ class Job {
     // catches the counter's overhang.
     raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
+    bool looked_around = false;
     for (int pose_try = 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
       if (pose_try > 0) ++outcome_.attempts;
       for (int replan = 0; replan <= options_.max_replans; ++replan) {
@@ -292,7 +301,17 @@ class Job {
         if (!leg.ok()) {
           *reason = leg.reason == "goal_unreachable" || leg.reason == "start_blocked" ? "no path (" + leg.reason + ")"
                                                                                      : "unreachable (" + leg.reason + ")";
-          if (leg.reason == "target_out_of_reach" || leg.reason == "no_free_cell_near_target") return false;
+          const bool nowhere = leg.reason == "target_out_of_reach" || leg.reason == "no_free_cell_near_target";
+          // The scan may have left a doorway's floor unexplored (a wall then seems to close the
+          // room off): look around once, fold what the head camera sees into the grid, plan again.
+          if (!looked_around && (nowhere || leg.reason == "goal_unreachable")) {
+            looked_around = true;
+            if (lookAround(point_map)) {
+              --replan;
+              continue;
+            }
+          }
+          if (nowhere) return false;
           break;  // next placement
         }
         outcome_.plan.path = leg.path.waypoints;
@@ -404,6 +423,20 @@ class Job {
     const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
     outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
     if (r.accepted) map_from_odom_ = r.map_from_odom;
+  }
+
+  /// A head sweep from where the robot stands: towards `point_map`, then round the pan range, each
+  /// frame folded into the live grid. True when it changed the grid (a plan may now exist).
+  bool lookAround(const Eigen::Vector3d& point_map) {
+    const std::uint64_t before = live_.version();
+    aimHeadAt(mapToOdom(point_map));
+    updateLive(grab());
+    for (const double pan : {1.4, 0.7, 0.0, -0.7, -1.4, -2.1, -2.8, -3.5}) {
+      if (stop_.stopRequested()) break;
+      moveHead(pan, -0.5);
+      updateLive(grab());
+    }
+    return live_.version() != before;
   }
 
   void lookAhead() {
@@ -527,7 +560,7 @@ class Job {
   struct GraspPlan {
     double base_translation = 0;
     double base_rotation = 0;
-    std::vector<model::JointValues> waypoints;  ///< p - 0.20a, p - 0.08a, p - 0.04a, p
+    std::vector<model::JointValues> waypoints;  ///< p - 0.20a (or nearer), p - 0.08a, p - 0.04a, p
     /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
     /// approach is not along the arm and the base slides with it; empty: the base is held still.
     std::vector<double> slide;
@@ -545,14 +578,19 @@ class Job {
     R_base_body.col(2) = a;
     const Eigen::Matrix3d R_base_gc = R_base_body * bodyToGraspCenter();
     GraspPlan plan;
+    // The pre-grasp 0.20 m back along the approach, as the method does; where that is out of reach
+    // (a top-down grasp on a high counter puts it above the lift's top), nearer, down to 0.12 m
+    // (still behind the 0.08 m waypoint; the gripper's swept volume was checked over 0.20 m).
     model::IkRequest first;
-    first.position = T_base_odom * g.waypoints[0];
     first.orientation = R_base_gc;
-    const model::IkSolution pre = ik_.solve(first);
-    if (!pre.ok()) {
-      last_ik_failure_ = "pre-grasp: " + pre.message;
-      return std::nullopt;
+    model::IkSolution pre;
+    for (const double standoff : {0.20, 0.16, 0.12}) {
+      first.position = T_base_odom * (g.waypoints.back() - standoff * g.approach.normalized());
+      pre = ik_.solve(first);
+      if (pre.ok()) break;
+      if (standoff == 0.20) last_ik_failure_ = "pre-grasp: " + pre.message;
     }
+    if (!pre.ok()) return std::nullopt;
     plan.base_translation = pre.base_translation_m;
     plan.base_rotation = pre.base_rotation_rad;
     plan.waypoints.push_back(pre.joints);
@@ -670,8 +708,31 @@ class Job {
   }
 
   // ------------------------------------------------------------------ the drop
-  Eigen::Vector3d dropPointAt(const Target& place, const perception::TextEncoder& encoder) {
-    const Eigen::Vector3d place_odom = mapToOdom(place.center_map);
+  /// Where to aim for a drop on `place` (0.2 m over its top), in the order to try: its centre; when
+  /// it is larger than the arm's spare reach, the point of its top (kept 0.1 m inside the edges)
+  /// nearest the robot, then the middles of its four sides (as far inside).
+  std::vector<Eigen::Vector3d> dropAims(const Target& place) const {
+    const double z = place.max_map.z() + 0.2;
+    std::vector<Eigen::Vector3d> aims = {{place.center_map.x(), place.center_map.y(), z}};
+    const Eigen::Vector2d lo = place.min_map.head<2>(), hi = place.max_map.head<2>();
+    if ((hi - lo).maxCoeff() < 2 * kArmSpareExtension) return aims;
+    const Eigen::Vector2d margin = ((hi - lo) / 2).cwiseMin(Eigen::Vector2d(0.1, 0.1));
+    const Eigen::Vector2d a = lo + margin, b = hi - margin;
+    const Pose2D robot = robotInMap();
+    const Eigen::Vector2d nearest = Eigen::Vector2d(robot.x, robot.y).cwiseMax(a).cwiseMin(b);
+    const Eigen::Vector2d mid = (a + b) / 2;
+    for (const Eigen::Vector2d& p : {nearest, Eigen::Vector2d(a.x(), mid.y()), Eigen::Vector2d(b.x(), mid.y()),
+                                     Eigen::Vector2d(mid.x(), a.y()), Eigen::Vector2d(mid.x(), b.y())}) {
+      bool seen = false;
+      for (const auto& q : aims) seen = seen || (q.head<2>() - p).norm() < 0.15;
+      if (!seen) aims.push_back({p.x(), p.y(), z});
+    }
+    return aims;
+  }
+
+  /// The drop point on `place`, seen from where the robot stands, near `aim_map` (what it drove to reach).
+  Eigen::Vector3d dropPointAt(const Target& place, const Eigen::Vector3d& aim_map, const perception::TextEncoder& encoder) {
+    const Eigen::Vector3d place_odom = mapToOdom(Eigen::Vector3d(aim_map.x(), aim_map.y(), place.center_map.z()));
     aimHeadAt(place_odom);
     const RgbdImage image = grab();
     std::vector<std::uint8_t> mask;
@@ -701,24 +762,27 @@ class Job {
     T_world_robot.translation() = Eigen::Vector3d(base.x, base.y, 0);
     drop.T_world_robot = T_world_robot;
     const manipulation::DropResult r = manipulation::dropPoint(image, mask, drop);
-    if (!r.found) {
-      // The map's receptacle box as the fallback: 0.2 m over its top at its centre.
-      Eigen::Vector3d p = place.center_map;
-      p.z() = place.max_map.z() + 0.2;
-      return p;
-    }
+    if (!r.found) return aim_map;  // the map's receptacle box as the fallback: 0.2 m over its top
     return mapFromOdom3(r.point_world);
   }
 
-  void drop(const Eigen::Vector3d& drop_map) {
+  /// Drops over `drop_map`; when the arm cannot reach it (the strip the camera saw runs deeper into a
+  /// large receptacle than the arm), over `aim_map`, the point the base was placed to reach.
+  void drop(const Eigen::Vector3d& drop_map, const Eigen::Vector3d& aim_map) {
     const double deadline = ctx_.robot.clockNow() + options_.drop_timeout_s;
     ctx_.robot.setMode("position");
     const Pose2D base = ctx_.robot.state().odom_pose;
-    const Eigen::Vector3d drop_base = baseInOdom(base).inverse() * mapToOdom(drop_map);
     model::IkRequest request;
-    request.position = drop_base;
-    const model::IkSolution s = ik_.solve(request);
-    if (!s.ok()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + s.message};
+    request.position = baseInOdom(base).inverse() * mapToOdom(drop_map);
+    model::IkSolution s = ik_.solve(request);
+    outcome_.plan.drop_point = drop_map;
+    if (!s.ok()) {
+      const std::string first = s.message;
+      request.position = baseInOdom(base).inverse() * mapToOdom(aim_map);
+      s = ik_.solve(request);
+      if (!s.ok()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
+      outcome_.plan.drop_point = aim_map;
+    }
     checkTime(deadline, "dropping");
     // Lift first (over the rim), then base, then reach out, open, retract.
     moveJoints({{"joint_lift", std::max(jointNow("joint_lift"), s.joints.at("joint_lift"))}}, "lift over the receptacle");
