@@ -19,6 +19,7 @@
 #include "engine/model/stretch_ik.h"
 #include "engine/model/stretch_model.h"
 #include "engine/perception/perception.h"
+#include "engine/planning/line_of_sight.h"
 #include "engine/planning/path_planner.h"
 #include "engine/query/query.h"
 #include "engine/robot/robot_link.h"
@@ -51,6 +52,10 @@ constexpr double kGripperClosed = -0.3;
 constexpr double kGripperHolding = -0.24;
 constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
 constexpr double kStowYaw = 3.0;
+/// Obstacle inflation the task plans with first: the sim's and a real Stretch's 0.21 m footprint
+/// disc plus half a 10 cm cell's diagonal and some localisation error (the map's own 0.2 m lets a
+/// free cell's centre lie 0.15 m from a wall's surface).
+constexpr double kWideInflation = 0.28;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first      ///< wrist yaw that tucks the empty gripper
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
@@ -334,6 +339,17 @@ class Job {
   /// first (in the placement score's order), then the others.
   PlanLeg planTo(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, const Pose2D& start,
                  int pose_try) {
+    // With the wide margin first (the base keeps its disc clear of walls despite 10 cm cells and
+    // localisation error); through a narrow place only with the map's own inflation.
+    wide_margin_ = true;
+    PlanLeg leg = planWithMargin(point_map, object, start, pose_try);
+    if (leg.ok()) return leg;
+    wide_margin_ = false;
+    return planWithMargin(point_map, object, start, pose_try);
+  }
+
+  PlanLeg planWithMargin(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, const Pose2D& start,
+                         int pose_try) {
     ensurePlanner();
     PlanPreviewOptions po;
     po.placement.arm_x_offset_m = armXOffset();
@@ -364,7 +380,64 @@ class Job {
     leg.placement.placement = chosen;
     leg.path = planner_->plan(start, chosen.pose, &stop_);
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
+    if (leg.path.ok()) turnSafe(leg.path, chosen.pose.yaw);
     return leg;
+  }
+
+  /// Distance (metres) from `xy` to the nearest obstacle cell's edge of the live grid, up to `cap`.
+  double clearanceAt(const Eigen::Vector2d& xy, double cap) const {
+    const mapping::ObstacleGrid& g = live_.grid();
+    const int r = static_cast<int>(std::ceil(cap / g.resolution)) + 1;
+    const Eigen::Vector2i c = g.cellOf(xy);
+    double best = cap;
+    for (int dj = -r; dj <= r; ++dj) {
+      for (int di = -r; di <= r; ++di) {
+        const int i = c.x() + di, j = c.y() + dj;
+        if (!g.inside(i, j) || g.cells[g.index(i, j)] != mapping::CellState::obstacle) continue;
+        const Eigen::Vector2d lo = g.origin + g.resolution * Eigen::Vector2d(i, j);
+        const Eigen::Vector2d nearest = xy.cwiseMax(lo).cwiseMin(lo + Eigen::Vector2d::Constant(g.resolution));
+        best = std::min(best, (xy - nearest).norm());
+      }
+    }
+    return best;
+  }
+
+  /// The base turns in place at a path's corners, sweeping its footprint box's corners (0.33 m from
+  /// base_link) round; line-of-sight smoothing puts corners as close to obstacles as the inflation
+  /// allows. Moves each corner with less room than that to the nearby free cell (within 0.3 m) with
+  /// the most, keeping sight of its neighbours, and re-aims the headings.
+  void turnSafe(planning::BasePath& path, double final_yaw) const {
+    constexpr double kSweep = 0.36;
+    auto& w = path.waypoints;
+    if (w.size() < 3) return;
+    const planning::GridView& view = planner_->view();
+    for (std::size_t k = 1; k + 1 < w.size(); ++k) {
+      const Eigen::Vector2d at(w[k].x, w[k].y);
+      const double in = std::atan2(w[k].y - w[k - 1].y, w[k].x - w[k - 1].x);
+      const double out = std::atan2(w[k + 1].y - w[k].y, w[k + 1].x - w[k].x);
+      if (std::abs(wrapAngle(out - in)) < 0.3) continue;  // driven through without stopping to turn
+      double best = clearanceAt(at, kSweep);
+      if (best >= kSweep) continue;
+      const planning::GridCell prev = view.cellOf({w[k - 1].x, w[k - 1].y}), next = view.cellOf({w[k + 1].x, w[k + 1].y});
+      const planning::GridCell here = view.cellOf(at);
+      std::optional<Eigen::Vector2d> moved;
+      for (int dj = -3; dj <= 3; ++dj) {
+        for (int di = -3; di <= 3; ++di) {
+          const planning::GridCell c{here.i + di, here.j + dj};
+          if (!view.passable(c) || !planning::lineOfSight(view, prev, c) || !planning::lineOfSight(view, c, next))
+            continue;
+          const Eigen::Vector2d xy = view.center(c);
+          const double room = clearanceAt(xy, kSweep);
+          if (room > best + 0.02) {
+            best = room;
+            moved = xy;
+          }
+        }
+      }
+      if (moved) w[k].x = moved->x(), w[k].y = moved->y();
+    }
+    for (std::size_t k = 0; k + 1 < w.size(); ++k) w[k].yaw = std::atan2(w[k + 1].y - w[k].y, w[k + 1].x - w[k].x);
+    w.back().yaw = final_yaw;
   }
 
   const VoxelOccupancy& occupancy() {
@@ -813,9 +886,19 @@ class Job {
     }
   }
 
+  /// Arm in and the wrist turned in over the base (with what it holds): a gripper left pointing out
+  /// of the arm's side sweeps walls and furniture the planners' footprint disc passes clear of.
   void stowForDriving() {
     ctx_.robot.setMode("position");
     if (jointNow("joint_arm") > 0.02) moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+    const double yaw = jointNow("joint_wrist_yaw");
+    if (std::abs(yaw - kStowYaw) <= 0.1) return;
+    try {
+      moveJoints({{"joint_wrist_yaw", kStowYaw}}, "turn the wrist in for driving");
+    } catch (const Abort& abort) {
+      if (abort.message.find("hit something") == std::string::npos) throw;
+      moveJoints({{"joint_wrist_yaw", yaw}}, "turn the wrist back");
+    }
   }
 
   void retractArm() {
@@ -1041,23 +1124,30 @@ class Job {
 
   // ------------------------------------------------------------------ planning helpers
   const mapping::MapResult& mapWithLiveGrid() {
-    if (!live_map_ || live_map_version_ != live_.version()) {
+    const std::uint64_t key = live_.version() * 2 + (wide_margin_ ? 1 : 0);
+    if (!live_map_ || live_map_version_ != key) {
       live_map_ = std::make_shared<mapping::MapResult>();
       live_map_->grid = live_.grid();
+      if (wide_margin_ && live_map_->grid.inflation_radius < kWideInflation) {
+        live_map_->grid.inflated = mapping::inflateObstacles(live_map_->grid, kWideInflation);
+        live_map_->grid.largest_free_region_cells = mapping::largestFreeRegion(
+            live_map_->grid.inflated, live_map_->grid.width, live_map_->grid.height);
+      }
       live_map_->floor = ctx_.map.floor;
       live_map_->T_scan_map = ctx_.map.T_scan_map;
       live_map_->options = ctx_.map.options;
       live_map_->perception = ctx_.map.perception;
-      live_map_version_ = live_.version();
+      live_map_version_ = key;
     }
     return *live_map_;
   }
 
   void ensurePlanner() {
-    if (!planner_ || planner_version_ != live_.version()) {
+    const std::uint64_t key = live_.version() * 2 + (wide_margin_ ? 1 : 0);
+    if (!planner_ || planner_version_ != key) {
       mapWithLiveGrid();
       planner_ = std::make_unique<planning::PathPlanner>(live_map_->grid);
-      planner_version_ = live_.version();
+      planner_version_ = key;
     }
   }
 
@@ -1164,6 +1254,8 @@ class Job {
   std::uint64_t live_map_version_ = ~0ull;
   std::unique_ptr<planning::PathPlanner> planner_;
   std::uint64_t planner_version_ = ~0ull;
+  /// Plan with kWideInflation (true) or the map's own inflation (false, where the wide one finds no way).
+  bool wide_margin_ = true;
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
   std::optional<VoxelOccupancy> occupancy_;
   mutable std::string last_ik_failure_;
