@@ -141,4 +141,40 @@ def hostile_scans(server, token, scan_bytes):
     return [status_of(post_scan(server, token, d)) for d in datas], datas
 
 
-CASES = [invalid_utf8_requests, invalid_utf8_names, malformed_http, expect_continue_refused, hostile_scans]
+def post_json(server, token, path, body):
+    """POST `body` (bytes, sent as they are) as JSON to `path`."""
+    return raw(server, b"POST " + path + b" HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + token.encode() +
+               b"\r\nContent-Type: application/json\r\nContent-Length: " + str(len(body)).encode() +
+               b"\r\nConnection: close\r\n\r\n" + body)
+
+
+def hostile_json_bodies(server, token, scan_bytes):
+    """Bodies of the wrong shape for the job, alignment, query and plan routes: each a 4xx."""
+    deep = b"[" * 100000 + b"]" * 100000
+    job = b"/api/v1/jobs"
+    align = b"/api/v1/robot/alignment"
+    cases = [
+        (job, b"[]"),
+        (job, b'{"map_id": 5, "pick": "mug", "place": "sink"}'),
+        (job, b'{"map_id": "map_nope", "pick": "mug", "place": "sink"}'),
+        (job, b'{"map_id": "map_nope", "pick": "' + b"x" * 200000 + b'", "place": "sink"}'),
+        (job, b'{"map_id": "map_nope", "pick": ' + deep + b', "place": "sink"}'),
+        (job, b'{"map_id": "map_nope", "pick": "mug", "place": "sink", "confirm": {"center": [1e999, 0, 0]}}'),
+        (job, b'{"map_id": "map_nope", "pick": "mug", "place": "sink", "confirm": "first"}'),
+        (job, b'{"map_id": "map_nope", "pick": "", "place": "sink"}'),
+        (align, b'{"map_id": "map_nope", "pose": {"x": "a", "y": 0, "yaw": 0}}'),
+        (align, b'{"map_id": "map_nope", "pose": {"x": NaN, "y": 0, "yaw": 0}}'),
+        (align, b'{"map_id": "map_nope", "points": [[0, 0]]}'),
+        (align, b'{"map_id": "map_nope", "pose": {"x": 1e308, "y": -1e308, "yaw": 1e308}}'),
+        (align, deep),
+        (b"/api/v1/maps/map_nope/query", b'{"text": 5, "k": -1}'),
+        (b"/api/v1/maps/map_nope/query", b'{"text": "mug", "k": 1e12}'),
+        (b"/api/v1/maps/map_nope/plan", b'{"pick": {"x": 0}}'),
+        (b"/api/v1/maps/%ff/plan", b'{}'),
+    ]
+    answers = [post_json(server, token, path, body) for path, body in cases]
+    return [status_of(a) for a in answers], answers
+
+
+CASES = [invalid_utf8_requests, invalid_utf8_names, malformed_http, expect_continue_refused, hostile_scans,
+         hostile_json_bodies]

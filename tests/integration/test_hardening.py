@@ -92,6 +92,14 @@ class HardeningTest(unittest.TestCase):
         self.assertProblem(answers[10], 400, "page_token")
         self.assertAlive()
 
+    def test_hostile_json_bodies_get_4xx_problems(self):
+        statuses, answers = hostile.hostile_json_bodies(self.server, TOKEN, self.scan_bytes)
+        for status, answer in zip(statuses, answers):
+            self.assertTrue(400 <= status < 500, answer[:400])
+            body = json.loads(hostile.body_of(answer))
+            self.assertTrue(body.get("code") and body.get("detail"), body)
+        self.assertEqual(self.server.request("GET", "/healthz").status, 200)
+
     def test_expect_continue_is_decided_first(self):
         statuses, answers = hostile.expect_continue_refused(self.server, TOKEN, self.scan_bytes)
         self.assertEqual(statuses, [413], answers[0][:200])
