@@ -57,10 +57,15 @@ foreach(script ${integration_tests})
     ENVIRONMENT "OKROBOT_BINARY=$<TARGET_FILE:okrobot>;OKROBOT_SOURCE_DIR=${CMAKE_SOURCE_DIR};OKROBOT_SHARED_DIR=${OKROBOT_SHARED_DIR}")
 endforeach()
 
-# The runtime image installs scripts/runtime-packages.txt only: it must name the package of every
-# library okrobot links or dlopen()s (ldd + dpkg's file lists; about a second, no container engine needed).
+# The runtime image installs scripts/runtime-packages.txt (and scripts/runtime-packages-torch.txt
+# when built with the torch backend) only: the lists must name the package of every library okrobot
+# links or dlopen()s (ldd + dpkg's file lists; about a second, no container engine needed).
+set(okrobot_runtime_lists --list ${CMAKE_SOURCE_DIR}/scripts/runtime-packages.txt)
+if(OKROBOT_WITH_TORCH)
+  list(APPEND okrobot_runtime_lists --list ${CMAKE_SOURCE_DIR}/scripts/runtime-packages-torch.txt)
+endif()
 add_test(NAME packaging.runtime_packages COMMAND /usr/bin/python3
-  ${CMAKE_CURRENT_SOURCE_DIR}/packaging/check_runtime_packages.py
+  ${CMAKE_CURRENT_SOURCE_DIR}/packaging/check_runtime_packages.py ${okrobot_runtime_lists}
   --dlopen $<TARGET_SONAME_FILE_NAME:CycloneDDS::ddsc> $<TARGET_FILE:okrobot>)
 set_tests_properties(packaging.runtime_packages PROPERTIES LABELS packaging TIMEOUT 60)
 

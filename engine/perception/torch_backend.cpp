@@ -360,8 +360,9 @@ namespace okrobot::perception {
 
 std::unique_ptr<Backend> makeTorchBackend(const PerceptionConfig&) {
   throw Error(Code::invalid_config,
-              "this okrobot was built without LibTorch (-DOKROBOT_WITH_TORCH=OFF): the torch backend is "
-              "unavailable; use perception.backend labels or none",
+              "this okrobot was built without LibTorch (-DOKROBOT_WITH_TORCH=OFF, as the default container "
+              "image is): the torch backend is unavailable; use perception.backend labels or none, or "
+              "rebuild with -DOKROBOT_WITH_TORCH=ON (docker: --build-arg OKROBOT_WITH_TORCH=ON)",
               "perception.backend");
 }
 

@@ -12,7 +12,10 @@ Fails (exit 1) when a needed package is missing from the list, or when a listed 
 library the binary loads (the list stays minimal; a line ending in `# keep` is exempt).
 Runs in about a second; needs ldd, ldconfig and dpkg (Debian), nothing else.
 
-usage: check_runtime_packages.py [--list FILE] [--dlopen SONAME ...] [--verbose] BINARY
+Several --list files are read as one list (the image installs scripts/runtime-packages.txt, and
+scripts/runtime-packages-torch.txt too when it is built with the torch backend).
+
+usage: check_runtime_packages.py [--list FILE ...] [--dlopen SONAME ...] [--verbose] BINARY
 """
 import argparse
 import os
@@ -104,7 +107,8 @@ def owners(files):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("binary")
-    ap.add_argument("--list", default=DEFAULT_LIST)
+    ap.add_argument("--list", action="append", default=[], help="a package list (default: "
+                    "scripts/runtime-packages.txt); several are one list")
     ap.add_argument("--dlopen", action="append", default=[], help="a soname the binary dlopen()s")
     ap.add_argument("--verbose", action="store_true")
     args = ap.parse_args()
@@ -129,7 +133,11 @@ def main():
     needed = {}
     for f, why in files.items():
         needed.setdefault(package_of[f], []).append((f, why))
-    listed = read_list(args.list)
+    lists = args.list or [DEFAULT_LIST]
+    listed = {}
+    for path in lists:
+        listed.update(read_list(path))
+    named = " + ".join(os.path.relpath(p) for p in lists)
     missing = sorted(set(needed) - set(listed))
     unused = sorted(p for p, keep in listed.items() if p not in needed and not keep)
 
@@ -141,14 +149,14 @@ def main():
             print(f"{mark}{pkg}: " + ", ".join(f"{os.path.basename(f)} ({why})" for f, why in sorted(needed[pkg])))
     status = 0
     if missing:
-        print(f"FAIL: {os.path.relpath(args.list)} lacks packages the binary needs: {' '.join(missing)}")
+        print(f"FAIL: {named} lacks packages the binary needs: {' '.join(missing)}")
         status = 1
     if unused:
-        print(f"FAIL: {os.path.relpath(args.list)} lists packages the binary does not load "
+        print(f"FAIL: {named} lists packages the binary does not load "
               f"(remove them, or end the line with '# keep' and say why): {' '.join(unused)}")
         status = 1
     if status == 0:
-        print(f"ok: {len(needed)} packages in {os.path.relpath(args.list)} cover the {len(files)} shared "
+        print(f"ok: {len(needed)} packages in {named} cover the {len(files)} shared "
               f"libraries {os.path.basename(args.binary)} loads (dlopen: {', '.join(dlopened) or 'none'})")
     return status
 
