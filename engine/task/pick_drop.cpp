@@ -47,6 +47,7 @@ namespace {
 
 // Gripper commands (stretch_driver's gripper_aperture, REFERENCE.md section 4).
 constexpr double kGripperOpen = 0.5;
+constexpr double kGripperWidest = 0.6;  ///< stretch_driver's gripper_aperture command at fully open
 constexpr double kGripperClosed = -0.3;
 /// An aperture above this after closing means the fingers stopped on something.
 constexpr double kGripperHolding = -0.24;
@@ -295,7 +296,7 @@ class Job {
     // catches the counter's overhang.
     raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
-    bool looked_around = false;
+    bool looked_around = false, drove_nearer = false;
     for (int pose_try = 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
       if (pose_try > 0) ++outcome_.attempts;
       for (int replan = 0; replan <= options_.max_replans; ++replan) {
@@ -312,6 +313,15 @@ class Job {
           if (!looked_around && (nowhere || leg.reason == "goal_unreachable")) {
             looked_around = true;
             if (lookAround(point_map)) {
+              --replan;
+              continue;
+            }
+          }
+          // Still nowhere to stand: the floor round the target may be unexplored in the scan (beside
+          // a bed, behind a chair). Drive as near as the grid allows, look again from there.
+          if (nowhere && !drove_nearer) {
+            drove_nearer = true;
+            if (driveNearer(point_map, phase, deadline) && lookAround(point_map)) {
               --replan;
               continue;
             }
@@ -498,16 +508,48 @@ class Job {
     if (r.accepted) map_from_odom_ = r.map_from_odom;
   }
 
+  /// Drives to the reachable free cell nearest `point_map` (when that is 0.5 m nearer than the robot
+  /// is), facing the target: a doorway the scan left unexplored is then in the head camera's view.
+  /// True when there.
+  bool driveNearer(const Eigen::Vector3d& point_map, Phase phase, double deadline) {
+    wide_margin_ = false;
+    ensurePlanner();
+    const planning::GridView& view = planner_->view();
+    const Pose2D start = robotInMap();
+    const auto from = planning::nearestPassableCell(view, view.cellOf({start.x, start.y}), 0.5);
+    if (!from) return false;
+    const std::vector<std::uint8_t> reachable = planning::reachableFrom(view, *from);
+    const Eigen::Vector2d target = point_map.head<2>();
+    double best = (Eigen::Vector2d(start.x, start.y) - target).norm() - 0.5;
+    std::optional<Eigen::Vector2d> goal;
+    for (int j = 0; j < view.height; ++j)
+      for (int i = 0; i < view.width; ++i) {
+        if (!reachable[view.index(i, j)]) continue;
+        const Eigen::Vector2d xy = view.center({i, j});
+        const double d = (xy - target).norm();
+        if (d < best) best = d, goal = xy;
+      }
+    if (!goal) return false;
+    const Eigen::Vector2d v = target - *goal;
+    const planning::BasePath path = planner_->plan(start, {goal->x(), goal->y(), std::atan2(v.y(), v.x())}, &stop_);
+    if (!path.ok()) return false;
+    outcome_.plan.path = path.waypoints;
+    return follow(path.waypoints, phase, deadline).reached;
+  }
+
   /// A head sweep from where the robot stands: towards `point_map`, then round the pan range, each
   /// frame folded into the live grid. True when it changed the grid (a plan may now exist).
   bool lookAround(const Eigen::Vector3d& point_map) {
     const std::uint64_t before = live_.version();
     aimHeadAt(mapToOdom(point_map));
     updateLive(grab());
-    for (const double pan : {1.4, 0.7, 0.0, -0.7, -1.4, -2.1, -2.8, -3.5}) {
-      if (stop_.stopRequested()) break;
-      moveHead(pan, -0.5);
-      updateLive(grab());
+    // Far (1-3 m out), then near (the floor just round the base: a doorway beside the robot).
+    for (const double tilt : {-0.5, -1.0}) {
+      for (const double pan : {1.4, 0.7, 0.0, -0.7, -1.4, -2.1, -2.8, -3.5}) {
+        if (stop_.stopRequested()) break;
+        moveHead(tilt < -0.75 ? -pan - 2.1 : pan, tilt);  // the near ring runs back the other way
+        updateLive(grab());
+      }
     }
     return live_.version() != before;
   }
@@ -864,7 +906,10 @@ class Job {
     if (std::abs(s.base_rotation_rad) > 1e-3) moveJoints({{"rotate_mobile_base", s.base_rotation_rad}}, "turn the base");
     moveJoints(jointTargets(s.joints), "reach over the receptacle");
     checkTime(deadline, "dropping");
-    moveJoints({{"gripper_aperture", kGripperOpen}}, "open the gripper");
+    // Wider than it holds the object, not just to the usual opening: fingers that closed on a
+    // large object stopped near that opening, and opening only to it does not let go.
+    moveJoints({{"gripper_aperture", std::min(kGripperWidest, std::max(kGripperOpen, jointNow("gripper_aperture") + 0.2))}},
+               "open the gripper");
     ctx_.robot.sleepFor(0.5, stop_);
     moveJoints({{"joint_arm", 0.0}}, "retract the arm");
     moveJoints({{"joint_wrist_yaw", kStowYaw}, {"gripper_aperture", 0.0}}, "stow the wrist");

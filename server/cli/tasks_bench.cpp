@@ -227,6 +227,7 @@ int runTasksBench(const std::vector<std::string>& args) {
               }();
               row["ended"] = {{"position", {p.x(), p.y(), p.z()}},
                               {"on", labelOf(now.support_id)},
+                              {"held", stats.held_object == static_cast<int>(id)},
                               {"receptacle_min", {box.min.x(), box.min.y(), box.min.z()}},
                               {"receptacle_max", {box.max.x(), box.max.y(), box.max.z()}}};
             }
