@@ -37,14 +37,15 @@ RUN --mount=type=cache,target=/ccache \
  && ccache -s | head -4
 # The runtime stage installs scripts/runtime-packages.txt and nothing else: prove it covers every
 # library the binary links or dlopen()s before anything is copied there. Then drop the debug
-# information (about 85% of the file) and pick the web app's built output if there is one.
+# information (about 85% of the file) and take the web app's built output (web/dist: scripts/build
+# makes it; an image without it would serve a page whose scripts are missing).
 RUN lists="--list scripts/runtime-packages.txt" \
  && if [ "$OKROBOT_WITH_TORCH" = ON ]; then lists="$lists --list scripts/runtime-packages-torch.txt"; fi \
  && python3 tests/packaging/check_runtime_packages.py --verbose $lists /src/build/bin/okrobot \
  && mkdir -p /out \
  && strip --strip-unneeded -o /out/okrobot /src/build/bin/okrobot \
- && if [ -f web/dist/index.html ]; then cp -r web/dist /out/web; else cp -r web /out/web; fi \
- && rm -rf /out/web/node_modules
+ && { [ -f web/dist/index.html ] || { echo "web/dist is missing: run scripts/build (or node web/build.mjs) first" >&2; exit 1; }; } \
+ && cp -r web/dist /out/web
 
 FROM debian:bookworm-slim AS runtime
 ARG OKROBOT_WITH_TORCH
