@@ -351,21 +351,20 @@ class Job {
                  int pose_try) {
     // With the wide margin first (the base keeps its disc clear of walls despite 10 cm cells and
     // localisation error); through a narrow place only with the map's own inflation.
-    wide_margin_ = true;
-    PlanLeg leg = planWithMargin(point_map, object, start, pose_try);
+    PlanLeg leg = planWithMargin(point_map, object, start, pose_try, true);
     if (leg.ok()) return leg;
-    wide_margin_ = false;
-    return planWithMargin(point_map, object, start, pose_try);
+    return planWithMargin(point_map, object, start, pose_try, false);
   }
 
   PlanLeg planWithMargin(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, const Pose2D& start,
-                         int pose_try) {
-    ensurePlanner();
+                         int pose_try, bool wide) {
+    const LivePlanner& live = livePlanner(wide);
+    const planning::PathPlanner& planner = *live.planner;
     PlanPreviewOptions po;
     po.placement.arm_x_offset_m = armXOffset();
-    PlanLeg leg = planLeg(mapWithLiveGrid(), *planner_, ik_, point_map, start, po, &stop_);
+    PlanLeg leg = planLeg(*live.map, planner, ik_, point_map, start, po, &stop_);
     if (!leg.placement.ok()) return leg;  // no free cell, out of reach: the reason stands
-    const auto ranked = planning::rankPlacements(planner_->view(), point_map.head<2>(), start, po.placement, 48);
+    const auto ranked = planning::rankPlacements(planner.view(), point_map.head<2>(), start, po.placement, 48);
     // Ranks: clear and with arm to spare, clear, the rest (each in the placement score's order). The
     // spare: a grasp's approach and wrist orientation need more reach than the centre point does.
     std::vector<planning::BasePlacement> ranks[3];
@@ -388,9 +387,9 @@ class Job {
     }
     const planning::BasePlacement& chosen = clear[static_cast<std::size_t>(pose_try)];
     leg.placement.placement = chosen;
-    leg.path = planner_->plan(start, chosen.pose, &stop_);
+    leg.path = planner.plan(start, chosen.pose, &stop_);
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
-    if (leg.path.ok()) turnSafe(leg.path, chosen.pose.yaw);
+    if (leg.path.ok()) turnSafe(planner.view(), leg.path, chosen.pose.yaw);
     return leg;
   }
 
@@ -416,11 +415,10 @@ class Job {
   /// base_link) round; line-of-sight smoothing puts corners as close to obstacles as the inflation
   /// allows. Moves each corner with less room than that to the nearby free cell (within 0.3 m) with
   /// the most, keeping sight of its neighbours, and re-aims the headings.
-  void turnSafe(planning::BasePath& path, double final_yaw) const {
+  void turnSafe(const planning::GridView& view, planning::BasePath& path, double final_yaw) const {
     constexpr double kSweep = 0.36;
     auto& w = path.waypoints;
     if (w.size() < 3) return;
-    const planning::GridView& view = planner_->view();
     for (std::size_t k = 1; k + 1 < w.size(); ++k) {
       const Eigen::Vector2d at(w[k].x, w[k].y);
       const double in = std::atan2(w[k].y - w[k - 1].y, w[k].x - w[k - 1].x);
@@ -512,9 +510,8 @@ class Job {
   /// is), facing the target: a doorway the scan left unexplored is then in the head camera's view.
   /// True when there.
   bool driveNearer(const Eigen::Vector3d& point_map, Phase phase, double deadline) {
-    wide_margin_ = false;
-    ensurePlanner();
-    const planning::GridView& view = planner_->view();
+    const planning::PathPlanner& planner = *livePlanner(false).planner;
+    const planning::GridView& view = planner.view();
     const Pose2D start = robotInMap();
     const auto from = planning::nearestPassableCell(view, view.cellOf({start.x, start.y}), 0.5);
     if (!from) return false;
@@ -531,7 +528,7 @@ class Job {
       }
     if (!goal) return false;
     const Eigen::Vector2d v = target - *goal;
-    const planning::BasePath path = planner_->plan(start, {goal->x(), goal->y(), std::atan2(v.y(), v.x())}, &stop_);
+    const planning::BasePath path = planner.plan(start, {goal->x(), goal->y(), std::atan2(v.y(), v.x())}, &stop_);
     if (!path.ok()) return false;
     outcome_.plan.path = path.waypoints;
     return follow(path.waypoints, phase, deadline).reached;
@@ -921,13 +918,19 @@ class Job {
     const model::JointValues q = currentJoints();
     const double offset = ctx_.model.linkPose("link_grasp_center", q).translation().z() - q.at("joint_lift");
     const double lift = std::clamp(z - offset, 0.2, 1.05);
-    if (std::abs(lift - q.at("joint_lift")) <= 0.02) return;
+    // Something overhead where the robot stands now (a shelf): drive at the old height instead.
+    if (std::abs(lift - q.at("joint_lift")) > 0.02)
+      moveOrGoBack("joint_lift", lift, "set the lift for driving", "lower the lift again");
+  }
+
+  /// Moves one joint to `target`; when that hits something, back to where it was.
+  void moveOrGoBack(const std::string& joint, double target, const std::string& what, const std::string& back) {
+    const double was = jointNow(joint);
     try {
-      moveJoints({{"joint_lift", lift}}, "set the lift for driving");
+      moveJoints({{joint, target}}, what);
     } catch (const Abort& abort) {
-      // Something overhead where the robot stands now (a shelf): drive at the old height instead.
       if (abort.message.find("hit something") == std::string::npos) throw;
-      moveJoints({{"joint_lift", q.at("joint_lift")}}, "lower the lift again");
+      moveJoints({{joint, was}}, back);
     }
   }
 
@@ -936,14 +939,8 @@ class Job {
   void stowForDriving() {
     ctx_.robot.setMode("position");
     if (jointNow("joint_arm") > 0.02) moveJoints({{"joint_arm", 0.0}}, "retract the arm");
-    const double yaw = jointNow("joint_wrist_yaw");
-    if (std::abs(yaw - kStowYaw) <= 0.1) return;
-    try {
-      moveJoints({{"joint_wrist_yaw", kStowYaw}}, "turn the wrist in for driving");
-    } catch (const Abort& abort) {
-      if (abort.message.find("hit something") == std::string::npos) throw;
-      moveJoints({{"joint_wrist_yaw", yaw}}, "turn the wrist back");
-    }
+    if (std::abs(jointNow("joint_wrist_yaw") - kStowYaw) > 0.1)
+      moveOrGoBack("joint_wrist_yaw", kStowYaw, "turn the wrist in for driving", "turn the wrist back");
   }
 
   void retractArm() {
@@ -1168,32 +1165,31 @@ class Job {
   }
 
   // ------------------------------------------------------------------ planning helpers
-  const mapping::MapResult& mapWithLiveGrid() {
-    const std::uint64_t key = live_.version() * 2 + (wide_margin_ ? 1 : 0);
-    if (!live_map_ || live_map_version_ != key) {
-      live_map_ = std::make_shared<mapping::MapResult>();
-      live_map_->grid = live_.grid();
-      if (wide_margin_ && live_map_->grid.inflation_radius < kWideInflation) {
-        live_map_->grid.inflated = mapping::inflateObstacles(live_map_->grid, kWideInflation);
-        live_map_->grid.largest_free_region_cells = mapping::largestFreeRegion(
-            live_map_->grid.inflated, live_map_->grid.width, live_map_->grid.height);
-      }
-      live_map_->floor = ctx_.map.floor;
-      live_map_->T_scan_map = ctx_.map.T_scan_map;
-      live_map_->options = ctx_.map.options;
-      live_map_->perception = ctx_.map.perception;
-      live_map_version_ = key;
-    }
-    return *live_map_;
-  }
+  /// The map with the live grid, inflated by the map's own radius (wide false) or kWideInflation
+  /// (true), and its planner; rebuilt when the live grid changed.
+  struct LivePlanner {
+    std::shared_ptr<mapping::MapResult> map;
+    std::unique_ptr<planning::PathPlanner> planner;
+    std::uint64_t version = ~0ull;
+  };
 
-  void ensurePlanner() {
-    const std::uint64_t key = live_.version() * 2 + (wide_margin_ ? 1 : 0);
-    if (!planner_ || planner_version_ != key) {
-      mapWithLiveGrid();
-      planner_ = std::make_unique<planning::PathPlanner>(live_map_->grid);
-      planner_version_ = key;
+  const LivePlanner& livePlanner(bool wide) {
+    LivePlanner& lp = live_planners_[wide ? 1 : 0];
+    if (lp.planner && lp.version == live_.version()) return lp;
+    lp.map = std::make_shared<mapping::MapResult>();
+    lp.map->grid = live_.grid();
+    if (wide && lp.map->grid.inflation_radius < kWideInflation) {
+      lp.map->grid.inflated = mapping::inflateObstacles(lp.map->grid, kWideInflation);
+      lp.map->grid.largest_free_region_cells =
+          mapping::largestFreeRegion(lp.map->grid.inflated, lp.map->grid.width, lp.map->grid.height);
     }
+    lp.map->floor = ctx_.map.floor;
+    lp.map->T_scan_map = ctx_.map.T_scan_map;
+    lp.map->options = ctx_.map.options;
+    lp.map->perception = ctx_.map.perception;
+    lp.planner = std::make_unique<planning::PathPlanner>(lp.map->grid);
+    lp.version = live_.version();
+    return lp;
   }
 
   static LiveGridOptions liveOptions(const mapping::MapResult& map) {
@@ -1295,12 +1291,8 @@ class Job {
   model::StretchIk sliding_ik_;  ///< the base may translate along its x, not turn
   Transform2D map_from_odom_;
   LiveGrid live_;
-  std::shared_ptr<mapping::MapResult> live_map_;
-  std::uint64_t live_map_version_ = ~0ull;
-  std::unique_ptr<planning::PathPlanner> planner_;
-  std::uint64_t planner_version_ = ~0ull;
-  /// Plan with kWideInflation (true) or the map's own inflation (false, where the wide one finds no way).
-  bool wide_margin_ = true;
+  /// [0]: the map's own inflation, [1]: kWideInflation (planned with first).
+  LivePlanner live_planners_[2];
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
   std::optional<VoxelOccupancy> occupancy_;
   mutable std::string last_ik_failure_;
