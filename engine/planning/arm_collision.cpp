@@ -72,8 +72,9 @@ ArmCollisionChecker::ArmCollisionChecker(const model::StretchModel& model, std::
   }
 }
 
-std::pair<int, std::int64_t> ArmCollisionChecker::firstHit(const model::JointValues& q) const {
-  if (points_.empty()) return {-1, -1};
+template <typename Visit>
+void ArmCollisionChecker::forEachHit(const model::JointValues& q, Visit&& visit) const {
+  if (points_.empty()) return;
   // One FK pass for all links.
   const std::vector<Eigen::Isometry3d> link_pose = model_.linkPoses(shape_links_, q);
   for (int si = 0; si < static_cast<int>(shapes_.size()); ++si) {
@@ -90,10 +91,29 @@ std::pair<int, std::int64_t> ArmCollisionChecker::firstHit(const model::JointVal
           const auto b = buckets_.find(bucketKey(bx, by, bz));
           if (b == buckets_.end()) continue;
           for (const std::uint32_t pi : b->second)
-            if (inside(s, T_shape_base * points_[pi], options_.margin_m)) return {si, pi};
+            if (inside(s, T_shape_base * points_[pi], options_.margin_m) && !visit(si, pi)) return;
         }
   }
-  return {-1, -1};
+}
+
+std::pair<int, std::int64_t> ArmCollisionChecker::firstHit(const model::JointValues& q) const {
+  std::pair<int, std::int64_t> hit{-1, -1};
+  forEachHit(q, [&](int si, std::uint32_t pi) {
+    hit = {si, pi};
+    return false;
+  });
+  return hit;
+}
+
+std::vector<std::size_t> ArmCollisionChecker::pointsInside(const model::JointValues& q) const {
+  std::vector<std::size_t> out;
+  forEachHit(q, [&](int, std::uint32_t pi) {
+    out.push_back(pi);
+    return true;
+  });
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
 }
 
 bool ArmCollisionChecker::valid(const model::JointValues& q) const {
@@ -103,6 +123,10 @@ bool ArmCollisionChecker::valid(const model::JointValues& q) const {
 
 std::string ArmCollisionChecker::whyInvalid(const model::JointValues& q) const {
   if (auto limit = model_.checkLimits(q)) return *limit;
+  return contact(q);
+}
+
+std::string ArmCollisionChecker::contact(const model::JointValues& q) const {
   const auto [si, pi] = firstHit(q);
   if (si < 0) return {};
   std::ostringstream msg;

@@ -38,6 +38,11 @@ class ArmCollisionChecker {
   /// Why `q` is invalid ("joint_lift = 1.2 is outside ...", "link_arm_l0 hits a point at
   /// (x, y, z)"), or empty when valid.
   std::string whyInvalid(const model::JointValues& q) const;
+  /// The contact part of whyInvalid alone (limits not checked): empty when no shape holds a point.
+  std::string contact(const model::JointValues& q) const;
+  /// Indices of the held points inside any checked shape (grown by the margin) at `q`: the points
+  /// a camera saw on the robot itself, to drop before checking motions from `q`.
+  std::vector<std::size_t> pointsInside(const model::JointValues& q) const;
 
   /// Number of shapes checked and points held.
   std::size_t shapeCount() const noexcept { return shapes_.size(); }
@@ -46,6 +51,9 @@ class ArmCollisionChecker {
  private:
   // The first shape/point pair in collision: shape index and point index, or -1.
   std::pair<int, std::int64_t> firstHit(const model::JointValues& q) const;
+  // Calls visit(shape index, point index) for every point inside a shape until it returns false.
+  template <typename Visit>
+  void forEachHit(const model::JointValues& q, Visit&& visit) const;
   const model::StretchModel& model_;
   ArmCollisionOptions options_;
   std::vector<model::CollisionShape> shapes_;

@@ -2,8 +2,6 @@
 // limits, failures as an internal Abort that becomes the TaskOutcome at the top.
 #include "engine/task/pick_drop.h"
 
-#include "engine/task/clearance.h"
-
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -19,10 +17,12 @@
 #include "engine/model/stretch_ik.h"
 #include "engine/model/stretch_model.h"
 #include "engine/perception/perception.h"
+#include "engine/planning/arm_planner.h"
 #include "engine/planning/line_of_sight.h"
 #include "engine/planning/path_planner.h"
 #include "engine/query/query.h"
 #include "engine/robot/robot_link.h"
+#include "engine/task/arm_motion.h"
 #include "engine/task/clearance.h"
 #include "engine/task/live_map.h"
 #include "engine/task/localizer.h"
@@ -168,20 +168,31 @@ class Job {
       if (k > 0) ++outcome_.attempts;
       Target target = pick_targets[k];
       outcome_.plan.pick_target = target.center_map;
-      enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
-      const Eigen::Vector3d reach_point = target.center_map;
-      if (!navigateToReach(reach_point, target.box(), Phase::navigating_to_object, &last_reason,
-                           target.max_map.z() + 0.1))
-        continue;
-      enter(Phase::perceiving_object, static_cast<int>(k) + 1);
-      auto seen = perceiveObject(target, *encoder);
-      if (!seen) {
-        last_reason = "the " + query::parseQuery(request_.pick).object + " is not where the map says (" +
-                      fmt(target.center_map.x()) + ", " + fmt(target.center_map.y()) + "); the camera saw " + last_seen_;
-        continue;
+      // Another base pose when no grasp can be reached or every grasp's arm motion is blocked
+      // from the first one.
+      int pose = 0;
+      for (int stand = 0; stand < 2 && !holding; ++stand) {
+        if (stand > 0) {
+          if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
+          ++outcome_.attempts;
+          ++pose;
+        }
+        enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
+        if (!navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
+                             target.max_map.z() + 0.1, &pose))
+          break;
+        enter(Phase::perceiving_object, static_cast<int>(k) + 1);
+        auto seen = perceiveObject(target, *encoder);
+        if (!seen) {
+          last_reason = "the " + query::parseQuery(request_.pick).object + " is not where the map says (" +
+                        fmt(target.center_map.x()) + ", " + fmt(target.center_map.y()) + "); the camera saw " +
+                        last_seen_;
+          break;
+        }
+        enter(Phase::grasping, static_cast<int>(k) + 1);
+        unreached_grasp_ = false;
+        holding = grasp(*seen, *encoder, &last_reason);
       }
-      enter(Phase::grasping, static_cast<int>(k) + 1);
-      holding = grasp(*seen, *encoder, &last_reason);
     }
     if (!holding) {
       const bool never_seen = last_reason.find("not where the map says") != std::string::npos;
@@ -290,15 +301,16 @@ class Job {
   /// Drives to a base pose from which the arm reaches `point_map`; tries several placements and
   /// re-plans when the base is blocked. False (with `reason`) when no placement works.
   bool navigateToReach(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, Phase phase,
-                       std::string* reason, double carry_z) {
+                       std::string* reason, double carry_z, int* first_pose = nullptr) {
     stowForDriving();
     // Drive with the arm already over the furniture it will reach onto: raising it beside a counter
     // catches the counter's overhang.
     raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
     bool looked_around = false, drove_nearer = false;
-    for (int pose_try = 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
-      if (pose_try > 0) ++outcome_.attempts;
+    // `first_pose`: the placement to start from (in), the one reached (out).
+    for (int pose_try = first_pose ? *first_pose : 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
+      if (pose_try > (first_pose ? *first_pose : 0)) ++outcome_.attempts;
       for (int replan = 0; replan <= options_.max_replans; ++replan) {
         checkTime(deadline, "navigating");
         if (replan > 0) ++outcome_.attempts;
@@ -333,6 +345,7 @@ class Job {
         outcome_.plan.base_goals.push_back(leg.placement.placement.pose);
         const robot::DriveResult drive = follow(leg.path.waypoints, phase, deadline);
         if (drive.reached) {
+          if (first_pose) *first_pose = pose_try;
           refineAfterLeg();
           return true;
         }
@@ -622,6 +635,19 @@ class Job {
   }
 
   // ------------------------------------------------------------------ grasping
+  /// Joint targets of one grasp: the base motion, then lift/arm/wrist per approach waypoint.
+  struct GraspPlan {
+    double base_translation = 0;
+    double base_rotation = 0;
+    std::vector<model::JointValues> waypoints;  ///< p - 0.20a (or nearer), p - 0.08a, p - 0.04a, p
+    /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
+    /// approach is not along the arm and the base slides with it; empty: the base is held still.
+    std::vector<double> slide;
+    /// How the arm gets from stowed to the pre-grasp: these moves in turn, or (when not empty)
+    /// along `planned`, an OMPL path round an obstacle.
+    std::vector<ArmMove> to_pre;
+    std::vector<model::JointValues> planned;
+  };
   bool grasp(Seen seen, const perception::TextEncoder& encoder, std::string* reason) {
     const double deadline = ctx_.robot.clockNow() + options_.grasp_timeout_s;
     for (int attempt = 1; attempt <= std::max(1, options_.max_grasp_attempts); ++attempt) {
@@ -645,7 +671,7 @@ class Job {
       const Eigen::Isometry3d T_base_odom = baseInOdom(base).inverse();
       manipulation::GraspOptions go;
       go.reach = [&](const manipulation::Grasp& g) {
-        return solveGrasp(g, T_base_odom).has_value();
+        return solveTilted(g, T_base_odom).has_value();
       };
       const manipulation::GraspResult proposals = manipulation::proposeGrasp(seen.image, seen.mask, go);
       if (!proposals.found) {
@@ -653,30 +679,161 @@ class Job {
                   (proposals.reason == manipulation::GraspFailure::unreachable
                        ? " (unreachable; last IK: " + last_ik_failure_ + ")"
                        : "");
-        if (proposals.reason == manipulation::GraspFailure::unreachable) return false;
+        if (proposals.reason == manipulation::GraspFailure::unreachable) {
+          unreached_grasp_ = true;
+          return false;
+        }
         continue;
       }
-      // Try the ranked grasps in order (attempt k starts at the k-th best).
-      const std::size_t first = std::min<std::size_t>(attempt - 1, proposals.ranked.size() - 1);
-      const manipulation::Grasp& g = proposals.ranked.empty() ? proposals.best : proposals.ranked[first];
-      const auto plan = solveGrasp(g, T_base_odom);
-      if (!plan) continue;
-      recordGrasp(g);
-      if (executeGrasp(*plan)) return true;
+      // Try the ranked grasps in order (attempt k starts at the k-th best), the first whose arm
+      // motion is clear of what the map and the camera show.
+      std::vector<manipulation::Grasp> ranked = proposals.ranked;
+      if (ranked.empty()) ranked.push_back(proposals.best);
+      const std::vector<Eigen::Vector3d> obstacles = obstaclesNear(seen);
+      std::optional<std::pair<manipulation::Grasp, GraspPlan>> chosen;
+      std::string blocked;
+      for (std::size_t k = std::min<std::size_t>(attempt - 1, ranked.size() - 1); k < ranked.size() && !chosen; ++k) {
+        auto solved = solveTilted(ranked[k], T_base_odom);
+        if (!solved) continue;
+        const std::string why = routeArm(solved->second, obstacles, T_base_odom);
+        if (why.empty()) chosen = std::move(solved);
+        else if (blocked.empty()) blocked = why;
+      }
+      if (!chosen) {
+        if (blocked.empty()) continue;
+        *reason = "every grasp's arm motion is blocked (unreachable: " + blocked + ")";
+        unreached_grasp_ = true;
+        return false;
+      }
+      recordGrasp(chosen->first);
+      if (executeGrasp(chosen->second)) return true;
       *reason = "the gripper closed on nothing (" + std::to_string(attempt) + " tries)";
     }
     return false;
   }
 
-  /// Joint targets of one grasp: the base motion, then lift/arm/wrist per approach waypoint.
-  struct GraspPlan {
-    double base_translation = 0;
-    double base_rotation = 0;
-    std::vector<model::JointValues> waypoints;  ///< p - 0.20a (or nearer), p - 0.08a, p - 0.04a, p
-    /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
-    /// approach is not along the arm and the base slides with it; empty: the base is held still.
-    std::vector<double> slide;
-  };
+  /// Obstacle points (odom frame) round the robot for checking the arm's motions: the head
+  /// camera's frame of the object without the object's own pixels, and the map's voxels within
+  /// 1.5 m of the base, without those in the object's box and the floor's.
+  std::vector<Eigen::Vector3d> obstaclesNear(const Seen& seen) const {
+    std::vector<Eigen::Vector3d> out;
+    const RgbdImage& image = seen.image;
+    const int w = image.depthWidth(), h = image.depthHeight();
+    // The object's pixels, grown 2 px (mask edges), and its box from them (grown 3 cm).
+    std::vector<std::uint8_t> object(seen.mask.size(), 0);
+    Eigen::AlignedBox3d box;
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) {
+        const std::size_t k = static_cast<std::size_t>(v) * w + u;
+        if (k >= seen.mask.size() || !seen.mask[k]) continue;
+        for (int dv = -2; dv <= 2; ++dv)
+          for (int du = -2; du <= 2; ++du) {
+            const int uu = u + du, vv = v + dv;
+            if (uu >= 0 && vv >= 0 && uu < w && vv < h) object[static_cast<std::size_t>(vv) * w + uu] = 1;
+          }
+        const float z = image.depth[k];
+        if (z > 0.1f && z < 4.0f) box.extend(image.T_world_camera * image.intrinsics.unproject(u, v, z));
+      }
+    if (!box.isEmpty()) {
+      box.min() -= Eigen::Vector3d::Constant(0.03);
+      box.max() += Eigen::Vector3d::Constant(0.03);
+    }
+    const auto keep = [&](const Eigen::Vector3d& p) { return p.z() > 0.03 && (box.isEmpty() || !box.contains(p)); };
+    for (int v = 0; v < h; v += 2)
+      for (int u = 0; u < w; u += 2) {
+        const std::size_t k = static_cast<std::size_t>(v) * w + u;
+        if (k < object.size() && object[k]) continue;
+        const float z = image.depth[k];
+        if (!(z > 0.1f) || z > 3.0f) continue;
+        const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
+        if (keep(p)) out.push_back(p);
+      }
+    const Pose2D base = ctx_.robot.state().odom_pose;
+    for (const auto& voxel : ctx_.map.voxels.voxels) {
+      if (voxel.points == 0) continue;
+      const Eigen::Vector3d p = mapToOdom(voxel.position.cast<double>());
+      if (std::hypot(p.x() - base.x, p.y() - base.y) < 1.5 && keep(p)) out.push_back(p);
+    }
+    return out;
+  }
+
+  /// Orders the arm's moves to a grasp's pre-grasp so that none hits an obstacle: lift, wrist, arm
+  /// out (the usual order); the wrist before the lift; else an OMPL plan round the obstacle. Then
+  /// checks the approach. Fills plan.to_pre (or plan.planned); empty when clear, else why not.
+  std::string routeArm(GraspPlan& plan, const std::vector<Eigen::Vector3d>& obstacles_odom,
+                       const Eigen::Isometry3d& T_base_odom) const {
+    const model::JointValues& pre = plan.waypoints.front();
+    const std::vector<std::pair<std::string, double>> lift = {{"joint_lift", pre.at("joint_lift")}};
+    const std::vector<std::pair<std::string, double>> wrist = {{"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
+                                                               {"joint_wrist_pitch", pre.at("joint_wrist_pitch")},
+                                                               {"joint_wrist_roll", pre.at("joint_wrist_roll")}};
+    const std::vector<std::vector<ArmMove>> orders = {
+        {{lift, "raise the lift"}, {wrist, "unfold the wrist"}, {jointTargets(pre), "move to the pre-grasp"}},
+        {{wrist, "unfold the wrist"}, {lift, "raise the lift"}, {jointTargets(pre), "move to the pre-grasp"}},
+    };
+    plan.to_pre = orders.front();
+    if (obstacles_odom.empty()) return {};
+    // The arm moves from the base pose after the line-up, arm in, gripper open.
+    Eigen::Isometry3d T_moved_base = Eigen::Isometry3d::Identity();
+    T_moved_base.translation() = Eigen::Vector3d(plan.base_translation, 0, 0);
+    T_moved_base.rotate(Eigen::AngleAxisd(plan.base_rotation, Eigen::Vector3d::UnitZ()));
+    const Eigen::Isometry3d T_new_base_odom = T_moved_base.inverse() * T_base_odom;
+    std::vector<Eigen::Vector3d> points;
+    points.reserve(obstacles_odom.size());
+    for (const auto& p : obstacles_odom) points.push_back(T_new_base_odom * p);
+    model::JointValues start = currentJoints();
+    start["joint_arm"] = 0.0;
+    start["gripper_aperture"] = kGripperOpen;
+    const ArmMotionCheck check(ctx_.model, std::move(points), start);
+    std::string why;
+    bool routed = false;
+    for (const auto& order : orders) {
+      const ArmMotionResult r = check.check(order);
+      if (r.clear) {
+        plan.to_pre = order;
+        routed = true;
+        break;
+      }
+      if (why.empty()) why = r.why;
+    }
+    if (!routed) {
+      const auto planner = planning::armPlannerRegistry().create("rrtconnect", ctx_.model, check.checker());
+      planning::ArmPlanRequest request;
+      request.start = start;
+      request.goal = applyTargets(start, jointTargets(pre));
+      request.time_budget_s = 0.5;
+      const planning::ArmPlan path = planner->plan(request, stop_);
+      if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
+      plan.planned = path.waypoints;
+    }
+    if (!plan.slide.empty()) return {};  // the base moves along the approach: that frame is not this one
+    model::JointValues q = applyTargets(start, jointTargets(pre));
+    for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
+      const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
+      if (std::string hit = check.checkSegment(q, next, true); !hit.empty()) return "approach the object: " + hit;
+      q = next;
+    }
+    return {};
+  }
+
+
+
+  /// The grasp's joint plan; for a side grasp above what the level gripper reaches (a high
+  /// shelf), the same grasp tilted up about its jaw axis (the wrist pitched up, coming from a
+  /// little below: the pitch's 0.23 m lever gains up to ~10 cm), in 0.15 rad steps.
+  std::optional<std::pair<manipulation::Grasp, GraspPlan>> solveTilted(const manipulation::Grasp& g,
+                                                                      const Eigen::Isometry3d& T_base_odom) const {
+    if (auto plan = solveGrasp(g, T_base_odom)) return std::make_pair(g, std::move(*plan));
+    if (std::abs(g.approach.z()) > 0.5 || g.center.z() < 0.9) return std::nullopt;
+    for (const double tilt : {0.15, 0.3, 0.45}) {
+      manipulation::Grasp t = g;
+      const Eigen::AngleAxisd up(tilt, g.closing.normalized()), down(-tilt, g.closing.normalized());
+      t.approach = (up * g.approach).z() > (down * g.approach).z() ? up * g.approach : down * g.approach;
+      manipulation::finishGrasp(t);
+      if (auto plan = solveGrasp(t, T_base_odom)) return std::make_pair(t, std::move(*plan));
+    }
+    return std::nullopt;
+  }
 
   /// A grasp's joint plan: the pre-grasp with the base free to line up (translation, turn), the
   /// approach with the base held still (arm and lift only).
@@ -745,18 +902,18 @@ class Job {
     ctx_.robot.setMode("position");
     moveJoints({{"gripper_aperture", kGripperOpen}, {"joint_arm", 0.0}}, "open the gripper");
     const auto& pre = plan.waypoints.front();
-    // Lift and wrist first with the arm in, so the arm then extends level at the right height.
-    // The lift before the wrist: a wrist unfolding on the way up sweeps through a table's edge.
-    moveJoints({{"joint_lift", pre.at("joint_lift")}}, "raise the lift");
-    moveJoints({{"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
-                {"joint_wrist_pitch", pre.at("joint_wrist_pitch")},
-                {"joint_wrist_roll", pre.at("joint_wrist_roll")}},
-               "unfold the wrist");
+    // The base first, with the arm in and the wrist tucked; then the arm's moves as routeArm
+    // checked them from there (lift and wrist with the arm in, so the arm extends level at the
+    // right height).
     if (std::abs(plan.base_translation) > 1e-3)
       moveJoints({{"translate_mobile_base", plan.base_translation}}, "line up the base");
     if (std::abs(plan.base_rotation) > 1e-3)
       moveJoints({{"rotate_mobile_base", plan.base_rotation}}, "turn the base");
-    moveJoints(jointTargets(pre), "move to the pre-grasp");
+    if (!plan.planned.empty()) {
+      runTrajectory(trajectoryThrough(plan.planned, 0.15), "move to the pre-grasp round an obstacle");
+    } else {
+      for (const ArmMove& move : plan.to_pre) moveJoints(move.targets, move.what);
+    }
     // The approach: slower near the object, as the method does.
     robot::JointTrajectory approach;
     approach.joint_names = {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"};
@@ -1034,6 +1191,25 @@ class Job {
                 "the robot refused to " + what + ": " + why};
   }
 
+  /// A trajectory through joint-space waypoints (the first is where the arm is), each leg timed
+  /// for the lift and arm at `speed` m/s and the wrist at 0.8 rad/s.
+  static robot::JointTrajectory trajectoryThrough(const std::vector<model::JointValues>& waypoints, double speed) {
+    robot::JointTrajectory trajectory;
+    trajectory.joint_names = {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"};
+    double t = 0;
+    for (std::size_t k = 1; k < waypoints.size(); ++k) {
+      double leg = motionSeconds(waypoints[k - 1], waypoints[k], speed);
+      for (const char* wrist : {"joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"})
+        leg = std::max(leg, std::abs(waypoints[k].at(wrist) - waypoints[k - 1].at(wrist)) / 0.8);
+      t += leg;
+      robot::TrajectoryPoint p;
+      for (const auto& name : trajectory.joint_names) p.positions.push_back(waypoints[k].at(name));
+      p.time_from_start_s = t;
+      trajectory.points.push_back(p);
+    }
+    return trajectory;
+  }
+
   static double motionSeconds(const model::JointValues& from, const model::JointValues& to, double speed) {
     double d = 0;
     for (const auto& [name, value] : to) {
@@ -1296,6 +1472,7 @@ class Job {
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
   std::optional<VoxelOccupancy> occupancy_;
   mutable std::string last_ik_failure_;
+  bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss
   std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages  ///< why the last grasp was refused by IK (for messages)
   Phase phase_ = Phase::localizing;
   double phase_started_ = -1;

@@ -1,0 +1,74 @@
+// The arm-motion check: the robot's own points dropped, the order of moves deciding whether the
+// gripper comes up under a table top, and the near margin along the approach.
+#include "engine/task/arm_motion.h"
+
+#include <gtest/gtest.h>
+
+namespace okrobot::task {
+namespace {
+
+const model::StretchModel& stretch() {
+  static const model::StretchModel m = model::StretchModel::load(std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf");
+  return m;
+}
+
+const model::JointValues kStart{{"joint_lift", 0.5}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
+                                {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}};
+
+Eigen::Vector3d graspCenter(const model::JointValues& q) { return stretch().linkPose("link_grasp_center", q).translation(); }
+
+// A 0.3 x 0.25 m plate of points 0.15 m over where the grasp centre is with the arm out 0.4 m at lift 0.5.
+std::vector<Eigen::Vector3d> plateOverTheReach() {
+  const Eigen::Vector3d p = graspCenter(applyTargets(kStart, {{"joint_arm", 0.4}}));
+  std::vector<Eigen::Vector3d> points;
+  for (double dx = -0.15; dx <= 0.15; dx += 0.02)
+    for (double dy = -0.15; dy <= 0.10; dy += 0.02) points.emplace_back(p.x() + dx, p.y() + dy, p.z() + 0.15);
+  return points;
+}
+
+TEST(ArmMotion, TheOrderOfMovesDecidesWhetherTheGripperComesUpUnderATable) {
+  const ArmMotionCheck check(stretch(), plateOverTheReach(), kStart);
+  ASSERT_GT(check.pointCount(), 100u);
+  const ArmMove out{{{"joint_arm", 0.4}}, "reach out"};
+  const ArmMove up{{{"joint_lift", 0.95}}, "raise the lift"};
+  const ArmMotionResult under = check.check({out, up});
+  EXPECT_FALSE(under.clear);
+  EXPECT_EQ(under.move, 1u);
+  EXPECT_NE(under.why.find("raise the lift: "), std::string::npos) << under.why;
+  EXPECT_NE(under.why.find(" hits a point at "), std::string::npos) << under.why;
+  const ArmMotionResult over = check.check({up, out});
+  EXPECT_TRUE(over.clear) << over.why;
+}
+
+TEST(ArmMotion, PointsOnTheRobotAtTheStartAreTheRobotItself) {
+  // The camera sees the gripper: a point at its centre is not an obstacle of moves from there...
+  const Eigen::Vector3d on_gripper = graspCenter(kStart);
+  const ArmMotionCheck check(stretch(), {on_gripper}, kStart);
+  EXPECT_EQ(check.pointCount(), 0u);
+  EXPECT_TRUE(check.check({{{{"joint_arm", 0.3}}, "reach out"}}).clear);
+  // ...but the same point seen from another pose is.
+  const ArmMotionCheck elsewhere(stretch(), {on_gripper}, applyTargets(kStart, {{"joint_lift", 0.9}}));
+  EXPECT_EQ(elsewhere.pointCount(), 1u);
+  EXPECT_FALSE(elsewhere.check({{{{"joint_lift", 0.5}}, "lower the lift"}}).clear);
+}
+
+TEST(ArmMotion, TheApproachUsesTheNearMargin) {
+  // A point 1 cm below the lowest gripper shape at the end of a 5 cm reach.
+  const model::JointValues end = applyTargets(kStart, {{"joint_arm", 0.35}});
+  double lowest = 1e9;
+  Eigen::Vector3d below = Eigen::Vector3d::Zero();
+  for (const auto& s : stretch().collisionShapes()) {
+    if (s.link.find("gripper") == std::string::npos && s.link.find("finger") == std::string::npos) continue;
+    const Eigen::Isometry3d T = stretch().linkPose(s.link, end) * s.T_link_shape;
+    const double bottom = T.translation().z() - (T.linear().cwiseAbs() * s.size / 2).z();
+    if (bottom < lowest) lowest = bottom, below = Eigen::Vector3d(T.translation().x(), T.translation().y(), bottom - 0.01);
+  }
+  const model::JointValues from = applyTargets(kStart, {{"joint_arm", 0.30}});
+  const ArmMotionCheck check(stretch(), {below}, kStart);  // (from `from` it would count as the robot itself)
+  ASSERT_EQ(check.pointCount(), 1u);
+  EXPECT_NE(check.checkSegment(from, end, false), "");
+  EXPECT_EQ(check.checkSegment(from, end, true), "");
+}
+
+}  // namespace
+}  // namespace okrobot::task
