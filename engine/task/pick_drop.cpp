@@ -57,6 +57,9 @@ constexpr double kStowYaw = 3.0;
 /// disc plus half a 10 cm cell's diagonal and some localisation error (the map's own 0.2 m lets a
 /// free cell's centre lie 0.15 m from a wall's surface).
 constexpr double kWideInflation = 0.28;
+/// After the base was blocked on the way (a box corner against a wall in a doorway turn): the
+/// inflation tried first from then on, for a wider berth.
+constexpr double kWiderInflation = 0.36;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first      ///< wrist yaw that tucks the empty gripper
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
@@ -349,7 +352,9 @@ class Job {
           refineAfterLeg();
           return true;
         }
-        // Blocked: look where we were going, fold what the camera sees into the grid, re-plan.
+        // Blocked: look where we were going, fold what the camera sees into the grid, re-plan
+        // with a wider berth.
+        was_blocked_ = true;
         lookAhead();
         *reason = "no path (blocked: " + drive.reason + ")";
       }
@@ -363,15 +368,19 @@ class Job {
   PlanLeg planTo(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, const Pose2D& start,
                  int pose_try) {
     // With the wide margin first (the base keeps its disc clear of walls despite 10 cm cells and
-    // localisation error); through a narrow place only with the map's own inflation.
-    PlanLeg leg = planWithMargin(point_map, object, start, pose_try, true);
-    if (leg.ok()) return leg;
-    return planWithMargin(point_map, object, start, pose_try, false);
+    // localisation error), wider still once the base was blocked; through a narrow place only
+    // with the map's own inflation.
+    PlanLeg leg;
+    for (int level = was_blocked_ ? 2 : 1; level >= 0; --level) {
+      leg = planWithMargin(point_map, object, start, pose_try, level);
+      if (leg.ok()) return leg;
+    }
+    return leg;
   }
 
   PlanLeg planWithMargin(const Eigen::Vector3d& point_map, const Eigen::AlignedBox3d& object, const Pose2D& start,
-                         int pose_try, bool wide) {
-    const LivePlanner& live = livePlanner(wide);
+                         int pose_try, int level) {
+    const LivePlanner& live = livePlanner(level);
     const planning::PathPlanner& planner = *live.planner;
     PlanPreviewOptions po;
     po.placement.arm_x_offset_m = armXOffset();
@@ -523,7 +532,7 @@ class Job {
   /// is), facing the target: a doorway the scan left unexplored is then in the head camera's view.
   /// True when there.
   bool driveNearer(const Eigen::Vector3d& point_map, Phase phase, double deadline) {
-    const planning::PathPlanner& planner = *livePlanner(false).planner;
+    const planning::PathPlanner& planner = *livePlanner(0).planner;
     const planning::GridView& view = planner.view();
     const Pose2D start = robotInMap();
     const auto from = planning::nearestPassableCell(view, view.cellOf({start.x, start.y}), 0.5);
@@ -690,6 +699,7 @@ class Job {
       std::vector<manipulation::Grasp> ranked = proposals.ranked;
       if (ranked.empty()) ranked.push_back(proposals.best);
       const std::vector<Eigen::Vector3d> obstacles = obstaclesNear(seen);
+      grasp_obstacles_ = obstacles;
       std::optional<std::pair<manipulation::Grasp, GraspPlan>> chosen;
       std::string blocked;
       for (std::size_t k = std::min<std::size_t>(attempt - 1, ranked.size() - 1); k < ranked.size() && !chosen; ++k) {
@@ -757,6 +767,26 @@ class Job {
     return out;
   }
 
+  /// The first obstacle point (odom) that the base's box (the model's base_link box, grown 1 cm) meets when the base moves along its x from `lo` to `hi` metres of the frame
+  /// T_base_odom; points inside the box where it stands are not counted (noise, the robot itself).
+  std::optional<Eigen::Vector3d> baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_odom,
+                                               const Eigen::Isometry3d& T_base_odom, double lo, double hi) const {
+    Eigen::AlignedBox3d box;
+    for (const auto& shape : ctx_.model.collisionShapes())
+      if (shape.link == "base_link" && shape.type == model::CollisionShape::Type::box)
+        box.extend(shape.T_link_shape.translation() - shape.size / 2).extend(shape.T_link_shape.translation() + shape.size / 2);
+    if (box.isEmpty()) return std::nullopt;
+    box.min() -= Eigen::Vector3d::Constant(0.01);
+    box.max() += Eigen::Vector3d::Constant(0.01);
+    for (const auto& p : obstacles_odom) {
+      const Eigen::Vector3d q = T_base_odom * p;
+      if (q.z() < 0.02 || q.z() > box.max().z() || q.y() < box.min().y() || q.y() > box.max().y()) continue;
+      if (q.x() >= box.min().x() && q.x() <= box.max().x()) continue;  // under the box now
+      if (q.x() >= box.min().x() + lo && q.x() <= box.max().x() + hi) return p;
+    }
+    return std::nullopt;
+  }
+
   /// Orders the arm's moves to a grasp's pre-grasp so that none hits an obstacle: lift, wrist, arm
   /// out (the usual order); the wrist before the lift; else an OMPL plan round the obstacle. Then
   /// checks the approach. Fills plan.to_pre (or plan.planned); empty when clear, else why not.
@@ -773,6 +803,11 @@ class Job {
     };
     plan.to_pre = orders.front();
     if (obstacles_odom.empty()) return {};
+    if (std::abs(plan.base_translation) > 1e-3)
+      if (const auto hit = baseSweepHits(obstacles_odom, T_base_odom, std::min(0.0, plan.base_translation),
+                                         std::max(0.0, plan.base_translation)))
+        return "line up the base: the base would hit a point at (" + fmt(hit->x()) + ", " + fmt(hit->y()) + ", " +
+               fmt(hit->z()) + ")";
     // The arm moves from the base pose after the line-up, arm in, gripper open.
     Eigen::Isometry3d T_moved_base = Eigen::Isometry3d::Identity();
     T_moved_base.translation() = Eigen::Vector3d(plan.base_translation, 0, 0);
@@ -806,7 +841,16 @@ class Job {
       if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
       plan.planned = path.waypoints;
     }
-    if (!plan.slide.empty()) return {};  // the base moves along the approach: that frame is not this one
+    if (!plan.slide.empty()) {
+      // The base slides along the approach: its box must pass clear (the arm's check is in the
+      // unmoved frame, not this one).
+      double lo = 0, hi = 0;
+      for (const double x : plan.slide) lo = std::min(lo, x), hi = std::max(hi, x);
+      if (const auto hit = baseSweepHits(obstacles_odom, T_new_base_odom, lo, hi))
+        return "slide the base along the approach: the base would hit a point at (" + fmt(hit->x()) + ", " +
+               fmt(hit->y()) + ", " + fmt(hit->z()) + ")";
+      return {};
+    }
     model::JointValues q = applyTargets(start, jointTargets(pre));
     for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
       const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
@@ -965,10 +1009,23 @@ class Job {
   void liftAndStow() {
     ctx_.robot.setMode("position");
     const double lift = jointNow("joint_lift");
-    // Off its support only a little: inside a shelf the board above is close.
-    moveJoints({{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object");
+    // The same check as the grasp's moves, from here: inside a shelf the board above is close, and
+    // a gripper pitched up for a high grasp comes back under it.
+    const Eigen::Isometry3d T_base_odom = baseInOdom(ctx_.robot.state().odom_pose).inverse();
+    std::vector<Eigen::Vector3d> points;
+    points.reserve(grasp_obstacles_.size());
+    for (const auto& p : grasp_obstacles_) points.push_back(T_base_odom * p);
+    const ArmMotionCheck check(ctx_.model, std::move(points), currentJoints());
+    const auto clear = [&](const ArmMove& move) { return check.check({move}).clear; };
+    // Off its support only a little (skipped when even that would touch the board above).
+    const ArmMove up{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object"};
+    if (clear(up)) moveJoints(up.targets, up.what);
     moveJoints({{"joint_arm", 0.0}}, "retract the arm");
-    moveJoints({{"joint_lift", std::max(kCarryLift, std::min(1.05, lift + 0.08))}}, "carry height");
+    // Carry height, unless something overhead is in the way: then drive at this height.
+    const double carry = std::max(kCarryLift, std::min(1.05, lift + 0.08));
+    const ArmMove raise{{{"joint_lift", carry}}, "carry height"};
+    if (std::abs(carry - jointNow("joint_lift")) > 0.01 && check.check({{{{"joint_arm", 0.0}}, "retract"}, raise}).clear)
+      moveOrGoBack("joint_lift", carry, "carry height", "lower the lift again");
   }
 
   void requireHolding(const std::string& when) {
@@ -1341,21 +1398,22 @@ class Job {
   }
 
   // ------------------------------------------------------------------ planning helpers
-  /// The map with the live grid, inflated by the map's own radius (wide false) or kWideInflation
-  /// (true), and its planner; rebuilt when the live grid changed.
+  /// The map with the live grid, inflated by the map's own radius (level 0), kWideInflation (1) or
+  /// kWiderInflation (2), and its planner; rebuilt when the live grid changed.
   struct LivePlanner {
     std::shared_ptr<mapping::MapResult> map;
     std::unique_ptr<planning::PathPlanner> planner;
     std::uint64_t version = ~0ull;
   };
 
-  const LivePlanner& livePlanner(bool wide) {
-    LivePlanner& lp = live_planners_[wide ? 1 : 0];
+  const LivePlanner& livePlanner(int level) {
+    LivePlanner& lp = live_planners_[level];
     if (lp.planner && lp.version == live_.version()) return lp;
     lp.map = std::make_shared<mapping::MapResult>();
     lp.map->grid = live_.grid();
-    if (wide && lp.map->grid.inflation_radius < kWideInflation) {
-      lp.map->grid.inflated = mapping::inflateObstacles(lp.map->grid, kWideInflation);
+    const double inflation = level == 2 ? kWiderInflation : kWideInflation;
+    if (level > 0 && lp.map->grid.inflation_radius < inflation) {
+      lp.map->grid.inflated = mapping::inflateObstacles(lp.map->grid, inflation);
       lp.map->grid.largest_free_region_cells =
           mapping::largestFreeRegion(lp.map->grid.inflated, lp.map->grid.width, lp.map->grid.height);
     }
@@ -1467,11 +1525,13 @@ class Job {
   model::StretchIk sliding_ik_;  ///< the base may translate along its x, not turn
   Transform2D map_from_odom_;
   LiveGrid live_;
-  /// [0]: the map's own inflation, [1]: kWideInflation (planned with first).
-  LivePlanner live_planners_[2];
+  /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation.
+  LivePlanner live_planners_[3];
+  bool was_blocked_ = false;  ///< the base was blocked on a leg of this job
   mutable std::optional<Eigen::Matrix3d> body_to_gc_;
   std::optional<VoxelOccupancy> occupancy_;
   mutable std::string last_ik_failure_;
+  std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (obstaclesNear)
   bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss
   std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages  ///< why the last grasp was refused by IK (for messages)
   Phase phase_ = Phase::localizing;

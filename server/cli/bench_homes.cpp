@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include <nlohmann/json.hpp>
+
 #include "engine/core/error.h"
 #include "engine/mapping/map_file.h"
 #include "engine/sim/scene_generator.h"
@@ -11,6 +13,40 @@
 namespace okrobot::cli {
 
 namespace fs = std::filesystem;
+
+namespace {
+
+/// Whether the cached scan at `path` came from this build's walk: the scan's okrobot/scene.json
+/// records the file frame (the walk's first camera) and okrobot/true_poses.json the walk. A cache
+/// made by another version of the synthesizer would pair this build's scene frames with an old scan.
+bool cachedScanMatches(const fs::path& path, const sim::Trajectory& walk, const Eigen::Isometry3d& T_world_file) {
+  try {
+    const auto scan = scan::openScan(path);
+    const auto entry = [&](const char* name) {
+      const std::vector<std::uint8_t> bytes = scan->readExtraEntry(name);
+      return nlohmann::json::parse(bytes.begin(), bytes.end());
+    };
+    const auto vec = [](const nlohmann::json& a, int first) {
+      return Eigen::Vector3d(a.at(first).get<double>(), a.at(first + 1).get<double>(), a.at(first + 2).get<double>());
+    };
+    const nlohmann::json frame = entry("okrobot/scene.json").at("T_world_file");
+    const auto& q = frame.at("q_xyzw");
+    const Eigen::Quaterniond cached_q(q.at(3).get<double>(), q.at(0).get<double>(), q.at(1).get<double>(),
+                                      q.at(2).get<double>());
+    if ((vec(frame.at("t"), 0) - T_world_file.translation()).norm() > 1e-6 ||
+        cached_q.angularDistance(Eigen::Quaterniond(T_world_file.linear())) > 1e-6)
+      return false;
+    // The walk's last camera position, in the file frame ([qx, qy, qz, qw, tx, ty, tz] per frame).
+    const nlohmann::json poses = entry("okrobot/true_poses.json").at("poses");
+    if (poses.size() != walk.T_world_camera.size()) return false;
+    const Eigen::Vector3d last = (T_world_file.inverse() * walk.T_world_camera.back()).translation();
+    return (vec(poses.back(), 4) - last).norm() < 1e-4;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+}  // namespace
 
 BenchHome prepareHome(std::uint64_t seed, int frames, const fs::path& cache, bool quiet) {
   BenchHome h;
@@ -28,6 +64,16 @@ BenchHome prepareHome(std::uint64_t seed, int frames, const fs::path& cache, boo
   h.T_world_file = sim::fileFrame(h.trajectory);
   fs::create_directories(cache);
   h.scan_path = cache / ("home-" + std::to_string(seed) + "-" + std::to_string(frames) + ".r3d");
+  if (fs::exists(h.scan_path) && !cachedScanMatches(h.scan_path, h.trajectory, h.T_world_file)) {
+    if (!quiet)
+      std::fprintf(stderr, "bench: %s is from another version of the synthesizer: making it again\n",
+                   h.scan_path.string().c_str());
+    fs::remove(h.scan_path);
+    for (const auto& entry : fs::directory_iterator(cache))  // and the maps built from it
+      if (entry.path().filename().string().rfind(h.scan_path.stem().string() + ".", 0) == 0 &&
+          entry.path().extension() == ".map")
+        fs::remove_all(entry.path());
+  }
   if (!fs::exists(h.scan_path)) {
     if (!quiet)
       std::fprintf(stderr, "bench: synthesizing seed %llu (%d frames) into %s\n", static_cast<unsigned long long>(seed),
