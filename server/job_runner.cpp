@@ -68,9 +68,11 @@ task::TaskOptions taskOptionsFrom(const JobsConfig& c) {
   return o;
 }
 
-JobRunnerOptions jobRunnerOptionsFrom(const JobsConfig& c) {
+JobRunnerOptions jobRunnerOptionsFrom(const JobsConfig& c, const PlanningConfig& planning) {
   JobRunnerOptions o;
   o.task = taskOptionsFrom(c);
+  o.task.arm_planner = planning.arm;
+  o.task.arm_plan_budget_s = planning.arm_time_budget_s;
   o.queue_limit = static_cast<std::size_t>(c.queue_limit);
   o.progress_event_interval_s = c.progress_event_interval_s;
   o.urdf_path = c.urdf_path;

@@ -74,7 +74,8 @@ struct JobRunnerOptions {
 /// The task's options from the config's jobs.* keys.
 task::TaskOptions taskOptionsFrom(const JobsConfig& config);
 /// The runner's options from the config's jobs.* keys.
-JobRunnerOptions jobRunnerOptionsFrom(const JobsConfig& config);
+/// The runner's options from the `jobs` section; the task's arm planner from `planning`.
+JobRunnerOptions jobRunnerOptionsFrom(const JobsConfig& config, const PlanningConfig& planning = {});
 
 /// A task plan as the API shows it (map frame; see api/openapi.yaml JobPlan).
 nlohmann::json planJson(const task::TaskPlan& plan);

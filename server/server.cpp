@@ -139,7 +139,7 @@ Server::Server(Config config) : config_(std::move(config)) {
     return in;
   };
   jobs_ = std::make_unique<JobRunner>(*store_, *hub_, *robot_, *perception_, std::move(inputs),
-                                      jobRunnerOptionsFrom(config_.jobs), task::runPickDrop, webhooks_.get());
+                                      jobRunnerOptionsFrom(config_.jobs, config_.planning), task::runPickDrop, webhooks_.get());
   services_->jobs = jobs_.get();
   store_->purgeIdempotent(store::nowSeconds() - config_.jobs.idempotency_ttl_h * 3600);
 

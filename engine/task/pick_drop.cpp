@@ -767,8 +767,9 @@ class Job {
     return out;
   }
 
-  /// The first obstacle point (odom) that the base's box (the model's base_link box, grown 1 cm) meets when the base moves along its x from `lo` to `hi` metres of the frame
-  /// T_base_odom; points inside the box where it stands are not counted (noise, the robot itself).
+  /// The first obstacle point (odom) that the base's box (the model's base_link box, grown 1 cm)
+  /// meets when the base moves along its x from `lo` to `hi` metres of the frame T_base_odom;
+  /// points inside the box where it stands are not counted (noise, the robot itself).
   std::optional<Eigen::Vector3d> baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_odom,
                                                const Eigen::Isometry3d& T_base_odom, double lo, double hi) const {
     Eigen::AlignedBox3d box;
@@ -832,11 +833,11 @@ class Job {
       if (why.empty()) why = r.why;
     }
     if (!routed) {
-      const auto planner = planning::armPlannerRegistry().create("rrtconnect", ctx_.model, check.checker());
+      const auto planner = planning::armPlannerRegistry().create(options_.arm_planner, ctx_.model, check.checker());
       planning::ArmPlanRequest request;
       request.start = start;
       request.goal = applyTargets(start, jointTargets(pre));
-      request.time_budget_s = 0.5;
+      request.time_budget_s = options_.arm_plan_budget_s;
       const planning::ArmPlan path = planner->plan(request, stop_);
       if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
       plan.planned = path.waypoints;

@@ -126,6 +126,10 @@ struct TaskOptions {
   int max_grasp_attempts = 3;              ///< grasps tried per object
   int max_base_poses = 3;                  ///< placements tried per target
   int max_replans = 3;                     ///< base re-plans per navigation leg
+  /// The OMPL planner (planning::armPlannerRegistry() name) and its budget for an arm path round
+  /// an obstacle that the straight moves to a pre-grasp would hit (`planning.arm`, `planning.arm_time_budget_s`).
+  std::string arm_planner = "rrtconnect";
+  double arm_plan_budget_s = 1.0;
   double navigate_timeout_s = 180;
   double perceive_timeout_s = 30;
   double grasp_timeout_s = 120;

@@ -207,6 +207,18 @@ class JobRunnerTest : public ::testing::Test {
   std::unique_ptr<JobRunner> runner_;
 };
 
+TEST(JobRunnerOptions, TheTaskPlansTheArmWithTheConfiguredPlanner) {
+  PlanningConfig planning;
+  planning.arm = "prm";
+  planning.arm_time_budget_s = 2.5;
+  const JobRunnerOptions o = jobRunnerOptionsFrom(JobsConfig{}, planning);
+  EXPECT_EQ(o.task.arm_planner, "prm");
+  EXPECT_EQ(o.task.arm_plan_budget_s, 2.5);
+  const task::TaskOptions task_defaults;
+  EXPECT_EQ(jobRunnerOptionsFrom(JobsConfig{}).task.arm_planner, task_defaults.arm_planner);
+  EXPECT_EQ(jobRunnerOptionsFrom(JobsConfig{}).task.arm_plan_budget_s, task_defaults.arm_plan_budget_s);
+}
+
 TEST(JobRunnerOptions, DefaultsMatchTheTaskDefaults) {
   const task::TaskOptions from_config = taskOptionsFrom(JobsConfig{});
   const task::TaskOptions task_defaults;
