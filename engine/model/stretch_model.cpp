@@ -279,4 +279,13 @@ std::optional<std::string> StretchModel::checkLimits(const JointValues& q, doubl
   return std::nullopt;
 }
 
+JointValues withFingersAtAperture(JointValues q) {
+  if (const auto g = q.find("gripper_aperture"); g != q.end()) {
+    const double aperture = g->second;
+    q["joint_gripper_finger_left"] = aperture;
+    q["joint_gripper_finger_right"] = aperture;
+  }
+  return q;
+}
+
 }  // namespace okrobot::model

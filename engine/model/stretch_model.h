@@ -104,4 +104,9 @@ class StretchModel {
   std::vector<CollisionShape> shapes_;
 };
 
+/// `q` with the two finger joints at its `gripper_aperture` (as stretch_driver reports them in
+/// joint_states), so that FK poses the fingers as open as the gripper is; `q` itself when it has
+/// no aperture.
+JointValues withFingersAtAperture(JointValues q);
+
 }  // namespace okrobot::model

@@ -122,13 +122,8 @@ void RobotCollider::setScene(const Scene& scene, std::uint16_t ignore_id) {
 }
 
 ContactSet RobotCollider::contacts(const Eigen::Isometry3d& T_world_base, const okrobot::model::JointValues& q) const {
-  okrobot::model::JointValues joints = q;
-  if (auto g = q.find("gripper_aperture"); g != q.end()) {
-    // The driver reports the fingers at the gripper's aperture (joint_states); pose them so.
-    joints["joint_gripper_finger_left"] = g->second;
-    joints["joint_gripper_finger_right"] = g->second;
-  }
-  const std::vector<Eigen::Isometry3d> T_base_links = model_.linkPoses(links_, joints);
+  // The driver reports the fingers at the gripper's aperture (joint_states); pose them so.
+  const std::vector<Eigen::Isometry3d> T_base_links = model_.linkPoses(links_, okrobot::model::withFingersAtAperture(q));
   ContactSet out;
   std::vector<const SolidPart*> near;
   for (const auto& shape : shapes_) {
