@@ -243,16 +243,25 @@ try {
     const second = (await page.textContent('#job-result')).match(/job_\w+/)[0];
     // Cancel mid-way: once it executes, as soon as it drives or after 3 s of localizing (which
     // takes 10-20 s here; a job that fails in it would leave nothing to cancel).
-    await page.waitForFunction(() => document.querySelector('#job-live [data-live-job]')?.dataset.state !== 'queued',
-      null, { timeout: JOB_TIMEOUT_MS });
+    // The live view shows the second job (not the first one's finished card) and it has left the queue.
+    await page.waitForFunction((id) => {
+      const card = document.querySelector(`#job-live [data-live-job="${id}"]`);
+      return card && card.dataset.state !== 'queued';
+    }, second, { timeout: JOB_TIMEOUT_MS });
     await page.waitForFunction(() => [...document.querySelectorAll('#job-live .timeline li')]
       .some((li) => li.dataset.phase.startsWith('navigating')), null, { timeout: 3000 }).catch(() => {});
-    check((await liveView(page)).state === 'executing', 'the second job is running: ' + (await liveView(page)).state);
+    if ((await liveView(page)).state !== 'executing') {
+      const j = (await stack.api('/api/v1/jobs/' + second)).json;
+      throw new Error(`the second job is not running (${(await liveView(page)).state}): ${j.state} ${j.error_code} ${j.error_msg}`);
+    }
     const before = await liveView(page);
     seen.lastJob = second;
-    const cancelPosted = page.waitForResponse((r) => r.url().endsWith(`/api/v1/jobs/${second}/cancel`), { timeout: 10000 });
-    await page.click('#job-live button:has-text("Cancel job")');
-    const answer = await cancelPosted;
+    // Both together: a rejected wait must fail this step, not escape as an unhandled rejection
+    // (which ends node before the finally that stops the server and the simulator).
+    const [answer] = await Promise.all([
+      page.waitForResponse((r) => r.url().endsWith(`/api/v1/jobs/${second}/cancel`), { timeout: 10000 }),
+      page.click('#job-live button:has-text("Cancel job")', { timeout: 10000 }),
+    ]);
     check(answer.status() === 200, 'cancel answered ' + answer.status() + ' ' + (await answer.text()).slice(0, 200));
     await page.waitForFunction(() => ['canceled', 'failed', 'succeeded'].includes(
       document.querySelector('#job-live [data-live-job]')?.dataset.state), null, { timeout: 60000 });
