@@ -12,7 +12,7 @@ model::JointValues applyTargets(model::JointValues base, const std::vector<std::
 
 ArmMotionCheck::ArmMotionCheck(const model::StretchModel& model, std::vector<Eigen::Vector3d> points_base,
                                const model::JointValues& start, const ArmMotionOptions& options)
-    : model_(model), options_(options), start_(start) {
+    : options_(options), start_(start) {
   // The robot itself first: points the camera saw on the arm and gripper where they are now.
   planning::ArmCollisionOptions self;
   self.margin_m = options.self_margin_m;

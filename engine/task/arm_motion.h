@@ -42,7 +42,7 @@ struct ArmMotionResult {
   std::string why;       ///< "unfold the wrist: link_wrist_yaw hits a point at (x, y, z)"
 };
 
-/// Immutable once built; holds a reference to the model, which must outlive it.
+/// Immutable once built; its checkers hold a reference to the model, which must outlive it.
 class ArmMotionCheck {
  public:
   /// `points_base`: obstacle points in base_link of the pose the arm moves from (metres);
@@ -61,7 +61,6 @@ class ArmMotionCheck {
   std::size_t pointCount() const noexcept { return wide_->pointCount(); }
 
  private:
-  const model::StretchModel& model_;
   ArmMotionOptions options_;
   model::JointValues start_;
   std::unique_ptr<planning::ArmCollisionChecker> wide_;
