@@ -75,8 +75,17 @@ ArmCollisionChecker::ArmCollisionChecker(const model::StretchModel& model, std::
 template <typename Visit>
 void ArmCollisionChecker::forEachHit(const model::JointValues& q, Visit&& visit) const {
   if (points_.empty()) return;
+  // The fingers where the gripper's aperture puts them.
+  model::JointValues posed;
+  const model::JointValues* at = &q;
+  if (q.count("gripper_aperture") || options_.gripper_aperture) {
+    posed = q;
+    if (!posed.count("gripper_aperture")) posed["gripper_aperture"] = *options_.gripper_aperture;
+    posed = model::withFingersAtAperture(std::move(posed));
+    at = &posed;
+  }
   // One FK pass for all links.
-  const std::vector<Eigen::Isometry3d> link_pose = model_.linkPoses(shape_links_, q);
+  const std::vector<Eigen::Isometry3d> link_pose = model_.linkPoses(shape_links_, *at);
   for (int si = 0; si < static_cast<int>(shapes_.size()); ++si) {
     const model::CollisionShape& s = shapes_[si];
     const Eigen::Isometry3d T_base_shape = link_pose[shape_link_index_[si]] * s.T_link_shape;

@@ -4,6 +4,7 @@
 /// the head-camera cloud, in base_link). What OMPL's StateValidityChecker calls; no OMPL here.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -21,6 +22,10 @@ struct ArmCollisionOptions {
   /// Joint whose child and descendants are checked (the base, mast and head do not move while
   /// the arm does, and points on them are the robot itself).
   std::string first_moving_joint = "joint_lift";
+  /// The fingers are posed at a configuration's `gripper_aperture` (as the driver reports them,
+  /// model::withFingersAtAperture); for configurations without one (OMPL's states), at this
+  /// aperture when set, else at their joints' values (0 when absent: nearly closed).
+  std::optional<double> gripper_aperture;
 };
 
 /// Checks arm configurations against a fixed point set. Immutable after construction; const

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <optional>
 
 namespace okrobot::task {
 
@@ -12,27 +14,57 @@ model::JointValues applyTargets(model::JointValues base, const std::vector<std::
 
 ArmMotionCheck::ArmMotionCheck(const model::StretchModel& model, std::vector<Eigen::Vector3d> points_base,
                                const model::JointValues& start, const ArmMotionOptions& options)
-    : options_(options), start_(start) {
-  // The robot itself first: points the camera saw on the arm and gripper where they are now.
+    : model_(&model), options_(options), start_(start) {
+  // The robot itself first: points the camera saw on the arm and gripper where they are now,
+  // the fingers closed (as the camera may have seen them) or at the start's aperture.
   planning::ArmCollisionOptions self;
   self.margin_m = options.self_margin_m;
-  const std::vector<std::size_t> own = planning::ArmCollisionChecker(model, points_base, self).pointsInside(start);
-  std::vector<Eigen::Vector3d> kept;
-  kept.reserve(points_base.size() - own.size());
+  const planning::ArmCollisionChecker self_check(model, points_base, self);
+  std::vector<std::size_t> own = self_check.pointsInside(start);
+  if (start.count("gripper_aperture")) {
+    model::JointValues closed = start;
+    closed.erase("gripper_aperture");
+    const std::vector<std::size_t> more = self_check.pointsInside(closed);
+    std::vector<std::size_t> both;
+    std::set_union(own.begin(), own.end(), more.begin(), more.end(), std::back_inserter(both));
+    own = std::move(both);
+  }
+  kept_.reserve(points_base.size() - own.size());
   std::size_t next = 0;
   for (std::size_t k = 0; k < points_base.size(); ++k) {
     if (next < own.size() && own[next] == k) {
       ++next;
       continue;
     }
-    kept.push_back(points_base[k]);
+    kept_.push_back(points_base[k]);
   }
+  buildCheckers();
+}
+
+ArmMotionCheck::ArmMotionCheck(const model::StretchModel& model, std::vector<Eigen::Vector3d> kept,
+                               const model::JointValues& start, const ArmMotionOptions& options, bool)
+    : model_(&model), options_(options), start_(start), kept_(std::move(kept)) {
+  buildCheckers();
+}
+
+void ArmMotionCheck::buildCheckers() {
+  // The fingers stay at the start's aperture along moves (and OMPL's states) that do not set one.
+  std::optional<double> aperture;
+  if (const auto it = start_.find("gripper_aperture"); it != start_.end()) aperture = it->second;
   planning::ArmCollisionOptions wide;
-  wide.margin_m = options.margin_m;
+  wide.margin_m = options_.margin_m;
+  wide.gripper_aperture = aperture;
   planning::ArmCollisionOptions near;
-  near.margin_m = options.near_margin_m;
-  near_ = std::make_unique<planning::ArmCollisionChecker>(model, kept, near);
-  wide_ = std::make_unique<planning::ArmCollisionChecker>(model, std::move(kept), wide);
+  near.margin_m = options_.near_margin_m;
+  near.gripper_aperture = aperture;
+  near_ = std::make_unique<planning::ArmCollisionChecker>(*model_, kept_, near);
+  wide_ = std::make_unique<planning::ArmCollisionChecker>(*model_, kept_, wide);
+}
+
+ArmMotionCheck ArmMotionCheck::movedBase(const Eigen::Vector3d& offset) const {
+  std::vector<Eigen::Vector3d> moved = kept_;
+  for (auto& p : moved) p -= offset;
+  return ArmMotionCheck(*model_, std::move(moved), start_, options_, true);
 }
 
 std::string ArmMotionCheck::checkSegment(const model::JointValues& from, const model::JointValues& to,
@@ -75,6 +107,35 @@ ArmMotionResult ArmMotionCheck::check(const std::vector<ArmMove>& moves) const {
     q = next;
   }
   return result;
+}
+
+double fingerGap(const model::StretchModel& model, double aperture) {
+  const model::JointValues q = model::withFingersAtAperture({{"gripper_aperture", aperture}});
+  Eigen::Vector3d tip[2];
+  double thickness = 0;
+  int found = 0;
+  for (const auto& shape : model.collisionShapes()) {
+    const int side = shape.link == "link_gripper_finger_left" ? 0 : shape.link == "link_gripper_finger_right" ? 1 : -1;
+    if (side < 0 || shape.type != model::CollisionShape::Type::box) continue;
+    // The finger box runs along its link's x from the joint; the tip is its far end.
+    const double along = shape.T_link_shape.translation().x() >= 0 ? 1.0 : -1.0;
+    const Eigen::Vector3d tip_link = shape.T_link_shape * Eigen::Vector3d(along * shape.size.x() / 2, 0, 0);
+    tip[side] = model.relativePose("link_gripper_s3_body", shape.link, q) * tip_link;
+    thickness = std::max(thickness, shape.size.y());
+    ++found;
+  }
+  if (found < 2) return 0;
+  return std::max(0.0, (tip[0] - tip[1]).norm() - thickness);
+}
+
+double apertureForWidth(const model::StretchModel& model, double width, double widest) {
+  if (fingerGap(model, widest) <= width) return widest;
+  double lo = 0, hi = widest;
+  for (int k = 0; k < 30; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (fingerGap(model, mid) >= width ? hi : lo) = mid;
+  }
+  return hi;
 }
 
 }  // namespace okrobot::task

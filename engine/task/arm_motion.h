@@ -42,7 +42,7 @@ struct ArmMotionResult {
   std::string why;       ///< "unfold the wrist: link_wrist_yaw hits a point at (x, y, z)"
 };
 
-/// Immutable once built; its checkers hold a reference to the model, which must outlive it.
+/// Immutable once built; it holds a reference to the model, which must outlive it.
 class ArmMotionCheck {
  public:
   /// `points_base`: obstacle points in base_link of the pose the arm moves from (metres);
@@ -55,17 +55,36 @@ class ArmMotionCheck {
   /// Checks one straight move between two full configurations.
   std::string checkSegment(const model::JointValues& from, const model::JointValues& to, bool near_object) const;
 
+  /// The same check after the base moved by `offset` (metres, in this base_link: a slide along
+  /// x): the obstacle points move by -offset; the robot's own points stay dropped.
+  ArmMotionCheck movedBase(const Eigen::Vector3d& offset) const;
+
   const model::JointValues& start() const noexcept { return start_; }
   /// The checker with the full margin (for OMPL plans round what a move would hit).
   const planning::ArmCollisionChecker& checker() const noexcept { return *wide_; }
   std::size_t pointCount() const noexcept { return wide_->pointCount(); }
 
  private:
+  // Builds the checkers over `kept` (the robot's own points already dropped).
+  ArmMotionCheck(const model::StretchModel& model, std::vector<Eigen::Vector3d> kept, const model::JointValues& start,
+                 const ArmMotionOptions& options, bool /*already_filtered*/);
+  void buildCheckers();
+
+  const model::StretchModel* model_ = nullptr;
   ArmMotionOptions options_;
   model::JointValues start_;
+  std::vector<Eigen::Vector3d> kept_;
   std::unique_ptr<planning::ArmCollisionChecker> wide_;
   std::unique_ptr<planning::ArmCollisionChecker> near_;
 };
+
+/// The gap between the fingertips' inner faces (metres) at gripper `aperture`, from the model's
+/// finger boxes posed as model::withFingersAtAperture does; 0 when the model has no fingers.
+double fingerGap(const model::StretchModel& model, double aperture);
+
+/// The smallest aperture in [0, widest] whose fingerGap is at least `width`; `widest` when
+/// none is (the gripper opens as far as it may).
+double apertureForWidth(const model::StretchModel& model, double width, double widest);
 
 /// `base` with `targets` applied.
 model::JointValues applyTargets(model::JointValues base, const std::vector<std::pair<std::string, double>>& targets);

@@ -49,10 +49,16 @@ namespace {
 constexpr double kGripperOpen = 0.5;
 constexpr double kGripperWidest = 0.6;  ///< stretch_driver's gripper_aperture command at fully open
 constexpr double kGripperClosed = -0.3;
+/// Room between each fingertip and the object on the approach (grasp centre and control error).
+constexpr double kFingerClearance = 0.025;
 /// An aperture above this after closing means the fingers stopped on something.
 constexpr double kGripperHolding = -0.24;
 constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
-constexpr double kStowYaw = 3.0;
+constexpr double kStowYaw = 3.0;  ///< wrist yaw that tucks the empty gripper
+/// The base's footprint disc round base_link (a real Stretch's and the sim's), kept clear of
+/// everything up to the head's height: the robot cannot pass under a table.
+constexpr double kFootprintRadius = 0.21;
+constexpr double kFootprintTop = 1.5;
 /// Obstacle inflation the task plans with first: the sim's and a real Stretch's 0.21 m footprint
 /// disc plus half a 10 cm cell's diagonal and some localisation error (the map's own 0.2 m lets a
 /// free cell's centre lie 0.15 m from a wall's surface).
@@ -60,7 +66,9 @@ constexpr double kWideInflation = 0.28;
 /// After the base was blocked on the way (a box corner against a wall in a doorway turn): the
 /// inflation tried first from then on, for a wider berth.
 constexpr double kWiderInflation = 0.36;
-constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first      ///< wrist yaw that tucks the empty gripper
+constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first
+/// A relation's later candidates: at most this much farther from the anchor than the first.
+constexpr float kRelationSlack = 0.25f;
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
 struct Abort {
@@ -167,8 +175,19 @@ class Job {
 
     bool holding = false;
     std::string last_reason;
+    // Why each earlier candidate failed, for the final message ("the first bottle: ...").
+    std::string earlier;
     for (std::size_t k = 0; k < pick_targets.size() && !holding; ++k) {
-      if (k > 0) ++outcome_.attempts;
+      if (k > 0) {
+        // The next candidate is for an object that is not where the map says. One that was seen
+        // and could not be reached or grasped is still the object meant: another one that looks
+        // like it is not ("the bottle on the shelf" is not the bottle on the table).
+        if (last_reason.find("not where the map says") == std::string::npos) break;
+        ++outcome_.attempts;
+        earlier += (earlier.empty() ? "" : "; ") + std::string("candidate ") + std::to_string(k) + " at (" +
+                   fmt(pick_targets[k - 1].center_map.x()) + ", " + fmt(pick_targets[k - 1].center_map.y()) +
+                   "): " + last_reason;
+      }
       Target target = pick_targets[k];
       outcome_.plan.pick_target = target.center_map;
       // Another base pose when no grasp can be reached or every grasp's arm motion is blocked
@@ -199,13 +218,14 @@ class Job {
     }
     if (!holding) {
       const bool never_seen = last_reason.find("not where the map says") != std::string::npos;
-      const bool unreachable = last_reason.find("unreachable") != std::string::npos ||
-                               last_reason.find("no path") != std::string::npos;
-      if (never_seen) throw Abort{FailCode::object_not_found, last_reason};
-      if (unreachable) throw Abort{last_reason.find("no path") != std::string::npos ? FailCode::no_path
-                                                                                     : FailCode::unreachable,
-                                   last_reason};
-      throw Abort{FailCode::grasp_failed, last_reason.empty() ? "no grasp succeeded" : last_reason};
+      const bool no_path = last_reason.find("no path") != std::string::npos;
+      const bool unreachable = no_path || last_reason.find("unreachable") != std::string::npos;
+      const FailCode code = never_seen    ? FailCode::object_not_found
+                            : unreachable ? (no_path ? FailCode::no_path : FailCode::unreachable)
+                                          : FailCode::grasp_failed;
+      std::string message = last_reason.empty() ? "no grasp succeeded" : last_reason;
+      if (!earlier.empty()) message += " [earlier: " + earlier + "]";
+      throw Abort{code, message};
     }
 
     enter(Phase::lifting);
@@ -262,8 +282,11 @@ class Job {
                                                  ? "several objects match \"" + text + "\": confirm one"
                                                  : answer.reason};
     }
+    const float first_anchor_distance = answer.candidates.empty() ? -1 : answer.candidates.front().anchor_distance;
     for (const auto& c : answer.candidates) {
       if (c.score < answer.threshold) continue;
+      // A relation ("the mug on the table"): later candidates only as near to the anchor.
+      if (first_anchor_distance >= 0 && c.anchor_distance > first_anchor_distance + kRelationSlack) continue;
       Target t;
       t.center_map = c.center.cast<double>();
       t.min_map = c.min.cast<double>();
@@ -656,6 +679,9 @@ class Job {
     /// along `planned`, an OMPL path round an obstacle.
     std::vector<ArmMove> to_pre;
     std::vector<model::JointValues> planned;
+    /// The gripper opens this far for the approach: the object's width and a margin each side,
+    /// not wide open (open fingers sweep 11 cm each side, into the board the object stands on).
+    double aperture = kGripperOpen;
   };
   bool grasp(Seen seen, const perception::TextEncoder& encoder, std::string* reason) {
     const double deadline = ctx_.robot.clockNow() + options_.grasp_timeout_s;
@@ -732,6 +758,7 @@ class Job {
     // The object's pixels, grown 2 px (mask edges), and its box from them (grown 3 cm).
     std::vector<std::uint8_t> object(seen.mask.size(), 0);
     Eigen::AlignedBox3d box;
+    std::vector<double> object_z;
     for (int v = 0; v < h; ++v)
       for (int u = 0; u < w; ++u) {
         const std::size_t k = static_cast<std::size_t>(v) * w + u;
@@ -742,10 +769,17 @@ class Job {
             if (uu >= 0 && vv >= 0 && uu < w && vv < h) object[static_cast<std::size_t>(vv) * w + uu] = 1;
           }
         const float z = image.depth[k];
-        if (z > 0.1f && z < 4.0f) box.extend(image.T_world_camera * image.intrinsics.unproject(u, v, z));
+        if (z > 0.1f && z < 4.0f) {
+          const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
+          box.extend(p);
+          object_z.push_back(p.z());
+        }
       }
     if (!box.isEmpty()) {
-      box.min() -= Eigen::Vector3d::Constant(0.03);
+      // Grown sideways and up, not down: what the object stands on (a shelf board, a nightstand
+      // top) stays an obstacle for the fingers. Its lowest pixels may be the support's own edge
+      // (the mask's dilation): the box starts a centimetre above them.
+      box.min() -= Eigen::Vector3d(0.03, 0.03, -0.01);
       box.max() += Eigen::Vector3d::Constant(0.03);
     }
     const auto keep = [&](const Eigen::Vector3d& p) { return p.z() > 0.03 && (box.isEmpty() || !box.contains(p)); };
@@ -758,6 +792,18 @@ class Job {
         const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
         if (keep(p)) out.push_back(p);
       }
+    // What the object stands on, under it and round it: the camera does not see the support's top
+    // behind and under the object, and the map's 5 cm voxels there are too sparse to stop a
+    // fingertip. A sheet of points just under the object's lowest points (their 2nd percentile),
+    // over its footprint grown 6 cm, every 1 cm.
+    if (!box.isEmpty() && object_z.size() >= 10) {
+      const auto low = object_z.begin() + static_cast<std::ptrdiff_t>(object_z.size() / 50);
+      std::nth_element(object_z.begin(), low, object_z.end());
+      const double support_z = *low - 0.005;
+      if (support_z > 0.03)
+        for (double x = box.min().x() - 0.03; x <= box.max().x() + 0.03; x += 0.01)
+          for (double y = box.min().y() - 0.03; y <= box.max().y() + 0.03; y += 0.01) out.emplace_back(x, y, support_z);
+    }
     const Pose2D base = ctx_.robot.state().odom_pose;
     for (const auto& voxel : ctx_.map.voxels.voxels) {
       if (voxel.points == 0) continue;
@@ -768,8 +814,9 @@ class Job {
   }
 
   /// The first obstacle point (odom) that the base's box (the model's base_link box, grown 1 cm)
-  /// meets when the base moves along its x from `lo` to `hi` metres of the frame T_base_odom;
-  /// points inside the box where it stands are not counted (noise, the robot itself).
+  /// or its footprint disc (kFootprintRadius + 1 cm, up to kFootprintTop) meets when the base
+  /// moves along its x from `lo` to `hi` metres of the frame T_base_odom; points inside the box or
+  /// the disc where it stands are not counted (noise, the robot itself).
   std::optional<Eigen::Vector3d> baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_odom,
                                                const Eigen::Isometry3d& T_base_odom, double lo, double hi) const {
     Eigen::AlignedBox3d box;
@@ -779,11 +826,21 @@ class Job {
     if (box.isEmpty()) return std::nullopt;
     box.min() -= Eigen::Vector3d::Constant(0.01);
     box.max() += Eigen::Vector3d::Constant(0.01);
+    const double r = kFootprintRadius + 0.01;
     for (const auto& p : obstacles_odom) {
       const Eigen::Vector3d q = T_base_odom * p;
-      if (q.z() < 0.02 || q.z() > box.max().z() || q.y() < box.min().y() || q.y() > box.max().y()) continue;
-      if (q.x() >= box.min().x() && q.x() <= box.max().x()) continue;  // under the box now
-      if (q.x() >= box.min().x() + lo && q.x() <= box.max().x() + hi) return p;
+      if (q.z() < 0.02) continue;
+      // The base's box...
+      if (q.z() <= box.max().z() && q.y() >= box.min().y() && q.y() <= box.max().y() &&
+          !(q.x() >= box.min().x() && q.x() <= box.max().x()) &&  // (under the box now: noise, the robot)
+          q.x() >= box.min().x() + lo && q.x() <= box.max().x() + hi)
+        return p;
+      // ...and the footprint disc up to the head (the mast, the head and the base's round front:
+      // what navigation keeps clear, and what a table top or a counter's overhang meets).
+      if (q.z() > kFootprintTop || std::abs(q.y()) > r) continue;
+      const double half = std::sqrt(r * r - q.y() * q.y());
+      if (std::abs(q.x()) <= half) continue;  // inside the disc now: the robot itself
+      if (q.x() + half >= lo && q.x() - half <= hi) return p;
     }
     return std::nullopt;
   }
@@ -819,7 +876,7 @@ class Job {
     for (const auto& p : obstacles_odom) points.push_back(T_new_base_odom * p);
     model::JointValues start = currentJoints();
     start["joint_arm"] = 0.0;
-    start["gripper_aperture"] = kGripperOpen;
+    start["gripper_aperture"] = plan.aperture;
     const ArmMotionCheck check(ctx_.model, std::move(points), start);
     std::string why;
     bool routed = false;
@@ -850,6 +907,23 @@ class Job {
       if (const auto hit = baseSweepHits(obstacles_odom, T_new_base_odom, lo, hi))
         return "slide the base along the approach: the base would hit a point at (" + fmt(hit->x()) + ", " +
                fmt(hit->y()) + ", " + fmt(hit->z()) + ")";
+      // ...and so must the arm, carried by each slide, then moving to the next waypoint from there
+      // (as executeGrasp makes them: slide, then arm, in turns).
+      model::JointValues q = applyTargets(start, jointTargets(pre));
+      double slid = 0;
+      for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
+        const double to = plan.slide[k - 1];
+        const int steps = static_cast<int>(std::ceil(std::abs(to - slid) / 0.01));
+        for (int s = 1; s <= steps; ++s) {
+          const ArmMotionCheck moved = check.movedBase({slid + (to - slid) * s / steps, 0, 0});
+          if (std::string hit = moved.checkSegment(q, q, true); !hit.empty()) return "slide along the approach: " + hit;
+        }
+        slid = to;
+        const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
+        if (std::string hit = check.movedBase({slid, 0, 0}).checkSegment(q, next, true); !hit.empty())
+          return "approach the object: " + hit;
+        q = next;
+      }
       return {};
     }
     model::JointValues q = applyTargets(start, jointTargets(pre));
@@ -892,6 +966,7 @@ class Job {
     R_base_body.col(2) = a;
     const Eigen::Matrix3d R_base_gc = R_base_body * bodyToGraspCenter();
     GraspPlan plan;
+    plan.aperture = apertureForWidth(ctx_.model, g.width + 2 * kFingerClearance, kGripperOpen);
     // The pre-grasp 0.20 m back along the approach, as the method does; where that is out of reach
     // (a top-down grasp on a high counter puts it above the lift's top), nearer, down to 0.12 m
     // (still behind the 0.08 m waypoint; the gripper's swept volume was checked over 0.20 m).
@@ -945,7 +1020,7 @@ class Job {
 
   bool executeGrasp(const GraspPlan& plan) {
     ctx_.robot.setMode("position");
-    moveJoints({{"gripper_aperture", kGripperOpen}, {"joint_arm", 0.0}}, "open the gripper");
+    moveJoints({{"gripper_aperture", plan.aperture}, {"joint_arm", 0.0}}, "open the gripper");
     const auto& pre = plan.waypoints.front();
     // The base first, with the arm in and the wrist tucked; then the arm's moves as routeArm
     // checked them from there (lift and wrist with the arm in, so the arm extends level at the
@@ -990,7 +1065,7 @@ class Job {
     const double aperture = jointNow("gripper_aperture");
     if (aperture > kGripperHolding) return true;
     // Missed: open and back off along the approach.
-    moveJoints({{"gripper_aperture", kGripperOpen}}, "open the gripper");
+    moveJoints({{"gripper_aperture", plan.aperture}}, "open the gripper");
     moveJoints(jointTargets(pre), "back off");
     if (std::abs(slid) > 1e-3) moveJoints({{"translate_mobile_base", -slid}}, "slide the base back");
     return false;
@@ -1005,6 +1080,10 @@ class Job {
     record.score = g.rescored;
     record.source = manipulation::graspSourceName(g.source);
     outcome_.plan.grasp = record;
+    if (std::getenv("OKROBOT_TASK_DEBUG_DIR"))  // developers: the grasp executed (odom frame)
+      std::fprintf(stderr, "grasp %s at (%.3f, %.3f, %.3f) approach (%.2f, %.2f, %.2f) width %.3f\n",
+                   record.source.c_str(), g.center.x(), g.center.y(), g.center.z(), g.approach.x(), g.approach.y(),
+                   g.approach.z(), g.width);
   }
 
   void liftAndStow() {

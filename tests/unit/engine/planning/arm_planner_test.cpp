@@ -75,6 +75,24 @@ TEST(ArmCollision, PointsOnTheGripperCollideAndLimitsAreChecked) {
   EXPECT_NE(empty.whyInvalid({{"joint_lift", 1.2}}).find("joint_lift"), std::string::npos);
 }
 
+TEST(ArmCollision, FingersArePosedAtTheGrippersAperture) {
+  const auto& m = stretch();
+  const model::JointValues q{{"joint_lift", 0.6}, {"joint_arm", 0.3}};
+  // The left fingertip's centre with the gripper open (aperture 0.5).
+  model::JointValues open = q;
+  open["gripper_aperture"] = 0.5;
+  const Eigen::Vector3d tip = m.linkPose("link_gripper_finger_left", model::withFingersAtAperture(open)) *
+                              Eigen::Vector3d(0.17, 0, 0);
+  const ArmCollisionChecker checker(m, {tip}, {.margin_m = 0.005});
+  EXPECT_TRUE(checker.valid(q));        // no aperture: the finger joints' own values (closed)
+  EXPECT_FALSE(checker.valid(open));    // the configuration's aperture
+  const ArmCollisionChecker held_open(m, {tip}, {.margin_m = 0.005, .gripper_aperture = 0.5});
+  EXPECT_FALSE(held_open.valid(q));     // the checker's aperture for states without one (OMPL's)
+  model::JointValues closed = q;
+  closed["gripper_aperture"] = 0.0;
+  EXPECT_TRUE(held_open.valid(closed)); // the configuration's own aperture wins
+}
+
 TEST(ArmPlanner, PlannersAreChosenByName) {
   const auto& reg = armPlannerRegistry();
   EXPECT_EQ(reg.names(), (std::vector<std::string>{"rrtconnect", "prm"}));

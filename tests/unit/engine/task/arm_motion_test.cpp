@@ -1,5 +1,6 @@
 // The arm-motion check: the robot's own points dropped, the order of moves deciding whether the
-// gripper comes up under a table top, and the near margin along the approach.
+// gripper comes up under a table top, the near margin along the approach, and the fingers posed
+// at the gripper's aperture.
 #include "engine/task/arm_motion.h"
 
 #include <gtest/gtest.h>
@@ -68,6 +69,35 @@ TEST(ArmMotion, TheApproachUsesTheNearMargin) {
   ASSERT_EQ(check.pointCount(), 1u);
   EXPECT_NE(check.checkSegment(from, end, false), "");
   EXPECT_EQ(check.checkSegment(from, end, true), "");
+}
+
+TEST(ArmMotion, TheGripperOpensAsFarAsTheObjectNeeds) {
+  const double open = 0.5;
+  EXPECT_LT(fingerGap(stretch(), 0.0), 0.02);  // about closed
+  EXPECT_GT(fingerGap(stretch(), open), 0.15);
+  EXPECT_LT(fingerGap(stretch(), 0.1), fingerGap(stretch(), 0.3));
+  const double a = apertureForWidth(stretch(), 0.09, open);
+  EXPECT_GT(a, 0.0);
+  EXPECT_LT(a, open);
+  EXPECT_NEAR(fingerGap(stretch(), a), 0.09, 1e-3);
+  EXPECT_EQ(apertureForWidth(stretch(), 1.0, open), open);  // wider than the gripper: as wide as it may
+}
+
+TEST(ArmMotion, FingersArePosedAtTheAperture) {
+  // A point beside the left fingertip of the wide-open gripper, 3 cm out along the jaw axis.
+  const model::JointValues wide = applyTargets(kStart, {{"joint_arm", 0.3}, {"gripper_aperture", 0.5}});
+  const model::JointValues posed = model::withFingersAtAperture(wide);
+  const Eigen::Vector3d left = stretch().linkPose("link_gripper_finger_left", posed) * Eigen::Vector3d(0.17, 0, 0);
+  const Eigen::Vector3d right = stretch().linkPose("link_gripper_finger_right", posed) * Eigen::Vector3d(-0.17, 0, 0);
+  const Eigen::Vector3d point = left + 0.005 * (left - right).normalized();
+  const model::JointValues from = applyTargets(kStart, {{"gripper_aperture", 0.5}});
+  // Wide open, the finger reaches it; opened for a 4 cm object, it does not.
+  const ArmMotionCheck open_check(stretch(), {point}, from);
+  ASSERT_EQ(open_check.pointCount(), 1u);
+  EXPECT_NE(open_check.check({{{{"joint_arm", 0.3}}, "reach out"}}).why, "");
+  const model::JointValues narrow = applyTargets(kStart, {{"gripper_aperture", apertureForWidth(stretch(), 0.04, 0.5)}});
+  const ArmMotionCheck narrow_check(stretch(), {point}, narrow);
+  EXPECT_EQ(narrow_check.check({{{{"joint_arm", 0.3}}, "reach out"}}).why, "");
 }
 
 }  // namespace
