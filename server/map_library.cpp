@@ -291,8 +291,14 @@ void MapLibrary::report(const std::shared_ptr<Build>& build, double fraction, co
 }
 
 void MapLibrary::publish(const std::string& id, const nlohmann::json& data) {
-  services_.hub.publish("maps", data);
-  services_.hub.publish("maps/" + id, data);
+  // Every event says the map's state after it, so a client need not know which events end a build.
+  nlohmann::json event = data;
+  if (!event.contains("state")) {
+    const std::string kind = event.value("event", "");
+    event["state"] = kind == "progress" ? std::string(toString(MapState::building)) : kind;
+  }
+  services_.hub.publish("maps", event);
+  services_.hub.publish("maps/" + id, event);
 }
 
 void MapLibrary::recoverAtStart() {

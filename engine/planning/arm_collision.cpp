@@ -57,8 +57,15 @@ ArmCollisionChecker::ArmCollisionChecker(const model::StretchModel& model, std::
     throw Error(Code::invalid_argument, "arm collision: the model has no joint " + options.first_moving_joint,
                 "first_moving_joint");
   const std::set<std::string> moving_set(moving.begin(), moving.end());
-  for (const auto& s : model.collisionShapes())
-    if (moving_set.count(s.link)) shapes_.push_back(s);
+  for (const auto& [link, margin] : options.link_margin_m)
+    if (!(margin >= 0) || !std::isfinite(margin))
+      throw Error(Code::invalid_argument, "arm collision: the margin of " + link + " must be >= 0", "link_margin_m");
+  for (const auto& s : model.collisionShapes()) {
+    if (!moving_set.count(s.link)) continue;
+    shapes_.push_back(s);
+    const auto own = options.link_margin_m.find(s.link);
+    shape_margin_.push_back(own == options.link_margin_m.end() ? options.margin_m : own->second);
+  }
   for (const auto& s : shapes_) {
     auto it = std::find(shape_links_.begin(), shape_links_.end(), s.link);
     if (it == shape_links_.end()) it = shape_links_.insert(shape_links_.end(), s.link);
@@ -91,7 +98,8 @@ void ArmCollisionChecker::forEachHit(const model::JointValues& q, Visit&& visit)
     const Eigen::Isometry3d T_base_shape = link_pose[shape_link_index_[si]] * s.T_link_shape;
     const Eigen::Isometry3d T_shape_base = T_base_shape.inverse();
     // The shape's axis-aligned bounds in base_link, grown by the margin, select the buckets.
-    const Eigen::Vector3d h = halfExtents(s) + Eigen::Vector3d::Constant(options_.margin_m);
+    const double margin = shape_margin_[si];
+    const Eigen::Vector3d h = halfExtents(s) + Eigen::Vector3d::Constant(margin);
     const Eigen::Vector3d extent = T_base_shape.linear().cwiseAbs() * h;
     const Eigen::Vector3d lo = T_base_shape.translation() - extent, hi = T_base_shape.translation() + extent;
     for (std::int64_t bx = bucketIndex(lo.x(), bucket_m_); bx <= bucketIndex(hi.x(), bucket_m_); ++bx)
@@ -100,7 +108,7 @@ void ArmCollisionChecker::forEachHit(const model::JointValues& q, Visit&& visit)
           const auto b = buckets_.find(bucketKey(bx, by, bz));
           if (b == buckets_.end()) continue;
           for (const std::uint32_t pi : b->second)
-            if (inside(s, T_shape_base * points_[pi], options_.margin_m) && !visit(si, pi)) return;
+            if (inside(s, T_shape_base * points_[pi], margin) && !visit(si, pi)) return;
         }
   }
 }

@@ -4,6 +4,7 @@
 /// the head-camera cloud, in base_link). What OMPL's StateValidityChecker calls; no OMPL here.
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <unordered_map>
@@ -19,6 +20,9 @@ namespace okrobot::planning {
 struct ArmCollisionOptions {
   /// Shapes are grown by this much (metres) in every direction: sensor noise and control error.
   double margin_m = 0.02;
+  /// Links grown by another margin instead (the fingers, which must come close to the object and
+  /// its support, while the wrist and arm keep margin_m).
+  std::map<std::string, double> link_margin_m;
   /// Joint whose child and descendants are checked (the base, mast and head do not move while
   /// the arm does, and points on them are the robot itself).
   std::string first_moving_joint = "joint_lift";
@@ -62,6 +66,7 @@ class ArmCollisionChecker {
   const model::StretchModel& model_;
   ArmCollisionOptions options_;
   std::vector<model::CollisionShape> shapes_;
+  std::vector<double> shape_margin_;      ///< margin of shapes_[k]
   std::vector<std::string> shape_links_;  ///< distinct links of shapes_, for one linkPoses() call
   std::vector<int> shape_link_index_;     ///< shapes_[k]'s link in shape_links_
   std::vector<Eigen::Vector3d> points_;

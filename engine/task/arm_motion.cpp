@@ -54,8 +54,12 @@ void ArmMotionCheck::buildCheckers() {
   planning::ArmCollisionOptions wide;
   wide.margin_m = options_.margin_m;
   wide.gripper_aperture = aperture;
+  // Along the approach only the gripper comes close (round the object, over its support); the
+  // wrist and the arm keep the full margin.
   planning::ArmCollisionOptions near;
-  near.margin_m = options_.near_margin_m;
+  near.margin_m = options_.margin_m;
+  for (const char* link : {"link_gripper_s3_body", "link_gripper_finger_left", "link_gripper_finger_right"})
+    near.link_margin_m[link] = options_.near_margin_m;
   near.gripper_aperture = aperture;
   near_ = std::make_unique<planning::ArmCollisionChecker>(*model_, kept_, near);
   wide_ = std::make_unique<planning::ArmCollisionChecker>(*model_, kept_, wide);

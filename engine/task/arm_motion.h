@@ -28,7 +28,9 @@ struct ArmMove {
 /// Margins of the check.
 struct ArmMotionOptions {
   double margin_m = 0.02;       ///< shapes grown by this (sensor noise, control error)
-  double near_margin_m = 0.004; ///< along the approach: the fingers end round the object, beside its support
+  /// Along the approach, for the gripper's body and fingers (they end round the object, beside its
+  /// support); the wrist and arm keep margin_m.
+  double near_margin_m = 0.004;
   double step = 0.01;           ///< joint-space sampling step (metres and radians)
   /// Points closer than this to the robot's links at the start pose are the robot itself (the
   /// head camera sees the arm) and are dropped.

@@ -96,6 +96,9 @@ class MapsTest(unittest.TestCase):
         kinds = [e["data"]["event"] for e in events]
         self.assertEqual(kinds[0], "building", kinds)
         self.assertEqual(kinds[-1], "ready", events[-1])
+        # Every event carries the map's state after it: building until the end, then the end's.
+        states = [e["data"]["state"] for e in events]
+        self.assertEqual(states, ["building"] * (len(states) - 1) + ["ready"], kinds)
         progress = [e["data"] for e in events if e["data"]["event"] == "progress"]
         self.assertTrue(progress, kinds)
         for p in progress:

@@ -70,6 +70,16 @@ TEST(ArmCollision, PointsOnTheGripperCollideAndLimitsAreChecked) {
   const Eigen::Vector3d near = T * Eigen::Vector3d(body->size.x() / 2 + 0.015, 0, 0);
   EXPECT_FALSE(ArmCollisionChecker(m, {near}).valid(q));
   EXPECT_TRUE(ArmCollisionChecker(m, {near}, {.margin_m = 0.01}).valid(q));
+  // A link's own margin replaces the default for that link only.
+  ArmCollisionOptions gripper_close;
+  gripper_close.link_margin_m["link_gripper_s3_body"] = 0.01;
+  EXPECT_TRUE(ArmCollisionChecker(m, {near}, gripper_close).valid(q));
+  ArmCollisionOptions other_link;
+  other_link.link_margin_m["link_arm_l0"] = 0.0;
+  EXPECT_FALSE(ArmCollisionChecker(m, {near}, other_link).valid(q));
+  ArmCollisionOptions negative;
+  negative.link_margin_m["link_gripper_s3_body"] = -0.01;
+  EXPECT_THROW(ArmCollisionChecker(m, {near}, negative), Error);
   // Limits.
   EXPECT_FALSE(empty.valid({{"joint_lift", 1.2}}));
   EXPECT_NE(empty.whyInvalid({{"joint_lift", 1.2}}).find("joint_lift"), std::string::npos);
