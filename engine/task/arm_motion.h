@@ -65,6 +65,8 @@ class ArmMotionCheck {
   /// The checker with the full margin (for OMPL plans round what a move would hit).
   const planning::ArmCollisionChecker& checker() const noexcept { return *wide_; }
   std::size_t pointCount() const noexcept { return wide_->pointCount(); }
+  /// The obstacle points checked (base_link): those given without the robot's own.
+  const std::vector<Eigen::Vector3d>& obstaclePoints() const noexcept { return kept_; }
 
  private:
   // Builds the checkers over `kept` (the robot's own points already dropped).

@@ -725,7 +725,17 @@ class Job {
       std::vector<manipulation::Grasp> ranked = proposals.ranked;
       if (ranked.empty()) ranked.push_back(proposals.best);
       const std::vector<Eigen::Vector3d> obstacles = obstaclesNear(seen);
-      grasp_obstacles_ = obstacles;
+      {
+        // For the lift after the grasp, without the robot's own points as the camera saw them: from
+        // the grasp pose the points the gripper then touches would be taken for the robot (the
+        // board over a shelf's object, 4 cm above the wrist).
+        std::vector<Eigen::Vector3d> base_points;
+        base_points.reserve(obstacles.size());
+        for (const auto& p : obstacles) base_points.push_back(T_base_odom * p);
+        const ArmMotionCheck seen(ctx_.model, std::move(base_points), currentJoints());
+        grasp_obstacles_.clear();
+        for (const auto& p : seen.obstaclePoints()) grasp_obstacles_.push_back(T_base_odom.inverse() * p);
+      }
       std::optional<std::pair<manipulation::Grasp, GraspPlan>> chosen;
       std::string blocked;
       for (std::size_t k = std::min<std::size_t>(attempt - 1, ranked.size() - 1); k < ranked.size() && !chosen; ++k) {
@@ -1095,16 +1105,21 @@ class Job {
     std::vector<Eigen::Vector3d> points;
     points.reserve(grasp_obstacles_.size());
     for (const auto& p : grasp_obstacles_) points.push_back(T_base_odom * p);
-    const ArmMotionCheck check(ctx_.model, std::move(points), currentJoints());
+    // The robot's own points were dropped where the camera saw them (grasp); only those inside the
+    // links now (the object in the fingers) go. The near margin for the gripper, which starts
+    // round the object on its support.
+    ArmMotionOptions from_grasp;
+    from_grasp.self_margin_m = 0;
+    const ArmMotionCheck check(ctx_.model, std::move(points), currentJoints(), from_grasp);
     const auto clear = [&](const ArmMove& move) { return check.check({move}).clear; };
     // Off its support only a little (skipped when even that would touch the board above).
-    const ArmMove up{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object"};
+    const ArmMove up{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object", true};
     if (clear(up)) moveJoints(up.targets, up.what);
     moveJoints({{"joint_arm", 0.0}}, "retract the arm");
     // Carry height, unless something overhead is in the way: then drive at this height.
     const double carry = std::max(kCarryLift, std::min(1.05, lift + 0.08));
-    const ArmMove raise{{{"joint_lift", carry}}, "carry height"};
-    if (std::abs(carry - jointNow("joint_lift")) > 0.01 && check.check({{{{"joint_arm", 0.0}}, "retract"}, raise}).clear)
+    const ArmMove raise{{{"joint_lift", carry}}, "carry height", true};
+    if (std::abs(carry - jointNow("joint_lift")) > 0.01 && check.check({{{{"joint_arm", 0.0}}, "retract", true}, raise}).clear)
       moveOrGoBack("joint_lift", carry, "carry height", "lower the lift again");
   }
 

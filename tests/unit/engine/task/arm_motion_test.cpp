@@ -53,6 +53,32 @@ TEST(ArmMotion, PointsOnTheRobotAtTheStartAreTheRobotItself) {
   EXPECT_FALSE(elsewhere.check({{{{"joint_lift", 0.5}}, "lower the lift"}}).clear);
 }
 
+TEST(ArmMotion, PointsFilteredWhereTheyWereSeenStayObstaclesOfTheLiftAfterAGrasp) {
+  // A point of a board just over the wrist at the grasp pose (2.5 cm clear of every link), seen
+  // with the arm stowed.
+  const model::JointValues grasp = applyTargets(kStart, {{"joint_arm", 0.4}});
+  const Eigen::Vector3d wrist = stretch().linkPose("link_wrist_pitch", grasp).translation();
+  ArmMotionOptions clear_by;
+  clear_by.self_margin_m = 0.025;
+  Eigen::Vector3d board = wrist;
+  while (ArmMotionCheck(stretch(), {board}, grasp, clear_by).pointCount() == 0 && board.z() < wrist.z() + 0.5)
+    board.z() += 0.005;
+  ASSERT_LT(board.z(), wrist.z() + 0.5);
+  const ArmMotionCheck seen(stretch(), {board}, kStart);
+  ASSERT_EQ(seen.pointCount(), 1u);  // not the robot where it was seen
+  const ArmMove up{{{"joint_lift", 0.55}}, "lift the object", true};
+  // From the grasp pose the usual filter takes the board for the robot: the lift passes.
+  const ArmMotionCheck from_here(stretch(), {board}, grasp);
+  EXPECT_EQ(from_here.pointCount(), 0u);
+  EXPECT_TRUE(from_here.check({up}).clear);
+  // Filtered where it was seen, and nothing dropped from the grasp pose, it is in the way.
+  ArmMotionOptions from_grasp;
+  from_grasp.self_margin_m = 0;
+  const ArmMotionResult r = ArmMotionCheck(stretch(), seen.obstaclePoints(), grasp, from_grasp).check({up});
+  EXPECT_FALSE(r.clear);
+  EXPECT_EQ(r.why.rfind("lift the object: link_", 0), 0u) << r.why;
+}
+
 TEST(ArmMotion, TheApproachUsesTheNearMargin) {
   // A point 1 cm below the lowest gripper shape at the end of a 5 cm reach.
   const model::JointValues end = applyTargets(kStart, {{"joint_arm", 0.35}});
