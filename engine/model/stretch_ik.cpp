@@ -163,6 +163,11 @@ IkSolution StretchIk::solve(const IkRequest& request) const {
 
   std::vector<std::array<double, 3>> wrist_seeds{{0, 0, 0}, {0, -0.8, 0}, {1.5, 0, 0}, {-1.5, 0, 0},
                                                  {3.0, 0, 0}, {0, -1.5, 0}, {1.5, -0.8, 1.5}, {-1.5, -0.8, -1.5}};
+  if (request.wrist_seed) {
+    if (!std::all_of(request.wrist_seed->begin(), request.wrist_seed->end(), [](double x) { return std::isfinite(x); }))
+      throw Error(Code::invalid_argument, "IK: the wrist seed is not finite", "wrist_seed");
+    wrist_seeds.insert(wrist_seeds.begin(), *request.wrist_seed);
+  }
 
   IkSolution best;
   double best_cost = std::numeric_limits<double>::infinity();

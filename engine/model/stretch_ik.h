@@ -12,6 +12,7 @@
 /// and the target lies beyond it (too high / too low / too far / too close), or the position is
 /// reached but not the orientation.
 
+#include <array>
 #include <optional>
 #include <string>
 
@@ -40,6 +41,9 @@ struct IkRequest {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   /// Desired rotation of link_grasp_center in base_link; position-only when absent.
   std::optional<Eigen::Matrix3d> orientation;
+  /// Wrist angles (yaw, pitch, roll) of a solution nearby, tried before the solver's own seeds:
+  /// the waypoints of an approach share one orientation, which the wrist alone sets.
+  std::optional<std::array<double, 3>> wrist_seed;
 };
 
 /// Solver limits and tolerances.

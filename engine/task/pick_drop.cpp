@@ -66,6 +66,9 @@ constexpr double kWideInflation = 0.28;
 /// After the base was blocked on the way (a box corner against a wall in a doorway turn): the
 /// inflation tried first from then on, for a wider berth.
 constexpr double kWiderInflation = 0.36;
+/// A base stopped again within this distance (metres) of where it was stopped before on the same
+/// leg is not sent that way a third time.
+constexpr double kSameBlock = 0.25;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first
 /// A relation's later candidates: at most this much farther from the anchor than the first.
 constexpr float kRelationSlack = 0.25f;
@@ -334,6 +337,7 @@ class Job {
     raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
     bool looked_around = false, drove_nearer = false;
+    std::vector<Eigen::Vector2d> blocked_at;  // where the base was stopped on this leg (map frame)
     // `first_pose`: the placement to start from (in), the one reached (out).
     for (int pose_try = first_pose ? *first_pose : 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
       if (pose_try > (first_pose ? *first_pose : 0)) ++outcome_.attempts;
@@ -376,10 +380,19 @@ class Job {
           return true;
         }
         // Blocked: look where we were going, fold what the camera sees into the grid, re-plan
-        // with a wider berth.
+        // with a wider berth. Blocked again where it was before, the plans keep leading into what
+        // stops the base (a box corner against a doorway the grid shows wider): no more tries.
         was_blocked_ = true;
-        lookAhead();
         *reason = "no path (blocked: " + drive.reason + ")";
+        const Pose2D at = robotInMap();
+        const Eigen::Vector2d here(at.x, at.y);
+        for (const Eigen::Vector2d& before : blocked_at)
+          if ((before - here).norm() < kSameBlock) {
+            *reason = "no path (blocked twice at (" + fmt(at.x) + ", " + fmt(at.y) + "): " + drive.reason + ")";
+            return false;
+          }
+        blocked_at.push_back(here);
+        lookAhead();
       }
     }
     return false;
@@ -1009,6 +1022,8 @@ class Job {
         model::IkRequest request;
         request.position = T_new_base_odom * g.waypoints[k];
         request.orientation = R_new;
+        const model::JointValues& before = approach.empty() ? pre.joints : approach.back();
+        request.wrist_seed = {before.at("joint_wrist_yaw"), before.at("joint_wrist_pitch"), before.at("joint_wrist_roll")};
         const model::IkSolution s = (sliding ? sliding_ik_ : locked_ik_).solve(request);
         if (!s.ok()) {
           last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " +

@@ -65,6 +65,40 @@ TEST_F(StretchIkTest, RoundTripsFromRandomJointValues) {
   std::printf("IK round trips: %d/%d position-only, %d/%d full pose\n", ok_position, n, ok_pose, n);
 }
 
+TEST_F(StretchIkTest, AWristSeedFromANearbySolutionIsTriedFirst) {
+  // An approach's waypoints with the base only sliding along x (as the task solves them): the
+  // orientation set by the wrist alone. Seeded with the true wrist angles the solver finds every
+  // pose; its own seeds miss some.
+  IkOptions sliding;
+  sliding.max_base_translation_m = 0.3;
+  sliding.max_base_rotation_rad = 1e-4;
+  const StretchIk ik(model_, sliding);
+  std::mt19937 rng(7);
+  // The wrist turned past its half turn and rolled nearly over: where the solver's own seeds
+  // settle in a local minimum now and then.
+  std::uniform_real_distribution<double> lift(0.2, 1.0), arm(0.05, 0.5), yaw(3.1, 3.9), pitch(-1.45, -0.75),
+      roll(-3.1, -2.6), base_x(-0.2, 0.2);
+  int seeded = 0, unseeded = 0;
+  const int n = 60;
+  for (int k = 0; k < n; ++k) {
+    const JointValues q{{"joint_lift", lift(rng)}, {"joint_arm", arm(rng)}, {"joint_wrist_yaw", yaw(rng)},
+                        {"joint_wrist_pitch", pitch(rng)}, {"joint_wrist_roll", roll(rng)}};
+    const Eigen::Isometry3d T = ik.graspPose(base_x(rng), 0, q);
+    IkRequest request{T.translation(), T.linear()};
+    if (ik.solve(request).ok()) ++unseeded;
+    request.wrist_seed = {q.at("joint_wrist_yaw"), q.at("joint_wrist_pitch"), q.at("joint_wrist_roll")};
+    const IkSolution s = ik.solve(request);
+    EXPECT_TRUE(s.ok()) << k << ": " << s.message;
+    if (s.ok()) ++seeded;
+  }
+  std::printf("sliding base: %d/%d seeded, %d/%d with the solver's own seeds\n", seeded, n, unseeded, n);
+  EXPECT_EQ(seeded, n);
+  EXPECT_LT(unseeded, n) << "the poses no longer show what the seed is for";
+  IkRequest bad{p0(), std::nullopt};
+  bad.wrist_seed = {0, std::nan(""), 0};
+  EXPECT_THROW(ik.solve(bad), Error);
+}
+
 TEST_F(StretchIkTest, TargetInFrontIsReachedByRotatingTheBase) {
   const IkSolution s = ik_.solve({Eigen::Vector3d(0.6, 0.0, 0.7), std::nullopt});
   ASSERT_TRUE(s.ok()) << s.message;
