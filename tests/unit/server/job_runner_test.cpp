@@ -196,6 +196,12 @@ class JobRunnerTest : public ::testing::Test {
     return row.value_or(store::JobRow{});
   }
 
+  // The end is stored before it is published, so a test that saw the stored state waits for the hub too.
+  void waitPublished(const std::string& topic, std::int64_t seq, std::chrono::milliseconds timeout = 5s) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (hub_->lastSeq(topic) < seq && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(2ms);
+  }
+
   std::filesystem::path dir_;
   std::unique_ptr<store::Store> store_;
   std::unique_ptr<EventHub> hub_;
@@ -370,6 +376,8 @@ TEST_F(JobRunnerTest, PhaseChangesArePersistedAndProgressReachesTheHub) {
   }
   EXPECT_EQ(phases, (std::vector<std::string>{"navigating_to_object", "grasping"}));
   // Hub: queued, executing, 2 phases, 1 progress tick, failed on jobs/<id> (and the same on jobs).
+  waitPublished("jobs/" + a, 6);
+  waitPublished("jobs", 6);
   EXPECT_EQ(hub_->lastSeq("jobs/" + a), 6);
   EXPECT_EQ(hub_->lastSeq("jobs"), 6);
   const auto events = store_->eventsAfter("jobs/" + a, 0, 100);
