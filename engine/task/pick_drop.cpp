@@ -24,6 +24,7 @@
 #include "engine/robot/robot_link.h"
 #include "engine/task/arm_motion.h"
 #include "engine/task/clearance.h"
+#include "engine/task/grasp_route.h"
 #include "engine/task/live_map.h"
 #include "engine/task/localizer.h"
 #include "engine/task/plan_preview.h"
@@ -46,19 +47,12 @@ std::optional<GateFailure> checkGates(const robot::RobotState& state, const Task
 namespace {
 
 // Gripper commands (stretch_driver's gripper_aperture, REFERENCE.md section 4).
-constexpr double kGripperOpen = 0.5;
 constexpr double kGripperWidest = 0.6;  ///< stretch_driver's gripper_aperture command at fully open
 constexpr double kGripperClosed = -0.3;
-/// Room between each fingertip and the object on the approach (grasp centre and control error).
-constexpr double kFingerClearance = 0.025;
 /// An aperture above this after closing means the fingers stopped on something.
 constexpr double kGripperHolding = -0.24;
 constexpr double kCarryLift = 0.75;   ///< lift height while driving with an object, metres
 constexpr double kStowYaw = 3.0;  ///< wrist yaw that tucks the empty gripper
-/// The base's footprint disc round base_link (a real Stretch's and the sim's), kept clear of
-/// everything up to the head's height: the robot cannot pass under a table.
-constexpr double kFootprintRadius = 0.21;
-constexpr double kFootprintTop = 1.5;
 /// Obstacle inflation the task plans with first: the sim's and a real Stretch's 0.21 m footprint
 /// disc plus half a 10 cm cell's diagonal and some localisation error (the map's own 0.2 m lets a
 /// free cell's centre lie 0.15 m from a wall's surface).
@@ -70,6 +64,9 @@ constexpr double kWiderInflation = 0.36;
 /// leg is not sent that way a third time.
 constexpr double kSameBlock = 0.25;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first
+/// A drop is made this far over the receptacle's top (REFERENCE step 9), lower where the arm
+/// cannot get that high (dropHeight).
+constexpr double kDropClearance = 0.2;
 /// A relation's later candidates: at most this much farther from the anchor than the first.
 constexpr float kRelationSlack = 0.25f;
 
@@ -137,8 +134,7 @@ class Job {
         on_update_(on_update),
         stop_(stop),
         ik_(context.model),
-        locked_ik_(context.model, lockedBase()),
-        sliding_ik_(context.model, slidingBase()),
+        router_(context.model, {.arm_planner = options.arm_planner, .arm_plan_budget_s = options.arm_plan_budget_s}),
         map_from_odom_(context.alignment.mapFromOdom()),
         live_(context.map.grid, liveOptions(context.map)) {}
 
@@ -244,7 +240,7 @@ class Job {
     std::optional<Eigen::Vector3d> reached;
     for (const Eigen::Vector3d& drop_guess : dropAims(place)) {
       if (navigateToReach(drop_guess, place.box(), Phase::navigating_to_receptacle, &reason,
-                          place.max_map.z() + 0.2)) {
+                          dropHeight(place.max_map.z(), kDropClearance, ik_))) {
         reached = drop_guess;
         break;
       }
@@ -680,22 +676,6 @@ class Job {
   }
 
   // ------------------------------------------------------------------ grasping
-  /// Joint targets of one grasp: the base motion, then lift/arm/wrist per approach waypoint.
-  struct GraspPlan {
-    double base_translation = 0;
-    double base_rotation = 0;
-    std::vector<model::JointValues> waypoints;  ///< p - 0.20a (or nearer), p - 0.08a, p - 0.04a, p
-    /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
-    /// approach is not along the arm and the base slides with it; empty: the base is held still.
-    std::vector<double> slide;
-    /// How the arm gets from stowed to the pre-grasp: these moves in turn, or (when not empty)
-    /// along `planned`, an OMPL path round an obstacle.
-    std::vector<ArmMove> to_pre;
-    std::vector<model::JointValues> planned;
-    /// The gripper opens this far for the approach: the object's width and a margin each side,
-    /// not wide open (open fingers sweep 11 cm each side, into the board the object stands on).
-    double aperture = kGripperOpen;
-  };
   bool grasp(Seen seen, const perception::TextEncoder& encoder, std::string* reason) {
     const double deadline = ctx_.robot.clockNow() + options_.grasp_timeout_s;
     for (int attempt = 1; attempt <= std::max(1, options_.max_grasp_attempts); ++attempt) {
@@ -719,13 +699,13 @@ class Job {
       const Eigen::Isometry3d T_base_odom = baseInOdom(base).inverse();
       manipulation::GraspOptions go;
       go.reach = [&](const manipulation::Grasp& g) {
-        return solveTilted(g, T_base_odom).has_value();
+        return router_.solve(g, T_base_odom).has_value();
       };
       const manipulation::GraspResult proposals = manipulation::proposeGrasp(seen.image, seen.mask, go);
       if (!proposals.found) {
         *reason = "no grasp for the " + query::parseQuery(request_.pick).object + ": " + proposals.message +
                   (proposals.reason == manipulation::GraspFailure::unreachable
-                       ? " (unreachable; last IK: " + last_ik_failure_ + ")"
+                       ? " (unreachable; last IK: " + router_.lastIkFailure() + ")"
                        : "");
         if (proposals.reason == manipulation::GraspFailure::unreachable) {
           unreached_grasp_ = true;
@@ -737,7 +717,8 @@ class Job {
       // motion is clear of what the map and the camera show.
       std::vector<manipulation::Grasp> ranked = proposals.ranked;
       if (ranked.empty()) ranked.push_back(proposals.best);
-      const std::vector<Eigen::Vector3d> obstacles = obstaclesNear(seen);
+      const std::vector<Eigen::Vector3d> obstacles =
+          graspObstacles(seen.image, seen.mask, ctx_.map.voxels, odomFromMap3(), Eigen::Vector2d(base.x, base.y));
       {
         // For the lift after the grasp, without the robot's own points as the camera saw them: from
         // the grasp pose the points the gripper then touches would be taken for the robot (the
@@ -749,298 +730,20 @@ class Job {
         grasp_obstacles_.clear();
         for (const auto& p : seen.obstaclePoints()) grasp_obstacles_.push_back(T_base_odom.inverse() * p);
       }
-      std::optional<std::pair<manipulation::Grasp, GraspPlan>> chosen;
-      std::string blocked;
-      for (std::size_t k = std::min<std::size_t>(attempt - 1, ranked.size() - 1); k < ranked.size() && !chosen; ++k) {
-        auto solved = solveTilted(ranked[k], T_base_odom);
-        if (!solved) continue;
-        const std::string why = routeArm(solved->second, obstacles, T_base_odom);
-        if (why.empty()) chosen = std::move(solved);
-        else if (blocked.empty()) blocked = why;
-      }
-      if (!chosen) {
-        if (blocked.empty()) continue;
-        *reason = "every grasp's arm motion is blocked (unreachable: " + blocked + ")";
+      const ChosenGrasp choice =
+          router_.choose(ranked, static_cast<std::size_t>(attempt - 1), obstacles, T_base_odom, currentJoints(), stop_);
+      if (!choice.chosen) {
+        if (choice.blocked.empty()) continue;
+        *reason = "every grasp's arm motion is blocked (unreachable: " + choice.blocked + ")";
         unreached_grasp_ = true;
         return false;
       }
-      recordGrasp(chosen->first);
-      if (executeGrasp(chosen->second)) return true;
+      const SolvedGrasp& chosen = *choice.chosen;
+      recordGrasp(chosen.grasp);
+      if (executeGrasp(chosen.plan)) return true;
       *reason = "the gripper closed on nothing (" + std::to_string(attempt) + " tries)";
     }
     return false;
-  }
-
-  /// Obstacle points (odom frame) round the robot for checking the arm's motions: the head
-  /// camera's frame of the object without the object's own pixels, and the map's voxels within
-  /// 1.5 m of the base, without those in the object's box and the floor's.
-  std::vector<Eigen::Vector3d> obstaclesNear(const Seen& seen) const {
-    std::vector<Eigen::Vector3d> out;
-    const RgbdImage& image = seen.image;
-    const int w = image.depthWidth(), h = image.depthHeight();
-    // The object's pixels, grown 2 px (mask edges), and its box from them (grown 3 cm).
-    std::vector<std::uint8_t> object(seen.mask.size(), 0);
-    Eigen::AlignedBox3d box;
-    std::vector<double> object_z;
-    for (int v = 0; v < h; ++v)
-      for (int u = 0; u < w; ++u) {
-        const std::size_t k = static_cast<std::size_t>(v) * w + u;
-        if (k >= seen.mask.size() || !seen.mask[k]) continue;
-        for (int dv = -2; dv <= 2; ++dv)
-          for (int du = -2; du <= 2; ++du) {
-            const int uu = u + du, vv = v + dv;
-            if (uu >= 0 && vv >= 0 && uu < w && vv < h) object[static_cast<std::size_t>(vv) * w + uu] = 1;
-          }
-        const float z = image.depth[k];
-        if (z > 0.1f && z < 4.0f) {
-          const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
-          box.extend(p);
-          object_z.push_back(p.z());
-        }
-      }
-    if (!box.isEmpty()) {
-      // Grown sideways and up, not down: what the object stands on (a shelf board, a nightstand
-      // top) stays an obstacle for the fingers. Its lowest pixels may be the support's own edge
-      // (the mask's dilation): the box starts a centimetre above them.
-      box.min() -= Eigen::Vector3d(0.03, 0.03, -0.01);
-      box.max() += Eigen::Vector3d::Constant(0.03);
-    }
-    const auto keep = [&](const Eigen::Vector3d& p) { return p.z() > 0.03 && (box.isEmpty() || !box.contains(p)); };
-    for (int v = 0; v < h; v += 2)
-      for (int u = 0; u < w; u += 2) {
-        const std::size_t k = static_cast<std::size_t>(v) * w + u;
-        if (k < object.size() && object[k]) continue;
-        const float z = image.depth[k];
-        if (!(z > 0.1f) || z > 3.0f) continue;
-        const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
-        if (keep(p)) out.push_back(p);
-      }
-    // What the object stands on, under it and round it: the camera does not see the support's top
-    // behind and under the object, and the map's 5 cm voxels there are too sparse to stop a
-    // fingertip. A sheet of points just under the object's lowest points (their 2nd percentile),
-    // over its footprint grown 6 cm, every 1 cm.
-    if (!box.isEmpty() && object_z.size() >= 10) {
-      const auto low = object_z.begin() + static_cast<std::ptrdiff_t>(object_z.size() / 50);
-      std::nth_element(object_z.begin(), low, object_z.end());
-      const double support_z = *low - 0.005;
-      if (support_z > 0.03)
-        for (double x = box.min().x() - 0.03; x <= box.max().x() + 0.03; x += 0.01)
-          for (double y = box.min().y() - 0.03; y <= box.max().y() + 0.03; y += 0.01) out.emplace_back(x, y, support_z);
-    }
-    const Pose2D base = ctx_.robot.state().odom_pose;
-    for (const auto& voxel : ctx_.map.voxels.voxels) {
-      if (voxel.points == 0) continue;
-      const Eigen::Vector3d p = mapToOdom(voxel.position.cast<double>());
-      if (std::hypot(p.x() - base.x, p.y() - base.y) < 1.5 && keep(p)) out.push_back(p);
-    }
-    return out;
-  }
-
-  /// The first obstacle point (odom) that the base's box (the model's base_link box, grown 1 cm)
-  /// or its footprint disc (kFootprintRadius + 1 cm, up to kFootprintTop) meets when the base
-  /// moves along its x from `lo` to `hi` metres of the frame T_base_odom; points inside the box or
-  /// the disc where it stands are not counted (noise, the robot itself).
-  std::optional<Eigen::Vector3d> baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_odom,
-                                               const Eigen::Isometry3d& T_base_odom, double lo, double hi) const {
-    Eigen::AlignedBox3d box;
-    for (const auto& shape : ctx_.model.collisionShapes())
-      if (shape.link == "base_link" && shape.type == model::CollisionShape::Type::box)
-        box.extend(shape.T_link_shape.translation() - shape.size / 2).extend(shape.T_link_shape.translation() + shape.size / 2);
-    if (box.isEmpty()) return std::nullopt;
-    box.min() -= Eigen::Vector3d::Constant(0.01);
-    box.max() += Eigen::Vector3d::Constant(0.01);
-    const double r = kFootprintRadius + 0.01;
-    for (const auto& p : obstacles_odom) {
-      const Eigen::Vector3d q = T_base_odom * p;
-      if (q.z() < 0.02) continue;
-      // The base's box...
-      if (q.z() <= box.max().z() && q.y() >= box.min().y() && q.y() <= box.max().y() &&
-          !(q.x() >= box.min().x() && q.x() <= box.max().x()) &&  // (under the box now: noise, the robot)
-          q.x() >= box.min().x() + lo && q.x() <= box.max().x() + hi)
-        return p;
-      // ...and the footprint disc up to the head (the mast, the head and the base's round front:
-      // what navigation keeps clear, and what a table top or a counter's overhang meets).
-      if (q.z() > kFootprintTop || std::abs(q.y()) > r) continue;
-      const double half = std::sqrt(r * r - q.y() * q.y());
-      if (std::abs(q.x()) <= half) continue;  // inside the disc now: the robot itself
-      if (q.x() + half >= lo && q.x() - half <= hi) return p;
-    }
-    return std::nullopt;
-  }
-
-  /// Orders the arm's moves to a grasp's pre-grasp so that none hits an obstacle: lift, wrist, arm
-  /// out (the usual order); the wrist before the lift; else an OMPL plan round the obstacle. Then
-  /// checks the approach. Fills plan.to_pre (or plan.planned); empty when clear, else why not.
-  std::string routeArm(GraspPlan& plan, const std::vector<Eigen::Vector3d>& obstacles_odom,
-                       const Eigen::Isometry3d& T_base_odom) const {
-    const model::JointValues& pre = plan.waypoints.front();
-    const std::vector<std::pair<std::string, double>> lift = {{"joint_lift", pre.at("joint_lift")}};
-    const std::vector<std::pair<std::string, double>> wrist = {{"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
-                                                               {"joint_wrist_pitch", pre.at("joint_wrist_pitch")},
-                                                               {"joint_wrist_roll", pre.at("joint_wrist_roll")}};
-    const std::vector<std::vector<ArmMove>> orders = {
-        {{lift, "raise the lift"}, {wrist, "unfold the wrist"}, {jointTargets(pre), "move to the pre-grasp"}},
-        {{wrist, "unfold the wrist"}, {lift, "raise the lift"}, {jointTargets(pre), "move to the pre-grasp"}},
-    };
-    plan.to_pre = orders.front();
-    if (obstacles_odom.empty()) return {};
-    if (std::abs(plan.base_translation) > 1e-3)
-      if (const auto hit = baseSweepHits(obstacles_odom, T_base_odom, std::min(0.0, plan.base_translation),
-                                         std::max(0.0, plan.base_translation)))
-        return "line up the base: the base would hit a point at (" + fmt(hit->x()) + ", " + fmt(hit->y()) + ", " +
-               fmt(hit->z()) + ")";
-    // The arm moves from the base pose after the line-up, arm in, gripper open.
-    Eigen::Isometry3d T_moved_base = Eigen::Isometry3d::Identity();
-    T_moved_base.translation() = Eigen::Vector3d(plan.base_translation, 0, 0);
-    T_moved_base.rotate(Eigen::AngleAxisd(plan.base_rotation, Eigen::Vector3d::UnitZ()));
-    const Eigen::Isometry3d T_new_base_odom = T_moved_base.inverse() * T_base_odom;
-    std::vector<Eigen::Vector3d> points;
-    points.reserve(obstacles_odom.size());
-    for (const auto& p : obstacles_odom) points.push_back(T_new_base_odom * p);
-    model::JointValues start = currentJoints();
-    start["joint_arm"] = 0.0;
-    start["gripper_aperture"] = plan.aperture;
-    const ArmMotionCheck check(ctx_.model, std::move(points), start);
-    std::string why;
-    bool routed = false;
-    for (const auto& order : orders) {
-      const ArmMotionResult r = check.check(order);
-      if (r.clear) {
-        plan.to_pre = order;
-        routed = true;
-        break;
-      }
-      if (why.empty()) why = r.why;
-    }
-    if (!routed) {
-      const auto planner = planning::armPlannerRegistry().create(options_.arm_planner, ctx_.model, check.checker());
-      planning::ArmPlanRequest request;
-      request.start = start;
-      request.goal = applyTargets(start, jointTargets(pre));
-      request.time_budget_s = options_.arm_plan_budget_s;
-      const planning::ArmPlan path = planner->plan(request, stop_);
-      if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
-      plan.planned = path.waypoints;
-    }
-    if (!plan.slide.empty()) {
-      // The base slides along the approach: its box must pass clear (the arm's check is in the
-      // unmoved frame, not this one).
-      double lo = 0, hi = 0;
-      for (const double x : plan.slide) lo = std::min(lo, x), hi = std::max(hi, x);
-      if (const auto hit = baseSweepHits(obstacles_odom, T_new_base_odom, lo, hi))
-        return "slide the base along the approach: the base would hit a point at (" + fmt(hit->x()) + ", " +
-               fmt(hit->y()) + ", " + fmt(hit->z()) + ")";
-      // ...and so must the arm, carried by each slide, then moving to the next waypoint from there
-      // (as executeGrasp makes them: slide, then arm, in turns).
-      model::JointValues q = applyTargets(start, jointTargets(pre));
-      double slid = 0;
-      for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
-        const double to = plan.slide[k - 1];
-        const int steps = static_cast<int>(std::ceil(std::abs(to - slid) / 0.01));
-        for (int s = 1; s <= steps; ++s) {
-          const ArmMotionCheck moved = check.movedBase({slid + (to - slid) * s / steps, 0, 0});
-          if (std::string hit = moved.checkSegment(q, q, true); !hit.empty()) return "slide along the approach: " + hit;
-        }
-        slid = to;
-        const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
-        if (std::string hit = check.movedBase({slid, 0, 0}).checkSegment(q, next, true); !hit.empty())
-          return "approach the object: " + hit;
-        q = next;
-      }
-      return {};
-    }
-    model::JointValues q = applyTargets(start, jointTargets(pre));
-    for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
-      const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
-      if (std::string hit = check.checkSegment(q, next, true); !hit.empty()) return "approach the object: " + hit;
-      q = next;
-    }
-    return {};
-  }
-
-
-
-  /// The grasp's joint plan; for a side grasp above what the level gripper reaches (a high
-  /// shelf), the same grasp tilted up about its jaw axis (the wrist pitched up, coming from a
-  /// little below: the pitch's 0.23 m lever gains up to ~10 cm), in 0.15 rad steps.
-  std::optional<std::pair<manipulation::Grasp, GraspPlan>> solveTilted(const manipulation::Grasp& g,
-                                                                      const Eigen::Isometry3d& T_base_odom) const {
-    if (auto plan = solveGrasp(g, T_base_odom)) return std::make_pair(g, std::move(*plan));
-    if (std::abs(g.approach.z()) > 0.5 || g.center.z() < 0.9) return std::nullopt;
-    for (const double tilt : {0.15, 0.3, 0.45}) {
-      manipulation::Grasp t = g;
-      const Eigen::AngleAxisd up(tilt, g.closing.normalized()), down(-tilt, g.closing.normalized());
-      t.approach = (up * g.approach).z() > (down * g.approach).z() ? up * g.approach : down * g.approach;
-      manipulation::finishGrasp(t);
-      if (auto plan = solveGrasp(t, T_base_odom)) return std::make_pair(t, std::move(*plan));
-    }
-    return std::nullopt;
-  }
-
-  /// A grasp's joint plan: the pre-grasp with the base free to line up (translation, turn), the
-  /// approach with the base held still (arm and lift only).
-  std::optional<GraspPlan> solveGrasp(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_odom) const {
-    const Eigen::Vector3d a = (T_base_odom.linear() * g.approach).normalized();
-    Eigen::Vector3d c = T_base_odom.linear() * g.closing;
-    c = (c - c.dot(a) * a).normalized();
-    Eigen::Matrix3d R_base_body;
-    R_base_body.col(0) = c;
-    R_base_body.col(1) = a.cross(c);
-    R_base_body.col(2) = a;
-    const Eigen::Matrix3d R_base_gc = R_base_body * bodyToGraspCenter();
-    GraspPlan plan;
-    plan.aperture = apertureForWidth(ctx_.model, g.width + 2 * kFingerClearance, kGripperOpen);
-    // The pre-grasp 0.20 m back along the approach, as the method does; where that is out of reach
-    // (a top-down grasp on a high counter puts it above the lift's top), nearer, down to 0.12 m
-    // (still behind the 0.08 m waypoint; the gripper's swept volume was checked over 0.20 m).
-    model::IkRequest first;
-    first.orientation = R_base_gc;
-    model::IkSolution pre;
-    for (const double standoff : {0.20, 0.16, 0.12}) {
-      first.position = T_base_odom * (g.waypoints.back() - standoff * g.approach.normalized());
-      pre = ik_.solve(first);
-      if (pre.ok()) break;
-      if (standoff == 0.20) last_ik_failure_ = "pre-grasp: " + pre.message;
-    }
-    if (!pre.ok()) return std::nullopt;
-    plan.base_translation = pre.base_translation_m;
-    plan.base_rotation = pre.base_rotation_rad;
-    plan.waypoints.push_back(pre.joints);
-    // The remaining waypoints from the moved base, with the base held still.
-    Eigen::Isometry3d T_moved_base = Eigen::Isometry3d::Identity();
-    T_moved_base.translation() = Eigen::Vector3d(pre.base_translation_m, 0, 0);
-    T_moved_base.rotate(Eigen::AngleAxisd(pre.base_rotation_rad, Eigen::Vector3d::UnitZ()));
-    const Eigen::Isometry3d T_new_base_odom = T_moved_base.inverse() * T_base_odom;
-    const Eigen::Matrix3d R_new = T_moved_base.linear().transpose() * R_base_gc;
-    // The approach with the base held still; when that cannot follow it (an approach with a
-    // component along the base's x, which neither arm nor lift moves along), with the base sliding
-    // along its x, one short base move per waypoint.
-    for (const bool sliding : {false, true}) {
-      std::vector<model::JointValues> approach;
-      std::vector<double> slide;
-      for (std::size_t k = 1; k < g.waypoints.size(); ++k) {
-        model::IkRequest request;
-        request.position = T_new_base_odom * g.waypoints[k];
-        request.orientation = R_new;
-        const model::JointValues& before = approach.empty() ? pre.joints : approach.back();
-        request.wrist_seed = {before.at("joint_wrist_yaw"), before.at("joint_wrist_pitch"), before.at("joint_wrist_roll")};
-        const model::IkSolution s = (sliding ? sliding_ik_ : locked_ik_).solve(request);
-        if (!s.ok()) {
-          last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " +
-                             fmt(a.y()) + ", " + fmt(a.z()) + " in the base frame; base moved " +
-                             fmt(pre.base_translation_m) + " m, " + fmt(pre.base_rotation_rad) + " rad" +
-                             (sliding ? ", sliding" : "") + "): " + s.message;
-          break;
-        }
-        approach.push_back(s.joints);
-        slide.push_back(s.base_translation_m);
-      }
-      if (approach.size() + 1 != g.waypoints.size()) continue;
-      plan.waypoints.insert(plan.waypoints.end(), approach.begin(), approach.end());
-      if (sliding) plan.slide = slide;
-      return plan;
-    }
-    return std::nullopt;
   }
 
   bool executeGrasp(const GraspPlan& plan) {
@@ -1144,11 +847,11 @@ class Job {
   }
 
   // ------------------------------------------------------------------ the drop
-  /// Where to aim for a drop on `place` (0.2 m over its top), in the order to try: its centre; when
+  /// Where to aim for a drop on `place` (dropHeight over its top), in the order to try: its centre; when
   /// it is larger than the arm's spare reach, the point of its top (kept 0.1 m inside the edges)
   /// nearest the robot, then the middles of its four sides (as far inside).
   std::vector<Eigen::Vector3d> dropAims(const Target& place) const {
-    const double z = place.max_map.z() + 0.2;
+    const double z = dropHeight(place.max_map.z(), kDropClearance, ik_);
     std::vector<Eigen::Vector3d> aims = {{place.center_map.x(), place.center_map.y(), z}};
     const Eigen::Vector2d lo = place.min_map.head<2>(), hi = place.max_map.head<2>();
     if ((hi - lo).maxCoeff() < 2 * kArmSpareExtension) return aims;
@@ -1386,13 +1089,6 @@ class Job {
     return std::max(0.3, d / speed);
   }
 
-  static std::vector<std::pair<std::string, double>> jointTargets(const model::JointValues& joints) {
-    std::vector<std::pair<std::string, double>> out;
-    for (const char* name : {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"})
-      if (const auto it = joints.find(name); it != joints.end()) out.emplace_back(name, it->second);
-    return out;
-  }
-
   double jointNow(const std::string& name) const {
     const robot::RobotState state = ctx_.robot.state();
     if (name == "joint_arm") {
@@ -1414,16 +1110,6 @@ class Job {
     return q;
   }
 
-  const Eigen::Matrix3d& bodyToGraspCenter() const {
-    if (!body_to_gc_) {
-      const model::JointValues q = currentJoints();
-      const Eigen::Isometry3d body = ctx_.model.linkPose("link_gripper_s3_body", q);
-      const Eigen::Isometry3d gc = ctx_.model.linkPose("link_grasp_center", q);
-      body_to_gc_ = (body.inverse() * gc).linear();
-    }
-    return *body_to_gc_;
-  }
-
   double armXOffset() const {
     // x of the grasp centre in base_link with the arm out and the wrist straight: where the arm's line lies.
     model::JointValues q = currentJoints();
@@ -1436,6 +1122,15 @@ class Job {
 
   // ------------------------------------------------------------------ frames and points
   Pose2D robotInMap() const { return map_from_odom_.apply(ctx_.robot.state().odom_pose); }
+
+  /// odom <- map as a 3-D transform (a turn about z and a shift; heights are the same in both).
+  Eigen::Isometry3d odomFromMap3() const {
+    const Transform2D t = map_from_odom_.inverse();
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::AngleAxisd(t.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(t.x, t.y, 0);
+    return T;
+  }
 
   Eigen::Vector3d mapToOdom(const Eigen::Vector3d& p) const {
     const Eigen::Vector2d q = map_from_odom_.inverse().apply(Eigen::Vector2d(p.x(), p.y()));
@@ -1543,20 +1238,6 @@ class Job {
     return o;
   }
 
-  static model::IkOptions slidingBase() {
-    model::IkOptions o;
-    o.max_base_translation_m = 0.3;
-    o.max_base_rotation_rad = 1e-4;
-    return o;
-  }
-
-  static model::IkOptions lockedBase() {
-    model::IkOptions o;
-    o.max_base_translation_m = 1e-4;
-    o.max_base_rotation_rad = 1e-4;
-    return o;
-  }
-
   // ------------------------------------------------------------------ reporting
   void enter(Phase phase, int attempt = 1) {
     closePhase();
@@ -1631,17 +1312,14 @@ class Job {
   const std::function<void(const TaskUpdate&)>& on_update_;
   const StopToken& stop_;
   model::StretchIk ik_;
-  model::StretchIk locked_ik_;
-  model::StretchIk sliding_ik_;  ///< the base may translate along its x, not turn
+  GraspRouter router_;
   Transform2D map_from_odom_;
   LiveGrid live_;
   /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation.
   LivePlanner live_planners_[3];
   bool was_blocked_ = false;  ///< the base was blocked on a leg of this job
-  mutable std::optional<Eigen::Matrix3d> body_to_gc_;
   std::optional<VoxelOccupancy> occupancy_;
-  mutable std::string last_ik_failure_;
-  std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (obstaclesNear)
+  std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss
   std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages  ///< why the last grasp was refused by IK (for messages)
   Phase phase_ = Phase::localizing;

@@ -76,8 +76,17 @@ PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& plan
   return leg;
 }
 
-Eigen::Vector3d dropTarget(const query::Candidate& receptacle, double clearance_m) {
-  return {receptacle.center.x(), receptacle.center.y(), receptacle.max.z() + clearance_m};
+double dropHeight(double top_z, double clearance_m, const model::StretchIk& ik) {
+  const double wanted = top_z + clearance_m;
+  const auto reaches = [&](double z) { return ik.solve({Eigen::Vector3d(0, -0.35, z), std::nullopt}).ok(); };
+  if (reaches(wanted)) return wanted;
+  for (double z = wanted - 0.02; z >= top_z + kMinDropClearance - 1e-9; z -= 0.02)
+    if (reaches(z)) return z;
+  return wanted;
+}
+
+Eigen::Vector3d dropTarget(const query::Candidate& receptacle, double clearance_m, const model::StretchIk& ik) {
+  return {receptacle.center.x(), receptacle.center.y(), dropHeight(receptacle.max.z(), clearance_m, ik)};
 }
 
 PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::TextEncoder& encoder,
@@ -106,7 +115,7 @@ PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::Tex
   // (A leg without a target has a default, meaningless placement: check the target first.)
   const Pose2D place_start = out.pick.target && out.pick.placement.ok() ? out.pick.placement.placement.pose : start;
   if (const query::Candidate* receptacle = queryLeg(out.place, map, encoder, place, options.query)) {
-    PlanLeg leg = planLeg(map, planner, ik, dropTarget(*receptacle, options.drop_clearance_m), place_start, options, stop);
+    PlanLeg leg = planLeg(map, planner, ik, dropTarget(*receptacle, options.drop_clearance_m, ik), place_start, options, stop);
     leg.text = std::move(out.place.text);
     leg.query = std::move(out.place.query);
     out.place = std::move(leg);

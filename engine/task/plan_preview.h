@@ -66,9 +66,20 @@ PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& plan
                 const Eigen::Vector3d& target_map, const Pose2D& start, const PlanPreviewOptions& options,
                 const StopToken* stop = nullptr);
 
+/// A drop over a high receptacle is made at least this far (metres) over its top: a held object
+/// hangs up to ~8 cm under the grasp centre.
+inline constexpr double kMinDropClearance = 0.1;
+
+/// The height (z, the frame of `top_z`, floor at 0) to drop at over a receptacle whose top is at
+/// `top_z`: `clearance_m` over it, or, where the gripper cannot get that high (a receptacle on a
+/// high shelf; `ik`'s position-only solve 0.35 m out on the arm's side), the highest it reaches in
+/// 2 cm steps down to kMinDropClearance over the top (below that, `clearance_m` stands and IK says
+/// why it is out of reach).
+double dropHeight(double top_z, double clearance_m, const model::StretchIk& ik);
+
 /// The place leg's IK target over a receptacle candidate (map frame): its centre in x, y and
-/// `clearance_m` above the top of its voxels (candidate.max.z) in z.
-Eigen::Vector3d dropTarget(const query::Candidate& receptacle, double clearance_m = 0.2);
+/// dropHeight(candidate.max.z, clearance_m, ik) in z.
+Eigen::Vector3d dropTarget(const query::Candidate& receptacle, double clearance_m, const model::StretchIk& ik);
 
 /// Query `pick` and `place` over `map` with `encoder`, then plan both legs from `start` (map
 /// frame). Ambiguous or not-found answers end the leg with that reason (no target). The pick

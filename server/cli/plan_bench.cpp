@@ -1,8 +1,9 @@
 // `okrobot bench plan`: the plan preview (queries, base goals within reach, A* paths) on every
 // task of synthetic homes, scored against the scene's ground truth: base goals collision-free
 // (the Stretch's base box on the true occupancy) and within reach (IK); A* time over all legs and
-// on a 30 m x 30 m synthetic grid; OMPL arm plans from the stowed posture to the pre-grasp and
-// along the approach of the grasps found from the pick base goals; crashes (exceptions) per task.
+// on a 30 m x 30 m synthetic grid; the task's arm routes (and OMPL alone, as a baseline) from the
+// stowed posture to the pre-grasp and along the approach of the grasps found from the pick base
+// goals; crashes (exceptions) per task.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -22,6 +23,7 @@
 #include "engine/planning/path_planner.h"
 #include "engine/sim/ground_truth.h"
 #include "engine/sim/tasks.h"
+#include "engine/task/grasp_route.h"
 #include "engine/task/plan_preview.h"
 #include "server/cli/bench.h"
 #include "server/cli/bench_homes.h"
@@ -107,6 +109,13 @@ bool discFree(const sim::OccupancyGrid& gt, double radius, const Pose2D& base_wo
       if ((n - p).norm() < radius) return false;
     }
   return true;
+}
+
+/// The kind of a route's refusal: its words up to the first ':' ("raise the lift", "approach the
+/// object", "line up the base").
+std::string routeReason(const std::string& why) {
+  const std::size_t colon = why.find(':');
+  return colon == std::string::npos ? why : why.substr(0, colon);
 }
 
 /// Outcome of the arm motions of one grasp.
@@ -268,9 +277,12 @@ constexpr char kUsage[] =
     "in DIR, shared with `bench map|query`): queries, base goals within the arm's reach, A* paths.\n"
     "Ambiguous answers are resolved as a person would (the candidate that is the intended object).\n"
     "Scores base goals against the ground truth (the Stretch's base box on the true occupancy,\n"
-    "IK ok), times A* on every leg and on a 30 m x 30 m grid, and plans the arm (OMPL, S s budget\n"
-    "per plan, default 1) from the stowed posture to the pre-grasp and along the approach of the\n"
-    "grasp found from each pick base goal. Counts exceptions per task as crashes.\n";
+    "IK ok), times A* on every leg and on a 30 m x 30 m grid, and routes the arm to the grasp found\n"
+    "from each pick base goal as the task does (engine/task GraspRouter: ordered moves, else OMPL\n"
+    "with S s budget per plan, default 1; then the approach, the base's line-up and slides, all\n"
+    "checked against the head camera's points and the map's voxels). Next to it, in the same run,\n"
+    "OMPL alone through every waypoint of the best grasp (arm_ompl_only_rate). Counts exceptions\n"
+    "per task as crashes.\n";
 
 }  // namespace
 
@@ -314,10 +326,14 @@ int runPlanBench(const std::vector<std::string>& args) {
     ThreadPool pool(0);
 
     int tasks_total = 0, crashes = 0, legs = 0, targeted = 0, goals_valid = 0, goals_valid_disc = 0, goals_ok = 0,
-        paths_ok = 0, query_failures = 0, grasps_tried = 0, grasps_found = 0, arm_ok = 0;
+        paths_ok = 0, query_failures = 0, grasps_tried = 0, grasps_found = 0, arm_ok = 0, ompl_ok = 0;
     std::vector<double> astar_ms;
     double arm_s_max = 0;
-    std::map<std::string, int> reasons, arm_reasons;
+    std::map<std::string, int> reasons, arm_reasons, ompl_reasons;
+    task::GraspRouteOptions route_options;
+    route_options.arm_planner = arm;
+    route_options.arm_plan_budget_s = arm_budget_s;
+    const task::GraspRouter router(model, route_options);
     json failures = json::array(), per_seed = json::array();
     for (std::uint64_t seed = common.seed_lo; seed <= common.seed_hi; ++seed) {
       const BenchHome h = prepareHome(seed, common.frames, common.cache, common.quiet);
@@ -361,7 +377,7 @@ int runPlanBench(const std::vector<std::string>& args) {
                                      chosen == &leg.query.candidates.front();
             if (!chosen || (leg.query.status == query::QueryStatus::found && !found_right)) return std::nullopt;
             if (found_right && !replan) return leg;
-            const Eigen::Vector3d target = is_place ? task::dropTarget(*chosen, options.drop_clearance_m) : chosen->center.cast<double>();
+            const Eigen::Vector3d target = is_place ? task::dropTarget(*chosen, options.drop_clearance_m, ik) : chosen->center.cast<double>();
             task::PlanLeg out = task::planLeg(m, planner, ik, target, from, options);
             out.text = leg.text;
             out.query = leg.query;
@@ -416,13 +432,26 @@ int runPlanBench(const std::vector<std::string>& args) {
                                   : std::nullopt;
             if (view) {
               ++grasps_tried;
+              // As the task does it: grasps that its IK reaches (tilted for high side grasps), then the
+              // first whose route from the stowed arm clears the head camera's points and the map's
+              // voxels near the base.
+              const Eigen::Isometry3d T_base_world = baseToWorld(base_world).inverse();
               manipulation::GraspOptions go2;
-              go2.reach = stretchReach(ik, base_world);
+              go2.reach = [&](const manipulation::Grasp& g) { return router.solve(g, T_base_world).has_value(); };
               const manipulation::GraspResult g = manipulation::proposeGrasp(view->image, view->mask, go2);
               if (g.found) {
                 ++grasps_found;
-                // Obstacles: the map's voxels off the floor, without the object's own (the
-                // fingers close around those; a robot would remove them with the mask).
+                std::vector<manipulation::Grasp> ranked = g.ranked;
+                if (ranked.empty()) ranked.push_back(g.best);
+                const std::vector<Eigen::Vector3d> obstacles = task::graspObstacles(
+                    view->image, view->mask, m.voxels, T_world_map, Eigen::Vector2d(base_world.x, base_world.y));
+                const auto t0 = Clock::now();
+                const task::ChosenGrasp choice = router.choose(ranked, 0, obstacles, T_base_world, stowedPosture(), StopToken());
+                arm_s_max = std::max(arm_s_max, msSince(t0) / 1000);
+                arm_ok += choice.chosen.has_value();
+                ++arm_reasons[choice.chosen ? "ok" : choice.blocked.empty() ? "no_ik" : routeReason(choice.blocked)];
+                // The baseline in the same run: OMPL alone from the stowed arm through every waypoint
+                // of the best grasp, base held after the pre-grasp, against the map's voxels only.
                 const sim::Aabb box = sim::objectBounds(*object);
                 std::vector<Eigen::Vector3d> points;
                 for (const auto& p : voxels_world) {
@@ -431,9 +460,8 @@ int runPlanBench(const std::vector<std::string>& args) {
                   points.push_back(p);
                 }
                 const ArmOutcome a = planGraspMotion(model, ik, ik_fixed_base, arm, g.best, base_world, points, arm_budget_s);
-                arm_ok += a.ok;
-                arm_s_max = std::max(arm_s_max, a.max_plan_s);
-                ++arm_reasons[a.why];
+                ompl_ok += a.ok;
+                ++ompl_reasons[a.why];
               }
             }
           }
@@ -450,9 +478,10 @@ int runPlanBench(const std::vector<std::string>& args) {
                     tasks.size(), seed_valid, seed_targeted, seed_crashes);
     }
     const auto [grid_ms, grid_found] = time30m(32);
-    json reason_counts = json::object(), arm_counts = json::object();
+    json reason_counts = json::object(), arm_counts = json::object(), ompl_counts = json::object();
     for (const auto& [k, v] : reasons) reason_counts[k] = v;
     for (const auto& [k, v] : arm_reasons) arm_counts[k] = v;
+    for (const auto& [k, v] : ompl_reasons) ompl_counts[k] = v;
     const json out = {{"goal_valid_rate", targeted ? double(goals_valid) / targeted : 0.0},
                       {"goal_valid_rate_disc", targeted ? double(goals_valid_disc) / targeted : 0.0},
                       {"goal_found_rate", targeted ? double(goals_ok) / targeted : 0.0},
@@ -464,6 +493,8 @@ int runPlanBench(const std::vector<std::string>& args) {
                       {"astar_30m_paths", {{"queries", grid_ms.size()}, {"found", grid_found}}},
                       {"arm_plan_rate", grasps_found ? double(arm_ok) / grasps_found : 0.0},
                       {"arm_plan_s_max", arm_s_max},
+                      {"arm_ompl_only_rate", grasps_found ? double(ompl_ok) / grasps_found : 0.0},
+                      {"arm_ompl_only_outcomes", ompl_counts},
                       {"arm_planner", arm},
                       {"arm_budget_s", arm_budget_s},
                       {"crashes", crashes},
@@ -490,8 +521,9 @@ int runPlanBench(const std::vector<std::string>& args) {
       std::printf("%-24s %.2f ms (p50 %.2f)\n", "astar_ms_max", out["astar_ms_max"].get<double>(), out["astar_ms_p50"].get<double>());
       std::printf("%-24s %.2f ms (p50 %.2f, %d/%zu found)\n", "astar_30m_ms_max", out["astar_30m_ms_max"].get<double>(),
                   out["astar_30m_ms_p50"].get<double>(), grid_found, grid_ms.size());
-      std::printf("%-24s %.3f (%d/%d grasps, %s, worst plan %.3f s)\n", "arm_plan_rate", out["arm_plan_rate"].get<double>(),
-                  arm_ok, grasps_found, arm.c_str(), arm_s_max);
+      std::printf("%-24s %.3f (%d/%d grasps, %s, worst route %.3f s; OMPL alone %.3f)\n", "arm_plan_rate",
+                  out["arm_plan_rate"].get<double>(), arm_ok, grasps_found, arm.c_str(), arm_s_max,
+                  out["arm_ompl_only_rate"].get<double>());
       std::printf("%-24s %d\n", "crashes", crashes);
       std::printf("%-24s %d\n", "query_failures", query_failures);
       std::printf("leg reasons: %s\narm outcomes: %s\n", dumpJson(reason_counts).c_str(), dumpJson(arm_counts).c_str());

@@ -161,6 +161,26 @@ TEST(PlanPreview, TooHighIsTargetOutOfReach) {
   EXPECT_TRUE(p.pick.path.waypoints.empty());
 }
 
+TEST(PlanPreview, ADropOverAHighReceptacleIsAsHighAsTheArmGetsNotHigher) {
+  const Room& r = room();
+  const auto reaches = [&](double z) { return r.ik.solve({Eigen::Vector3d(0, -0.35, z), std::nullopt}).ok(); };
+  // Low: the method's 0.2 m over the top.
+  EXPECT_DOUBLE_EQ(dropHeight(0.5, 0.2, r.ik), 0.7);
+  // Find the highest z the arm reaches there (1 cm steps): a top 0.15 m under it cannot have its
+  // 0.2 m, and gets the highest reachable 2 cm step instead, at least 0.1 m over the top.
+  double highest = 0.5;
+  while (reaches(highest + 0.01)) highest += 0.01;
+  ASSERT_GT(highest, 1.0);
+  const double top = highest - 0.15;
+  const double z = dropHeight(top, 0.2, r.ik);
+  EXPECT_TRUE(reaches(z)) << z;
+  EXPECT_GE(z, top + kMinDropClearance - 1e-9);
+  EXPECT_LT(z, top + 0.2);
+  EXPECT_GT(z, highest - 0.03);
+  // Too high for even 0.1 m over it: the 0.2 m stands (and IK will say why it is out of reach).
+  EXPECT_DOUBLE_EQ(dropHeight(highest, 0.2, r.ik), highest + 0.2);
+}
+
 TEST(PlanPreview, PlanLegReasons) {
   const Room& r = room();
   const planning::PathPlanner planner(r.map.grid);

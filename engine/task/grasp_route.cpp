@@ -1,0 +1,334 @@
+#include "engine/task/grasp_route.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "engine/planning/arm_planner.h"
+
+namespace okrobot::task {
+
+namespace {
+
+std::string fmt(double value) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(2);
+  s << value;
+  return s.str();
+}
+
+std::string fmtPoint(const Eigen::Vector3d& p) { return "(" + fmt(p.x()) + ", " + fmt(p.y()) + ", " + fmt(p.z()) + ")"; }
+
+model::IkOptions slidingBase() {
+  model::IkOptions o;
+  o.max_base_translation_m = 0.3;
+  o.max_base_rotation_rad = 1e-4;
+  return o;
+}
+
+model::IkOptions lockedBase() {
+  model::IkOptions o;
+  o.max_base_translation_m = 1e-4;
+  o.max_base_rotation_rad = 1e-4;
+  return o;
+}
+
+Eigen::Isometry3d movedBy(double translation, double rotation) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(translation, 0, 0);
+  T.rotate(Eigen::AngleAxisd(rotation, Eigen::Vector3d::UnitZ()));
+  return T;
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, double>> jointTargets(const model::JointValues& joints) {
+  std::vector<std::pair<std::string, double>> out;
+  for (const char* name : {"joint_lift", "joint_arm", "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll"})
+    if (const auto it = joints.find(name); it != joints.end()) out.emplace_back(name, it->second);
+  return out;
+}
+
+GraspRouter::GraspRouter(const model::StretchModel& model, GraspRouteOptions options)
+    : model_(model),
+      options_(std::move(options)),
+      ik_(model),
+      locked_ik_(model, lockedBase()),
+      sliding_ik_(model, slidingBase()) {
+  // The grasp centre is fixed to the gripper's body: any posture gives the same rotation.
+  body_to_grasp_center_ = model.relativePose("link_gripper_s3_body", "link_grasp_center", model::JointValues{}).linear();
+  for (const auto& shape : model.collisionShapes())
+    if (shape.link == "base_link" && shape.type == model::CollisionShape::Type::box)
+      base_box_.extend(shape.T_link_shape.translation() - shape.size / 2).extend(shape.T_link_shape.translation() + shape.size / 2);
+  if (!base_box_.isEmpty()) {
+    base_box_.min() -= Eigen::Vector3d::Constant(0.01);
+    base_box_.max() += Eigen::Vector3d::Constant(0.01);
+  }
+}
+
+std::optional<SolvedGrasp> GraspRouter::solve(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
+  if (auto plan = solveLevel(g, T_base_world)) return SolvedGrasp{g, std::move(*plan)};
+  if (std::abs(g.approach.z()) > 0.5 || g.center.z() < 0.9) return std::nullopt;
+  // Tilted up about the jaw axis (the wrist pitched up, coming from a little below: the pitch's
+  // 0.23 m lever gains up to ~10 cm).
+  for (const double tilt : {0.15, 0.3, 0.45}) {
+    manipulation::Grasp t = g;
+    const Eigen::AngleAxisd up(tilt, g.closing.normalized()), down(-tilt, g.closing.normalized());
+    t.approach = (up * g.approach).z() > (down * g.approach).z() ? up * g.approach : down * g.approach;
+    manipulation::finishGrasp(t);
+    if (auto plan = solveLevel(t, T_base_world)) return SolvedGrasp{t, std::move(*plan)};
+  }
+  return std::nullopt;
+}
+
+std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
+  const Eigen::Vector3d a = (T_base_world.linear() * g.approach).normalized();
+  Eigen::Vector3d c = T_base_world.linear() * g.closing;
+  c = (c - c.dot(a) * a).normalized();
+  Eigen::Matrix3d R_base_body;
+  R_base_body.col(0) = c;
+  R_base_body.col(1) = a.cross(c);
+  R_base_body.col(2) = a;
+  const Eigen::Matrix3d R_base_gc = R_base_body * body_to_grasp_center_;
+  GraspPlan plan;
+  plan.aperture = apertureForWidth(model_, g.width + 2 * options_.finger_clearance_m, kGripperOpen);
+  // The pre-grasp 0.20 m back along the approach, as the method does; where that is out of reach
+  // (a top-down grasp on a high counter puts it above the lift's top), nearer, down to 0.12 m
+  // (still behind the 0.08 m waypoint; the gripper's swept volume was checked over 0.20 m).
+  model::IkRequest first;
+  first.orientation = R_base_gc;
+  model::IkSolution pre;
+  for (const double standoff : {0.20, 0.16, 0.12}) {
+    first.position = T_base_world * (g.waypoints.back() - standoff * g.approach.normalized());
+    pre = ik_.solve(first);
+    if (pre.ok()) break;
+    if (standoff == 0.20) last_ik_failure_ = "pre-grasp: " + pre.message;
+  }
+  if (!pre.ok()) return std::nullopt;
+  plan.base_translation = pre.base_translation_m;
+  plan.base_rotation = pre.base_rotation_rad;
+  plan.waypoints.push_back(pre.joints);
+  // The remaining waypoints from the moved base.
+  const Eigen::Isometry3d T_moved_base = movedBy(pre.base_translation_m, pre.base_rotation_rad);
+  const Eigen::Isometry3d T_new_base_world = T_moved_base.inverse() * T_base_world;
+  const Eigen::Matrix3d R_new = T_moved_base.linear().transpose() * R_base_gc;
+  // The approach with the base held still; when that cannot follow it (an approach with a
+  // component along the base's x, which neither arm nor lift moves along), with the base sliding
+  // along its x, one short base move per waypoint.
+  for (const bool sliding : {false, true}) {
+    std::vector<model::JointValues> approach;
+    std::vector<double> slide;
+    for (std::size_t k = 1; k < g.waypoints.size(); ++k) {
+      model::IkRequest request;
+      request.position = T_new_base_world * g.waypoints[k];
+      request.orientation = R_new;
+      const model::JointValues& before = approach.empty() ? pre.joints : approach.back();
+      request.wrist_seed = {before.at("joint_wrist_yaw"), before.at("joint_wrist_pitch"), before.at("joint_wrist_roll")};
+      const model::IkSolution s = (sliding ? sliding_ik_ : locked_ik_).solve(request);
+      if (!s.ok()) {
+        last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " + fmt(a.y()) +
+                           ", " + fmt(a.z()) + " in the base frame; base moved " + fmt(pre.base_translation_m) +
+                           " m, " + fmt(pre.base_rotation_rad) + " rad" + (sliding ? ", sliding" : "") +
+                           "): " + s.message;
+        break;
+      }
+      approach.push_back(s.joints);
+      slide.push_back(s.base_translation_m);
+    }
+    if (approach.size() + 1 != g.waypoints.size()) continue;
+    plan.waypoints.insert(plan.waypoints.end(), approach.begin(), approach.end());
+    if (sliding) plan.slide = slide;
+    return plan;
+  }
+  return std::nullopt;
+}
+
+std::optional<Eigen::Vector3d> GraspRouter::baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_world,
+                                                          const Eigen::Isometry3d& T_base_world, double lo,
+                                                          double hi) const {
+  if (base_box_.isEmpty()) return std::nullopt;
+  const Eigen::AlignedBox3d& box = base_box_;
+  const double r = options_.footprint_radius_m + 0.01;
+  for (const auto& p : obstacles_world) {
+    const Eigen::Vector3d q = T_base_world * p;
+    if (q.z() < 0.02) continue;
+    // The base's box...
+    if (q.z() <= box.max().z() && q.y() >= box.min().y() && q.y() <= box.max().y() &&
+        !(q.x() >= box.min().x() && q.x() <= box.max().x()) &&  // (under the box now: noise, the robot)
+        q.x() >= box.min().x() + lo && q.x() <= box.max().x() + hi)
+      return p;
+    // ...and the footprint disc up to the head (the mast, the head and the base's round front:
+    // what navigation keeps clear, and what a table top or a counter's overhang meets).
+    if (q.z() > options_.footprint_top_m || std::abs(q.y()) > r) continue;
+    const double half = std::sqrt(r * r - q.y() * q.y());
+    if (std::abs(q.x()) <= half) continue;  // inside the disc now: the robot itself
+    if (q.x() + half >= lo && q.x() - half <= hi) return p;
+  }
+  return std::nullopt;
+}
+
+std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3d>& obstacles_world,
+                               const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
+                               const StopToken& stop) const {
+  const model::JointValues& pre = plan.waypoints.front();
+  const std::vector<std::pair<std::string, double>> lift = {{"joint_lift", pre.at("joint_lift")}};
+  const std::vector<std::pair<std::string, double>> wrist = {{"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
+                                                             {"joint_wrist_pitch", pre.at("joint_wrist_pitch")},
+                                                             {"joint_wrist_roll", pre.at("joint_wrist_roll")}};
+  const std::vector<std::vector<ArmMove>> orders = {
+      {{lift, "raise the lift"}, {wrist, "unfold the wrist"}, {jointTargets(pre), "move to the pre-grasp"}},
+      {{wrist, "unfold the wrist"}, {lift, "raise the lift"}, {jointTargets(pre), "move to the pre-grasp"}},
+  };
+  plan.to_pre = orders.front();
+  if (obstacles_world.empty()) return {};
+  if (std::abs(plan.base_translation) > 1e-3)
+    if (const auto hit = baseSweepHits(obstacles_world, T_base_world, std::min(0.0, plan.base_translation),
+                                       std::max(0.0, plan.base_translation)))
+      return "line up the base: the base would hit a point at " + fmtPoint(*hit);
+  // The arm moves from the base pose after the line-up, arm in, gripper open.
+  const Eigen::Isometry3d T_new_base_world = movedBy(plan.base_translation, plan.base_rotation).inverse() * T_base_world;
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(obstacles_world.size());
+  for (const auto& p : obstacles_world) points.push_back(T_new_base_world * p);
+  model::JointValues start = current;
+  start["joint_arm"] = 0.0;
+  start["gripper_aperture"] = plan.aperture;
+  const ArmMotionCheck check(model_, std::move(points), start);
+  std::string why;
+  bool routed = false;
+  for (const auto& order : orders) {
+    const ArmMotionResult r = check.check(order);
+    if (r.clear) {
+      plan.to_pre = order;
+      routed = true;
+      break;
+    }
+    if (why.empty()) why = r.why;
+  }
+  if (!routed) {
+    const auto planner = planning::armPlannerRegistry().create(options_.arm_planner, model_, check.checker());
+    planning::ArmPlanRequest request;
+    request.start = start;
+    request.goal = applyTargets(start, jointTargets(pre));
+    request.time_budget_s = options_.arm_plan_budget_s;
+    const planning::ArmPlan path = planner->plan(request, stop);
+    if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
+    plan.planned = path.waypoints;
+  }
+  model::JointValues q = applyTargets(start, jointTargets(pre));
+  if (plan.slide.empty()) {
+    for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
+      const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
+      if (std::string hit = check.checkSegment(q, next, true); !hit.empty()) return "approach the object: " + hit;
+      q = next;
+    }
+    return {};
+  }
+  // The base slides along the approach: its box must pass clear (the arm's check is in the
+  // unmoved frame, not this one)...
+  double lo = 0, hi = 0;
+  for (const double x : plan.slide) lo = std::min(lo, x), hi = std::max(hi, x);
+  if (const auto hit = baseSweepHits(obstacles_world, T_new_base_world, lo, hi))
+    return "slide the base along the approach: the base would hit a point at " + fmtPoint(*hit);
+  // ...and so must the arm, carried by each slide, then moving to the next waypoint from there
+  // (as the task makes them: slide, then arm, in turns).
+  double slid = 0;
+  for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
+    const double to = plan.slide[k - 1];
+    const int steps = static_cast<int>(std::ceil(std::abs(to - slid) / 0.01));
+    for (int s = 1; s <= steps; ++s) {
+      const ArmMotionCheck moved = check.movedBase({slid + (to - slid) * s / steps, 0, 0});
+      if (std::string hit = moved.checkSegment(q, q, true); !hit.empty()) return "slide along the approach: " + hit;
+    }
+    slid = to;
+    const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
+    if (std::string hit = check.movedBase({slid, 0, 0}).checkSegment(q, next, true); !hit.empty())
+      return "approach the object: " + hit;
+    q = next;
+  }
+  return {};
+}
+
+ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, std::size_t first,
+                                const std::vector<Eigen::Vector3d>& obstacles_world,
+                                const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
+                                const StopToken& stop) const {
+  ChosenGrasp out;
+  if (ranked.empty()) return out;
+  for (std::size_t k = std::min(first, ranked.size() - 1); k < ranked.size(); ++k) {
+    auto solved = solve(ranked[k], T_base_world);
+    if (!solved) continue;
+    const std::string why = route(solved->plan, obstacles_world, T_base_world, current, stop);
+    if (why.empty()) {
+      out.chosen = std::move(solved);
+      return out;
+    }
+    if (out.blocked.empty()) out.blocked = why;
+  }
+  return out;
+}
+
+std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
+                                            const mapping::VoxelMap& voxels, const Eigen::Isometry3d& T_world_map,
+                                            const Eigen::Vector2d& base_xy) {
+  std::vector<Eigen::Vector3d> out;
+  const int w = image.depthWidth(), h = image.depthHeight();
+  // The object's pixels, grown 2 px (mask edges), and its box from them (grown 3 cm).
+  std::vector<std::uint8_t> object(mask.size(), 0);
+  Eigen::AlignedBox3d box;
+  std::vector<double> object_z;
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      if (k >= mask.size() || !mask[k]) continue;
+      for (int dv = -2; dv <= 2; ++dv)
+        for (int du = -2; du <= 2; ++du) {
+          const int uu = u + du, vv = v + dv;
+          if (uu >= 0 && vv >= 0 && uu < w && vv < h) object[static_cast<std::size_t>(vv) * w + uu] = 1;
+        }
+      const float z = image.depth[k];
+      if (z > 0.1f && z < 4.0f) {
+        const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
+        box.extend(p);
+        object_z.push_back(p.z());
+      }
+    }
+  if (!box.isEmpty()) {
+    // Grown sideways and up, not down: what the object stands on (a shelf board, a nightstand
+    // top) stays an obstacle for the fingers. Its lowest pixels may be the support's own edge
+    // (the mask's dilation): the box starts a centimetre above them.
+    box.min() -= Eigen::Vector3d(0.03, 0.03, -0.01);
+    box.max() += Eigen::Vector3d::Constant(0.03);
+  }
+  const auto keep = [&](const Eigen::Vector3d& p) { return p.z() > 0.03 && (box.isEmpty() || !box.contains(p)); };
+  for (int v = 0; v < h; v += 2)
+    for (int u = 0; u < w; u += 2) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      if (k < object.size() && object[k]) continue;
+      const float z = image.depth[k];
+      if (!(z > 0.1f) || z > 3.0f) continue;
+      const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
+      if (keep(p)) out.push_back(p);
+    }
+  // What the object stands on, under it and round it: the camera does not see the support's top
+  // behind and under the object, and the map's 5 cm voxels there are too sparse to stop a
+  // fingertip. A sheet of points just under the object's lowest points (their 2nd percentile),
+  // over its footprint grown 6 cm, every 1 cm.
+  if (!box.isEmpty() && object_z.size() >= 10) {
+    const auto low = object_z.begin() + static_cast<std::ptrdiff_t>(object_z.size() / 50);
+    std::nth_element(object_z.begin(), low, object_z.end());
+    const double support_z = *low - 0.005;
+    if (support_z > 0.03)
+      for (double x = box.min().x() - 0.03; x <= box.max().x() + 0.03; x += 0.01)
+        for (double y = box.min().y() - 0.03; y <= box.max().y() + 0.03; y += 0.01) out.emplace_back(x, y, support_z);
+  }
+  for (const auto& voxel : voxels.voxels) {
+    if (voxel.points == 0) continue;
+    const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
+    if ((p.head<2>() - base_xy).norm() < 1.5 && keep(p)) out.push_back(p);
+  }
+  return out;
+}
+
+}  // namespace okrobot::task

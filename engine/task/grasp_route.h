@@ -1,0 +1,130 @@
+#pragma once
+/// From a grasp proposal to the joints that make it and a way there that the arm check clears:
+/// IK for the pre-grasp (the base lines up) and the approach (the base held, or sliding along its
+/// x when the approach is not along the arm), a tilted retry for high side grasps, then the order
+/// of the arm's moves from its current posture (lift, wrist, arm out; the wrist first; else an
+/// OMPL plan round what a move would hit) and the approach, each checked against obstacle points.
+/// The task runs it on the robot; `okrobot bench plan` runs the same on rendered views, so the
+/// benchmark measures what the robot would do.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "engine/core/stop_token.h"
+#include "engine/core/rgbd_image.h"
+#include "engine/manipulation/grasp.h"
+#include "engine/mapping/voxel_map.h"
+#include "engine/model/stretch_ik.h"
+#include "engine/model/stretch_model.h"
+#include "engine/task/arm_motion.h"
+
+namespace okrobot::task {
+
+/// stretch_driver's gripper_aperture command for the usual opening (REFERENCE.md section 4).
+inline constexpr double kGripperOpen = 0.5;
+
+/// Options of the router.
+struct GraspRouteOptions {
+  std::string arm_planner = "rrtconnect";  ///< planning::armPlannerRegistry() name, for routes round obstacles
+  double arm_plan_budget_s = 1.0;          ///< per OMPL plan
+  /// Room between each fingertip and the object on the approach (grasp centre and control error).
+  double finger_clearance_m = 0.025;
+  /// The base's footprint disc round base_link (a real Stretch's and the sim's), kept clear up to
+  /// the head's height when the base moves for a grasp: it cannot pass under a table.
+  double footprint_radius_m = 0.21;
+  double footprint_top_m = 1.5;
+};
+
+/// Joint targets of one grasp: the base motion, then lift/arm/wrist per approach waypoint.
+struct GraspPlan {
+  double base_translation = 0;
+  double base_rotation = 0;
+  std::vector<model::JointValues> waypoints;  ///< p - 0.20a (or nearer), p - 0.08a, p - 0.04a, p
+  /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
+  /// approach is not along the arm and the base slides with it; empty: the base is held still.
+  std::vector<double> slide;
+  /// How the arm gets from its posture to the pre-grasp: these moves in turn, or (when not empty)
+  /// along `planned`, an OMPL path round an obstacle.
+  std::vector<ArmMove> to_pre;
+  std::vector<model::JointValues> planned;
+  /// The gripper opens this far for the approach: the object's width and a margin each side,
+  /// not wide open (open fingers sweep 11 cm each side, into the board the object stands on).
+  double aperture = kGripperOpen;
+};
+
+/// A grasp (possibly tilted from the proposal) and its joint plan.
+struct SolvedGrasp {
+  manipulation::Grasp grasp;
+  GraspPlan plan;
+};
+
+/// The grasp chosen among ranked proposals, or why none was.
+struct ChosenGrasp {
+  std::optional<SolvedGrasp> chosen;
+  std::string blocked;  ///< why the first reachable grasp's route was refused (empty: none reachable)
+};
+
+/// Holds IK solvers for the model (which must outlive it). Not for use from several threads at
+/// once (lastIkFailure).
+class GraspRouter {
+ public:
+  explicit GraspRouter(const model::StretchModel& model, GraspRouteOptions options = {});
+
+  /// The grasp's joint plan with the base at T_base_world (`world`: any fixed frame the grasp is
+  /// in, the task's odom); for a side grasp above what the level gripper reaches (a high shelf),
+  /// the same grasp tilted up about its jaw axis, in 0.15 rad steps. nullopt when IK cannot
+  /// reach it; lastIkFailure() says why.
+  std::optional<SolvedGrasp> solve(const manipulation::Grasp& grasp, const Eigen::Isometry3d& T_base_world) const;
+
+  /// Orders the arm's moves from `current` (the arm is first drawn in, the gripper set to the
+  /// plan's aperture) to the plan's pre-grasp so that none hits `obstacles_world`, then checks
+  /// the base's line-up and slides and the approach. Fills plan.to_pre (or plan.planned);
+  /// returns empty when clear, else why not, in words.
+  std::string route(GraspPlan& plan, const std::vector<Eigen::Vector3d>& obstacles_world,
+                    const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
+                    const StopToken& stop) const;
+
+  /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear.
+  ChosenGrasp choose(const std::vector<manipulation::Grasp>& ranked, std::size_t first,
+                     const std::vector<Eigen::Vector3d>& obstacles_world, const Eigen::Isometry3d& T_base_world,
+                     const model::JointValues& current, const StopToken& stop) const;
+
+  /// The first obstacle point (world) that the base's box (the model's base_link box, grown
+  /// 1 cm) or its footprint disc (+1 cm, up to footprint_top_m) meets when the base moves along
+  /// its x from `lo` to `hi` metres of the frame T_base_world; points inside the box or the disc
+  /// where it stands are not counted (noise, the robot itself).
+  std::optional<Eigen::Vector3d> baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_world,
+                                               const Eigen::Isometry3d& T_base_world, double lo, double hi) const;
+
+  /// Why the last solve() found no IK solution (empty before any failure).
+  const std::string& lastIkFailure() const noexcept { return last_ik_failure_; }
+
+ private:
+  std::optional<GraspPlan> solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;
+
+  const model::StretchModel& model_;
+  GraspRouteOptions options_;
+  model::StretchIk ik_;
+  model::StretchIk locked_ik_;
+  model::StretchIk sliding_ik_;  ///< the base may translate along its x, not turn
+  Eigen::Matrix3d body_to_grasp_center_;
+  Eigen::AlignedBox3d base_box_;  ///< base_link's collision box, grown 1 cm (empty: none in the model)
+  mutable std::string last_ik_failure_;
+};
+
+/// Obstacle points (world frame) round an object for checking the arm's motions: the head
+/// camera's frame of it without the object's own pixels (the mask grown 2 px), a sheet of points
+/// under the object standing for the support the camera does not see, and the map's voxels within
+/// 1.5 m of `base_xy`; nothing in the object's box (grown 3 cm sideways and up) or on the floor.
+/// `T_world_map` places the map's voxels in the image's world frame.
+std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
+                                            const mapping::VoxelMap& voxels, const Eigen::Isometry3d& T_world_map,
+                                            const Eigen::Vector2d& base_xy);
+
+/// Lift, arm and wrist targets of `joints` (the joints the task's moves send).
+std::vector<std::pair<std::string, double>> jointTargets(const model::JointValues& joints);
+
+}  // namespace okrobot::task

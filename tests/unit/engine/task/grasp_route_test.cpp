@@ -1,0 +1,123 @@
+// The grasp router: IK of a grasp's waypoints (the joints put the grasp centre where the grasp
+// says), the route's refusal when something stands in the approach, the choice of the first ranked
+// grasp whose route is clear, IK's reason for a grasp out of reach, and the base's sweep.
+#include "engine/task/grasp_route.h"
+
+#include <gtest/gtest.h>
+
+namespace okrobot::task {
+namespace {
+
+const model::StretchModel& stretch() {
+  static const model::StretchModel m = model::StretchModel::load(std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf");
+  return m;
+}
+
+const model::JointValues kStowed{{"joint_lift", 0.5}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 3.0},
+                                 {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}};
+
+// A side grasp where the level gripper is with the arm out 0.3 m at lift 0.8, approached along
+// the arm (-y of the base, the base at the world's origin), jaws along x.
+manipulation::Grasp sideGrasp(double shift_x = 0) {
+  const model::JointValues q{{"joint_lift", 0.8}, {"joint_arm", 0.3}, {"joint_wrist_yaw", 0.0},
+                             {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}};
+  manipulation::Grasp g;
+  g.center = stretch().linkPose("link_grasp_center", q).translation() + Eigen::Vector3d(shift_x, 0, 0);
+  g.approach = -Eigen::Vector3d::UnitY();
+  g.closing = Eigen::Vector3d::UnitX();
+  g.width = 0.05;
+  g.score = 0.9;
+  manipulation::finishGrasp(g);
+  return g;
+}
+
+// A 10 x 10 cm sheet of points across the approach, `back` metres before the grasp centre.
+std::vector<Eigen::Vector3d> sheetAcross(const manipulation::Grasp& g, double back) {
+  std::vector<Eigen::Vector3d> points;
+  const Eigen::Vector3d c = g.center - back * g.approach;
+  for (double dx = -0.05; dx <= 0.05; dx += 0.01)
+    for (double dz = -0.05; dz <= 0.05; dz += 0.01) points.push_back(c + Eigen::Vector3d(dx, 0, dz));
+  return points;
+}
+
+TEST(GraspRoute, TheWaypointsJointsPutTheGraspCentreOnTheApproach) {
+  const GraspRouter router(stretch());
+  const manipulation::Grasp g = sideGrasp();
+  const auto solved = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved) << router.lastIkFailure();
+  const GraspPlan& plan = solved->plan;
+  ASSERT_EQ(plan.waypoints.size(), 4u);
+  EXPECT_TRUE(plan.slide.empty());  // along the arm: the base holds still
+  // The base's line-up, then each waypoint's joints: the grasp centre where the grasp says.
+  Eigen::Isometry3d T_world_moved = Eigen::Isometry3d::Identity();
+  T_world_moved.translate(Eigen::Vector3d(plan.base_translation, 0, 0));
+  T_world_moved.rotate(Eigen::AngleAxisd(plan.base_rotation, Eigen::Vector3d::UnitZ()));
+  for (std::size_t k = 0; k < 4; ++k) {
+    const Eigen::Vector3d at = T_world_moved * stretch().linkPose("link_grasp_center", plan.waypoints[k]).translation();
+    EXPECT_LT((at - g.waypoints[k]).norm(), 0.01) << "waypoint " << k;
+  }
+  // The arm's extension grows along the approach; the gripper opens for 5 cm and the clearance, not wide.
+  EXPECT_LT(plan.waypoints.front().at("joint_arm"), plan.waypoints.back().at("joint_arm") - 0.15);
+  EXPECT_LT(plan.aperture, kGripperOpen);
+  EXPECT_GE(fingerGap(stretch(), plan.aperture), 0.05 + 2 * 0.025 - 1e-3);
+}
+
+TEST(GraspRoute, ASheetAcrossTheApproachRefusesTheRouteNamingTheMove) {
+  const GraspRouter router(stretch());
+  const manipulation::Grasp g = sideGrasp();
+  auto solved = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved);
+  GraspPlan clear_plan = solved->plan;
+  EXPECT_EQ(router.route(clear_plan, {Eigen::Vector3d(3, 3, 0.5)}, Eigen::Isometry3d::Identity(), kStowed, StopToken()), "");
+  ASSERT_EQ(clear_plan.to_pre.size(), 3u);
+  EXPECT_EQ(clear_plan.to_pre.front().what, "raise the lift");
+  // Between the pre-grasp (0.20 m back) and the object: the moves to the pre-grasp pass, the approach does not.
+  GraspPlan blocked_plan = solved->plan;
+  const std::string why =
+      router.route(blocked_plan, sheetAcross(g, 0.10), Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  EXPECT_EQ(why.rfind("approach the object: ", 0), 0u) << why;
+}
+
+TEST(GraspRoute, TheFirstRankedGraspWithAClearRouteIsChosen) {
+  const GraspRouter router(stretch());
+  const manipulation::Grasp blocked = sideGrasp(0.0), free = sideGrasp(0.25);
+  const std::vector<Eigen::Vector3d> points = sheetAcross(blocked, 0.10);
+  const ChosenGrasp both = router.choose({blocked, free}, 0, points, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  ASSERT_TRUE(both.chosen) << both.blocked;
+  EXPECT_LT((both.chosen->grasp.center - free.center).norm(), 1e-9);
+  EXPECT_NE(both.blocked.find("approach the object"), std::string::npos) << both.blocked;
+  const ChosenGrasp none = router.choose({blocked}, 0, points, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  EXPECT_FALSE(none.chosen);
+  EXPECT_FALSE(none.blocked.empty());
+  // Starting past the blocked one (a second attempt starts at the second best).
+  const ChosenGrasp second = router.choose({blocked, free}, 1, points, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  ASSERT_TRUE(second.chosen);
+  EXPECT_TRUE(second.blocked.empty());
+}
+
+TEST(GraspRoute, AGraspOutOfReachHasNoPlanAndIkSaysWhy) {
+  const GraspRouter router(stretch());
+  manipulation::Grasp far = sideGrasp();
+  far.center += Eigen::Vector3d(0, -1.5, 0);
+  manipulation::finishGrasp(far);
+  EXPECT_FALSE(router.solve(far, Eigen::Isometry3d::Identity()));
+  EXPECT_EQ(router.lastIkFailure().rfind("pre-grasp: ", 0), 0u) << router.lastIkFailure();
+  const ChosenGrasp none = router.choose({far}, 0, {}, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  EXPECT_FALSE(none.chosen);
+  EXPECT_TRUE(none.blocked.empty());  // nothing reachable, so no route was refused
+}
+
+TEST(GraspRoute, TheBaseSweepMeetsWhatIsBehindItOnlyWhenItBacksUp) {
+  const GraspRouter router(stretch());
+  // The base box (URDF: 0.34 m long, centred 0.11 m behind base_link) ends near x = -0.28.
+  const std::vector<Eigen::Vector3d> behind = {Eigen::Vector3d(-0.33, 0.0, 0.1)};
+  EXPECT_FALSE(router.baseSweepHits(behind, Eigen::Isometry3d::Identity(), 0.0, 0.2));
+  const auto hit = router.baseSweepHits(behind, Eigen::Isometry3d::Identity(), -0.1, 0.0);
+  ASSERT_TRUE(hit);
+  EXPECT_EQ(*hit, behind.front());
+  // Under the box where it stands: the robot itself (or noise), never a hit.
+  EXPECT_FALSE(router.baseSweepHits({Eigen::Vector3d(-0.1, 0.0, 0.1)}, Eigen::Isometry3d::Identity(), -0.1, 0.1));
+}
+
+}  // namespace
+}  // namespace okrobot::task
