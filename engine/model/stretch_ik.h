@@ -40,10 +40,10 @@ std::string toString(IkStatus status);
 struct IkRequest {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   /// Desired rotation of link_grasp_center in base_link; position-only when absent.
-  std::optional<Eigen::Matrix3d> orientation;
+  std::optional<Eigen::Matrix3d> orientation = std::nullopt;
   /// Wrist angles (yaw, pitch, roll) of a solution nearby, tried before the solver's own seeds:
   /// the waypoints of an approach share one orientation, which the wrist alone sets.
-  std::optional<std::array<double, 3>> wrist_seed;
+  std::optional<std::array<double, 3>> wrist_seed = std::nullopt;
 };
 
 /// Solver limits and tolerances.

@@ -15,6 +15,9 @@ namespace {
 using Eigen::Vector2d;
 using Eigen::Vector2i;
 
+/// The walker's clearance where the usual one leaves no way through (metres): a person turned sideways.
+constexpr double kSqueezeClearance = 0.2;
+
 struct Walkable {
   OccupancyGrid grid;
   std::vector<std::uint8_t> ok;  // 1 where the walker may stand
@@ -152,9 +155,13 @@ Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& optio
     throw Error(Code::invalid_argument, "height band must satisfy 0.2 < min < max < 2.4", "min_height");
   Rng rng(mixSeed(options.seed, 0x7a1c));
   const Walkable w = walkableGrid(scene, options.clearance);
+  // Where furniture narrows a door below that, a person squeezes through rather than leaving the
+  // room behind it unscanned (legs that the clearance allows are walked as before).
+  const Walkable squeeze = walkableGrid(scene, std::min(options.clearance, kSqueezeClearance));
 
   // Waypoints: a loop around each room, inset from its walls, in room order.
   std::vector<Vector2i> waypoints;
+  std::vector<std::size_t> room_of;  // per waypoint: the index of its room
   for (const auto& room : scene.rooms) {
     const Vector2d size = room.max - room.min;
     const double inset = std::min(1.1, 0.33 * std::min(size.x(), size.y()));
@@ -176,18 +183,38 @@ Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& optio
     }
     for (std::size_t k = 0; k <= loop.size(); ++k) {
       const Vector2i c = snap(w, loop[(first + k) % loop.size()], 8);
-      if (c.x() >= 0 && (waypoints.empty() || waypoints.back() != c)) waypoints.push_back(c);
+      if (c.x() >= 0 && (waypoints.empty() || waypoints.back() != c)) {
+        waypoints.push_back(c);
+        room_of.push_back(static_cast<std::size_t>(&room - scene.rooms.data()));
+      }
     }
   }
   if (waypoints.empty()) throw Error(Code::conflict, "the scene has no walkable floor for a scan");
 
   std::vector<Vector2d> path = {w.grid.center(waypoints.front().x(), waypoints.front().y())};
   Vector2i at = waypoints.front();
-  for (std::size_t k = 1; k < waypoints.size(); ++k) {
-    const std::vector<Vector2i> leg = astar(w, at, waypoints[k]);
-    if (leg.empty()) continue;  // unreachable (furniture closed it off): skip that waypoint
-    for (std::size_t i = 1; i < leg.size(); ++i) path.push_back(w.grid.center(leg[i].x(), leg[i].y()));
-    at = waypoints[k];
+  // Room by room: the legs the clearance allows; a room none of whose waypoints it reaches (a door
+  // narrowed by furniture) is walked with the squeeze clearance instead.
+  for (std::size_t first = 1; first < waypoints.size();) {
+    std::size_t end = first;
+    while (end < waypoints.size() && room_of[end] == room_of[first]) ++end;
+    for (const Walkable* grid : {&w, &squeeze}) {
+      std::vector<Vector2d> walked;
+      Vector2i here = at;
+      bool reached = false;
+      for (std::size_t k = first; k < end; ++k) {
+        const std::vector<Vector2i> leg = astar(*grid, here, waypoints[k]);
+        if (leg.empty()) continue;  // unreachable (furniture closed it off): skip that waypoint
+        for (std::size_t i = 1; i < leg.size(); ++i) walked.push_back(w.grid.center(leg[i].x(), leg[i].y()));
+        here = waypoints[k];
+        reached = true;
+      }
+      if (!reached && grid == &w) continue;
+      path.insert(path.end(), walked.begin(), walked.end());
+      at = here;
+      break;
+    }
+    first = end;
   }
   // Smooth: resample, then moving averages (endpoints held).
   std::vector<Vector2d> pts = resample(path, 0.05);

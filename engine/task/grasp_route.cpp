@@ -264,7 +264,9 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
       out.chosen = std::move(solved);
       return out;
     }
-    if (out.blocked.empty()) out.blocked = why;
+    if (out.blocked.empty())
+      out.blocked = why + "; the grasp centre at " + fmtPoint(T_base_world * solved->grasp.center) + ", approach " +
+                    fmtPoint(T_base_world.linear() * solved->grasp.approach) + " (base frame before the line-up)";
   }
   return out;
 }

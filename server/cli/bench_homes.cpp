@@ -7,6 +7,8 @@
 
 #include "engine/core/error.h"
 #include "engine/mapping/map_file.h"
+#include "engine/sim/renderer.h"
+#include "engine/sim/scene_mesh.h"
 #include "engine/sim/scene_generator.h"
 #include "server/map_library.h"
 
@@ -103,6 +105,54 @@ mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& b
   mapping::MapResult m = mapping::buildMap(*scan, {}, backend.info(), detector.get(), pool);
   mapping::writeMapFile(dir, m);
   return m;
+}
+
+ScanVisibility scanVisibility(const BenchHome& h, const sim::OccupancyGrid* truth, const mapping::MapOptions& mo,
+                              ThreadPool& pool) {
+  const sim::SceneMesh mesh = sim::buildSceneMesh(h.scene);
+  const std::size_t n = h.trajectory.T_world_camera.size();
+  const std::size_t step = 5;
+  const std::size_t count = (n + step - 1) / step;
+  std::vector<std::vector<std::uint32_t>> hits(pool.workerSlots());
+  std::vector<std::vector<std::uint32_t>> id_pixels(pool.workerSlots());
+  pool.parallelFor(count, [&](std::size_t k, std::size_t worker) {
+    auto& seen = hits[worker];
+    auto& ids = id_pixels[worker];
+    if (seen.empty() && truth) seen.assign(truth->cells.size(), 0);
+    if (ids.empty()) ids.assign(65536, 0);
+    const sim::Camera rgb = sim::phoneCamera(h.synth, h.trajectory.T_world_camera[k * step]);
+    const sim::Camera cam = rgb.scaledTo(h.synth.depth_width, h.synth.depth_height);
+    sim::RenderRequest req;
+    req.rgb = false;
+    req.incidence = true;
+    const sim::RenderResult r = sim::render(mesh, cam, req);
+    const auto& so = h.synth.sensor;
+    for (int v = 0; v < r.height; ++v)
+      for (int u = 0; u < r.width; ++u) {
+        const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
+        const double d = r.depth_m[p];
+        if (!(d >= mo.min_depth && d <= mo.max_depth)) continue;
+        // Objects count as seen where the phone's LiDAR reports high confidence (what the
+        // VoxelMap takes): close enough and not at a grazing angle.
+        if (d <= so.conf_high_depth_m && r.cos_incidence[p] >= so.conf_high_cos) ++ids[r.instance_id[p]];
+        if (!truth) continue;
+        const Eigen::Vector3d pw = cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d);
+        if (pw.z() < mo.obstacle_min_z || pw.z() > mo.obstacle_max_z) continue;
+        const Eigen::Vector2i c = truth->cellOf(pw.head<2>());
+        if (truth->inside(c.x(), c.y())) seen[static_cast<std::size_t>(c.y()) * truth->width + c.x()] = 1;
+      }
+  });
+  ScanVisibility vis;
+  if (truth) vis.obstacle_seen.assign(truth->cells.size(), 0);
+  std::vector<std::uint64_t> ids(65536, 0);
+  for (std::size_t w = 0; w < hits.size(); ++w) {
+    for (std::size_t c = 0; c < hits[w].size(); ++c)
+      if (hits[w][c] && truth->cells[c] == sim::Cell::occupied) vis.obstacle_seen[c] = 1;
+    for (std::size_t i = 0; i < id_pixels[w].size(); ++i) ids[i] += id_pixels[w][i];
+  }
+  for (std::size_t i = 1; i < ids.size(); ++i)
+    if (ids[i] >= 30) vis.objects_seen.push_back(static_cast<std::uint16_t>(i));
+  return vis;
 }
 
 Eigen::Isometry3d baseToWorld(const Pose2D& base) {

@@ -13,6 +13,7 @@
 #include "engine/model/stretch_ik.h"
 #include "engine/perception/perception.h"
 #include "engine/scan/scan.h"
+#include "engine/sim/ground_truth.h"
 #include "engine/sim/scene.h"
 #include "engine/sim/synth.h"
 #include "engine/sim/trajectory.h"
@@ -39,6 +40,19 @@ perception::DetectorContext benchDetectorContext(const scan::Scan& scan, std::ui
 /// earlier run built it (folder home-S-F.<backend>.map), else built on `pool` and cached.
 mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& backend, ThreadPool& pool,
                              const std::filesystem::path& cache);
+
+/// What the scan could see: true obstacle cells hit by ground-truth depth (rendered along the
+/// true poses, every 5th frame, within the map's depth range) in the obstacle band, and the
+/// objects seen.
+struct ScanVisibility {
+  std::vector<std::uint8_t> obstacle_seen;  ///< per truth cell
+  std::vector<std::uint16_t> objects_seen;  ///< ids with >= 30 pixels the LiDAR sees with high confidence
+};
+
+/// Renders the home's true depth and instance ids along its walk; obstacle cells of `truth`
+/// (skipped when null) and objects (sorted ids) the scan saw.
+ScanVisibility scanVisibility(const BenchHome& home, const sim::OccupancyGrid* truth, const mapping::MapOptions& options,
+                              ThreadPool& pool);
 
 /// base_link -> world for a base standing at `base` (world x, y, yaw; base_link on the floor, z = 0).
 Eigen::Isometry3d baseToWorld(const Pose2D& base);

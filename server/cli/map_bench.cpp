@@ -35,60 +35,6 @@ constexpr double kPi = 3.14159265358979323846;
 
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-/// What the scan could see: true obstacle cells hit by ground-truth depth (rendered along the
-/// true poses, within the map's depth range) in the obstacle band, and the objects seen.
-struct Visibility {
-  std::vector<std::uint8_t> obstacle_seen;  ///< per truth cell
-  std::vector<std::uint16_t> objects_seen;  ///< ids with >= 30 pixels the LiDAR sees with high confidence
-};
-
-Visibility renderVisibility(const BenchHome& h, const sim::OccupancyGrid& truth, const mapping::MapOptions& mo,
-                            ThreadPool& pool) {
-  const sim::SceneMesh mesh = sim::buildSceneMesh(h.scene);
-  const std::size_t n = h.trajectory.T_world_camera.size();
-  const std::size_t step = 5;
-  const std::size_t count = (n + step - 1) / step;
-  std::vector<std::vector<std::uint32_t>> hits(pool.workerSlots());
-  std::vector<std::vector<std::uint32_t>> id_pixels(pool.workerSlots());
-  pool.parallelFor(count, [&](std::size_t k, std::size_t worker) {
-    auto& seen = hits[worker];
-    auto& ids = id_pixels[worker];
-    if (seen.empty()) seen.assign(truth.cells.size(), 0);
-    if (ids.empty()) ids.assign(65536, 0);
-    const sim::Camera rgb = sim::phoneCamera(h.synth, h.trajectory.T_world_camera[k * step]);
-    const sim::Camera cam = rgb.scaledTo(h.synth.depth_width, h.synth.depth_height);
-    sim::RenderRequest req;
-    req.rgb = false;
-    req.incidence = true;
-    const sim::RenderResult r = sim::render(mesh, cam, req);
-    const auto& so = h.synth.sensor;
-    for (int v = 0; v < r.height; ++v)
-      for (int u = 0; u < r.width; ++u) {
-        const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
-        const double d = r.depth_m[p];
-        if (!(d >= mo.min_depth && d <= mo.max_depth)) continue;
-        // Objects count as seen where the phone's LiDAR reports high confidence (what the
-        // VoxelMap takes): close enough and not at a grazing angle.
-        if (d <= so.conf_high_depth_m && r.cos_incidence[p] >= so.conf_high_cos) ++ids[r.instance_id[p]];
-        const Eigen::Vector3d pw = cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d);
-        if (pw.z() < mo.obstacle_min_z || pw.z() > mo.obstacle_max_z) continue;
-        const Eigen::Vector2i c = truth.cellOf(pw.head<2>());
-        if (truth.inside(c.x(), c.y())) seen[static_cast<std::size_t>(c.y()) * truth.width + c.x()] = 1;
-      }
-  });
-  Visibility vis;
-  vis.obstacle_seen.assign(truth.cells.size(), 0);
-  std::vector<std::uint64_t> ids(65536, 0);
-  for (std::size_t w = 0; w < hits.size(); ++w) {
-    for (std::size_t c = 0; c < hits[w].size(); ++c)
-      if (hits[w][c] && truth.cells[c] == sim::Cell::occupied) vis.obstacle_seen[c] = 1;
-    for (std::size_t i = 0; i < id_pixels[w].size(); ++i) ids[i] += id_pixels[w][i];
-  }
-  for (std::size_t i = 1; i < ids.size(); ++i)
-    if (ids[i] >= 30) vis.objects_seen.push_back(static_cast<std::uint16_t>(i));
-  return vis;
-}
-
 struct Quality {
   double precision = 0, recall = 0, free_false_rate = 0, iou = 0;
   double floor_error_m = 0, tilt_error_deg = 0;
@@ -104,7 +50,7 @@ bool anyNear(const std::function<bool(int, int)>& pred, int i, int j) {
   return false;
 }
 
-Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::OccupancyGrid& truth, const Visibility& vis,
+Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::OccupancyGrid& truth, const ScanVisibility& vis,
               const perception::Backend& backend) {
   Quality q;
   const Eigen::Isometry3d T_world_map = h.T_world_file * m.T_scan_map;
@@ -313,7 +259,7 @@ int runMapBench(const std::vector<std::string>& args) {
       if (options_json.empty())
         mapping::writeMapFile(cache / (h.scan_path.stem().string() + "." + backend->info().backend + ".map"), m);
       const sim::OccupancyGrid truth = sim::groundTruthGrid(h.scene);
-      const Visibility vis = renderVisibility(h, truth, options, pool);
+      const ScanVisibility vis = scanVisibility(h, &truth, options, pool);
       const Quality q = score(h, m, truth, vis, *backend);
       json objects = json::object();
       for (const auto& [name, err] : q.object_errors) objects[name] = err;

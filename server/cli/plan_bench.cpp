@@ -450,6 +450,9 @@ int runPlanBench(const std::vector<std::string>& args) {
                 arm_s_max = std::max(arm_s_max, msSince(t0) / 1000);
                 arm_ok += choice.chosen.has_value();
                 ++arm_reasons[choice.chosen ? "ok" : choice.blocked.empty() ? "no_ik" : routeReason(choice.blocked)];
+                if (!choice.chosen && failures.size() < 60)
+                  failures.push_back({{"seed", seed}, {"task", ti}, {"leg", "pick"}, {"reason", "arm_route_refused"},
+                                      {"why", choice.blocked.empty() ? "no ranked grasp reachable" : choice.blocked}});
                 // The baseline in the same run: OMPL alone from the stowed arm through every waypoint
                 // of the best grasp, base held after the pre-grasp, against the map's voxels only.
                 const sim::Aabb box = sim::objectBounds(*object);

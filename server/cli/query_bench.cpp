@@ -226,13 +226,21 @@ int runQueryBench(const std::vector<std::string>& args) {
     const auto backend = perception::makeBackend(pc);  // labels, realism on
     const std::vector<std::string> universe = labelUniverse();
     ThreadPool pool(0);
-    int queries = 0, top1 = 0, absent = 0, absent_right = 0, needless_ambiguous = 0;
+    int queries = 0, top1 = 0, absent = 0, absent_right = 0, needless_ambiguous = 0, queries_seen = 0, top1_seen = 0;
     json failures = json::array();
     json per_seed = json::array();
     for (std::uint64_t seed = seed_lo; seed <= seed_hi; ++seed) {
       const BenchHome h = prepareHome(seed, frames, cache, quiet);
       const mapping::MapResult m = cachedMap(h, *backend, pool, cache);
       const Eigen::Isometry3d T_world_map = h.T_world_file * m.T_scan_map;
+      // The objects the scan saw (>= 30 high-confidence LiDAR pixels along the walk, as bench map
+      // counts them): a query about one it never saw cannot be answered from any map of it.
+      const ScanVisibility vis = scanVisibility(h, nullptr, m.options, pool);
+      const auto scan_saw = [&](const std::vector<std::uint16_t>& ids) {
+        return std::all_of(ids.begin(), ids.end(), [&](std::uint16_t id) {
+          return std::binary_search(vis.objects_seen.begin(), vis.objects_seen.end(), id);
+        });
+      };
       sim::TaskOptions to;
       to.seed = seed;
       const auto tasks = sim::generateTasks(h.scene, to);
@@ -259,6 +267,9 @@ int runQueryBench(const std::vector<std::string>& args) {
           ++queries;
           ++seed_q;
           top1 += ok;
+          const bool seen = scan_saw(tq->matches);
+          queries_seen += seen;
+          top1_seen += ok && seen;
           seed_ok += ok;
           if (!ok && failures.size() < 60) {
             std::string intended;
@@ -268,6 +279,7 @@ int runQueryBench(const std::vector<std::string>& args) {
                                 {"status", query::statusName(r.status)}, {"reason", r.reason}, {"intended", intended},
                                 {"best_similarity", std::round(r.best_similarity * 1000) / 1000},
                                 {"top", describeCandidates(r, h, T_world_map)},
+                                {"seen_by_scan", seen},
                                 {"mapped", mappedInside(m.voxels, *backend->textEncoder(), tq->text, h, T_world_map, tq->matches)}});
           }
         }
@@ -297,6 +309,8 @@ int runQueryBench(const std::vector<std::string>& args) {
     }
     const Latency lat = measureLatency(200000, 512, runs);
     const json out = {{"top1_accuracy", queries ? static_cast<double>(top1) / queries : 0.0},
+                      {"top1_accuracy_seen", queries_seen ? static_cast<double>(top1_seen) / queries_seen : 0.0},
+                      {"queries_seen", queries_seen},
                       {"not_found_accuracy", absent ? static_cast<double>(absent_right) / absent : 0.0},
                       {"query_p50_ms", lat.p50},
                       {"query_p99_ms", lat.p99},
@@ -313,8 +327,9 @@ int runQueryBench(const std::vector<std::string>& args) {
     if (as_json) {
       std::printf("%s\n", dumpJson(out).c_str());
     } else {
-      std::printf("top-1 %.3f (%d queries), not_found %.3f (%d), latency p50 %.2f ms p99 %.2f ms (naive p99 %.1f ms, %s)\n",
-                  out["top1_accuracy"].get<double>(), queries, out["not_found_accuracy"].get<double>(), absent, lat.p50,
+      std::printf("top-1 %.3f (%d queries; %.3f of the %d whose objects the scan saw), not_found %.3f (%d), latency p50 %.2f ms p99 %.2f ms (naive p99 %.1f ms, %s)\n",
+                  out["top1_accuracy"].get<double>(), queries, out["top1_accuracy_seen"].get<double>(), queries_seen,
+                  out["not_found_accuracy"].get<double>(), absent, lat.p50,
                   lat.p99, lat.naive_p99, lat.simd ? "F16C/AVX2" : "portable");
       for (const auto& f : failures) std::printf("  miss: %s\n", dumpJson(f).c_str());
     }

@@ -66,6 +66,28 @@ TEST(Trajectory, LooksDownAtTheRoomAndStaysOnFreeFloor) {
   }
 }
 
+TEST(Trajectory, EveryRoomIsScannedEvenWhereFurnitureNarrowsADoor) {
+  // Seeds 2-4 have a door that furniture narrows below the walker's 0.3 m clearance; the walk used
+  // to skip the rooms behind it (seed 4: its bedroom, and the objects the tasks ask for there).
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    SceneOptions so;
+    so.seed = seed;
+    const Scene scene = generateScene(so);
+    TrajectoryOptions to;
+    to.seed = seed;
+    const Trajectory t = planScanTrajectory(scene, to);
+    std::vector<int> frames(scene.rooms.size(), 0);
+    for (std::size_t k = 0; k < t.T_world_camera.size(); ++k) {
+      const Eigen::Vector2d p = t.T_world_camera[k].translation().head<2>();
+      EXPECT_TRUE(isDiscFree(scene, p, 0.05)) << "seed " << seed << " frame " << k << " at " << p.transpose();
+      for (std::size_t r = 0; r < scene.rooms.size(); ++r)
+        if ((p.array() >= scene.rooms[r].min.array()).all() && (p.array() <= scene.rooms[r].max.array()).all()) ++frames[r];
+    }
+    for (std::size_t r = 0; r < scene.rooms.size(); ++r)
+      EXPECT_GE(frames[r], 150) << "seed " << seed << ": the " << scene.rooms[r].name << " is walked for under 5 s";
+  }
+}
+
 TEST(Trajectory, FilePosesUseRecord3dConvention) {
   const Trajectory t = walk(1, 300);
   const Eigen::Isometry3d T_world_file = fileFrame(t);
