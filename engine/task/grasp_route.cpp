@@ -18,6 +18,9 @@ std::string fmt(double value) {
   return s.str();
 }
 
+/// How many of the ranked side grasps are tried again tilted down when none is clear level.
+constexpr std::size_t kTiltedDownGrasps = 3;
+
 std::string fmtPoint(const Eigen::Vector3d& p) { return "(" + fmt(p.x()) + ", " + fmt(p.y()) + ", " + fmt(p.z()) + ")"; }
 
 model::IkOptions slidingBase() {
@@ -256,17 +259,36 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
                                 const StopToken& stop) const {
   ChosenGrasp out;
   if (ranked.empty()) return out;
-  for (std::size_t k = std::min(first, ranked.size() - 1); k < ranked.size(); ++k) {
-    auto solved = solve(ranked[k], T_base_world);
-    if (!solved) continue;
+  const auto tryGrasp = [&](std::optional<SolvedGrasp> solved) {
+    if (!solved) return false;
     const std::string why = route(solved->plan, obstacles_world, T_base_world, current, stop);
     if (why.empty()) {
       out.chosen = std::move(solved);
-      return out;
+      return true;
     }
     if (out.blocked.empty())
       out.blocked = why + "; the grasp centre at " + fmtPoint(T_base_world * solved->grasp.center) + ", approach " +
                     fmtPoint(T_base_world.linear() * solved->grasp.approach) + " (base frame before the line-up)";
+    return false;
+  };
+  const std::size_t start = std::min(first, ranked.size() - 1);
+  for (std::size_t k = start; k < ranked.size(); ++k)
+    if (tryGrasp(solve(ranked[k], T_base_world))) return out;
+  // None clear: the best few side grasps again, tilted down about their jaw axis (coming from a
+  // little above): a level approach over the board an object stands on brings the wrist, which
+  // hangs below the grasp centre, down to the board; pitched down it passes over.
+  for (std::size_t k = start; k < std::min(ranked.size(), start + kTiltedDownGrasps); ++k) {
+    const manipulation::Grasp& g = ranked[k];
+    if (std::abs(g.approach.z()) > 0.5) continue;
+    for (const double tilt : {0.3, 0.5}) {
+      manipulation::Grasp t = g;
+      const Eigen::AngleAxisd a(tilt, g.closing.normalized()), b(-tilt, g.closing.normalized());
+      t.approach = (a * g.approach).z() < (b * g.approach).z() ? a * g.approach : b * g.approach;
+      manipulation::finishGrasp(t);
+      std::optional<SolvedGrasp> solved;
+      if (auto plan = solveLevel(t, T_base_world)) solved = SolvedGrasp{t, std::move(*plan)};
+      if (tryGrasp(std::move(solved))) return out;
+    }
   }
   return out;
 }

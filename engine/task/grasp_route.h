@@ -87,7 +87,9 @@ class GraspRouter {
                     const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
                     const StopToken& stop) const;
 
-  /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear.
+  /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear; when
+  /// none is, the first three side grasps from `first` tilted down about their jaw axis by 0.3,
+  /// then 0.5 rad (the wrist passes over the board the object stands on).
   ChosenGrasp choose(const std::vector<manipulation::Grasp>& ranked, std::size_t first,
                      const std::vector<Eigen::Vector3d>& obstacles_world, const Eigen::Isometry3d& T_base_world,
                      const model::JointValues& current, const StopToken& stop) const;

@@ -95,6 +95,29 @@ TEST(GraspRoute, TheFirstRankedGraspWithAClearRouteIsChosen) {
   EXPECT_TRUE(second.blocked.empty());
 }
 
+TEST(GraspRoute, ABoardJustUnderALevelApproachIsPassedOverTiltedDown) {
+  const GraspRouter router(stretch());
+  const manipulation::Grasp g = sideGrasp();
+  // A board `below` under the grasp centre, from 5 cm past it back to 40 cm before it, 30 cm wide
+  // (at 3.5 cm the level gripper meets it with the checks' margins; from 5 cm it passes).
+  const auto board = [&](double below) {
+    std::vector<Eigen::Vector3d> points;
+    for (double back = -0.05; back <= 0.40; back += 0.01)
+      for (double side = -0.15; side <= 0.15; side += 0.01)
+        points.push_back(g.center - back * g.approach + side * g.closing - Eigen::Vector3d(0, 0, below));
+    return points;
+  };
+  const std::vector<Eigen::Vector3d> points = board(0.035);
+  auto level = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(level);
+  const std::string why = router.route(level->plan, points, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  EXPECT_FALSE(why.empty()) << "the level approach should meet the board";
+  const ChosenGrasp chosen = router.choose({g}, 0, points, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  ASSERT_TRUE(chosen.chosen) << chosen.blocked;
+  EXPECT_LT(chosen.chosen->grasp.approach.z(), -0.2);  // tilted down
+  EXPECT_LT((chosen.chosen->grasp.center - g.center).norm(), 1e-9);  // the same contact points
+}
+
 TEST(GraspRoute, AGraspOutOfReachHasNoPlanAndIkSaysWhy) {
   const GraspRouter router(stretch());
   manipulation::Grasp far = sideGrasp();
