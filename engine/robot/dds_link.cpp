@@ -777,12 +777,18 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
         color->height == depth->height) {
       // The simulator publishes the instance image with the colour stamp; give it a moment.
       const bool sim_instances = impl.instances.matched() + impl.instances_rel.matched() > 0;
-      const auto grace = Clock::now() + std::chrono::milliseconds(sim_instances ? 100 : 0);
-      while (sim_instances && (!inst || std::abs(inst->stamp - color->stamp) > 1e-3) && Clock::now() < grace) {
+      const auto matched = [&] { return inst && std::abs(inst->stamp - color->stamp) <= 1e-3; };
+      const auto grace = Clock::now() + std::chrono::milliseconds(sim_instances ? 150 : 0);
+      while (sim_instances && !matched() && Clock::now() < grace) {
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
         takeInstances();
       }
-      break;
+      // On a loaded machine this frame's instance image may not come: then the next frame, while
+      // the deadline leaves room (a frame without ids is taken only at the end).
+      if (!sim_instances || matched() || Clock::now() + std::chrono::milliseconds(400) > deadline) break;
+      color.reset();
+      depth.reset();
+      continue;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
