@@ -65,11 +65,11 @@ class PlanBench(unittest.TestCase):
         self.assertGreaterEqual(self.grasp["grasp_found_rate"], GRASP_FOUND_FLOOR, self.grasp["misses"])
 
 
-# The targets are 1.0 (base goals) and 0.95 (arm plans): not met (docs/planning.md says
-# why). These floors are the values measured on seeds 1-2 (0.846 and 0.40), less a margin, so that
-# a regression shows.
+# The targets are 1.0 (base goals: not met, docs/planning.md says why; the floor is the
+# value measured on seeds 1-2, 0.846, less a margin, so that a regression shows) and 0.95 (arm
+# plans as the task routes them: met on seeds 1-2, every grasp routed; asserted as the target).
 GOAL_VALID_FLOOR = 0.80
-ARM_PLAN_FLOOR = 0.35
+ARM_PLAN_FLOOR = 0.95
 GRASP_FOUND_FLOOR = 0.9
 
 if __name__ == "__main__":
