@@ -32,7 +32,12 @@ Server& theServer() {
     std::filesystem::create_directories(dir);
     Config config = parseConfig("", {"auth.tokens=[t0k]", "engine.threads=1", "uploads.max_bytes=1048576"});
     config.data_dir = dir.string();
-    return new Server(config);  // lives for the whole fuzzing run
+    // Lives for the whole fuzzing run, and is shut down in order at exit, before the statics its
+    // threads use are destroyed (left running, a worker once read a freed atomic as libFuzzer
+    // exited; the leak check runs after this).
+    static Server* const made = new Server(config);
+    std::atexit([] { delete made; });
+    return made;
   }();
   return *server;
 }
