@@ -37,14 +37,14 @@ model::IkOptions lockedBase() {
   return o;
 }
 
-Eigen::Isometry3d movedBy(double translation, double rotation) {
+}  // namespace
+
+Eigen::Isometry3d planarPose(const Pose2D& pose) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(translation, 0, 0);
-  T.rotate(Eigen::AngleAxisd(rotation, Eigen::Vector3d::UnitZ()));
+  T.linear() = Eigen::AngleAxisd(pose.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(pose.x, pose.y, 0);
   return T;
 }
-
-}  // namespace
 
 std::vector<std::pair<std::string, double>> jointTargets(const model::JointValues& joints) {
   std::vector<std::pair<std::string, double>> out;
@@ -113,7 +113,7 @@ std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, c
   plan.base_rotation = pre.base_rotation_rad;
   plan.waypoints.push_back(pre.joints);
   // The remaining waypoints from the moved base.
-  const Eigen::Isometry3d T_moved_base = movedBy(pre.base_translation_m, pre.base_rotation_rad);
+  const Eigen::Isometry3d T_moved_base = planarPose({pre.base_translation_m, 0, pre.base_rotation_rad});
   const Eigen::Isometry3d T_new_base_world = T_moved_base.inverse() * T_base_world;
   const Eigen::Matrix3d R_new = T_moved_base.linear().transpose() * R_base_gc;
   // The approach with the base held still; when that cannot follow it (an approach with a
@@ -190,7 +190,7 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
                                        std::max(0.0, plan.base_translation)))
       return "line up the base: the base would hit a point at " + fmtPoint(*hit);
   // The arm moves from the base pose after the line-up, arm in, gripper open.
-  const Eigen::Isometry3d T_new_base_world = movedBy(plan.base_translation, plan.base_rotation).inverse() * T_base_world;
+  const Eigen::Isometry3d T_new_base_world = planarPose({plan.base_translation, 0, plan.base_rotation}).inverse() * T_base_world;
   std::vector<Eigen::Vector3d> points;
   points.reserve(obstacles_world.size());
   for (const auto& p : obstacles_world) points.push_back(T_new_base_world * p);

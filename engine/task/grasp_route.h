@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 
+#include "engine/core/pose2d.h"
 #include "engine/core/stop_token.h"
 #include "engine/core/rgbd_image.h"
 #include "engine/manipulation/grasp.h"
@@ -125,6 +126,10 @@ class GraspRouter {
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
                                             const mapping::VoxelMap& voxels, const Eigen::Isometry3d& T_world_map,
                                             const Eigen::Vector2d& base_xy);
+
+/// The frame of a pose on the floor (x, y, yaw) as a 3-D transform: a turn about z, then the
+/// shift (a base on the floor in odom, the base after a line-up in the base before it).
+Eigen::Isometry3d planarPose(const Pose2D& pose);
 
 /// Lift, arm and wrist targets of `joints` (the joints the task's moves send).
 std::vector<std::pair<std::string, double>> jointTargets(const model::JointValues& joints);

@@ -84,13 +84,6 @@ std::string fmt(double value, int precision = 2) {
   return s.str();
 }
 
-Eigen::Isometry3d baseInOdom(const Pose2D& pose) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::AngleAxisd(pose.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  T.translation() = Eigen::Vector3d(pose.x, pose.y, 0);
-  return T;
-}
-
 /// Progress of the whole job at the start of each phase (the rest of the phase fills the gap).
 /// "the mug" for "mug", "the green mug" as it is (messages read "dropped the mug at the sink").
 std::string withArticle(const std::string& text) {
@@ -425,7 +418,7 @@ class Job {
     const ReachGeometry geometry = reachGeometry();
     for (const auto& placement : ranked) {
       model::IkRequest request;
-      request.position = baseInOdom(placement.pose).inverse() * point_map;  // same maths, map frame
+      request.position = planarPose(placement.pose).inverse() * point_map;  // same maths, map frame
       const model::IkSolution s = ik_.solve(request);
       if (!s.ok()) continue;
       const bool clear = reachView(occupancy(), placement.pose, object, geometry).clear();
@@ -696,7 +689,7 @@ class Job {
         seen = *again;
       }
       const Pose2D base = ctx_.robot.state().odom_pose;
-      const Eigen::Isometry3d T_base_odom = baseInOdom(base).inverse();
+      const Eigen::Isometry3d T_base_odom = planarPose(base).inverse();
       manipulation::GraspOptions go;
       go.reach = [&](const manipulation::Grasp& g) {
         return router_.solve(g, T_base_odom).has_value();
@@ -819,7 +812,7 @@ class Job {
     const double lift = jointNow("joint_lift");
     // The same check as the grasp's moves, from here: inside a shelf the board above is close, and
     // a gripper pitched up for a high grasp comes back under it.
-    const Eigen::Isometry3d T_base_odom = baseInOdom(ctx_.robot.state().odom_pose).inverse();
+    const Eigen::Isometry3d T_base_odom = planarPose(ctx_.robot.state().odom_pose).inverse();
     std::vector<Eigen::Vector3d> points;
     points.reserve(grasp_obstacles_.size());
     for (const auto& p : grasp_obstacles_) points.push_back(T_base_odom * p);
@@ -912,12 +905,12 @@ class Job {
     ctx_.robot.setMode("position");
     const Pose2D base = ctx_.robot.state().odom_pose;
     model::IkRequest request;
-    request.position = baseInOdom(base).inverse() * mapToOdom(drop_map);
+    request.position = planarPose(base).inverse() * mapToOdom(drop_map);
     model::IkSolution s = ik_.solve(request);
     outcome_.plan.drop_point = drop_map;
     if (!s.ok()) {
       const std::string first = s.message;
-      request.position = baseInOdom(base).inverse() * mapToOdom(aim_map);
+      request.position = planarPose(base).inverse() * mapToOdom(aim_map);
       s = ik_.solve(request);
       if (!s.ok()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
       outcome_.plan.drop_point = aim_map;
@@ -983,7 +976,7 @@ class Job {
   /// Pan/tilt that put `target_odom` (shifted sideways by `offset_m` in the image) at the image centre.
   void aimHeadAt(const Eigen::Vector3d& target_odom, double offset_m = 0) {
     const Pose2D base = ctx_.robot.state().odom_pose;
-    const Eigen::Vector3d t = baseInOdom(base).inverse() * target_odom;
+    const Eigen::Vector3d t = planarPose(base).inverse() * target_odom;
     double pan = jointNow("joint_head_pan"), tilt = jointNow("joint_head_tilt");
     model::JointValues q = currentJoints();
     const auto project = [&](double p, double tl) {
@@ -1126,10 +1119,7 @@ class Job {
   /// odom <- map as a 3-D transform (a turn about z and a shift; heights are the same in both).
   Eigen::Isometry3d odomFromMap3() const {
     const Transform2D t = map_from_odom_.inverse();
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = Eigen::AngleAxisd(t.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    T.translation() = Eigen::Vector3d(t.x, t.y, 0);
-    return T;
+    return planarPose({t.x, t.y, t.yaw});
   }
 
   Eigen::Vector3d mapToOdom(const Eigen::Vector3d& p) const {
