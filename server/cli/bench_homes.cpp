@@ -7,6 +7,7 @@
 
 #include "engine/core/error.h"
 #include "engine/mapping/map_file.h"
+#include "engine/task/grasp_route.h"
 #include "engine/sim/renderer.h"
 #include "engine/sim/scene_mesh.h"
 #include "engine/sim/scene_generator.h"
@@ -155,12 +156,7 @@ ScanVisibility scanVisibility(const BenchHome& h, const sim::OccupancyGrid* trut
   return vis;
 }
 
-Eigen::Isometry3d baseToWorld(const Pose2D& base) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::AngleAxisd(base.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  T.translation() = Eigen::Vector3d(base.x, base.y, 0);
-  return T;
-}
+Eigen::Isometry3d baseToWorld(const Pose2D& base) { return task::planarPose(base); }
 
 Pose2D mapPoseToWorld(const Eigen::Isometry3d& T_world_map, const Pose2D& pose_map) {
   const Eigen::Vector3d p = T_world_map * Eigen::Vector3d(pose_map.x, pose_map.y, 0);
