@@ -252,6 +252,7 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     m.voxels.embeddings_f32.resize(emb.size() / 4);
     std::memcpy(m.voxels.embeddings_f32.data(), emb.data(), emb.size());
   }
+  addCoarseRows(m.voxels);
   const std::size_t cells = static_cast<std::size_t>(m.grid.width) * m.grid.height;
   for (int s = 3; s <= 4; ++s) {
     const auto& data = sections[s].second;

@@ -191,6 +191,7 @@ VoxelMap VoxelAccumulator::finish(double voxel_size, bool float16) const {
     }
     map.voxels.push_back(out);
   }
+  addCoarseRows(map);
   return map;
 }
 

@@ -1,6 +1,8 @@
 #include "engine/mapping/voxel_map.h"
 
+#include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstring>
 
 namespace okrobot::mapping {
@@ -68,7 +70,34 @@ std::vector<float> VoxelMap::embedding(std::size_t row) const {
 
 std::size_t VoxelMap::memoryBytes() const noexcept {
   return voxels.capacity() * sizeof(Voxel) + embeddings_f16.capacity() * sizeof(std::uint16_t) +
-         embeddings_f32.capacity() * sizeof(float);
+         embeddings_f32.capacity() * sizeof(float) + coarse_rows.capacity() + coarse_scale.capacity() * sizeof(float);
+}
+
+void addCoarseRows(VoxelMap& map) {
+  const std::size_t rows = map.embeddingRows();
+  const std::size_t dim = static_cast<std::size_t>(std::max(map.embedding_dim, 0));
+  map.coarse_rows.assign(rows * dim, 0);
+  map.coarse_scale.assign(rows, 0.0f);
+  std::vector<float> row(dim);
+  for (std::size_t r = 0; r < rows; ++r) {
+    float peak = 0;
+    bool finite = true;
+    for (std::size_t k = 0; k < dim; ++k) {
+      row[k] = map.float16 ? halfToFloat(map.embeddings_f16[r * dim + k]) : map.embeddings_f32[r * dim + k];
+      finite = finite && std::isfinite(row[k]);
+      peak = std::max(peak, std::abs(row[k]));
+    }
+    if (!finite) {
+      map.coarse_scale[r] = -1;  // no coarse copy: always read exactly
+      continue;
+    }
+    if (peak == 0) continue;
+    const float scale = peak / 127.0f;
+    map.coarse_scale[r] = scale;
+    for (std::size_t k = 0; k < dim; ++k)
+      map.coarse_rows[r * dim + k] =
+          static_cast<std::int8_t>(std::clamp(std::lround(row[k] / scale), -127L, 127L));
+  }
 }
 
 std::pair<Eigen::Vector3f, Eigen::Vector3f> VoxelMap::bounds() const {

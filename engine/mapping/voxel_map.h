@@ -44,6 +44,13 @@ struct VoxelMap {
   std::vector<std::uint16_t> embeddings_f16;
   /// The same, as float32; used when !float16.
   std::vector<float> embeddings_f32;
+  /// A coarse copy of the embedding rows for the query's first pass: 8 bits per value and one
+  /// scale per row (value ~= coarse_rows[row * dim + k] * coarse_scale[row], off by at most half
+  /// the scale; a scale of -1 marks a row with non-finite values, read exactly). Half the bytes of
+  /// float16 rows; the query re-reads exactly only the rows the coarse pass cannot rule out. Derived (never in map files): filled by addCoarseRows; empty =
+  /// no first pass.
+  std::vector<std::int8_t> coarse_rows;
+  std::vector<float> coarse_scale;
 
   std::size_t embeddingRows() const noexcept {
     if (embedding_dim <= 0) return 0;
@@ -56,6 +63,9 @@ struct VoxelMap {
   /// Axis-aligned bounds of the voxel positions (min, max); zeros when empty.
   std::pair<Eigen::Vector3f, Eigen::Vector3f> bounds() const;
 };
+
+/// Fills map.coarse_rows / coarse_scale from the embedding rows (map builds and map loads call it).
+void addCoarseRows(VoxelMap& map);
 
 /// IEEE 754 half <-> float (round to nearest even; exact for every half).
 std::uint16_t floatToHalf(float value) noexcept;

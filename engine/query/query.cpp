@@ -189,8 +189,10 @@ Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std:
   return out;
 }
 
-VoxelScores voxelSimilarities(const mapping::VoxelMap& map, const std::vector<float>& text) {
-  const std::vector<float> rows = rowSimilarities(map, text);
+// Exact similarity for the voxels that may reach `floor` (and the best one); a value under both
+// for the rest.
+VoxelScores voxelSimilarities(const mapping::VoxelMap& map, const std::vector<float>& text, float floor) {
+  const std::vector<float> rows = rowSimilarities(map, text, floor);
   VoxelScores out;
   out.sim.assign(map.voxels.size(), -1.0f);
   double rate_sum = 0, weight_sum = 0;
@@ -398,14 +400,14 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
   // Candidates of one phrase; a phrase that matches nothing as a whole and starts with a room
   // ("kitchen sink") is tried again without it: the room says where, the rest what.
   auto findPart = [&](std::string& phrase, const std::string& color, VoxelScores& scores, float* best) {
-    scores = voxelSimilarities(map, encoder.encode(phrase));
+    scores = voxelSimilarities(map, encoder.encode(phrase), floor);
     if (best)
       for (float x : scores.sim) *best = std::max(*best, x);
     std::vector<Candidate> found = rankPart(map, scores, color, floor, result.threshold, o);
     std::string room;
     const std::string rest = found.empty() ? withoutLeadingRoom(phrase, room) : "";
     if (!rest.empty()) {
-      VoxelScores again = voxelSimilarities(map, encoder.encode(rest));
+      VoxelScores again = voxelSimilarities(map, encoder.encode(rest), floor);
       std::vector<Candidate> other = rankPart(map, again, color, floor, result.threshold, o);
       if (!other.empty()) {
         phrase = rest;

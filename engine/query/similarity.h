@@ -14,6 +14,14 @@ namespace okrobot::query {
 /// (text.size() must equal map.embedding_dim). Thread-safe.
 std::vector<float> rowSimilarities(const mapping::VoxelMap& map, const std::vector<float>& text);
 
+/// The same where it matters, reading about half the bytes: a first pass over the map's coarse
+/// rows (addCoarseRows) bounds every row's similarity; rows that may reach `floor`, or may be the
+/// best row, are then computed exactly (bit-identical to the function above), the others get
+/// their lower bound, which is under `floor` and under the best row's value. Without coarse rows
+/// (or without AVX2) every row is exact. `exact_rows`, when given, receives how many were.
+std::vector<float> rowSimilarities(const mapping::VoxelMap& map, const std::vector<float>& text, float floor,
+                                   std::size_t* exact_rows = nullptr);
+
 /// The same with the plainest scalar loop (halfToFloat per element): the benchmark's baseline
 /// and the tests' reference.
 std::vector<float> rowSimilaritiesNaive(const mapping::VoxelMap& map, const std::vector<float>& text);

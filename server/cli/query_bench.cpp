@@ -132,6 +132,8 @@ double percentile(std::vector<double> v, double p) {
 
 struct Latency {
   double p50 = 0, p99 = 0, naive_p50 = 0, naive_p99 = 0, similarity_p99 = 0;
+  double full_pass_p50 = 0, full_pass_p99 = 0;  ///< the same query without the coarse first pass
+  std::size_t exact_rows = 0;                   ///< rows the first pass left to read exactly
   bool simd = false;
 };
 
@@ -157,6 +159,7 @@ Latency measureLatency(int voxels, int dim, int runs) {
     vox.weight = 1;
     vox.embedding_row = v;
   }
+  mapping::addCoarseRows(m);
   // The query: a blend of one voxel's embedding and noise, so a few voxels score above threshold.
   std::vector<float> q = m.embedding(12345 % static_cast<std::size_t>(voxels));
   FixedEncoder enc(q);
@@ -165,12 +168,25 @@ Latency measureLatency(int voxels, int dim, int runs) {
   o.min_points = 1;
   Latency l;
   l.simd = query::simdSimilarityAvailable();
-  std::vector<double> full, naive, sim_only;
+  std::vector<double> full, full_pass, naive, sim_only;
+  (void)query::rowSimilarities(m, q, o.min_similarity, &l.exact_rows);
+  std::vector<std::int8_t> coarse_rows;
+  std::vector<float> coarse_scale;
   for (int r = 0; r < runs; ++r) {
     auto t0 = Clock::now();
     const auto res = query::runQuery(m, enc, "thing", o);
     full.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     if (res.candidates.empty()) throw Error(Code::internal, "latency bench: the planted voxel was not found");
+    // The same query reading every row in full (the coarse rows moved out and back: no copy).
+    coarse_rows.swap(m.coarse_rows);
+    coarse_scale.swap(m.coarse_scale);
+    t0 = Clock::now();
+    const auto again = query::runQuery(m, enc, "thing", o);
+    full_pass.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    coarse_rows.swap(m.coarse_rows);
+    coarse_scale.swap(m.coarse_scale);
+    if (again.candidates.size() != res.candidates.size() || again.best_similarity != res.best_similarity)
+      throw Error(Code::internal, "latency bench: the first pass changed the answer");
     t0 = Clock::now();
     (void)query::rowSimilarities(m, q);
     sim_only.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
@@ -183,6 +199,8 @@ Latency measureLatency(int voxels, int dim, int runs) {
   l.p50 = percentile(full, 0.5);
   l.p99 = percentile(full, 0.99);
   l.similarity_p99 = percentile(sim_only, 0.99);
+  l.full_pass_p50 = percentile(full_pass, 0.5);
+  l.full_pass_p99 = percentile(full_pass, 0.99);
   l.naive_p50 = percentile(naive, 0.5);
   l.naive_p99 = percentile(naive, 0.99);
   return l;
@@ -317,6 +335,9 @@ int runQueryBench(const std::vector<std::string>& args) {
                       {"naive_p99_ms", lat.naive_p99},
                       {"naive_p50_ms", lat.naive_p50},
                       {"similarity_p99_ms", lat.similarity_p99},
+                      {"full_pass_p50_ms", lat.full_pass_p50},
+                      {"full_pass_p99_ms", lat.full_pass_p99},
+                      {"first_pass_exact_rows", lat.exact_rows},
                       {"simd", lat.simd},
                       {"queries", queries},
                       {"ambiguous_but_right", needless_ambiguous},
@@ -327,10 +348,10 @@ int runQueryBench(const std::vector<std::string>& args) {
     if (as_json) {
       std::printf("%s\n", dumpJson(out).c_str());
     } else {
-      std::printf("top-1 %.3f (%d queries; %.3f of the %d whose objects the scan saw), not_found %.3f (%d), latency p50 %.2f ms p99 %.2f ms (naive p99 %.1f ms, %s)\n",
+      std::printf("top-1 %.3f (%d queries; %.3f of the %d whose objects the scan saw), not_found %.3f (%d), latency p50 %.2f ms p99 %.2f ms (reading every row in full: p50 %.2f p99 %.2f; naive p99 %.1f ms, %s)\n",
                   out["top1_accuracy"].get<double>(), queries, out["top1_accuracy_seen"].get<double>(), queries_seen,
                   out["not_found_accuracy"].get<double>(), absent, lat.p50,
-                  lat.p99, lat.naive_p99, lat.simd ? "F16C/AVX2" : "portable");
+                  lat.p99, lat.full_pass_p50, lat.full_pass_p99, lat.naive_p99, lat.simd ? "F16C/AVX2" : "portable");
       for (const auto& f : failures) std::printf("  miss: %s\n", dumpJson(f).c_str());
     }
     return 0;

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -89,6 +90,73 @@ TEST(Similarity, FastPathAgreesWithNaiveLoop) {
       for (std::size_t r = 0; r < fast.size(); ++r) ASSERT_NEAR(fast[r], slow[r], 1e-5) << dim << " " << r;
     }
   EXPECT_THROW(rowSimilarities(randomMap(3, 8, true, 1), std::vector<float>(7)), Error);
+}
+
+// Rows of `m` pulled towards `q` by steps, so their similarities spread from ~0 to ~1.
+void plantNear(mapping::VoxelMap& m, const std::vector<float>& q, int first, int count) {
+  const int dim = m.embedding_dim;
+  for (int i = 0; i < count; ++i) {
+    const float t = static_cast<float>(i + 1) / static_cast<float>(count);
+    std::vector<float> e = m.embedding(static_cast<std::size_t>(first + i));
+    float norm = 0;
+    for (int k = 0; k < dim; ++k) {
+      e[k] = (1 - t) * e[k] + t * q[k];
+      norm += e[k] * e[k];
+    }
+    for (int k = 0; k < dim; ++k) {
+      const float x = e[k] / std::sqrt(norm);
+      if (m.float16) m.embeddings_f16[static_cast<std::size_t>(first + i) * dim + k] = mapping::floatToHalf(x);
+      else m.embeddings_f32[static_cast<std::size_t>(first + i) * dim + k] = x;
+    }
+  }
+}
+
+TEST(Similarity, CoarsePassIsExactWhereItMattersAndReadsFewRows) {
+  for (bool half : {true, false}) {
+    mapping::VoxelMap m = randomMap(4000, 512, half, 11);
+    std::vector<float> q = randomMap(1, 512, false, 12).embeddings_f32;
+    plantNear(m, q, 100, 40);
+    const std::vector<float> full = rowSimilarities(m, q);
+    // Without coarse rows: every row exact.
+    std::size_t exact = 0;
+    EXPECT_EQ(rowSimilarities(m, q, 0.5f, &exact), full);
+    EXPECT_EQ(exact, 4000u);
+    mapping::addCoarseRows(m);
+    ASSERT_EQ(m.coarse_rows.size(), 4000u * 512u);
+    for (float floor : {0.3f, 0.5f, 0.9f, 2.0f}) {
+      const std::vector<float> fast = rowSimilarities(m, q, floor, &exact);
+      ASSERT_EQ(fast.size(), full.size());
+      int above = 0;
+      for (std::size_t r = 0; r < full.size(); ++r) {
+        if (full[r] >= floor) {
+          ++above;
+          ASSERT_EQ(fast[r], full[r]) << "row " << r << " floor " << floor;  // bit-identical
+        } else {
+          ASSERT_LE(fast[r], full[r] + 1e-6f) << "row " << r;
+          ASSERT_LT(fast[r], floor) << "row " << r;
+        }
+      }
+      EXPECT_EQ(*std::max_element(fast.begin(), fast.end()), *std::max_element(full.begin(), full.end())) << floor;
+      if (floor < 1) EXPECT_GT(above, 5) << floor;  // the planted rows reach it
+      if (!simdSimilarityAvailable()) continue;
+      // Random rows score ~N(0, 0.044): only the planted ones need reading exactly.
+      EXPECT_LT(exact, 60u) << "floor " << floor << (half ? " half" : " float");
+    }
+  }
+}
+
+TEST(Similarity, CoarsePassReadsRowsWithNonFiniteValuesExactly) {
+  mapping::VoxelMap m = randomMap(50, 16, true, 3);
+  m.embeddings_f16[7 * 16 + 2] = 0x7e00;  // NaN
+  m.embeddings_f16[9 * 16 + 5] = 0x7c00;  // +inf
+  mapping::addCoarseRows(m);
+  EXPECT_EQ(m.coarse_scale[7], -1.0f);
+  EXPECT_EQ(m.coarse_scale[9], -1.0f);
+  std::vector<float> q(16, 0.25f);
+  const std::vector<float> fast = rowSimilarities(m, q, 0.5f), full = rowSimilarities(m, q);
+  EXPECT_TRUE(std::isnan(fast[7]));
+  EXPECT_EQ(fast[9], full[9]);
+  EXPECT_TRUE(std::isinf(fast[9]));
 }
 
 /// A test-only encoder: one axis per known word (so similarities are exact and known).
