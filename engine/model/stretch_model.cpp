@@ -288,4 +288,12 @@ JointValues withFingersAtAperture(JointValues q) {
   return q;
 }
 
+Eigen::AlignedBox3d StretchModel::linkBox(const std::string& link) const {
+  Eigen::AlignedBox3d box;
+  for (const auto& shape : shapes_)
+    if (shape.link == link && shape.type == CollisionShape::Type::box)
+      box.extend(shape.T_link_shape.translation() - shape.size / 2).extend(shape.T_link_shape.translation() + shape.size / 2);
+  return box;
+}
+
 }  // namespace okrobot::model

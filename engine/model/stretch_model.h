@@ -89,6 +89,8 @@ class StretchModel {
 
   /// Every primitive collision shape, ordered by link name then file order.
   const std::vector<CollisionShape>& collisionShapes() const { return shapes_; }
+  /// The bounds of `link`'s box collision shapes in its own frame (empty when it has none).
+  Eigen::AlignedBox3d linkBox(const std::string& link) const;
   /// Links moved by `joint` (its child and everything below it), e.g. joint_lift -> the lift,
   /// arm, wrist and gripper links. Empty for an unknown joint.
   std::vector<std::string> linksBelow(const std::string& joint) const;

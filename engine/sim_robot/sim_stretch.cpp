@@ -5,6 +5,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <deque>
 #include <functional>
@@ -417,8 +418,15 @@ struct SimStretch::Impl {
     ++stats.collisions;
     ++stats.hard_collisions;
     const std::string label = collider.objectLabel(c.object);
-    stats.last_hard_collision = collider.linkNames()[c.link] + " / " + label;
+    stats.last_hard_collision = collider.linkNames()[c.link] + " / " + label + where();
     return label.empty() ? "object " + std::to_string(c.object) : label;
+  }
+
+  /// Where the robot was, for people reading a collision: " at (x, y) yaw a, v m/s w rad/s".
+  std::string where() const {
+    char text[96];
+    std::snprintf(text, sizeof text, " at (%.2f, %.2f) yaw %.2f, v %.2f w %.2f", x, y, yaw, v, w);
+    return text;
   }
 
   double stampNow() const { return stamp_now.load(); }
@@ -891,7 +899,7 @@ struct SimStretch::Impl {
           } else {
             ++stats.collisions;
             ++stats.hard_collisions;
-            stats.last_hard_collision = "base footprint / " + footprintCulprit(nx, ny);
+            stats.last_hard_collision = "base footprint / " + footprintCulprit(nx, ny) + where();
           }
           blocked = true;
         }

@@ -74,4 +74,42 @@ ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, con
   return view;
 }
 
+std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
+                                             double yaw_from, double yaw_to, const Eigen::AlignedBox2d& footprint,
+                                             double margin) {
+  if (footprint.isEmpty() || grid.cells.empty()) return std::nullopt;
+  const Eigen::Vector2d lo = footprint.min() - Eigen::Vector2d::Constant(margin);
+  const Eigen::Vector2d hi = footprint.max() + Eigen::Vector2d::Constant(margin);
+  const double reach = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).norm();
+  const double turn = angleDiff(yaw_to, yaw_from);
+  const int steps = std::max(1, static_cast<int>(std::ceil(std::abs(turn) / 0.05)));
+  const double res = grid.resolution;
+  const int r = static_cast<int>(std::ceil(reach / res)) + 1;
+  const Eigen::Vector2i c = grid.cellOf(pivot);
+  for (int dj = -r; dj <= r; ++dj) {
+    for (int di = -r; di <= r; ++di) {
+      const int i = c.x() + di, j = c.y() + dj;
+      if (!grid.inside(i, j) || grid.at(i, j) != mapping::CellState::obstacle) continue;
+      const Eigen::Vector2d cell_lo = grid.origin + res * Eigen::Vector2d(i, j);
+      // The cell's nearest point to the pivot farther than the box reaches: never met.
+      const Eigen::Vector2d nearest = pivot.cwiseMax(cell_lo).cwiseMin(cell_lo + Eigen::Vector2d::Constant(res));
+      if ((nearest - pivot).norm() > reach) continue;
+      // The cell as 5 x 5 points (2.5 cm apart at 10 cm cells), each tested in the box along the turn.
+      for (int s = 0; s <= steps; ++s) {
+        const double yaw = yaw_from + turn * s / steps;
+        const double cy = std::cos(yaw), sy = std::sin(yaw);
+        for (int a = 0; a <= 4; ++a) {
+          for (int b = 0; b <= 4; ++b) {
+            const Eigen::Vector2d d = cell_lo + res * Eigen::Vector2d(a / 4.0, b / 4.0) - pivot;
+            const double bx = cy * d.x() + sy * d.y(), by = -sy * d.x() + cy * d.y();
+            if (bx >= lo.x() && bx <= hi.x() && by >= lo.y() && by <= hi.y())
+              return cell_lo + Eigen::Vector2d::Constant(res / 2);
+          }
+        }
+      }
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace okrobot::task

@@ -6,12 +6,14 @@
 /// and the camera sees the panel instead of the book. These checks rank such placements last.
 
 #include <cstdint>
+#include <optional>
 #include <unordered_set>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
 #include "engine/core/pose2d.h"
+#include "engine/mapping/obstacle_grid.h"
 #include "engine/mapping/voxel_map.h"
 
 namespace okrobot::task {
@@ -52,5 +54,14 @@ struct ReachView {
 
 ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, const Eigen::AlignedBox3d& object,
                     const ReachGeometry& geometry = {});
+
+/// Whether the base's footprint box (base frame, metres), grown by `margin`, meets an obstacle
+/// cell of `grid` while the base turns in place at `pivot` from `yaw_from` to `yaw_to` the short
+/// way round (as BaseController turns). The box sits behind base_link, so a turn swings its back
+/// corners through 0.33 m where the path only kept its centre clear by the grid's inflation.
+/// Returns the centre of a cell it meets, if any.
+std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
+                                             double yaw_from, double yaw_to, const Eigen::AlignedBox2d& footprint,
+                                             double margin);
 
 }  // namespace okrobot::task

@@ -61,9 +61,7 @@ GraspRouter::GraspRouter(const model::StretchModel& model, GraspRouteOptions opt
       sliding_ik_(model, slidingBase()) {
   // The grasp centre is fixed to the gripper's body: any posture gives the same rotation.
   body_to_grasp_center_ = model.relativePose("link_gripper_s3_body", "link_grasp_center", model::JointValues{}).linear();
-  for (const auto& shape : model.collisionShapes())
-    if (shape.link == "base_link" && shape.type == model::CollisionShape::Type::box)
-      base_box_.extend(shape.T_link_shape.translation() - shape.size / 2).extend(shape.T_link_shape.translation() + shape.size / 2);
+  base_box_ = model.linkBox("base_link");
   if (!base_box_.isEmpty()) {
     base_box_.min() -= Eigen::Vector3d::Constant(0.01);
     base_box_.max() += Eigen::Vector3d::Constant(0.01);

@@ -104,6 +104,8 @@ class GraspRouter {
 
   /// Why the last solve() found no IK solution (empty before any failure).
   const std::string& lastIkFailure() const noexcept { return last_ik_failure_; }
+  /// base_link's collision box, grown 1 cm, in base_link's frame (empty: none in the model).
+  const Eigen::AlignedBox3d& baseBox() const noexcept { return base_box_; }
 
  private:
   std::optional<GraspPlan> solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;

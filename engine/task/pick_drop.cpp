@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -436,62 +437,102 @@ class Job {
     leg.placement.placement = chosen;
     leg.path = planner.plan(start, chosen.pose, &stop_);
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
-    if (leg.path.ok()) turnSafe(planner.view(), leg.path, chosen.pose.yaw);
+    if (leg.path.ok()) turnSafe(planner.view(), leg.path, start.yaw, chosen.pose.yaw);
     return leg;
   }
 
-  /// Distance (metres) from `xy` to the nearest obstacle cell's edge of the live grid, up to `cap`.
-  double clearanceAt(const Eigen::Vector2d& xy, double cap) const {
-    const mapping::ObstacleGrid& g = live_.grid();
-    const int r = static_cast<int>(std::ceil(cap / g.resolution)) + 1;
-    const Eigen::Vector2i c = g.cellOf(xy);
-    double best = cap;
-    for (int dj = -r; dj <= r; ++dj) {
-      for (int di = -r; di <= r; ++di) {
-        const int i = c.x() + di, j = c.y() + dj;
-        if (!g.inside(i, j) || g.cells[g.index(i, j)] != mapping::CellState::obstacle) continue;
-        const Eigen::Vector2d lo = g.origin + g.resolution * Eigen::Vector2d(i, j);
-        const Eigen::Vector2d nearest = xy.cwiseMax(lo).cwiseMin(lo + Eigen::Vector2d::Constant(g.resolution));
-        best = std::min(best, (xy - nearest).norm());
-      }
-    }
-    return best;
-  }
-
-  /// The base turns in place at a path's corners, sweeping its footprint box's corners (0.33 m from
-  /// base_link) round; line-of-sight smoothing puts corners as close to obstacles as the inflation
-  /// allows. Moves each corner with less room than that to the nearby free cell (within 0.3 m) with
-  /// the most, keeping sight of its neighbours, and re-aims the headings.
-  void turnSafe(const planning::GridView& view, planning::BasePath& path, double final_yaw) const {
-    constexpr double kSweep = 0.36;
+  /// The base turns in place where its heading changes by more than the controller drives
+  /// through (at the start, at each corner, at the goal to its yaw), swinging the back of its
+  /// footprint box (0.33 m from base_link) round, and line-of-sight smoothing puts corners as close
+  /// to obstacles as the inflation allows. A corner whose turn, or whose neighbours' turns, would
+  /// meet an obstacle cell moves to the nearest passable cell within 0.4 m from which they are
+  /// clear (or fewer are met), keeping sight of its neighbours; the headings are re-aimed. The ends
+  /// cannot move: a start turn that meets something is made 0.2-0.8 m straight ahead instead, and
+  /// the goal is then entered along its own yaw (a waypoint 0.2-0.8 m before it on that line), so
+  /// the base does not turn beside the furniture it parks at. Turns with no such way stay as planned.
+  void turnSafe(const planning::GridView& view, planning::BasePath& path, double start_yaw, double final_yaw) const {
+    constexpr double kMargin = 0.03;    // the follower passes a corner within 5 cm of it
+    constexpr double kDriven = 0.15;    // BaseController's drive_heading_window_rad: smaller turns are driven
+    constexpr int kSearch = 4;          // cells
     auto& w = path.waypoints;
-    if (w.size() < 3) return;
-    for (std::size_t k = 1; k + 1 < w.size(); ++k) {
-      const Eigen::Vector2d at(w[k].x, w[k].y);
-      const double in = std::atan2(w[k].y - w[k - 1].y, w[k].x - w[k - 1].x);
-      const double out = std::atan2(w[k + 1].y - w[k].y, w[k + 1].x - w[k].x);
-      if (std::abs(wrapAngle(out - in)) < 0.3) continue;  // driven through without stopping to turn
-      double best = clearanceAt(at, kSweep);
-      if (best >= kSweep) continue;
+    if (w.size() < 2) return;
+    const mapping::ObstacleGrid& grid = live_.grid();
+    const Eigen::AlignedBox2d box(router_.baseBox().min().head<2>(), router_.baseBox().max().head<2>());
+    std::size_t last = w.size() - 1;
+    auto xy = [&](std::size_t k) { return Eigen::Vector2d(w[k].x, w[k].y); };
+    auto heading = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return std::atan2(b.y() - a.y(), b.x() - a.x()); };
+    // Whether the turn at waypoint k meets something, with waypoint `moved` at `at`.
+    auto turnHits = [&](std::size_t k, std::size_t moved, const Eigen::Vector2d& at) {
+      auto p = [&](std::size_t n) { return n == moved ? at : xy(n); };
+      const double in = k == 0 ? start_yaw : heading(p(k - 1), p(k));
+      const double out = k == last ? final_yaw : heading(p(k), p(k + 1));
+      if (std::abs(angleDiff(out, in)) < kDriven) return false;
+      return turnSweepHits(grid, p(k), in, out, box, kMargin).has_value();
+    };
+    auto hitsAround = [&](std::size_t k, const Eigen::Vector2d& at) {
+      int n = 0;
+      for (std::size_t t = k - 1; t <= k + 1; ++t) n += turnHits(t, k, at) ? 1 : 0;
+      return n;
+    };
+    // Turns at the ends cannot move. Leave the start straight ahead before turning, and come into
+    // the goal along its yaw (no turn there at all), when a waypoint on that line makes it clear.
+    auto turnAt = [&](const Eigen::Vector2d& at, double from, double to) {
+      return std::abs(angleDiff(to, from)) >= kDriven && turnSweepHits(grid, at, from, to, box, kMargin).has_value();
+    };
+    auto reachable = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+      return view.passable(view.cellOf(b)) && planning::lineOfSight(view, view.cellOf(a), view.cellOf(b));
+    };
+    constexpr std::size_t none = std::numeric_limits<std::size_t>::max();  // no waypoint moved
+    constexpr double kLeads[] = {0.2, 0.3, 0.45, 0.6, 0.8};
+    if (turnHits(last, none, {}))
+      for (const double lead : kLeads) {
+        const Eigen::Vector2d goal = xy(last), before = xy(last - 1);
+        const Eigen::Vector2d p = goal - lead * Eigen::Vector2d(std::cos(final_yaw), std::sin(final_yaw));
+        const double in_before = last - 1 == 0 ? start_yaw : heading(xy(last - 2), before);
+        if (!reachable(before, p) || !reachable(p, goal) || turnAt(p, heading(before, p), final_yaw) ||
+            turnAt(before, in_before, heading(before, p)))
+          continue;
+        w.insert(w.begin() + static_cast<long>(last), Pose2D{p.x(), p.y(), final_yaw});
+        ++last;
+        break;
+      }
+    if (turnHits(0, none, {}))
+      for (const double lead : kLeads) {
+        const Eigen::Vector2d p = xy(0) + lead * Eigen::Vector2d(std::cos(start_yaw), std::sin(start_yaw));
+        if (!reachable(xy(0), p) || !reachable(p, xy(1)) ||
+            turnAt(p, start_yaw, heading(p, xy(1))) ||
+            (1 < last && turnAt(xy(1), heading(p, xy(1)), heading(xy(1), xy(2)))))
+          continue;
+        w.insert(w.begin() + 1, Pose2D{p.x(), p.y(), start_yaw});
+        ++last;
+        break;
+      }
+    for (std::size_t k = 1; k < last; ++k) {
+      int best = hitsAround(k, xy(k));
+      if (best == 0) continue;
       const planning::GridCell prev = view.cellOf({w[k - 1].x, w[k - 1].y}), next = view.cellOf({w[k + 1].x, w[k + 1].y});
-      const planning::GridCell here = view.cellOf(at);
+      const planning::GridCell here = view.cellOf(xy(k));
+      std::vector<planning::GridCell> nearby;
+      for (int dj = -kSearch; dj <= kSearch; ++dj)
+        for (int di = -kSearch; di <= kSearch; ++di)
+          if (di != 0 || dj != 0) nearby.push_back({here.i + di, here.j + dj});
+      std::stable_sort(nearby.begin(), nearby.end(), [&](const planning::GridCell& a, const planning::GridCell& b) {
+        return std::hypot(a.i - here.i, a.j - here.j) < std::hypot(b.i - here.i, b.j - here.j);
+      });
       std::optional<Eigen::Vector2d> moved;
-      for (int dj = -3; dj <= 3; ++dj) {
-        for (int di = -3; di <= 3; ++di) {
-          const planning::GridCell c{here.i + di, here.j + dj};
-          if (!view.passable(c) || !planning::lineOfSight(view, prev, c) || !planning::lineOfSight(view, c, next))
-            continue;
-          const Eigen::Vector2d xy = view.center(c);
-          const double room = clearanceAt(xy, kSweep);
-          if (room > best + 0.02) {
-            best = room;
-            moved = xy;
-          }
+      for (const planning::GridCell& c : nearby) {
+        if (!view.passable(c) || !planning::lineOfSight(view, prev, c) || !planning::lineOfSight(view, c, next)) continue;
+        const Eigen::Vector2d at = view.center(c);
+        const int hits = hitsAround(k, at);
+        if (hits < best) {
+          best = hits;
+          moved = at;
+          if (hits == 0) break;
         }
       }
       if (moved) w[k].x = moved->x(), w[k].y = moved->y();
     }
-    for (std::size_t k = 0; k + 1 < w.size(); ++k) w[k].yaw = std::atan2(w[k + 1].y - w[k].y, w[k + 1].x - w[k].x);
+    for (std::size_t k = 0; k < last; ++k) w[k].yaw = heading(xy(k), xy(k + 1));
     w.back().yaw = final_yaw;
   }
 

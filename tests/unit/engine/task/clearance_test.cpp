@@ -71,5 +71,54 @@ TEST(Clearance, WithoutThePanelTheSideIsClearAndTheBookItselfNeverCounts) {
   EXPECT_GT(occupancy.blockedAlong({1.5, 0.5, 0.6}, {2.3, 0.5, 0.6}, nothing), 0) << "the book counts when not ignored";
 }
 
+// A 4 m x 4 m grid of 10 cm cells, free but for the cells holding `obstacles`.
+mapping::ObstacleGrid gridWith(const std::vector<Eigen::Vector2d>& obstacles) {
+  mapping::ObstacleGrid g;
+  g.resolution = 0.1;
+  g.width = g.height = 40;
+  g.cells.assign(40 * 40, mapping::CellState::free);
+  for (const auto& p : obstacles) {
+    const Eigen::Vector2i c = g.cellOf(p);
+    g.cells[g.index(c.x(), c.y())] = mapping::CellState::obstacle;
+  }
+  g.inflated = g.cells;
+  return g;
+}
+
+// The Stretch's base box in base_link's frame (config/stretch.urdf: 0.34 x 0.33 centred 0.11 m
+// behind base_link), grown 1 cm.
+const Eigen::AlignedBox2d kBaseBox(Eigen::Vector2d(-0.29, -0.175), Eigen::Vector2d(0.07, 0.175));
+
+TEST(TurnSweep, TheBackOfTheBoxSwingsIntoACellBesideTheBaseOnlyWhenTurningTowardsIt) {
+  // A cell 0.25-0.35 m to the base's left (+y at yaw 0), beside base_link: clear of the box now.
+  const Eigen::Vector2d pivot(2.05, 2.05);
+  const auto grid = gridWith({pivot + Eigen::Vector2d(0, 0.3)});
+  EXPECT_FALSE(turnSweepHits(grid, pivot, 0, 0, kBaseBox, 0.02)) << "standing still meets nothing";
+  // Clockwise a quarter turn: the back of the box swings to +y, through the cell.
+  const auto hit = turnSweepHits(grid, pivot, 0, -M_PI / 2, kBaseBox, 0.02);
+  ASSERT_TRUE(hit);
+  EXPECT_NEAR(hit->x(), 2.05, 1e-9);
+  EXPECT_NEAR(hit->y(), 2.35, 1e-9);
+  // Anticlockwise the back swings to -y; the front corner reaches 0.195 m to the left, short of it.
+  EXPECT_FALSE(turnSweepHits(grid, pivot, 0, M_PI / 2, kBaseBox, 0.02));
+  // Partway clockwise (0.2 rad), the back corner is still to the left of the cell's row.
+  EXPECT_FALSE(turnSweepHits(grid, pivot, 0, -0.2, kBaseBox, 0.02));
+  // The turn is the short way round: from 0 to 3/2 pi is the clockwise quarter turn.
+  EXPECT_TRUE(turnSweepHits(grid, pivot, 0, 1.5 * M_PI, kBaseBox, 0.02));
+}
+
+TEST(TurnSweep, CellsBeyondTheBoxsReachNeverCountAndNeitherDoUnexploredOnes) {
+  const Eigen::Vector2d pivot(2.05, 2.05);
+  auto grid = gridWith({pivot + Eigen::Vector2d(0.5, 0.0), pivot + Eigen::Vector2d(0.0, -0.5)});  // 0.45 m off; the box reaches 0.37
+  for (double to = -3.0; to <= 3.0; to += 0.5)
+    EXPECT_FALSE(turnSweepHits(grid, pivot, 0, to, kBaseBox, 0.02)) << to;
+  // The same cell near: a full swing meets it.
+  grid = gridWith({pivot + Eigen::Vector2d(-0.3, 0.0)});
+  EXPECT_TRUE(turnSweepHits(grid, pivot, M_PI / 2, 0, kBaseBox, 0.02)) << "the back ends over it";
+  EXPECT_FALSE(turnSweepHits(grid, pivot, M_PI / 2, M_PI, kBaseBox, 0.02)) << "the back swings from -y to +x";
+  grid.cells.assign(grid.cells.size(), mapping::CellState::unexplored);
+  EXPECT_FALSE(turnSweepHits(grid, pivot, 0, M_PI, kBaseBox, 0.02));
+}
+
 }  // namespace
 }  // namespace okrobot::task
