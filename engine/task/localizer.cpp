@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include <pcl/common/transforms.h>
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -74,7 +75,8 @@ LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vect
     result.message = m.str();
     return result;
   }
-  Cloud::Ptr source = toCloud(source_points, map_from_odom);
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(target);
   pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
   icp.setTransformationEstimation(
       std::make_shared<pcl::registration::TransformationEstimation2D<pcl::PointXYZ, pcl::PointXYZ>>());
@@ -82,14 +84,62 @@ LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vect
   icp.setMaximumIterations(options.iterations_per_pass);
   icp.setTransformationEpsilon(1e-8);
   icp.setEuclideanFitnessEpsilon(1e-8);
-  Eigen::Matrix4f total = Eigen::Matrix4f::Identity();
-  Cloud aligned;
-  for (double distance_m : options.max_correspondence_m) {
-    icp.setMaxCorrespondenceDistance(distance_m);
-    icp.setInputSource(source);
-    icp.align(aligned, total);
-    if (icp.hasConverged()) total = icp.getFinalTransformation();
+  const Cloud::Ptr source = toCloud(source_points, map_from_odom);
+  // Starts are compared on a thinned cloud (at most 3000 points); the best is refined with all.
+  Cloud::Ptr thin = source;
+  if (source->size() > 3000) {
+    thin = std::make_shared<Cloud>();
+    const std::size_t stride = (source->size() + 2999) / 3000;
+    for (std::size_t k = 0; k < source->size(); k += stride) thin->push_back((*source)[k]);
   }
+  auto run = [&](const Cloud::Ptr& cloud, Eigen::Matrix4f guess) {
+    Cloud aligned;
+    for (double distance_m : options.max_correspondence_m) {
+      icp.setMaxCorrespondenceDistance(distance_m);
+      icp.setInputSource(cloud);
+      icp.align(aligned, guess);
+      if (icp.hasConverged()) guess = icp.getFinalTransformation();
+    }
+    return guess;
+  };
+  // Starts: the given alignment, then the robot moved and turned about itself by the offsets.
+  std::vector<Eigen::Vector3d> starts = {Eigen::Vector3d::Zero()};
+  if (options.multi_start_m > 0)
+    for (int i = -1; i <= 1; ++i)
+      for (int j = -1; j <= 1; ++j)
+        if (i != 0 || j != 0) starts.emplace_back(i * options.multi_start_m, j * options.multi_start_m, 0.0);
+  if (options.multi_start_rad > 0) {
+    starts.emplace_back(0.0, 0.0, options.multi_start_rad);
+    starts.emplace_back(0.0, 0.0, -options.multi_start_rad);
+  }
+  Eigen::Matrix4f total = Eigen::Matrix4f::Identity();
+  double best_fraction = -1, best_fit = 0;
+  for (const Eigen::Vector3d& offset : starts) {
+    // Turn by offset.z() about the robot, then move by offset.xy(), as a map-frame transform.
+    const double c = std::cos(offset.z()), s = std::sin(offset.z());
+    const Eigen::Vector2d about = robot_map_xy;
+    Eigen::Matrix4f guess = Eigen::Matrix4f::Identity();
+    guess(0, 0) = static_cast<float>(c);
+    guess(0, 1) = static_cast<float>(-s);
+    guess(1, 0) = static_cast<float>(s);
+    guess(1, 1) = static_cast<float>(c);
+    guess(0, 3) = static_cast<float>(about.x() - (c * about.x() - s * about.y()) + offset.x());
+    guess(1, 3) = static_cast<float>(about.y() - (s * about.x() + c * about.y()) + offset.y());
+    if (starts.size() == 1) {
+      total = run(source, guess);
+      break;
+    }
+    guess = run(thin, guess);
+    Cloud moved;
+    pcl::transformPointCloud(*thin, moved, guess);
+    const auto [fit, fraction] = fitness(moved, tree, options.inlier_m);
+    if (fraction > best_fraction + 1e-9 || (std::abs(fraction - best_fraction) <= 1e-9 && fit < best_fit)) {
+      best_fraction = fraction;
+      best_fit = fit;
+      total = guess;
+    }
+  }
+  if (starts.size() > 1) total = run(source, total);
   // The correction in the map frame: q = R p + t applied after map_from_odom.
   const double dyaw = std::atan2(total(1, 0), total(0, 0));
   const Transform2D correction{total(0, 3), total(1, 3), dyaw};
@@ -99,8 +149,6 @@ LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vect
   result.dy = robot_after.y() - robot_map_xy.y();
   result.dyaw = dyaw;
   const Transform2D refined = correction.compose(map_from_odom);
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(target);
   const Cloud::Ptr moved = toCloud(source_points, refined);
   const auto [fit, fraction] = fitness(*moved, tree, options.inlier_m);
   result.fitness_m = fit;

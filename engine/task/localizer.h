@@ -27,6 +27,13 @@ struct LocalizerOptions {
   double max_correction_m = 0.6; ///< a larger correction is not believed
   double max_correction_rad = 0.35;
   int min_points = 200;          ///< fewer usable camera points: not accepted
+  /// ICP from one start falls into local minima along walls (a 6 cm residual from a 0.2 m /
+  /// 7 deg click was measured): also start it this far (metres) off in x and y and each way
+  /// diagonally, and `multi_start_rad` off in yaw, and keep the result with the most inliers
+  /// (then the lowest fitness; compared on at most 3000 of the points, the best refined with
+  /// all). 0: the given alignment only (after a leg, when only drift is expected).
+  double multi_start_m = 0.0;
+  double multi_start_rad = 0.0;
 };
 
 /// The result of one refinement.

@@ -309,6 +309,8 @@ class Job {
     const Eigen::Vector2d robot_map = map_from_odom_.apply(Eigen::Vector2d(odom.x, odom.y));
     LocalizerOptions lo;
     lo.max_fitness_m = options_.icp_max_fitness_m;
+    lo.multi_start_m = 0.15;  // a person's click is off by up to 0.3 m / 10 deg
+    lo.multi_start_rad = 0.1;
     const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
     outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
     if (!r.accepted) throw Abort{FailCode::localization_failed, "could not localise against the map: " + r.message};

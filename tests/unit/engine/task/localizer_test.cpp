@@ -1,7 +1,9 @@
 // ICP localisation against a map cloud: recovers clicks 0.3 m / 10 degrees off, refuses nonsense.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "engine/mapping/voxel_map.h"
@@ -73,6 +75,61 @@ TEST(Localizer, RecoversAClickThirtyCentimetresAndTenDegreesOff) {
   EXPECT_LT(r.fitness_m, 0.03);
   EXPECT_GT(r.inlier_fraction, 0.8);
   EXPECT_GT(std::hypot(r.dx, r.dy), 0.2) << "the correction is reported";
+}
+
+/// A 1.4 m wide hallway along x (0..8 m) with door casings (15 cm wide, 10 cm deep) every 1.6 m.
+std::vector<Eigen::Vector3d> hallway(double step) {
+  std::vector<Eigen::Vector3d> p;
+  for (double z = 0.1; z <= 2.2; z += step) {
+    for (double x = 0; x <= 8.0; x += step) {
+      const bool frame = std::fmod(x, 1.6) < 0.15;
+      p.emplace_back(x, frame ? 0.1 : 0.0, z);
+      p.emplace_back(x, frame ? 1.3 : 1.4, z);
+    }
+    for (double x0 = 0; x0 <= 8.0; x0 += 1.6)  // the casings' sides
+      for (double d = step; d < 0.1; d += step)
+        for (double x : {x0, x0 + 0.15}) p.emplace_back(x, d, z), p.emplace_back(x, 1.4 - d, z);
+  }
+  return p;
+}
+
+TEST(Localizer, StartsRoundTheClickFindWhatOneStartAlongAHallwayMisses) {
+  const mapping::VoxelMap map = mapOf(hallway(0.05));
+  const Pose2D robot{4.0, 0.7, 0.0};
+  // Seen from the robot: the hallway sampled differently, within 3 m and 60 degrees of ahead,
+  // in an odom frame that is the map shifted (the truth).
+  const Transform2D truth{0.5, 0.2, 0.0};
+  std::vector<Eigen::Vector3d> points;
+  for (const auto& q : hallway(0.04)) {
+    const Eigen::Vector2d d = q.head<2>() - Eigen::Vector2d(robot.x, robot.y);
+    if (d.norm() > 3.0 || std::abs(std::atan2(d.y(), d.x())) > M_PI / 3) continue;
+    const Eigen::Vector2d o = truth.inverse().apply(Eigen::Vector2d(q.x(), q.y()));
+    points.emplace_back(o.x(), o.y(), q.z());
+  }
+  // The click: 0.2 m along the hallway and 6 degrees off.
+  const Transform2D shift{robot.x, robot.y, 0};
+  const Transform2D wrong =
+      Transform2D{0.2, 0.05, 0}.compose(shift.compose(Transform2D{0, 0, 0.1}.compose(shift.inverse()))).compose(truth);
+  auto error = [&](const LocalizationResult& r) {
+    const Pose2D at = r.map_from_odom.apply(truth.inverse().apply(robot));
+    return std::hypot(at.x - robot.x, at.y - robot.y);
+  };
+  LocalizerOptions one;
+  auto t0 = std::chrono::steady_clock::now();
+  const LocalizationResult single = refineAlignment(map, points, wrong, {robot.x, robot.y}, one);
+  const double single_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  LocalizerOptions many;
+  many.multi_start_m = 0.15;
+  many.multi_start_rad = 0.1;
+  t0 = std::chrono::steady_clock::now();
+  const LocalizationResult multi = refineAlignment(map, points, wrong, {robot.x, robot.y}, many);
+  const double multi_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("[ measured ] hallway, %zu points: one start %.3f m off (inliers %.2f, %.2f s), starts round it %.3f m off (inliers %.2f, %.2f s)\n",
+              points.size(), error(single), single.inlier_fraction, single_s, error(multi), multi.inlier_fraction, multi_s);
+  ASSERT_TRUE(multi.accepted) << multi.message;
+  EXPECT_LT(error(multi), 0.05);
+  EXPECT_LT(error(multi), 0.5 * error(single)) << "one start slides along the hallway only part of the way";
+  EXPECT_GE(multi.inlier_fraction, single.inlier_fraction);
 }
 
 TEST(Localizer, RefusesPointsThatMatchNothing) {
