@@ -158,6 +158,19 @@ def synth_scan(path, frames=30, seed=3):
     return path
 
 
+BENCH_CACHE = os.environ.get("OKROBOT_BENCH_CACHE", os.path.join(os.path.dirname(BINARY), "..", "bench-cache"))
+
+
+def bench(what, *args):
+    """`okrobot bench WHAT --json --quiet --cache BENCH_CACHE ARGS...` -> its JSON object (the
+    synthetic homes and their maps are cached between tests and runs)."""
+    out = subprocess.run([BINARY, "bench", what, "--json", "--quiet", "--cache", BENCH_CACHE, *args],
+                         capture_output=True, text=True, timeout=1800)
+    if out.returncode != 0:
+        raise AssertionError("bench %s failed (%d): %s" % (what, out.returncode, out.stderr[-3000:]))
+    return json.loads(out.stdout)
+
+
 def require_binary(test):
     if not os.path.exists(BINARY):
         raise unittest.SkipTest("okrobot binary not built at " + BINARY)

@@ -14,22 +14,11 @@ import harness  # noqa: E402
 
 KEYS = ["obstacle_precision", "obstacle_recall", "free_false_rate", "obstacle_iou", "floor_error_m",
         "tilt_error_deg", "object_center_error_m", "build_s", "decode_only_s", "threads", "frames"]
-CACHE = os.environ.get("OKROBOT_BENCH_CACHE", os.path.join(os.path.dirname(harness.BINARY), "..", "bench-cache"))
-
-
-def bench(*args):
-    out = subprocess.run([harness.BINARY, "bench", "map", "--json", "--quiet", "--cache", CACHE, *args],
-                         capture_output=True, text=True, timeout=1800)
-    if out.returncode != 0:
-        raise AssertionError("bench map failed (%d): %s" % (out.returncode, out.stderr[-3000:]))
-    return json.loads(out.stdout)
-
-
 class MapQuality(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.result = bench("--seeds", "1-5", "--threads", "2")
+        cls.result = harness.bench("map", "--seeds", "1-5", "--threads", "2")
         print(json.dumps({k: cls.result[k] for k in KEYS}), file=sys.stderr)
 
     def test_same_keys_every_time(self):

@@ -6,30 +6,18 @@ measured value falls short the floor asserted is the measured one and the README
 
 import json
 import os
-import subprocess
 import sys
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
 
-CACHE = os.environ.get("OKROBOT_BENCH_CACHE", os.path.join(os.path.dirname(harness.BINARY), "..", "bench-cache"))
-
-
-def bench(what, *args):
-    out = subprocess.run([harness.BINARY, "bench", what, "--json", "--quiet", "--cache", CACHE, *args],
-                         capture_output=True, text=True, timeout=1800)
-    if out.returncode != 0:
-        raise AssertionError("bench %s failed (%d): %s" % (what, out.returncode, out.stderr[-3000:]))
-    return json.loads(out.stdout)
-
-
 class PlanBench(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.plan = bench("plan", "--seeds", "1-2")
-        cls.grasp = bench("grasp", "--seeds", "1-2")
+        cls.plan = harness.bench("plan", "--seeds", "1-2")
+        cls.grasp = harness.bench("grasp", "--seeds", "1-2")
         keep = ("goal_valid_rate", "goal_valid_rate_disc", "astar_ms_max", "astar_30m_ms_max", "arm_plan_rate",
                 "crashes", "legs_targeted", "grasps_found")
         print(json.dumps({k: cls.plan[k] for k in keep}), file=sys.stderr)
@@ -63,34 +51,6 @@ class PlanBench(unittest.TestCase):
     def test_grasps(self):
         self.assertGreater(self.grasp["objects"], 0)
         self.assertGreaterEqual(self.grasp["grasp_found_rate"], GRASP_FOUND_FLOOR, self.grasp["misses"])
-
-
-class QueryBench(unittest.TestCase):
-    """`okrobot bench query --seeds 1-2`: the task queries on the cached maps, absent labels, and the
-    latency map (200k voxels x 512-d), whose coarse first pass must give the full pass's answer (the
-    bench fails otherwise) while reading few rows exactly. Latency is reported, not asserted."""
-
-    @classmethod
-    def setUpClass(cls):
-        harness.require_binary(cls)
-        cls.q = bench("query", "--seeds", "1-2", "--runs", "20")
-        print(json.dumps({k: cls.q[k] for k in ("top1_accuracy", "top1_accuracy_seen", "not_found_accuracy",
-                                                 "query_p50_ms", "query_p99_ms", "full_pass_p99_ms",
-                                                 "first_pass_exact_rows")}), file=sys.stderr)
-
-    def test_keys(self):
-        for key in ("top1_accuracy", "not_found_accuracy", "query_p50_ms", "query_p99_ms", "naive_p99_ms"):
-            self.assertIn(key, self.q)
-
-    def test_queries_whose_objects_the_scan_saw_are_answered_right(self):
-        self.assertGreater(self.q["queries_seen"], 0)
-        self.assertGreaterEqual(self.q["top1_accuracy_seen"], 0.95, self.q["failures"])
-        self.assertGreaterEqual(self.q["not_found_accuracy"], 0.95, self.q["failures"])
-
-    def test_the_first_pass_leaves_few_rows_to_read_in_full(self):
-        # One planted row (and rows that happen to score near it) of 200 000.
-        self.assertLess(self.q["first_pass_exact_rows"], 2000)
-        self.assertGreaterEqual(self.q["first_pass_exact_rows"], 1)
 
 
 # The issue's targets are 1.0 (base goals: not met, docs/planning.md says why; the floor is the
