@@ -252,7 +252,6 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     m.voxels.embeddings_f32.resize(emb.size() / 4);
     std::memcpy(m.voxels.embeddings_f32.data(), emb.data(), emb.size());
   }
-  addCoarseRows(m.voxels);
   const std::size_t cells = static_cast<std::size_t>(m.grid.width) * m.grid.height;
   for (int s = 3; s <= 4; ++s) {
     const auto& data = sections[s].second;
@@ -263,6 +262,7 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     dst.resize(cells);
     std::memcpy(dst.data(), data.data(), cells);
   }
+  addCoarseRows(m.voxels);  // last: a corrupt file fails before this work
   return m;
 }
 

@@ -66,6 +66,19 @@ Camera phoneCamera(const SynthOptions& o, const Eigen::Isometry3d& T_world_camer
   return c;
 }
 
+TrajectoryOptions walkOptions(const SynthOptions& o) {
+  TrajectoryOptions to;
+  to.seed = o.seed;
+  to.frames = o.frames;
+  to.fps = o.fps;
+  const Camera view = phoneCamera(o, Eigen::Isometry3d::Identity()).scaledTo(to.view_width, to.view_width * o.rgb_height / o.rgb_width);
+  to.view_height = view.height;
+  to.view_focal_px = view.fx;
+  to.look_max_depth_m = o.sensor.conf_high_depth_m;
+  to.look_min_cos = o.sensor.conf_high_cos;
+  return to;
+}
+
 Eigen::Isometry3d fileFrame(const Trajectory& trajectory) {
   if (trajectory.T_world_camera.empty()) return Eigen::Isometry3d::Identity();
   return trajectory.T_world_camera.front() * glFlip();
@@ -80,11 +93,7 @@ SynthResult synthesizeScan(const SynthOptions& options, const std::filesystem::p
   so.seed = options.seed;
   so.rooms = options.rooms;
   const Scene scene = generateScene(so);
-  TrajectoryOptions to;
-  to.seed = options.seed;
-  to.frames = options.frames;
-  to.fps = options.fps;
-  const Trajectory traj = planScanTrajectory(scene, to);
+  const Trajectory traj = planScanTrajectory(scene, walkOptions(options));
   TaskOptions tko;
   tko.seed = options.seed;
   const std::vector<Task> tasks = generateTasks(scene, tko);

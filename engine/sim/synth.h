@@ -55,6 +55,10 @@ Camera phoneCamera(const SynthOptions& options, const Eigen::Isometry3d& T_world
 /// world). Maps file-frame points into the scene world.
 Eigen::Isometry3d fileFrame(const Trajectory& trajectory);
 
+/// The walk a scan made with `options` takes: its seed, length and rate, and the view planner's
+/// camera and good-pixel test from the phone camera and the LiDAR's high-confidence limits.
+TrajectoryOptions walkOptions(const SynthOptions& options);
+
 /// Generate and write the scan to `out` (atomically: `out`.tmp, then rename). Reports progress
 /// (0..1) and honours progress.stop. Throws Error(invalid_argument) for bad options, Error(io_error)
 /// when the file cannot be written, Error(canceled) when stopped.

@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <queue>
 
 #include "engine/core/error.h"
 #include "engine/sim/ground_truth.h"
+#include "engine/sim/renderer.h"
 #include "engine/sim/rng.h"
+#include "engine/sim/scene_mesh.h"
 
 namespace okrobot::sim {
 
@@ -131,6 +134,286 @@ double unwrapNear(double angle, double reference) {
   while (angle - reference < -M_PI) angle += 2 * M_PI;
   return angle;
 }
+
+/// Where the phone is and how it is turned, per frame, before the poses are built.
+struct Gaze {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  double yaw = 0.0, pitch = 0.0, roll = 0.0;
+  Eigen::Isometry3d pose() const {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = cameraRotation(yaw, pitch, roll);
+    T.translation() = position;
+    return T;
+  }
+};
+
+/// The steepest a look tilts the phone down (the walk never points it at the ceiling).
+constexpr double kLookPitchMin = -1.05, kLookPitchMax = -0.05;
+/// The view planner renders every this many frames.
+constexpr std::size_t kLookStep = 5;
+
+/// Yaw and pitch from `from` towards `to` (pitch clamped to the band a person holds a phone in).
+std::pair<double, double> aimAt(const Eigen::Vector3d& from, const Eigen::Vector3d& to) {
+  const Eigen::Vector3d v = to - from;
+  return {std::atan2(v.y(), v.x()), std::clamp(std::atan2(v.z(), v.head<2>().norm()), kLookPitchMin, kLookPitchMax)};
+}
+
+/// Good pixels per object in one view (close enough, not grazing), as (id, count) sorted by id.
+std::vector<std::pair<std::uint16_t, int>> goodPixels(const SceneMesh& mesh, const TrajectoryOptions& o,
+                                                      const Eigen::Isometry3d& T_world_camera) {
+  Camera cam;
+  cam.width = o.view_width;
+  cam.height = o.view_height;
+  cam.fx = cam.fy = o.view_focal_px;
+  cam.cx = 0.5 * (o.view_width - 1);
+  cam.cy = 0.5 * (o.view_height - 1);
+  cam.T_world_camera = T_world_camera;
+  cam.far_m = o.look_max_depth_m;
+  RenderRequest req;
+  req.rgb = false;
+  req.incidence = true;
+  const RenderResult r = render(mesh, cam, req);
+  std::vector<int> count(65536, 0);
+  std::vector<std::uint16_t> ids;
+  for (std::size_t p = 0; p < r.depth_m.size(); ++p) {
+    if (!(r.depth_m[p] > 0.1f && r.depth_m[p] <= o.look_max_depth_m && r.cos_incidence[p] >= o.look_min_cos)) continue;
+    const std::uint16_t id = r.instance_id[p];
+    if (id == kNoInstance) continue;
+    if (count[id]++ == 0) ids.push_back(id);
+  }
+  std::sort(ids.begin(), ids.end());
+  std::vector<std::pair<std::uint16_t, int>> out;
+  out.reserve(ids.size());
+  for (const std::uint16_t id : ids) out.emplace_back(id, count[id]);
+  return out;
+}
+
+/// Good pixels of object `id` in a view's counts (0 when absent).
+int pixelsOf(const std::vector<std::pair<std::uint16_t, int>>& frame, std::uint16_t id) {
+  const auto it = std::lower_bound(frame.begin(), frame.end(), std::make_pair(id, 0));
+  return it != frame.end() && it->first == id ? it->second : 0;
+}
+
+/// A look: the phone turned to the middle of `targets` around frame `centre`, fully over the
+/// middle `half - ramp` frames each side, turning there and back with a raised-cosine ramp.
+struct Look {
+  std::size_t centre = 0, half = 0, ramp = 1;
+  std::vector<Eigen::Vector3d> targets;
+  std::vector<std::uint16_t> ids;
+  Eigen::Vector3d aim() const {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (const auto& t : targets) sum += t;
+    return sum / static_cast<double>(targets.size());
+  }
+  std::size_t first() const { return centre - half; }
+  std::size_t last() const { return centre + half; }
+  double weight(std::size_t k) const {
+    const std::size_t d = k > centre ? k - centre : centre - k;
+    if (d >= half) return 0.0;
+    const std::size_t flat = half - ramp;
+    if (d <= flat) return 1.0;
+    return 0.5 + 0.5 * std::cos(M_PI * static_cast<double>(d - flat) / static_cast<double>(ramp));
+  }
+};
+
+/// The view planner: for each object (not walls or floor) that the walk sees in fewer than
+/// `look_min_views` sampled frames, least seen first, a look from the place on the walk that
+/// sees most of it (or an existing look widened to take it in), kept only where it loses no
+/// other object; looks never overlap.
+class LookPlanner {
+ public:
+  LookPlanner(const Scene& scene, const TrajectoryOptions& o, std::vector<Gaze>& gaze)
+      : scene_(scene), o_(o), mesh_(buildSceneMesh(scene)), gaze_(gaze), base_(gaze),
+        seen_((gaze.size() + kLookStep - 1) / kLookStep) {
+    for (std::size_t s = 0; s < seen_.size(); ++s) seen_[s] = goodPixels(mesh_, o_, gaze_[s * kLookStep].pose());
+  }
+
+  /// Sampled frames in which object `id` has enough good pixels.
+  int views(std::uint16_t id) const {
+    int v = 0;
+    for (const auto& frame : seen_) v += pixelsOf(frame, id) >= o_.look_min_pixels;
+    return v;
+  }
+
+  std::vector<std::uint16_t> run() {
+    std::vector<std::uint16_t> tried, looked;
+    for (;;) {
+      const Object* want = nullptr;
+      int want_views = o_.look_min_views;
+      for (const Object& obj : scene_.objects) {
+        if (obj.kind == ObjectKind::structure || std::find(tried.begin(), tried.end(), obj.id) != tried.end()) continue;
+        const int v = views(obj.id);
+        if (v < want_views) {
+          want = &obj;
+          want_views = v;
+        }
+      }
+      if (!want) break;
+      tried.push_back(want->id);
+      if (place(*want)) looked.push_back(want->id);
+    }
+    return looked;
+  }
+
+ private:
+  /// A look at `aim` around `centre`: ramps as short as the phone's turn rate allows (at most
+  /// `look_turn_rate` anywhere in the look, following the target as the walker moves on), or
+  /// nothing when no ramp up to 4 s keeps to it.
+  std::optional<Look> shapedFor(std::size_t centre, std::vector<Eigen::Vector3d> targets, std::vector<std::uint16_t> ids) const {
+    Look look;
+    look.centre = centre;
+    look.targets = std::move(targets);
+    look.ids = std::move(ids);
+    const auto hold = static_cast<std::size_t>(std::ceil(0.5 * o_.look_hold_s * o_.fps));
+    double ramp_s = std::max(0.5, M_PI_2 * turnAt(centre, look.aim()) / o_.look_turn_rate);
+    for (int attempt = 0; attempt < 4 && ramp_s <= 4.0; ++attempt, ramp_s *= 1.4) {
+      look.ramp = static_cast<std::size_t>(std::ceil(ramp_s * o_.fps));
+      look.half = look.ramp + hold;
+      if (centre < look.half || centre + look.half >= gaze_.size()) return std::nullopt;
+      const std::vector<Gaze> g = blended(look);
+      double rate = 0.0;
+      for (std::size_t i = 1; i < g.size(); ++i)
+        rate = std::max(rate, Eigen::AngleAxisd(g[i - 1].pose().linear().transpose() * g[i].pose().linear()).angle());
+      if (rate * o_.fps <= o_.look_turn_rate) return look;
+    }
+    return std::nullopt;
+  }
+
+  /// The largest turn (yaw or pitch) a look to `aim` at frame k asks for.
+  double turnAt(std::size_t k, const Eigen::Vector3d& aim) const {
+    const auto [yaw, pitch] = aimAt(base_[k].position, aim);
+    return std::max(std::abs(std::remainder(yaw - base_[k].yaw, 2 * M_PI)), std::abs(pitch - base_[k].pitch));
+  }
+
+  /// The gaze over the look's frames [first, last]: the walk's, turned towards the aim by the
+  /// look's weight; the turn is followed continuously from the centre outwards.
+  std::vector<Gaze> blended(const Look& look) const {
+    const Eigen::Vector3d aim = look.aim();
+    std::vector<Gaze> g(base_.begin() + static_cast<std::ptrdiff_t>(look.first()),
+                        base_.begin() + static_cast<std::ptrdiff_t>(look.last() + 1));
+    std::vector<double> turn(g.size());
+    const std::size_t mid = look.half;
+    auto rawTurn = [&](std::size_t i) { return std::remainder(aimAt(g[i].position, aim).first - g[i].yaw, 2 * M_PI); };
+    turn[mid] = rawTurn(mid);
+    for (std::size_t i = mid + 1; i < g.size(); ++i) turn[i] = turn[i - 1] + std::remainder(rawTurn(i) - turn[i - 1], 2 * M_PI);
+    for (std::size_t i = mid; i-- > 0;) turn[i] = turn[i + 1] + std::remainder(rawTurn(i) - turn[i + 1], 2 * M_PI);
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      const double w = look.weight(look.first() + i);
+      g[i].yaw += w * turn[i];
+      g[i].pitch += w * (aimAt(g[i].position, aim).second - g[i].pitch);
+    }
+    return g;
+  }
+
+  bool fits(const Look& look, const Look* replacing) const {
+    if (look.centre < look.half || look.centre + look.half >= gaze_.size()) return false;
+    for (const Look& l : looks_) {
+      if (&l == replacing) continue;
+      if ((l.centre > look.centre ? l.centre - look.centre : look.centre - l.centre) < l.half + look.half) return false;
+    }
+    return true;
+  }
+
+  /// Good pixels of the look's weakest target when the phone is turned to its aim at its centre.
+  int weakestTarget(const Look& look) const {
+    Gaze aimed = base_[look.centre];
+    std::tie(aimed.yaw, aimed.pitch) = aimAt(aimed.position, look.aim());
+    const auto px = goodPixels(mesh_, o_, aimed.pose());
+    int weakest = 1 << 30;
+    for (const std::uint16_t id : look.ids) weakest = std::min(weakest, pixelsOf(px, id));
+    return weakest;
+  }
+
+  /// Write the look into the gaze and re-render its sampled frames.
+  void apply(const Look& look) {
+    const std::vector<Gaze> g = blended(look);
+    std::copy(g.begin(), g.end(), gaze_.begin() + static_cast<std::ptrdiff_t>(look.first()));
+    resample(look.first(), look.last());
+  }
+
+  void restore(std::size_t first, std::size_t last) {
+    for (std::size_t k = first; k <= last; ++k) gaze_[k] = base_[k];
+    resample(first, last);
+  }
+
+  void resample(std::size_t first, std::size_t last) {
+    for (std::size_t s = (first + kLookStep - 1) / kLookStep; s < seen_.size() && s * kLookStep <= last; ++s)
+      seen_[s] = goodPixels(mesh_, o_, gaze_[s * kLookStep].pose());
+  }
+
+  /// Objects seen enough before a change that are not after it.
+  bool losesAnother(const std::vector<int>& before) const {
+    for (std::size_t i = 0; i < scene_.objects.size(); ++i) {
+      const Object& obj = scene_.objects[i];
+      if (obj.kind != ObjectKind::structure && before[i] >= o_.look_min_views && views(obj.id) < o_.look_min_views) return true;
+    }
+    return false;
+  }
+
+  /// Place a look for `obj`: a new look, or an existing one widened to take it in too; the best
+  /// few candidates are tried in turn and the first that loses no other object is kept.
+  bool place(const Object& obj) {
+    const Aabb box = objectBounds(obj);
+    const Eigen::Vector3d target = 0.5 * (box.min + box.max);
+    struct Candidate {
+      double score;
+      Look look;
+      std::ptrdiff_t replaces;  // index into looks_, -1 for a new look
+    };
+    std::vector<Candidate> candidates;
+    for (std::size_t k = 0; k < gaze_.size(); k += kLookStep) {
+      const double reach = (target - base_[k].position).head<2>().norm();
+      if (reach < 0.3 || reach > o_.look_max_depth_m) continue;
+      const double turn = turnAt(k, target);
+      std::optional<Look> look = shapedFor(k, {target}, {obj.id});
+      if (!look || !fits(*look, nullptr)) continue;
+      const int px = weakestTarget(*look);
+      if (px >= 2 * o_.look_min_pixels) candidates.push_back({px / (1.0 + turn), std::move(*look), -1});
+    }
+    for (std::size_t i = 0; i < looks_.size(); ++i) {
+      const Look& old = looks_[i];
+      if ((target - base_[old.centre].position).head<2>().norm() > o_.look_max_depth_m) continue;
+      std::vector<Eigen::Vector3d> targets = old.targets;
+      std::vector<std::uint16_t> ids = old.ids;
+      targets.push_back(target);
+      ids.push_back(obj.id);
+      std::optional<Look> widened = shapedFor(old.centre, std::move(targets), std::move(ids));
+      if (!widened || !fits(*widened, &old)) continue;
+      const int px = weakestTarget(*widened);
+      if (px >= 2 * o_.look_min_pixels)
+        candidates.push_back({px / (1.0 + turnAt(old.centre, widened->aim())), std::move(*widened), static_cast<std::ptrdiff_t>(i)});
+    }
+    std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+    std::vector<int> before(scene_.objects.size());
+    for (std::size_t i = 0; i < scene_.objects.size(); ++i) before[i] = views(scene_.objects[i].id);
+    for (std::size_t c = 0; c < std::min<std::size_t>(candidates.size(), 6); ++c) {
+      const Candidate& cand = candidates[c];
+      const Look* old = cand.replaces >= 0 ? &looks_[static_cast<std::size_t>(cand.replaces)] : nullptr;
+      const std::size_t first = std::min(cand.look.first(), old ? old->first() : cand.look.first());
+      const std::size_t last = std::max(cand.look.last(), old ? old->last() : cand.look.last());
+      restore(first, last);
+      apply(cand.look);
+      if (!losesAnother(before)) {
+        if (old)
+          looks_[static_cast<std::size_t>(cand.replaces)] = cand.look;
+        else
+          looks_.push_back(cand.look);
+        return true;
+      }
+      restore(first, last);
+      if (old) apply(*old);
+    }
+    return false;
+  }
+
+  const Scene& scene_;
+  const TrajectoryOptions& o_;
+  const SceneMesh mesh_;
+  std::vector<Gaze>& gaze_;
+  const std::vector<Gaze> base_;  // the walk's own gaze, without looks
+  std::vector<std::vector<std::pair<std::uint16_t, int>>> seen_;  // per sampled frame
+  std::vector<Look> looks_;
+};
 
 }  // namespace
 
@@ -286,21 +569,22 @@ Trajectory planScanTrajectory(const Scene& scene, const TrajectoryOptions& optio
     for (std::size_t k = n - 1; k-- > 0;) heading[k] = heading[k + 1] + alpha * (heading[k] - heading[k + 1]);
   }
   const double j = options.jitter;
+  std::vector<Gaze> gaze(n);
   for (std::size_t k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) / options.fps;
     const double sweep = 0.9 * std::sin(2 * M_PI * t / 11.0 + ph[0]) + 0.15 * std::sin(2 * M_PI * t / 4.3 + ph[1]);
-    const double yaw = heading[k] + sweep + j * 0.004 * std::sin(2 * M_PI * 1.7 * t + ph[2]);
-    const double pitch = -0.42 + 0.16 * std::sin(2 * M_PI * t / 7.3 + ph[3]) +
-                         j * 0.004 * std::sin(2 * M_PI * 2.9 * t + ph[4]);
-    const double roll = 0.03 * std::sin(2 * M_PI * t / 5.1 + ph[5]) + j * 0.003 * std::sin(2 * M_PI * 2.3 * t + ph[6]);
+    gaze[k].yaw = heading[k] + sweep + j * 0.004 * std::sin(2 * M_PI * 1.7 * t + ph[2]);
+    gaze[k].pitch = -0.42 + 0.16 * std::sin(2 * M_PI * t / 7.3 + ph[3]) + j * 0.004 * std::sin(2 * M_PI * 2.9 * t + ph[4]);
+    gaze[k].roll = 0.03 * std::sin(2 * M_PI * t / 5.1 + ph[5]) + j * 0.003 * std::sin(2 * M_PI * 2.3 * t + ph[6]);
     double z = base_height + 0.12 * std::sin(2 * M_PI * t / 13.0 + ph[7]) + j * 0.008 * std::sin(2 * M_PI * 1.8 * t);
     z = std::clamp(z, options.min_height + 0.01, options.max_height - 0.01);
     const Vector2d hand = j * 0.003 * Vector2d(std::sin(2 * M_PI * 1.3 * t + ph[1]), std::sin(2 * M_PI * 2.1 * t + ph[2]));
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.linear() = cameraRotation(yaw, pitch, roll);
-    T.translation() = Eigen::Vector3d(xy[k].x() + hand.x(), xy[k].y() + hand.y(), z);
-    out.T_world_camera.push_back(T);
-    out.timestamps.push_back(t);
+    gaze[k].position = Eigen::Vector3d(xy[k].x() + hand.x(), xy[k].y() + hand.y(), z);
+  }
+  if (options.look_at_missed) out.looked_at = LookPlanner(scene, options, gaze).run();
+  for (std::size_t k = 0; k < n; ++k) {
+    out.T_world_camera.push_back(gaze[k].pose());
+    out.timestamps.push_back(static_cast<double>(k) / options.fps);
   }
   return out;
 }

@@ -20,6 +20,19 @@ struct TrajectoryOptions {
   double max_height = 1.6;
   double clearance = 0.3;     ///< the walker keeps this far from obstacles (0.02..2.0 m high)
   double jitter = 1.0;        ///< scale of the hand jitter (0 = perfectly smooth)
+  /// Turn the phone to things the walk would otherwise barely see (an object on a counter behind
+  /// the walker, a box by the wall), as a person scanning for the robot does: each such object is
+  /// looked at, for `look_hold_s`, from the place on the walk that sees most of it.
+  bool look_at_missed = true;
+  int look_min_views = 8;        ///< an object is seen enough in this many of every 5th frame ...
+  int look_min_pixels = 6;       ///< ... with this many good pixels at the view camera's size
+  double look_max_depth_m = 2.5; ///< good pixels: closer than this (the LiDAR's high confidence) ...
+  double look_min_cos = 0.45;    ///< ... and not at a grazing angle
+  double look_hold_s = 1.0;      ///< how long a look stays on its object
+  double look_turn_rate = 1.5;   ///< rad/s: the phone turns no faster than this during a look
+  /// The phone's camera at a small size (the view planner renders with it): width, height, focal.
+  int view_width = 96, view_height = 128;
+  double view_focal_px = 700.0 * 96.0 / 720.0;
 };
 
 /// Camera poses of the walk in the scene world frame (z up), OpenCV camera axes (x right, y down,
@@ -28,6 +41,7 @@ struct Trajectory {
   std::vector<Eigen::Isometry3d> T_world_camera;
   std::vector<double> timestamps;
   double path_length_m = 0.0;  ///< length of the walked floor path
+  std::vector<std::uint16_t> looked_at;  ///< objects the walk turned to (look_at_missed), in order
 };
 
 /// Plan the walk. Deterministic per options. Throws Error(invalid_argument) for frames < 1, fps

@@ -59,11 +59,7 @@ BenchHome prepareHome(std::uint64_t seed, int frames, const fs::path& cache, boo
   so.seed = seed;
   so.rooms = h.synth.rooms;
   h.scene = sim::generateScene(so);
-  sim::TrajectoryOptions to;
-  to.seed = seed;
-  to.frames = frames;
-  to.fps = h.synth.fps;
-  h.trajectory = sim::planScanTrajectory(h.scene, to);
+  h.trajectory = sim::planScanTrajectory(h.scene, sim::walkOptions(h.synth));
   h.T_world_file = sim::fileFrame(h.trajectory);
   fs::create_directories(cache);
   h.scan_path = cache / ("home-" + std::to_string(seed) + "-" + std::to_string(frames) + ".r3d");

@@ -3,7 +3,9 @@
 #include <cmath>
 
 #include "engine/scan/frame.h"
+#include "engine/sim/renderer.h"
 #include "engine/sim/scene_generator.h"
+#include "engine/sim/scene_mesh.h"
 #include "engine/sim/synth.h"
 #include "engine/sim/trajectory.h"
 
@@ -114,6 +116,63 @@ TEST(Trajectory, RejectsBadOptions) {
   to.frames = 10;
   to.fps = 0;
   EXPECT_ANY_THROW(planScanTrajectory(scene, to));
+}
+
+/// Objects (not walls or floor) with fewer than 30 pixels the phone's LiDAR sees with high
+/// confidence over every 5th frame of the walk, rendered at the depth camera's full size (the
+/// benchmarks' "seen by the scan").
+std::vector<std::uint16_t> barelySeen(const Scene& scene, const Trajectory& t) {
+  const SceneMesh mesh = buildSceneMesh(scene);
+  const SynthOptions syn;
+  std::vector<long> px(65536, 0);
+  RenderRequest req;
+  req.rgb = false;
+  req.incidence = true;
+  for (std::size_t k = 0; k < t.T_world_camera.size(); k += 5) {
+    const Camera cam = phoneCamera(syn, t.T_world_camera[k]).scaledTo(syn.depth_width, syn.depth_height);
+    const RenderResult r = render(mesh, cam, req);
+    for (std::size_t p = 0; p < r.depth_m.size(); ++p)
+      if (r.depth_m[p] >= 0.1f && r.depth_m[p] <= syn.sensor.conf_high_depth_m && r.cos_incidence[p] >= syn.sensor.conf_high_cos)
+        ++px[r.instance_id[p]];
+  }
+  std::vector<std::uint16_t> out;
+  for (const Object& o : scene.objects)
+    if (o.kind != ObjectKind::structure && px[o.id] < 30) out.push_back(o.id);
+  return out;
+}
+
+TEST(Trajectory, TurnsToTheObjectsTheWalkWouldBarelySee) {
+  // Seeds 1-5 walked without looks leave 11 objects (a mug on a counter behind the walker, a box
+  // by the wall, a banana on a TV stand in a corner) under 30 high-confidence pixels; every one of
+  // them is in plain view from some place the walk passes.
+  std::size_t missed_without = 0, missed_with = 0;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    SceneOptions so;
+    so.seed = seed;
+    const Scene scene = generateScene(so);
+    TrajectoryOptions to = walkOptions([&] {
+      SynthOptions syn;
+      syn.seed = seed;
+      return syn;
+    }());
+    const Trajectory with = planScanTrajectory(scene, to);
+    to.look_at_missed = false;
+    const Trajectory without = planScanTrajectory(scene, to);
+    EXPECT_TRUE(without.looked_at.empty());
+    EXPECT_FALSE(with.looked_at.empty()) << "seed " << seed;
+    const auto before = barelySeen(scene, without), after = barelySeen(scene, with);
+    missed_without += before.size();
+    missed_with += after.size();
+    for (const std::uint16_t id : after)
+      EXPECT_TRUE(std::find(before.begin(), before.end(), id) != before.end())
+          << "seed " << seed << ": the looks lost object " << id << " (" << scene.find(id)->label << ")";
+    // The walk itself is the same: only where the phone points changes.
+    ASSERT_EQ(with.T_world_camera.size(), without.T_world_camera.size());
+    for (std::size_t k = 0; k < with.T_world_camera.size(); ++k)
+      ASSERT_LT((with.T_world_camera[k].translation() - without.T_world_camera[k].translation()).norm(), 1e-12);
+  }
+  EXPECT_GE(missed_without, 8u) << "the walk without looks barely sees fewer objects than it did";
+  EXPECT_LE(missed_with, 1u) << "of " << missed_without << " barely seen without looks";
 }
 
 }  // namespace
