@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <optional>
 #include <queue>
 
@@ -158,9 +159,45 @@ std::pair<double, double> aimAt(const Eigen::Vector3d& from, const Eigen::Vector
   return {std::atan2(v.y(), v.x()), std::clamp(std::atan2(v.z(), v.head<2>().norm()), kLookPitchMin, kLookPitchMax)};
 }
 
-/// Good pixels per object in one view (close enough, not grazing), as (id, count) sorted by id.
+/// Ids the view planner counts beyond the objects': the floor round door d counts as kDoorId + d,
+/// the floor of lattice cell c (0.5 m squares over the home) as kFloorId + c.
+constexpr std::uint16_t kDoorId = kDoorLookId;
+constexpr std::uint16_t kFloorId = 61000;
+/// How far from a door's centre the floor counts as the door's (metres).
+constexpr double kDoorFloorRadius = 0.5;
+/// A door's floor is seen in a view with this many times the pixels an object needs ...
+constexpr int kDoorPixelFactor = 10;
+/// ... a floor cell's with this many times.
+constexpr int kFloorPixelFactor = 5;
+/// The floor lattice's cell size (metres).
+constexpr double kFloorCell = 0.5;
+
+/// What the view planner looks for besides objects: the floor round the doors, which the walk
+/// crosses looking ahead into the room, not down (the map then closes the doorway), and the floor
+/// everywhere a robot could stand (a corner of a room the walk never turns to is a hole in the
+/// map that no path crosses).
+struct FloorSpots {
+  std::vector<std::uint8_t> is_floor;  // per instance id
+  std::vector<Eigen::Vector2d> doors;
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();  // lattice corner
+  int width = 0, height = 0;                         // lattice cells
+  std::vector<int> spot;  // per lattice cell: its index among the wanted floor cells, -1 none
+
+  void add(const Eigen::Vector2d& xy, const std::function<void(std::uint16_t)>& count) const {
+    for (std::size_t k = 0; k < doors.size(); ++k)
+      if ((xy - doors[k]).squaredNorm() <= kDoorFloorRadius * kDoorFloorRadius) count(static_cast<std::uint16_t>(kDoorId + k));
+    const int i = static_cast<int>(std::floor((xy.x() - origin.x()) / kFloorCell));
+    const int j = static_cast<int>(std::floor((xy.y() - origin.y()) / kFloorCell));
+    if (i < 0 || j < 0 || i >= width || j >= height) return;
+    const int sp = spot[static_cast<std::size_t>(j) * width + i];
+    if (sp >= 0) count(static_cast<std::uint16_t>(kFloorId + sp));
+  }
+};
+
+/// Good pixels per object in one view (close enough, not grazing), as (id, count) sorted by id;
+/// floor pixels count again under their door's and floor cell's ids.
 std::vector<std::pair<std::uint16_t, int>> goodPixels(const SceneMesh& mesh, const TrajectoryOptions& o,
-                                                      const Eigen::Isometry3d& T_world_camera) {
+                                                      const FloorSpots& floor, const Eigen::Isometry3d& T_world_camera) {
   Camera cam;
   cam.width = o.view_width;
   cam.height = o.view_height;
@@ -175,12 +212,20 @@ std::vector<std::pair<std::uint16_t, int>> goodPixels(const SceneMesh& mesh, con
   const RenderResult r = render(mesh, cam, req);
   std::vector<int> count(65536, 0);
   std::vector<std::uint16_t> ids;
-  for (std::size_t p = 0; p < r.depth_m.size(); ++p) {
-    if (!(r.depth_m[p] > 0.1f && r.depth_m[p] <= o.look_max_depth_m && r.cos_incidence[p] >= o.look_min_cos)) continue;
-    const std::uint16_t id = r.instance_id[p];
-    if (id == kNoInstance) continue;
+  const std::function<void(std::uint16_t)> add = [&](std::uint16_t id) {
     if (count[id]++ == 0) ids.push_back(id);
-  }
+  };
+  for (int v = 0; v < r.height; ++v)
+    for (int u = 0; u < r.width; ++u) {
+      const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
+      const float d = r.depth_m[p];
+      if (!(d > 0.1f && d <= o.look_max_depth_m && r.cos_incidence[p] >= o.look_min_cos)) continue;
+      const std::uint16_t id = r.instance_id[p];
+      if (id == kNoInstance) continue;
+      add(id);
+      if (!floor.is_floor[id]) continue;
+      floor.add((T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d)).head<2>(), add);
+    }
   std::sort(ids.begin(), ids.end());
   std::vector<std::pair<std::uint16_t, int>> out;
   out.reserve(ids.size());
@@ -193,6 +238,15 @@ int pixelsOf(const std::vector<std::pair<std::uint16_t, int>>& frame, std::uint1
   const auto it = std::lower_bound(frame.begin(), frame.end(), std::make_pair(id, 0));
   return it != frame.end() && it->first == id ? it->second : 0;
 }
+
+/// Something the walk should see: an object (its box's centre) or a door's floor.
+struct Wanted {
+  std::uint16_t id = kNoInstance;
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  int min_pixels = 0;  ///< good pixels that make a view of it
+  int min_views = 0;   ///< views that make it seen enough
+  int priority = 0;    ///< lower first: objects, doors, floor
+};
 
 /// A look: the phone turned to the middle of `targets` around frame `centre`, fully over the
 /// middle `half - ramp` frames each side, turning there and back with a raised-cosine ramp.
@@ -225,26 +279,57 @@ class LookPlanner {
   LookPlanner(const Scene& scene, const TrajectoryOptions& o, std::vector<Gaze>& gaze)
       : scene_(scene), o_(o), mesh_(buildSceneMesh(scene)), gaze_(gaze), base_(gaze),
         seen_((gaze.size() + kLookStep - 1) / kLookStep) {
-    for (std::size_t s = 0; s < seen_.size(); ++s) seen_[s] = goodPixels(mesh_, o_, gaze_[s * kLookStep].pose());
+    floor_.is_floor.assign(65536, 0);
+    for (const Object& obj : scene.objects)
+      if (obj.label == "floor") floor_.is_floor[obj.id] = 1;
+    for (const Object& obj : scene.objects) {
+      if (obj.kind == ObjectKind::structure) continue;
+      const Aabb box = objectBounds(obj);
+      wanted_.push_back({obj.id, 0.5 * (box.min + box.max), o.look_min_pixels, o.look_min_views, 0});
+    }
+    for (std::size_t k = 0; k < scene.doors.size() && k < kFloorId - kDoorId; ++k) {
+      floor_.doors.push_back(scene.doors[k].center);
+      wanted_.push_back({static_cast<std::uint16_t>(kDoorId + k), Eigen::Vector3d(scene.doors[k].center.x(), scene.doors[k].center.y(), 0.0),
+                         kDoorPixelFactor * o.look_min_pixels, o.look_min_views, 1});
+    }
+    // Floor cells a robot could stand in (a 0.25 m disc free round the centre), half the views.
+    const Aabb bounds = scene.bounds();
+    floor_.origin = bounds.min.head<2>();
+    floor_.width = static_cast<int>(std::ceil((bounds.max.x() - bounds.min.x()) / kFloorCell));
+    floor_.height = static_cast<int>(std::ceil((bounds.max.y() - bounds.min.y()) / kFloorCell));
+    floor_.spot.assign(static_cast<std::size_t>(floor_.width) * floor_.height, -1);
+    int spots = 0;
+    for (int j = 0; j < floor_.height; ++j)
+      for (int i = 0; i < floor_.width && spots < 65536 - kFloorId; ++i) {
+        const Eigen::Vector2d c = floor_.origin + kFloorCell * Eigen::Vector2d(i + 0.5, j + 0.5);
+        if (!scene.roomAt(c) || !isDiscFree(scene, c, 0.25)) continue;
+        floor_.spot[static_cast<std::size_t>(j) * floor_.width + i] = spots;
+        wanted_.push_back({static_cast<std::uint16_t>(kFloorId + spots), Eigen::Vector3d(c.x(), c.y(), 0.0),
+                           kFloorPixelFactor * o.look_min_pixels, std::max(1, o.look_min_views / 2), 2});
+        ++spots;
+      }
+    for (std::size_t s = 0; s < seen_.size(); ++s) seen_[s] = goodPixels(mesh_, o_, floor_, gaze_[s * kLookStep].pose());
   }
 
   /// Sampled frames in which object `id` has enough good pixels.
-  int views(std::uint16_t id) const {
+  int views(const Wanted& w) const {
     int v = 0;
-    for (const auto& frame : seen_) v += pixelsOf(frame, id) >= o_.look_min_pixels;
+    for (const auto& frame : seen_) v += pixelsOf(frame, w.id) >= w.min_pixels;
     return v;
   }
 
+  /// Plans the looks; returns what they were for (object ids; doors as kDoorId + index).
   std::vector<std::uint16_t> run() {
     std::vector<std::uint16_t> tried, looked;
     for (;;) {
-      const Object* want = nullptr;
-      int want_views = o_.look_min_views;
-      for (const Object& obj : scene_.objects) {
-        if (obj.kind == ObjectKind::structure || std::find(tried.begin(), tried.end(), obj.id) != tried.end()) continue;
-        const int v = views(obj.id);
-        if (v < want_views) {
-          want = &obj;
+      const Wanted* want = nullptr;
+      int want_views = 0;
+      for (const Wanted& w : wanted_) {
+        if (want && w.priority > want->priority) break;  // wanted_ is in priority order
+        if (std::find(tried.begin(), tried.end(), w.id) != tried.end()) continue;
+        const int v = views(w);
+        if (v < w.min_views && (!want || v < want_views)) {
+          want = &w;
           want_views = v;
         }
       }
@@ -314,14 +399,21 @@ class LookPlanner {
     return true;
   }
 
-  /// Good pixels of the look's weakest target when the phone is turned to its aim at its centre.
-  int weakestTarget(const Look& look) const {
+  /// Good pixels of the look's weakest target when the phone is turned to its aim at its centre,
+  /// as a multiple of what that target needs in a view.
+  double weakestTarget(const Look& look) const {
     Gaze aimed = base_[look.centre];
     std::tie(aimed.yaw, aimed.pitch) = aimAt(aimed.position, look.aim());
-    const auto px = goodPixels(mesh_, o_, aimed.pose());
-    int weakest = 1 << 30;
-    for (const std::uint16_t id : look.ids) weakest = std::min(weakest, pixelsOf(px, id));
+    const auto px = goodPixels(mesh_, o_, floor_, aimed.pose());
+    double weakest = 1e30;
+    for (const std::uint16_t id : look.ids) weakest = std::min(weakest, pixelsOf(px, id) / static_cast<double>(need(id)));
     return weakest;
+  }
+
+  int need(std::uint16_t id) const {
+    for (const Wanted& w : wanted_)
+      if (w.id == id) return w.min_pixels;
+    return o_.look_min_pixels;
   }
 
   /// Write the look into the gaze and re-render its sampled frames.
@@ -338,23 +430,20 @@ class LookPlanner {
 
   void resample(std::size_t first, std::size_t last) {
     for (std::size_t s = (first + kLookStep - 1) / kLookStep; s < seen_.size() && s * kLookStep <= last; ++s)
-      seen_[s] = goodPixels(mesh_, o_, gaze_[s * kLookStep].pose());
+      seen_[s] = goodPixels(mesh_, o_, floor_, gaze_[s * kLookStep].pose());
   }
 
-  /// Objects seen enough before a change that are not after it.
+  /// Whether something seen enough before a change is not after it.
   bool losesAnother(const std::vector<int>& before) const {
-    for (std::size_t i = 0; i < scene_.objects.size(); ++i) {
-      const Object& obj = scene_.objects[i];
-      if (obj.kind != ObjectKind::structure && before[i] >= o_.look_min_views && views(obj.id) < o_.look_min_views) return true;
-    }
+    for (std::size_t i = 0; i < wanted_.size(); ++i)
+      if (before[i] >= wanted_[i].min_views && views(wanted_[i]) < wanted_[i].min_views) return true;
     return false;
   }
 
   /// Place a look for `obj`: a new look, or an existing one widened to take it in too; the best
   /// few candidates are tried in turn and the first that loses no other object is kept.
-  bool place(const Object& obj) {
-    const Aabb box = objectBounds(obj);
-    const Eigen::Vector3d target = 0.5 * (box.min + box.max);
+  bool place(const Wanted& obj) {
+    const Eigen::Vector3d& target = obj.point;
     struct Candidate {
       double score;
       Look look;
@@ -367,8 +456,8 @@ class LookPlanner {
       const double turn = turnAt(k, target);
       std::optional<Look> look = shapedFor(k, {target}, {obj.id});
       if (!look || !fits(*look, nullptr)) continue;
-      const int px = weakestTarget(*look);
-      if (px >= 2 * o_.look_min_pixels) candidates.push_back({px / (1.0 + turn), std::move(*look), -1});
+      const double px = weakestTarget(*look);
+      if (px >= 2.0) candidates.push_back({px / (1.0 + turn), std::move(*look), -1});
     }
     for (std::size_t i = 0; i < looks_.size(); ++i) {
       const Look& old = looks_[i];
@@ -379,13 +468,13 @@ class LookPlanner {
       ids.push_back(obj.id);
       std::optional<Look> widened = shapedFor(old.centre, std::move(targets), std::move(ids));
       if (!widened || !fits(*widened, &old)) continue;
-      const int px = weakestTarget(*widened);
-      if (px >= 2 * o_.look_min_pixels)
+      const double px = weakestTarget(*widened);
+      if (px >= 2.0)
         candidates.push_back({px / (1.0 + turnAt(old.centre, widened->aim())), std::move(*widened), static_cast<std::ptrdiff_t>(i)});
     }
     std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
-    std::vector<int> before(scene_.objects.size());
-    for (std::size_t i = 0; i < scene_.objects.size(); ++i) before[i] = views(scene_.objects[i].id);
+    std::vector<int> before(wanted_.size());
+    for (std::size_t i = 0; i < wanted_.size(); ++i) before[i] = views(wanted_[i]);
     for (std::size_t c = 0; c < std::min<std::size_t>(candidates.size(), 6); ++c) {
       const Candidate& cand = candidates[c];
       const Look* old = cand.replaces >= 0 ? &looks_[static_cast<std::size_t>(cand.replaces)] : nullptr;
@@ -409,6 +498,8 @@ class LookPlanner {
   const Scene& scene_;
   const TrajectoryOptions& o_;
   const SceneMesh mesh_;
+  FloorSpots floor_;
+  std::vector<Wanted> wanted_;
   std::vector<Gaze>& gaze_;
   const std::vector<Gaze> base_;  // the walk's own gaze, without looks
   std::vector<std::vector<std::pair<std::uint16_t, int>>> seen_;  // per sampled frame

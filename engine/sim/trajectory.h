@@ -21,8 +21,8 @@ struct TrajectoryOptions {
   double clearance = 0.3;     ///< the walker keeps this far from obstacles (0.02..2.0 m high)
   double jitter = 1.0;        ///< scale of the hand jitter (0 = perfectly smooth)
   /// Turn the phone to things the walk would otherwise barely see (an object on a counter behind
-  /// the walker, a box by the wall), as a person scanning for the robot does: each such object is
-  /// looked at, for `look_hold_s`, from the place on the walk that sees most of it.
+  /// the walker, a box by the wall, the floor of a doorway), as a person scanning for the robot
+  /// does: each is looked at, for `look_hold_s`, from the place on the walk that sees most of it.
   bool look_at_missed = true;
   int look_min_views = 8;        ///< an object is seen enough in this many of every 5th frame ...
   int look_min_pixels = 6;       ///< ... with this many good pixels at the view camera's size
@@ -35,13 +35,18 @@ struct TrajectoryOptions {
   double view_focal_px = 700.0 * 96.0 / 720.0;
 };
 
+/// looked_at's id for the floor round scene.doors[0] (door d: kDoorLookId + d).
+inline constexpr std::uint16_t kDoorLookId = 60000;
+
 /// Camera poses of the walk in the scene world frame (z up), OpenCV camera axes (x right, y down,
 /// z forward), one per frame, plus their timestamps (seconds from the first frame).
 struct Trajectory {
   std::vector<Eigen::Isometry3d> T_world_camera;
   std::vector<double> timestamps;
   double path_length_m = 0.0;  ///< length of the walked floor path
-  std::vector<std::uint16_t> looked_at;  ///< objects the walk turned to (look_at_missed), in order
+  /// What the walk turned to (look_at_missed), in order: object ids, and kDoorLookId + d for the
+  /// floor round door d (which a walk looking into the room it enters leaves unseen).
+  std::vector<std::uint16_t> looked_at;
 };
 
 /// Plan the walk. Deterministic per options. Throws Error(invalid_argument) for frames < 1, fps

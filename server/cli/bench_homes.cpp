@@ -39,11 +39,21 @@ bool cachedScanMatches(const fs::path& path, const sim::Trajectory& walk, const 
     if ((vec(frame.at("t"), 0) - T_world_file.translation()).norm() > 1e-6 ||
         cached_q.angularDistance(Eigen::Quaterniond(T_world_file.linear())) > 1e-6)
       return false;
-    // The walk's last camera position, in the file frame ([qx, qy, qz, qw, tx, ty, tz] per frame).
+    // Every camera pose of the walk, in the file frame ([qx, qy, qz, qw, tx, ty, tz] per frame):
+    // a walk that only turns the phone elsewhere ends where the old one did.
     const nlohmann::json poses = entry("okrobot/true_poses.json").at("poses");
     if (poses.size() != walk.T_world_camera.size()) return false;
-    const Eigen::Vector3d last = (T_world_file.inverse() * walk.T_world_camera.back()).translation();
-    return (vec(poses.back(), 4) - last).norm() < 1e-4;
+    const Eigen::Isometry3d T_file_world = T_world_file.inverse();
+    Eigen::Isometry3d gl = Eigen::Isometry3d::Identity();  // Record3D's camera axes (OpenGL's)
+    gl.linear() = Eigen::Vector3d(1, -1, -1).asDiagonal();
+    for (std::size_t k = 0; k < poses.size(); ++k) {
+      const Eigen::Isometry3d T = T_file_world * walk.T_world_camera[k] * gl;
+      const auto& p = poses[k];
+      const Eigen::Quaterniond cached(p.at(3).get<double>(), p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
+      if ((vec(p, 4) - T.translation()).norm() > 1e-4 || cached.angularDistance(Eigen::Quaterniond(T.linear())) > 1e-4)
+        return false;
+    }
+    return true;
   } catch (const std::exception&) {
     return false;
   }

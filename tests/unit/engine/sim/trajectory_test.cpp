@@ -175,5 +175,56 @@ TEST(Trajectory, TurnsToTheObjectsTheWalkWouldBarelySee) {
   EXPECT_LE(missed_with, 1u) << "of " << missed_without << " barely seen without looks";
 }
 
+TEST(Trajectory, SeesTheFloorOfEveryDoorway) {
+  // The walk looks into the room it enters, not down: crossing a door it used to leave the floor
+  // there unseen, and the map then closed the doorway (seed 1's bedroom could not be reached).
+  // Counted here at the depth camera's full size: floor pixels within 0.4 m of the door's centre
+  // that the LiDAR sees with high confidence, over every 5th frame.
+  const SynthOptions syn;
+  int doors = 0, bare_without = 0, bare_with = 0;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    SceneOptions so;
+    so.seed = seed;
+    const Scene scene = generateScene(so);
+    const SceneMesh mesh = buildSceneMesh(scene);
+    SynthOptions s = syn;
+    s.seed = seed;
+    TrajectoryOptions to = walkOptions(s);
+    const Trajectory with = planScanTrajectory(scene, to);
+    to.look_at_missed = false;
+    const Trajectory without = planScanTrajectory(scene, to);
+    auto floorSeen = [&](const Trajectory& t) {
+      std::vector<long> px(scene.doors.size(), 0);
+      RenderRequest req;
+      req.rgb = false;
+      req.incidence = true;
+      for (std::size_t k = 0; k < t.T_world_camera.size(); k += 5) {
+        const Camera cam = phoneCamera(syn, t.T_world_camera[k]).scaledTo(syn.depth_width, syn.depth_height);
+        const RenderResult r = render(mesh, cam, req);
+        for (int v = 0; v < r.height; ++v)
+          for (int u = 0; u < r.width; ++u) {
+            const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
+            const double d = r.depth_m[p];
+            if (!(d >= 0.1 && d <= syn.sensor.conf_high_depth_m && r.cos_incidence[p] >= syn.sensor.conf_high_cos)) continue;
+            const Eigen::Vector3d w = cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d);
+            if (std::abs(w.z()) > 0.02) continue;
+            for (std::size_t i = 0; i < scene.doors.size(); ++i) px[i] += (w.head<2>() - scene.doors[i].center).norm() <= 0.4;
+          }
+      }
+      return px;
+    };
+    const auto a = floorSeen(with), b = floorSeen(without);
+    for (std::size_t i = 0; i < scene.doors.size(); ++i) {
+      ++doors;
+      bare_with += a[i] < 2000;
+      bare_without += b[i] < 2000;
+      EXPECT_GE(a[i], 2000) << "seed " << seed << " door " << i << " at " << scene.doors[i].center.transpose()
+                            << ": floor pixels " << a[i] << " (without looks " << b[i] << ")";
+    }
+  }
+  EXPECT_GE(bare_without, 1) << "every doorway's floor was seen without looks too: the test shows nothing";
+  EXPECT_EQ(bare_with, 0) << "of " << doors << " doors";
+}
+
 }  // namespace
 }  // namespace okrobot::sim
