@@ -2,6 +2,7 @@
 /// Line of sight on the inflated grid and the path shortcutting built on it (REFERENCE step 7:
 /// "line-of-sight shortcutting of the path").
 
+#include <functional>
 #include <vector>
 
 #include "engine/planning/grid_view.h"
@@ -20,7 +21,11 @@ bool lineOfSight(const GridView& grid, const GridCell& a, const GridCell& b);
 /// still in line of sight (scanning forward until sight is lost). The result starts and ends
 /// with path's ends, keeps a subset of its cells in order, and every segment between
 /// consecutive cells passes lineOfSight. Consecutive cells of an A* path (8-connected, no corner
-/// cutting) always see each other, so shortcutting never fails.
-std::vector<GridCell> smoothPath(const GridView& grid, const std::vector<GridCell>& path);
+/// cutting) always see each other, so shortcutting never fails. With `clearance` (metres from a
+/// cell to the nearest obstacle), a shortcut is taken only where none of its cells is nearer an
+/// obstacle than the nearest cell of the path it replaces: through a doorway the path stays on the
+/// A* cells down its middle instead of cutting the corner past the jamb.
+std::vector<GridCell> smoothPath(const GridView& grid, const std::vector<GridCell>& path,
+                                 const std::function<double(const GridCell&)>& clearance = {});
 
 }  // namespace okrobot::planning

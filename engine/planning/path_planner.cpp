@@ -1,5 +1,6 @@
 #include "engine/planning/path_planner.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "engine/planning/line_of_sight.h"
@@ -18,7 +19,13 @@ BasePath PathPlanner::plan(const Pose2D& start, const Pose2D& goal, const StopTo
   if (!found.ok()) return out;
   out.cells = found.cells;
   out.cost = found.cost;
-  out.smoothed = options_.smooth ? smoothPath(view_, found.cells) : found.cells;
+  // Shortcuts keep the clearance the A* path has (the proximity field's distances, capped at
+  // its range: beyond that every cell is as good as another).
+  const double range = options_.proximity.range_m;
+  const auto clearance = [&](const GridCell& c) {
+    return view_.inside(c.i, c.j) ? std::min(proximity_.distance(c.i, c.j), range) : range;
+  };
+  out.smoothed = options_.smooth ? smoothPath(view_, found.cells, clearance) : found.cells;
   out.waypoints = waypointsWithHeadings(view_, out.smoothed, wrapAngle(goal.yaw));
   for (std::size_t k = 1; k < out.waypoints.size(); ++k) out.length_m += distance(out.waypoints[k - 1], out.waypoints[k]);
   return out;

@@ -162,7 +162,7 @@ std::pair<double, double> aimAt(const Eigen::Vector3d& from, const Eigen::Vector
 /// Ids the view planner counts beyond the objects': the floor round door d counts as kDoorId + d,
 /// the floor of lattice cell c (0.5 m squares over the home) as kFloorId + c.
 constexpr std::uint16_t kDoorId = kDoorLookId;
-constexpr std::uint16_t kFloorId = 61000;
+constexpr std::uint16_t kFloorId = kFloorLookId;
 /// How far from a door's centre the floor counts as the door's (metres).
 constexpr double kDoorFloorRadius = 0.5;
 /// A door's floor is seen in a view with this many times the pixels an object needs ...
@@ -311,14 +311,14 @@ class LookPlanner {
     for (std::size_t s = 0; s < seen_.size(); ++s) seen_[s] = goodPixels(mesh_, o_, floor_, gaze_[s * kLookStep].pose());
   }
 
-  /// Sampled frames in which object `id` has enough good pixels.
+  /// Sampled frames in which `w` has enough good pixels.
   int views(const Wanted& w) const {
     int v = 0;
     for (const auto& frame : seen_) v += pixelsOf(frame, w.id) >= w.min_pixels;
     return v;
   }
 
-  /// Plans the looks; returns what they were for (object ids; doors as kDoorId + index).
+  /// Plans the looks; returns what they were for (object ids, kDoorId + door, kFloorId + floor cell).
   std::vector<std::uint16_t> run() {
     std::vector<std::uint16_t> tried, looked;
     for (;;) {

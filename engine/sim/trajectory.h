@@ -35,8 +35,10 @@ struct TrajectoryOptions {
   double view_focal_px = 700.0 * 96.0 / 720.0;
 };
 
-/// looked_at's id for the floor round scene.doors[0] (door d: kDoorLookId + d).
+/// looked_at's ids for the floor round scene.doors[0] (door d: kDoorLookId + d) and for the first
+/// floor cell (kFloorLookId + c).
 inline constexpr std::uint16_t kDoorLookId = 60000;
+inline constexpr std::uint16_t kFloorLookId = 61000;
 
 /// Camera poses of the walk in the scene world frame (z up), OpenCV camera axes (x right, y down,
 /// z forward), one per frame, plus their timestamps (seconds from the first frame).
@@ -44,8 +46,9 @@ struct Trajectory {
   std::vector<Eigen::Isometry3d> T_world_camera;
   std::vector<double> timestamps;
   double path_length_m = 0.0;  ///< length of the walked floor path
-  /// What the walk turned to (look_at_missed), in order: object ids, and kDoorLookId + d for the
-  /// floor round door d (which a walk looking into the room it enters leaves unseen).
+  /// What the walk turned to (look_at_missed), in order: object ids, kDoorLookId + d for the floor
+  /// round door d (which a walk looking into the room it enters leaves unseen), kFloorLookId + c
+  /// for the c-th 0.5 m floor cell a robot could stand in (row by row over the home's bounds).
   std::vector<std::uint16_t> looked_at;
 };
 

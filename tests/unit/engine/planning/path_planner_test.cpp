@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "engine/planning/line_of_sight.h"
+#include "engine/planning/proximity_cost.h"
 #include "grid_fixtures.h"
 
 namespace okrobot::planning {
@@ -74,6 +75,36 @@ TEST(PathPlanner, SameCellIsOneWaypointWithTheGoalYaw) {
   ASSERT_EQ(p.waypoints.size(), 1u);
   EXPECT_NEAR(p.waypoints[0].yaw, 1.0, 1e-12);
   EXPECT_EQ(p.length_m, 0.0);
+}
+
+TEST(PathPlanner, ShortcutsKeepTheClearanceOfThePathThroughADoorway) {
+  // A wall with a 0.9 m door (already the inflated grid); from low on the left to low on the
+  // right the A* path crosses the door away from its jambs (the proximity cost), and a plain
+  // line-of-sight shortcut would cut across beside the lower jamb (the base then turns there).
+  std::vector<std::string> rows(16, std::string(24, '.'));
+  for (int j = 0; j < 16; ++j)
+    if (j < 5 || j > 13) rows[static_cast<std::size_t>(j)][12] = '#';
+  const auto g = test::gridFromText(rows);
+  const PathPlanner planner(g);
+  const BasePath p = planner.plan({0.25, 0.15, 0}, {2.15, 0.25, 0});
+  ASSERT_TRUE(p.ok());
+  const GridView v = GridView::inflatedOf(g);
+  const ProximityCost field(v);
+  const double range = field.options().range_m;
+  const auto clear = [&](const GridCell& c) { return std::min(field.distance(c.i, c.j), range); };
+  // The nearest any cell of a polyline's segments comes to the wall, its two ends aside.
+  const auto nearest = [&](const std::vector<GridCell>& cells) {
+    double out = range;
+    for (std::size_t k = 1; k < cells.size(); ++k)
+      for (const GridCell& c : supercoverLine(cells[k - 1], cells[k]))
+        if (c != cells.front() && c != cells.back()) out = std::min(out, clear(c));
+    return out;
+  };
+  const double astar = nearest(p.cells);
+  EXPECT_GE(nearest(p.smoothed), astar - 1e-6);
+  EXPECT_LT(p.smoothed.size(), p.cells.size()) << "still shortcut where that costs no clearance";
+  EXPECT_LT(nearest(smoothPath(v, p.cells)), astar - 1e-6)
+      << "a plain shortcut keeps the clearance here too: the test shows nothing";
 }
 
 }  // namespace
