@@ -25,6 +25,10 @@ class QueryBench(unittest.TestCase):
         for key in ("top1_accuracy", "not_found_accuracy", "query_p50_ms", "query_p99_ms", "naive_p99_ms"):
             self.assertIn(key, self.q)
 
+    def test_task_queries_are_answered_right(self):
+        # The target, over every task query (the walk's looks let the scan see the objects).
+        self.assertGreaterEqual(self.q["top1_accuracy"], 0.95, self.q["failures"])
+
     def test_queries_whose_objects_the_scan_saw_are_answered_right(self):
         self.assertGreater(self.q["queries_seen"], 0)
         self.assertGreaterEqual(self.q["top1_accuracy_seen"], 0.95, self.q["failures"])

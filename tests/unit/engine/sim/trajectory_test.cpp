@@ -118,23 +118,32 @@ TEST(Trajectory, RejectsBadOptions) {
   EXPECT_ANY_THROW(planScanTrajectory(scene, to));
 }
 
-/// Objects (not walls or floor) with fewer than 30 pixels the phone's LiDAR sees with high
-/// confidence over every 5th frame of the walk, rendered at the depth camera's full size (the
-/// benchmarks' "seen by the scan").
-std::vector<std::uint16_t> barelySeen(const Scene& scene, const Trajectory& t) {
-  const SceneMesh mesh = buildSceneMesh(scene);
+/// Calls fn(instance id, world point) for every pixel the phone's LiDAR sees with high confidence
+/// in every 5th frame of the walk, rendered at the depth camera's full size.
+template <class Fn>
+void forEachGoodPixel(const SceneMesh& mesh, const Trajectory& t, Fn fn) {
   const SynthOptions syn;
-  std::vector<long> px(65536, 0);
   RenderRequest req;
   req.rgb = false;
   req.incidence = true;
   for (std::size_t k = 0; k < t.T_world_camera.size(); k += 5) {
     const Camera cam = phoneCamera(syn, t.T_world_camera[k]).scaledTo(syn.depth_width, syn.depth_height);
     const RenderResult r = render(mesh, cam, req);
-    for (std::size_t p = 0; p < r.depth_m.size(); ++p)
-      if (r.depth_m[p] >= 0.1f && r.depth_m[p] <= syn.sensor.conf_high_depth_m && r.cos_incidence[p] >= syn.sensor.conf_high_cos)
-        ++px[r.instance_id[p]];
+    for (int v = 0; v < r.height; ++v)
+      for (int u = 0; u < r.width; ++u) {
+        const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
+        const double d = r.depth_m[p];
+        if (!(d >= 0.1 && d <= syn.sensor.conf_high_depth_m && r.cos_incidence[p] >= syn.sensor.conf_high_cos)) continue;
+        fn(r.instance_id[p], cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d));
+      }
   }
+}
+
+/// Objects (not walls or floor) with fewer than 30 such pixels over the walk (the benchmarks'
+/// "seen by the scan").
+std::vector<std::uint16_t> barelySeen(const Scene& scene, const Trajectory& t) {
+  std::vector<long> px(65536, 0);
+  forEachGoodPixel(buildSceneMesh(scene), t, [&](std::uint16_t id, const Eigen::Vector3d&) { ++px[id]; });
   std::vector<std::uint16_t> out;
   for (const Object& o : scene.objects)
     if (o.kind != ObjectKind::structure && px[o.id] < 30) out.push_back(o.id);
@@ -195,22 +204,10 @@ TEST(Trajectory, SeesTheFloorOfEveryDoorway) {
     const Trajectory without = planScanTrajectory(scene, to);
     auto floorSeen = [&](const Trajectory& t) {
       std::vector<long> px(scene.doors.size(), 0);
-      RenderRequest req;
-      req.rgb = false;
-      req.incidence = true;
-      for (std::size_t k = 0; k < t.T_world_camera.size(); k += 5) {
-        const Camera cam = phoneCamera(syn, t.T_world_camera[k]).scaledTo(syn.depth_width, syn.depth_height);
-        const RenderResult r = render(mesh, cam, req);
-        for (int v = 0; v < r.height; ++v)
-          for (int u = 0; u < r.width; ++u) {
-            const std::size_t p = static_cast<std::size_t>(v) * r.width + u;
-            const double d = r.depth_m[p];
-            if (!(d >= 0.1 && d <= syn.sensor.conf_high_depth_m && r.cos_incidence[p] >= syn.sensor.conf_high_cos)) continue;
-            const Eigen::Vector3d w = cam.T_world_camera * Eigen::Vector3d((u - cam.cx) / cam.fx * d, (v - cam.cy) / cam.fy * d, d);
-            if (std::abs(w.z()) > 0.02) continue;
-            for (std::size_t i = 0; i < scene.doors.size(); ++i) px[i] += (w.head<2>() - scene.doors[i].center).norm() <= 0.4;
-          }
-      }
+      forEachGoodPixel(mesh, t, [&](std::uint16_t, const Eigen::Vector3d& w) {
+        if (std::abs(w.z()) > 0.02) return;
+        for (std::size_t i = 0; i < scene.doors.size(); ++i) px[i] += (w.head<2>() - scene.doors[i].center).norm() <= 0.4;
+      });
       return px;
     };
     const auto a = floorSeen(with), b = floorSeen(without);
