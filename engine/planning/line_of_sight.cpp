@@ -58,22 +58,25 @@ bool lineOfSight(const GridView& grid, const GridCell& a, const GridCell& b) {
 std::vector<GridCell> smoothPath(const GridView& grid, const std::vector<GridCell>& path,
                                  const std::function<double(const GridCell&)>& clearance) {
   if (path.size() <= 2) return path;
-  // A shortcut may not pass nearer an obstacle than the stretch of path it replaces does (its
-  // ends aside: a start or goal beside furniture does not license the whole line to graze it).
-  auto keepsClearance = [&](std::size_t from, std::size_t to) {
-    if (!clearance || to <= from + 1) return true;
-    double path_min = std::numeric_limits<double>::infinity();
-    for (std::size_t k = from + 1; k < to; ++k) path_min = std::min(path_min, clearance(path[k]));
-    for (const GridCell& c : supercoverLine(path[from], path[to]))
-      if (c != path[from] && c != path[to] && clearance(c) < path_min - 1e-6) return false;
-    return true;
-  };
   std::vector<GridCell> out{path.front()};
   std::size_t anchor = 0;
   while (anchor + 1 < path.size()) {
     std::size_t next = anchor + 1;  // always visible (see the header)
-    while (next + 1 < path.size() && lineOfSight(grid, path[anchor], path[next + 1]) && keepsClearance(anchor, next + 1))
+    // The nearest the stretch of path a shortcut to next + 1 replaces (path[anchor + 1..next])
+    // comes to an obstacle: the shortcut may not pass nearer (its ends aside: a start or goal
+    // beside furniture does not license the whole line to graze it).
+    double stretch_min = std::numeric_limits<double>::infinity();
+    auto keepsClearance = [&](const GridCell& a, const GridCell& b) {
+      if (!clearance) return true;
+      for (const GridCell& c : supercoverLine(a, b))
+        if (c != a && c != b && clearance(c) < stretch_min - 1e-6) return false;
+      return true;
+    };
+    while (next + 1 < path.size()) {
+      if (clearance) stretch_min = std::min(stretch_min, clearance(path[next]));
+      if (!lineOfSight(grid, path[anchor], path[next + 1]) || !keepsClearance(path[anchor], path[next + 1])) break;
       ++next;
+    }
     out.push_back(path[next]);
     anchor = next;
   }

@@ -175,6 +175,17 @@ ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, float t) {
 
 }  // namespace
 
+Camera centredCamera(int width, int height, double focal_px, const Eigen::Isometry3d& T_world_camera) {
+  Camera c;
+  c.width = width;
+  c.height = height;
+  c.fx = c.fy = focal_px;
+  c.cx = 0.5 * (width - 1);
+  c.cy = 0.5 * (height - 1);
+  c.T_world_camera = T_world_camera;
+  return c;
+}
+
 Camera Camera::scaledTo(int new_width, int new_height) const {
   Camera c = *this;
   const double sx = static_cast<double>(new_width) / width, sy = static_cast<double>(new_height) / height;

@@ -32,6 +32,10 @@ struct Camera {
   Camera scaledTo(int new_width, int new_height) const;
 };
 
+/// A camera `width` x `height` with focal length `focal_px` (both axes) and its principal point at
+/// the image centre, at `T_world_camera`.
+Camera centredCamera(int width, int height, double focal_px, const Eigen::Isometry3d& T_world_camera);
+
 /// What to produce (skip what you do not need: depth + ids alone are several times cheaper).
 struct RenderRequest {
   bool rgb = true;

@@ -56,14 +56,7 @@ struct RenderedFrame {
 }  // namespace
 
 Camera phoneCamera(const SynthOptions& o, const Eigen::Isometry3d& T_world_camera) {
-  Camera c;
-  c.width = o.rgb_width;
-  c.height = o.rgb_height;
-  c.fx = c.fy = o.fx_rgb;
-  c.cx = 0.5 * (o.rgb_width - 1);
-  c.cy = 0.5 * (o.rgb_height - 1);
-  c.T_world_camera = T_world_camera;
-  return c;
+  return centredCamera(o.rgb_width, o.rgb_height, o.fx_rgb, T_world_camera);
 }
 
 TrajectoryOptions walkOptions(const SynthOptions& o) {

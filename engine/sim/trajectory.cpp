@@ -198,13 +198,7 @@ struct FloorSpots {
 /// floor pixels count again under their door's and floor cell's ids.
 std::vector<std::pair<std::uint16_t, int>> goodPixels(const SceneMesh& mesh, const TrajectoryOptions& o,
                                                       const FloorSpots& floor, const Eigen::Isometry3d& T_world_camera) {
-  Camera cam;
-  cam.width = o.view_width;
-  cam.height = o.view_height;
-  cam.fx = cam.fy = o.view_focal_px;
-  cam.cx = 0.5 * (o.view_width - 1);
-  cam.cy = 0.5 * (o.view_height - 1);
-  cam.T_world_camera = T_world_camera;
+  Camera cam = centredCamera(o.view_width, o.view_height, o.view_focal_px, T_world_camera);
   cam.far_m = o.look_max_depth_m;
   RenderRequest req;
   req.rgb = false;

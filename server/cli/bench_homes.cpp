@@ -7,6 +7,7 @@
 
 #include "engine/core/error.h"
 #include "engine/mapping/map_file.h"
+#include "engine/scan/frame.h"
 #include "engine/task/grasp_route.h"
 #include "engine/sim/renderer.h"
 #include "engine/sim/scene_mesh.h"
@@ -44,13 +45,13 @@ bool cachedScanMatches(const fs::path& path, const sim::Trajectory& walk, const 
     const nlohmann::json poses = entry("okrobot/true_poses.json").at("poses");
     if (poses.size() != walk.T_world_camera.size()) return false;
     const Eigen::Isometry3d T_file_world = T_world_file.inverse();
-    Eigen::Isometry3d gl = Eigen::Isometry3d::Identity();  // Record3D's camera axes (OpenGL's)
-    gl.linear() = Eigen::Vector3d(1, -1, -1).asDiagonal();
     for (std::size_t k = 0; k < poses.size(); ++k) {
-      const Eigen::Isometry3d T = T_file_world * walk.T_world_camera[k] * gl;
-      const auto& p = poses[k];
-      const Eigen::Quaterniond cached(p.at(3).get<double>(), p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
-      if ((vec(p, 4) - T.translation()).norm() > 1e-4 || cached.angularDistance(Eigen::Quaterniond(T.linear())) > 1e-4)
+      double p[7];
+      for (int i = 0; i < 7; ++i) p[i] = poses[k].at(i).get<double>();
+      const Eigen::Isometry3d cached = scan::poseFromRecord3d(p);
+      const Eigen::Isometry3d T = T_file_world * walk.T_world_camera[k];
+      if ((cached.translation() - T.translation()).norm() > 1e-4 ||
+          Eigen::AngleAxisd(cached.linear().transpose() * T.linear()).angle() > 1e-4)
         return false;
     }
     return true;
