@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <mutex>
 
 #include "engine/core/error.h"
@@ -288,8 +289,14 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     std::vector<std::vector<std::int64_t>> emb_q;
     std::vector<std::int64_t> weight_q;
     if (detector) {
-      const RgbdImage image = scan::toRgbdImage(f);
+      // The frame's buffers lent to the detector's image and taken back for the fusion below:
+      // a copy of each frame's RGB cost as much as the labels backend's detection.
+      RgbdImage image = scan::toRgbdImage(std::move(f));
       instances = detector->detect(image, f.index, stop);
+      f.rgb = std::move(image.rgb);
+      f.depth = std::move(image.depth);
+      f.confidence = std::move(image.confidence);
+      f.instance_ids = std::move(image.instance_ids);
       if (instances.size() > 254) {
         std::stable_sort(instances.begin(), instances.end(),
                          [](const auto& a, const auto& b) { return a.score > b.score; });
@@ -299,9 +306,18 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
       for (std::size_t i = 0; i < instances.size(); ++i) {
         const auto& inst = instances[i];
         if (inst.mask.size() != n) continue;
-        for (std::size_t p = 0; p < n; ++p)
-          if (inst.mask[p] && (ws.owner[p] == 255 || instances[ws.owner[p]].score < inst.score))
-            ws.owner[p] = static_cast<std::uint8_t>(i);
+        // Eight mask bytes at a time: a mask covers a small part of the frame.
+        for (std::size_t p0 = 0; p0 < n; p0 += 8) {
+          const std::size_t end = std::min(n, p0 + 8);
+          if (end - p0 == 8) {
+            std::uint64_t word = 0;
+            std::memcpy(&word, inst.mask.data() + p0, 8);
+            if (word == 0) continue;
+          }
+          for (std::size_t p = p0; p < end; ++p)
+            if (inst.mask[p] && (ws.owner[p] == 255 || instances[ws.owner[p]].score < inst.score))
+              ws.owner[p] = static_cast<std::uint8_t>(i);
+        }
       }
       for (const auto& inst : instances) {
         weight_q.push_back(std::max<std::int64_t>(1, std::llround(std::clamp(inst.score, 0.0f, 1.0f) * kScoreScale)));
@@ -328,6 +344,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     ws.pair_key.clear();
     std::uint64_t last_key = FlatIndex::kEmpty;
     std::uint32_t last_voxel = 0;
+    std::uint64_t last_pair = ~0ull;  // (voxel << 8 | detection) of the last pixel, and its slot
+    std::uint32_t last_slot = 0;
     // Per-column factors, computed once per frame.
     ws.xn.resize(static_cast<std::size_t>(w));
     ws.rgb_col.resize(static_cast<std::size_t>(w));
@@ -360,14 +378,17 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
         ws.voxels.addPoint(last_voxel, pm, rgb);
         ++ws.points;
         if (detector && ws.owner[p] != 255) {
-          bool inserted = false;
           const std::uint64_t pk = static_cast<std::uint64_t>(last_voxel) << 8 | ws.owner[p];
-          const std::uint32_t slot = ws.pairs.findOrInsert(pk, static_cast<std::uint32_t>(ws.pair_count.size()), inserted);
-          if (inserted) {
-            ws.pair_count.push_back(0);
-            ws.pair_key.push_back(pk);
+          if (pk != last_pair) {  // neighbouring pixels mostly share voxel and detection
+            bool inserted = false;
+            last_slot = ws.pairs.findOrInsert(pk, static_cast<std::uint32_t>(ws.pair_count.size()), inserted);
+            last_pair = pk;
+            if (inserted) {
+              ws.pair_count.push_back(0);
+              ws.pair_key.push_back(pk);
+            }
           }
-          ++ws.pair_count[slot];
+          ++ws.pair_count[last_slot];
         }
         countCell(ws, pm);
       }

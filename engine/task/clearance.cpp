@@ -77,11 +77,17 @@ ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, con
 std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
                                              double yaw_from, double yaw_to, const Eigen::AlignedBox2d& footprint,
                                              double margin) {
+  return turnSweepHitsBy(grid, pivot, yaw_from, angleDiff(yaw_to, yaw_from), footprint, margin);
+}
+
+std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
+                                               double yaw_from, double turn, const Eigen::AlignedBox2d& footprint,
+                                               double margin) {
   if (footprint.isEmpty() || grid.cells.empty()) return std::nullopt;
   const Eigen::Vector2d lo = footprint.min() - Eigen::Vector2d::Constant(margin);
   const Eigen::Vector2d hi = footprint.max() + Eigen::Vector2d::Constant(margin);
   const double reach = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).norm();
-  const double turn = angleDiff(yaw_to, yaw_from);
+  turn = std::clamp(turn, -2 * M_PI, 2 * M_PI);
   const int steps = std::max(1, static_cast<int>(std::ceil(std::abs(turn) / 0.05)));
   const double res = grid.resolution;
   const int r = static_cast<int>(std::ceil(reach / res)) + 1;

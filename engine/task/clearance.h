@@ -63,5 +63,9 @@ ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, con
 std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
                                              double yaw_from, double yaw_to, const Eigen::AlignedBox2d& footprint,
                                              double margin);
+/// The same for a turn by `turn_rad` (signed, either way round, up to a full turn).
+std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
+                                               double yaw_from, double turn_rad, const Eigen::AlignedBox2d& footprint,
+                                               double margin);
 
 }  // namespace okrobot::task

@@ -68,8 +68,14 @@ GraspRouter::GraspRouter(const model::StretchModel& model, GraspRouteOptions opt
   }
 }
 
+namespace {
+/// Leans of an out-of-reach top-down grasp towards the robot, radians from vertical.
+constexpr double kLeans[] = {0.3, 0.5, 0.7, 0.9};
+}  // namespace
+
 std::optional<SolvedGrasp> GraspRouter::solve(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
   if (auto plan = solveLevel(g, T_base_world)) return SolvedGrasp{g, std::move(*plan)};
+  if (g.approach.z() < -0.8) return solveLeaning(g, T_base_world, 0.0);
   if (std::abs(g.approach.z()) > 0.5 || g.center.z() < 0.9) return std::nullopt;
   // Tilted up about the jaw axis (the wrist pitched up, coming from a little below: the pitch's
   // 0.23 m lever gains up to ~10 cm).
@@ -80,6 +86,33 @@ std::optional<SolvedGrasp> GraspRouter::solve(const manipulation::Grasp& g, cons
     manipulation::finishGrasp(t);
     if (auto plan = solveLevel(t, T_base_world)) return SolvedGrasp{t, std::move(*plan)};
   }
+  return std::nullopt;
+}
+
+std::optional<SolvedGrasp> GraspRouter::solveLeaning(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world,
+                                                     double more_than) const {
+  // Pointing down, the wrist's end is 0.64 m from base_link at full extension and the grasp
+  // centre at most 0.96 m high: a flat object far across a bed, or on a counter with no room
+  // above it for the pre-grasp. Leaning the gripper towards the robot about its jaw axis gains
+  // both (level it reaches 0.2 m farther and 0.25 m higher); the least lean that reaches. Only
+  // where the lean points from the robot to the object: a jaw axis along the arm would lean it
+  // sideways, which gains nothing.
+  const Eigen::Vector3d base_world = T_base_world.inverse().translation();
+  Eigen::Vector2d out = (g.center - base_world).head<2>();
+  if (out.norm() < 1e-6) return std::nullopt;
+  out.normalize();
+  const std::string first_failure = last_ik_failure_;
+  for (const double lean : kLeans) {
+    if (lean <= more_than + 1e-9) continue;
+    manipulation::Grasp t = g;
+    const Eigen::AngleAxisd plus(lean, g.closing.normalized()), minus(-lean, g.closing.normalized());
+    const Eigen::Vector3d a_plus = plus * g.approach, a_minus = minus * g.approach;
+    t.approach = a_plus.head<2>().dot(out) > a_minus.head<2>().dot(out) ? a_plus : a_minus;
+    if (t.approach.head<2>().dot(out) < 0.7 * t.approach.head<2>().norm()) break;
+    manipulation::finishGrasp(t);
+    if (auto plan = solveLevel(t, T_base_world)) return SolvedGrasp{t, std::move(*plan)};
+  }
+  last_ik_failure_ = first_failure;  // the grasp as proposed: what a person reading it expects
   return std::nullopt;
 }
 
@@ -270,8 +303,20 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
     return false;
   };
   const std::size_t start = std::min(first, ranked.size() - 1);
-  for (std::size_t k = start; k < ranked.size(); ++k)
-    if (tryGrasp(solve(ranked[k], T_base_world))) return out;
+  for (std::size_t k = start; k < ranked.size(); ++k) {
+    std::optional<SolvedGrasp> solved = solve(ranked[k], T_base_world);
+    const bool leaning = solved && ranked[k].approach.z() < -0.8 && solved->grasp.approach.z() > -0.8;
+    if (tryGrasp(solved)) return out;
+    // A top-down grasp leant to reach whose route was blocked (the lower fingertip in the board
+    // under a flat object): leaning further brings the fingertips up.
+    if (leaning) {
+      double lean = std::acos(std::clamp(solved->grasp.approach.dot(ranked[k].approach), -1.0, 1.0));
+      while (auto further = solveLeaning(ranked[k], T_base_world, lean)) {
+        lean = std::acos(std::clamp(further->grasp.approach.dot(ranked[k].approach), -1.0, 1.0));
+        if (tryGrasp(std::move(further))) return out;
+      }
+    }
+  }
   // None clear: the best few side grasps again, tilted down about their jaw axis (coming from a
   // little above): a level approach over the board an object stands on brings the wrist, which
   // hangs below the grasp centre, down to the board; pitched down it passes over.
@@ -290,6 +335,12 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
   }
   return out;
 }
+
+namespace {
+/// How far beyond a map voxel the camera's depth must read for the voxel to count as seen
+/// through: a 5 cm voxel's half-diagonal and the head camera's noise at arm's length.
+constexpr double kSeenThroughMargin = 0.08;
+}  // namespace
 
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
                                             const mapping::VoxelMap& voxels, const Eigen::Isometry3d& T_world_map,
@@ -345,10 +396,28 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
       for (double x = box.min().x() - 0.03; x <= box.max().x() + 0.03; x += 0.01)
         for (double y = box.min().y() - 0.03; y <= box.max().y() + 0.03; y += 0.01) out.emplace_back(x, y, support_z);
   }
+  // A voxel the camera looks through: every depth reading round its pixel lies beyond it by more
+  // than a voxel and the depth noise. Where the camera has no reading, or the voxel is out of
+  // view, the map stands.
+  const Eigen::Isometry3d T_camera_world = image.T_world_camera.inverse();
+  const auto seenThrough = [&](const Eigen::Vector3d& p) {
+    const Eigen::Vector3d q = T_camera_world * p;
+    if (q.z() < 0.1) return false;
+    const PinholeIntrinsics& K = image.intrinsics;
+    const int u = static_cast<int>(std::lround(K.fx * q.x() / q.z() + K.cx));
+    const int v = static_cast<int>(std::lround(K.fy * q.y() / q.z() + K.cy));
+    if (u < 1 || v < 1 || u >= w - 1 || v >= h - 1) return false;
+    for (int dv = -1; dv <= 1; ++dv)
+      for (int du = -1; du <= 1; ++du) {
+        const float z = image.depth[static_cast<std::size_t>(v + dv) * w + (u + du)];
+        if (!(z > 0.1f) || z < q.z() + kSeenThroughMargin) return false;
+      }
+    return true;
+  };
   for (const auto& voxel : voxels.voxels) {
     if (voxel.points == 0) continue;
     const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
-    if ((p.head<2>() - base_xy).norm() < 1.5 && keep(p)) out.push_back(p);
+    if ((p.head<2>() - base_xy).norm() < 1.5 && keep(p) && !seenThrough(p)) out.push_back(p);
   }
   return out;
 }

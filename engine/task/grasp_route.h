@@ -76,7 +76,9 @@ class GraspRouter {
 
   /// The grasp's joint plan with the base at T_base_world (`world`: any fixed frame the grasp is
   /// in, the task's odom); for a side grasp above what the level gripper reaches (a high shelf),
-  /// the same grasp tilted up about its jaw axis, in 0.15 rad steps. nullopt when IK cannot
+  /// the same grasp tilted up about its jaw axis, in 0.15 rad steps; for a top-down grasp out of
+  /// reach (too far, or its pre-grasp above the lift's top), the same grasp leaning towards the
+  /// robot about its jaw axis, 0.3 to 0.9 rad. nullopt when IK cannot
   /// reach it; lastIkFailure() says why.
   std::optional<SolvedGrasp> solve(const manipulation::Grasp& grasp, const Eigen::Isometry3d& T_base_world) const;
 
@@ -88,7 +90,8 @@ class GraspRouter {
                     const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
                     const StopToken& stop) const;
 
-  /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear; when
+  /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear (a
+  /// leant top-down grasp whose route is blocked leant further first); when
   /// none is, the first three side grasps from `first` tilted down about their jaw axis by 0.3,
   /// then 0.5 rad (the wrist passes over the board the object stands on).
   ChosenGrasp choose(const std::vector<manipulation::Grasp>& ranked, std::size_t first,
@@ -108,6 +111,10 @@ class GraspRouter {
   const Eigen::AlignedBox3d& baseBox() const noexcept { return base_box_; }
 
  private:
+  /// The top-down grasp `g` leant towards the robot by the least of kLeans above `more_than`
+  /// radians that IK reaches.
+  std::optional<SolvedGrasp> solveLeaning(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world,
+                                          double more_than) const;
   std::optional<GraspPlan> solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;
 
   const model::StretchModel& model_;
@@ -123,7 +130,9 @@ class GraspRouter {
 /// Obstacle points (world frame) round an object for checking the arm's motions: the head
 /// camera's frame of it without the object's own pixels (the mask grown 2 px), a sheet of points
 /// under the object standing for the support the camera does not see, and the map's voxels within
-/// 1.5 m of `base_xy`; nothing in the object's box (grown 3 cm sideways and up) or on the floor.
+/// 1.5 m of `base_xy` except those the camera sees through now (the frame's depth there lies well
+/// beyond them: the object's own voxels where the map put it a few centimetres off, something
+/// moved since the scan); nothing in the object's box (grown 3 cm sideways and up) or on the floor.
 /// `T_world_map` places the map's voxels in the image's world frame.
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
                                             const mapping::VoxelMap& voxels, const Eigen::Isometry3d& T_world_map,

@@ -191,11 +191,18 @@ class Job {
           if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
           ++outcome_.attempts;
           ++pose;
+          // The arm fell short from the best stand: the next is the nearest one the map's own
+          // inflation allows (the wide margin keeps the base a few centimetres farther off).
+          if (last_reason.find("beyond the fully extended arm") != std::string::npos) {
+            nearest_stand_ = true;
+            pose = 0;
+          }
         }
         enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
-        if (!navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
-                             target.max_map.z() + 0.1, &pose))
-          break;
+        const bool there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object,
+                                           &last_reason, target.max_map.z() + 0.1, &pose);
+        nearest_stand_ = false;
+        if (!there) break;
         enter(Phase::perceiving_object, static_cast<int>(k) + 1);
         auto seen = perceiveObject(target, *encoder);
         if (!seen) {
@@ -204,6 +211,12 @@ class Job {
                         last_seen_;
           break;
         }
+        // Where the head camera sees it is where a next stand aims: the map's candidate centre
+        // may be some centimetres off (a remote's voxels spread along a sofa: 20 cm).
+        const Eigen::Vector3d shift = mapFromOdom3(seen->center_odom) - target.center_map;
+        target.center_map += shift;
+        target.min_map += shift;
+        target.max_map += shift;
         enter(Phase::grasping, static_cast<int>(k) + 1);
         unreached_grasp_ = false;
         holding = grasp(*seen, *encoder, &last_reason);
@@ -399,7 +412,7 @@ class Job {
     // localisation error), wider still once the base was blocked; through a narrow place only
     // with the map's own inflation.
     PlanLeg leg;
-    for (int level = was_blocked_ ? 2 : 1; level >= 0; --level) {
+    for (int level = nearest_stand_ ? 0 : was_blocked_ ? 2 : 1; level >= 0; --level) {
       leg = planWithMargin(point_map, object, start, pose_try, level);
       if (leg.ok()) return leg;
     }
@@ -427,6 +440,14 @@ class Job {
       const bool clear = reachView(occupancy(), placement.pose, object, geometry).clear();
       const bool spare = s.joints.count("joint_arm") && s.joints.at("joint_arm") <= kArmSpareExtension;
       ranks[clear ? (spare ? 0 : 1) : 2].push_back(placement);
+    }
+    if (nearest_stand_) {  // clear ones first still, nearest first among them
+      ranks[0].insert(ranks[0].end(), ranks[1].begin(), ranks[1].end());
+      ranks[1].clear();
+      for (auto& rank : ranks)
+        std::stable_sort(rank.begin(), rank.end(), [](const planning::BasePlacement& a, const planning::BasePlacement& b) {
+          return a.score.distance_m < b.score.distance_m;
+        });
     }
     std::vector<planning::BasePlacement> clear = ranks[0];
     for (int r = 1; r < 3; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
@@ -555,6 +576,7 @@ class Job {
   }
 
   robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline) {
+    turnTheClearWay(waypoints_map);
     std::vector<Pose2D> waypoints_odom;
     const Transform2D odom_from_map = map_from_odom_.inverse();
     for (const auto& w : waypoints_map) waypoints_odom.push_back(odom_from_map.apply(w));
@@ -576,6 +598,29 @@ class Job {
     robot::DriveResult result = ctx_.robot.followPath(waypoints_odom, drive, stop_, on_progress);
     ctx_.robot.setBaseVelocity(0, 0);
     return result;
+  }
+
+  /// The follower turns in place the short way round towards its first waypoint. Parked beside
+  /// furniture with a wall behind, that can swing the base box's back corners into the wall where
+  /// the long way round is clear: then the base first turns the long way (a position-mode base
+  /// rotation), and the follower finds itself facing the waypoint already. A rotation the robot
+  /// refuses leaves the turn to the follower.
+  void turnTheClearWay(const std::vector<Pose2D>& waypoints_map) {
+    if (waypoints_map.size() < 2 || router_.baseBox().isEmpty()) return;
+    constexpr double kMargin = 0.03;  // turnSafe's
+    constexpr double kDriven = 0.15;  // BaseController's drive_heading_window_rad
+    const Pose2D at = robotInMap();
+    const Eigen::Vector2d here(at.x, at.y), to(waypoints_map[1].x, waypoints_map[1].y);
+    if ((to - here).norm() < 0.05) return;
+    const double short_turn = angleDiff(std::atan2(to.y() - here.y(), to.x() - here.x()), at.yaw);
+    if (std::abs(short_turn) < kDriven) return;
+    const mapping::ObstacleGrid& grid = live_.grid();
+    const Eigen::AlignedBox2d box(router_.baseBox().min().head<2>(), router_.baseBox().max().head<2>());
+    if (!turnSweepHitsBy(grid, here, at.yaw, short_turn, box, kMargin)) return;
+    const double long_turn = short_turn > 0 ? short_turn - 2 * M_PI : short_turn + 2 * M_PI;
+    if (turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kMargin)) return;
+    ctx_.robot.setMode("position");
+    tryBaseMove("rotate_mobile_base", long_turn);
   }
 
   void refineAfterLeg() {
@@ -827,7 +872,10 @@ class Job {
     moveJoints({{"gripper_aperture", kGripperClosed}}, "close the gripper", 2.0);
     ctx_.robot.sleepFor(0.3, stop_);
     const double aperture = jointNow("gripper_aperture");
-    if (aperture > kGripperHolding) return true;
+    if (aperture > kGripperHolding) {
+      grasp_base_moves_ = {plan.base_translation, plan.base_rotation, slid};
+      return true;
+    }
     // Missed: open and back off along the approach.
     moveJoints({{"gripper_aperture", plan.aperture}}, "open the gripper");
     moveJoints(jointTargets(pre), "back off");
@@ -875,6 +923,23 @@ class Job {
     const ArmMove raise{{{"joint_lift", carry}}, "carry height", true};
     if (std::abs(carry - jointNow("joint_lift")) > 0.01 && check.check({{{{"joint_arm", 0.0}}, "retract", true}, raise}).clear)
       moveOrGoBack("joint_lift", carry, "carry height", "lower the lift again");
+    // Back to where the base parked, the way it came (slides, turn, line-up undone in reverse):
+    // the grasp's moves may have taken it deeper beside the furniture than the planner let it
+    // park, where it cannot turn out. A move the robot refuses leaves it where it is.
+    const GraspBaseMoves moved = grasp_base_moves_;
+    grasp_base_moves_ = {};
+    if (std::abs(moved.slid) > 1e-3) tryBaseMove("translate_mobile_base", -moved.slid);
+    if (std::abs(moved.turn) > 1e-3) tryBaseMove("rotate_mobile_base", -moved.turn);
+    if (std::abs(moved.line_up) > 1e-3) tryBaseMove("translate_mobile_base", -moved.line_up);
+  }
+
+  /// One relative base move in position mode. One the robot does not complete (blocked) is left
+  /// where it ended: the callers' moves are optional.
+  void tryBaseMove(const std::string& joint, double value) {
+    const double speed = joint == "rotate_mobile_base" ? 0.5 : 0.1;
+    const robot::TrajectoryResult r =
+        ctx_.robot.runTrajectory(robot::JointTrajectory::to({{joint, value}}, std::abs(value) / speed + 0.3), {}, stop_);
+    if (!r.succeeded() && stop_.stopRequested()) throw Abort{FailCode::canceled, "canceled while moving the base"};
   }
 
   void requireHolding(const std::string& when) {
@@ -1351,6 +1416,14 @@ class Job {
   /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation.
   LivePlanner live_planners_[3];
   bool was_blocked_ = false;  ///< the base was blocked on a leg of this job
+  /// The base's moves of the grasp that held, undone after the lift.
+  struct GraspBaseMoves {
+    double line_up = 0;  ///< metres along x, before the arm moved
+    double turn = 0;     ///< radians
+    double slid = 0;     ///< metres along x, along the approach
+  };
+  GraspBaseMoves grasp_base_moves_;
+  bool nearest_stand_ = false;  ///< the next stand for the grasp: the nearest, at the map's inflation
   std::optional<VoxelOccupancy> occupancy_;
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss

@@ -172,7 +172,15 @@ int runTasksBench(const std::vector<std::string>& args) {
                                 .alignment = {in_map, link->state().odom_pose}};
           task::PickDropRequest request{t.pick.text, t.place.text, std::nullopt, std::nullopt};
           const StopToken stop;
-          outcome = task::runPickDrop(ctx, request, options, {}, stop);
+          // Developers: every phase change and message of the task on stderr.
+          std::function<void(const task::TaskUpdate&)> trace;
+          if (std::getenv("OKROBOT_BENCH_DEBUG"))
+            trace = [last = std::string()](const task::TaskUpdate& u) mutable {
+              if (u.message == last) return;
+              last = u.message;
+              std::fprintf(stderr, "  [%s #%d] %s\n", task::phaseName(u.phase), u.attempt, u.message.c_str());
+            };
+          outcome = task::runPickDrop(ctx, request, options, trace, stop);
           // What a person does in the web app: confirm the candidate that is one of the objects
           // meant (at most once for the pick and once for the place).
           for (int round = 0; round < 2 && outcome.code == task::FailCode::ambiguous_query &&
@@ -190,7 +198,7 @@ int runTasksBench(const std::vector<std::string>& args) {
                 }
             (pick ? request.confirm_pick : request.confirm_place) = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
             row[pick ? "confirmed_pick" : "confirmed_place"] = true;
-            outcome = task::runPickDrop(ctx, request, options, {}, stop);
+            outcome = task::runPickDrop(ctx, request, options, trace, stop);
           }
         }
         simulated.stop();

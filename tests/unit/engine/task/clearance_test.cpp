@@ -107,6 +107,22 @@ TEST(TurnSweep, TheBackOfTheBoxSwingsIntoACellBesideTheBaseOnlyWhenTurningToward
   EXPECT_TRUE(turnSweepHits(grid, pivot, 0, 1.5 * M_PI, kBaseBox, 0.02));
 }
 
+TEST(TurnSweep, ATurnByAnAngleGoesTheWayItIsGiven) {
+  // The cell of the test above, 0.3 m to the base's left. Half a turn anticlockwise swings the
+  // back of the box (behind base_link) from -x through -y to +x, never to +y: clear. Half a turn
+  // clockwise swings it through +y, into the cell.
+  const Eigen::Vector2d pivot(2.05, 2.05);
+  const auto grid = gridWith({pivot + Eigen::Vector2d(0, 0.3)});
+  EXPECT_FALSE(turnSweepHitsBy(grid, pivot, 0, M_PI, kBaseBox, 0.02));
+  EXPECT_TRUE(turnSweepHitsBy(grid, pivot, 0, -M_PI, kBaseBox, 0.02));
+  // To the same heading -pi/2: the short way (clockwise) meets it, and so does the long way
+  // round, which ends with the back over it.
+  EXPECT_TRUE(turnSweepHitsBy(grid, pivot, 0, -M_PI / 2, kBaseBox, 0.02));
+  EXPECT_TRUE(turnSweepHitsBy(grid, pivot, 0, 1.5 * M_PI, kBaseBox, 0.02));
+  // A quarter anticlockwise swings the back only from -x to -y: clear.
+  EXPECT_FALSE(turnSweepHitsBy(grid, pivot, 0, M_PI / 2, kBaseBox, 0.02));
+}
+
 TEST(TurnSweep, CellsBeyondTheBoxsReachNeverCountAndNeitherDoUnexploredOnes) {
   const Eigen::Vector2d pivot(2.05, 2.05);
   auto grid = gridWith({pivot + Eigen::Vector2d(0.5, 0.0), pivot + Eigen::Vector2d(0.0, -0.5)});  // 0.45 m off; the box reaches 0.37

@@ -1,9 +1,12 @@
 // The grasp router: IK of a grasp's waypoints (the joints put the grasp centre where the grasp
 // says), the route's refusal when something stands in the approach, the choice of the first ranked
-// grasp whose route is clear, IK's reason for a grasp out of reach, and the base's sweep.
+// grasp whose route is clear, IK's reason for a grasp out of reach, the base's sweep, a top-down
+// grasp leant to reach, and the obstacle points' map voxels the camera sees through.
 #include "engine/task/grasp_route.h"
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
 
 namespace okrobot::task {
 namespace {
@@ -140,6 +143,84 @@ TEST(GraspRoute, TheBaseSweepMeetsWhatIsBehindItOnlyWhenItBacksUp) {
   EXPECT_EQ(*hit, behind.front());
   // Under the box where it stands: the robot itself (or noise), never a hit.
   EXPECT_FALSE(router.baseSweepHits({Eigen::Vector3d(-0.1, 0.0, 0.1)}, Eigen::Isometry3d::Identity(), -0.1, 0.1));
+}
+
+// A top-down grasp at (x, y, z) of the base frame (the base at the world's origin), jaws along
+// `closing`.
+manipulation::Grasp topDownGrasp(const Eigen::Vector3d& center, const Eigen::Vector3d& closing) {
+  manipulation::Grasp g;
+  g.center = center;
+  g.approach = -Eigen::Vector3d::UnitZ();
+  g.closing = closing;
+  g.width = 0.05;
+  g.score = 0.9;
+  manipulation::finishGrasp(g);
+  return g;
+}
+
+TEST(GraspRoute, ATopDownGraspAboveWhatTheWristReachesPointingDownLeansTowardsTheRobot) {
+  const GraspRouter router(stretch());
+  // A sponge on a 0.9 m counter, 0.7 m out along the arm: pointing down, the grasp centre is at
+  // most ~0.96 m high and 0.64 m out, so neither it nor a pre-grasp above it is reachable.
+  const Eigen::Vector3d on_counter(-0.02, -0.70, 0.93);
+  const manipulation::Grasp g = topDownGrasp(on_counter, Eigen::Vector3d::UnitX());
+  model::IkRequest down;
+  down.position = g.waypoints.back();
+  down.orientation = stretch().relativePose("base_link", "link_grasp_center",
+                                            model::JointValues{{"joint_wrist_pitch", -1.57}}).linear();
+  EXPECT_FALSE(model::StretchIk(stretch()).solve(down).ok()) << "the grasp should be out of reach pointing down";
+  const auto solved = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved) << router.lastIkFailure();
+  const Eigen::Vector3d a = solved->grasp.approach;
+  EXPECT_LT(a.z(), -0.3);  // still from above...
+  EXPECT_GT(a.z(), -0.8);  // ...leant
+  EXPECT_LT(a.y(), -0.3);  // the gripper comes in from the robot's side
+  EXPECT_LT((solved->grasp.center - on_counter).norm(), 1e-9);  // the same contact points
+  // The joints put the grasp centre on the leant approach.
+  ASSERT_EQ(solved->plan.waypoints.size(), 4u);
+  Eigen::Isometry3d T_world_moved = Eigen::Isometry3d::Identity();
+  T_world_moved.translate(Eigen::Vector3d(solved->plan.base_translation, 0, 0));
+  T_world_moved.rotate(Eigen::AngleAxisd(solved->plan.base_rotation, Eigen::Vector3d::UnitZ()));
+  const Eigen::Vector3d at =
+      T_world_moved * stretch().linkPose("link_grasp_center", solved->plan.waypoints.back()).translation();
+  EXPECT_LT((at - on_counter).norm(), 0.01);
+  // Jaws along the arm: leaning about them tilts the gripper sideways, which reaches no farther.
+  EXPECT_FALSE(router.solve(topDownGrasp(on_counter, Eigen::Vector3d::UnitY()), Eigen::Isometry3d::Identity()));
+  EXPECT_EQ(router.lastIkFailure().rfind("pre-grasp: ", 0), 0u) << router.lastIkFailure();
+}
+
+TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
+  // A camera at the origin looking along the world's z (OpenCV axes = world axes) at a wall 2 m off.
+  RgbdImage image;
+  image.intrinsics = {60, 60, 32, 24, 64, 48};
+  image.depth.assign(image.depthPixels(), 2.0f);
+  const std::vector<std::uint8_t> no_mask(image.depthPixels(), 0);
+  mapping::VoxelMap voxels;
+  const auto voxelAt = [&](const Eigen::Vector3f& p) {
+    mapping::Voxel v;
+    v.position = p;
+    v.points = 5;
+    voxels.voxels.push_back(v);
+  };
+  const Eigen::Vector3f in_front(0.013f, 0.017f, 1.0f);   // the wall behind it is seen: gone since the scan
+  const Eigen::Vector3f on_wall(0.023f, -0.031f, 1.97f);  // what the camera sees
+  const Eigen::Vector3f out_of_view(0.0f, 1.2f, 0.5f);   // below the image: the map stands
+  voxelAt(in_front);
+  voxelAt(on_wall);
+  voxelAt(out_of_view);
+  const auto holds = [](const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3f& p) {
+    return std::any_of(points.begin(), points.end(),
+                       [&](const Eigen::Vector3d& q) { return (q - p.cast<double>()).norm() < 1e-6; });
+  };
+  const std::vector<Eigen::Vector3d> points =
+      graspObstacles(image, no_mask, voxels, Eigen::Isometry3d::Identity(), Eigen::Vector2d::Zero());
+  EXPECT_FALSE(holds(points, in_front));
+  EXPECT_TRUE(holds(points, on_wall));
+  EXPECT_TRUE(holds(points, out_of_view));
+  // Without readings round its pixel (a black, shiny or too-near surface) the voxel stands.
+  image.depth.assign(image.depthPixels(), 0.0f);
+  EXPECT_TRUE(holds(graspObstacles(image, no_mask, voxels, Eigen::Isometry3d::Identity(), Eigen::Vector2d::Zero()),
+                    in_front));
 }
 
 }  // namespace
