@@ -191,18 +191,11 @@ class Job {
           if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
           ++outcome_.attempts;
           ++pose;
-          // The arm fell short from the best stand: the next is the nearest one the map's own
-          // inflation allows (the wide margin keeps the base a few centimetres farther off).
-          if (last_reason.find("beyond the fully extended arm") != std::string::npos) {
-            nearest_stand_ = true;
-            pose = 0;
-          }
         }
         enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
-        const bool there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object,
-                                           &last_reason, target.max_map.z() + 0.1, &pose);
-        nearest_stand_ = false;
-        if (!there) break;
+        if (!navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
+                             target.max_map.z() + 0.1, &pose))
+          break;
         enter(Phase::perceiving_object, static_cast<int>(k) + 1);
         auto seen = perceiveObject(target, *encoder);
         if (!seen) {
@@ -412,7 +405,7 @@ class Job {
     // localisation error), wider still once the base was blocked; through a narrow place only
     // with the map's own inflation.
     PlanLeg leg;
-    for (int level = nearest_stand_ ? 0 : was_blocked_ ? 2 : 1; level >= 0; --level) {
+    for (int level = was_blocked_ ? 2 : 1; level >= 0; --level) {
       leg = planWithMargin(point_map, object, start, pose_try, level);
       if (leg.ok()) return leg;
     }
@@ -440,14 +433,6 @@ class Job {
       const bool clear = reachView(occupancy(), placement.pose, object, geometry).clear();
       const bool spare = s.joints.count("joint_arm") && s.joints.at("joint_arm") <= kArmSpareExtension;
       ranks[clear ? (spare ? 0 : 1) : 2].push_back(placement);
-    }
-    if (nearest_stand_) {  // clear ones first still, nearest first among them
-      ranks[0].insert(ranks[0].end(), ranks[1].begin(), ranks[1].end());
-      ranks[1].clear();
-      for (auto& rank : ranks)
-        std::stable_sort(rank.begin(), rank.end(), [](const planning::BasePlacement& a, const planning::BasePlacement& b) {
-          return a.score.distance_m < b.score.distance_m;
-        });
     }
     std::vector<planning::BasePlacement> clear = ranks[0];
     for (int r = 1; r < 3; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
@@ -1423,7 +1408,6 @@ class Job {
     double slid = 0;     ///< metres along x, along the approach
   };
   GraspBaseMoves grasp_base_moves_;
-  bool nearest_stand_ = false;  ///< the next stand for the grasp: the nearest, at the map's inflation
   std::optional<VoxelOccupancy> occupancy_;
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss
