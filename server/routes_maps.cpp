@@ -156,7 +156,7 @@ void addMapRoutes(Services& services) {
   auto& router = services.router;
   const auto backend = services.perception.info();
 
-  router.add({.method = "POST", .pattern = "/api/v1/maps", .handler = [&services, library, backend](Request& request, Reply reply) {
+  router.add({.method = "POST", .pattern = "/api/v1/maps", .handler = [library, backend](Request& request, Reply reply) {
                 const nlohmann::json body = request.json();
                 for (const auto& [key, value] : body.items())
                   if (key != "scan_id" && key != "options")
