@@ -61,6 +61,11 @@ constexpr double kWideInflation = 0.28;
 /// After the base was blocked on the way (a box corner against a wall in a doorway turn): the
 /// inflation tried first from then on, for a wider berth.
 constexpr double kWiderInflation = 0.36;
+/// In-place turns: the base box's sweep is checked grown by this (the follower passes a corner
+/// within 5 cm of it), for turns of at least kDrivenTurn (BaseController's
+/// drive_heading_window_rad: smaller turns are driven through).
+constexpr double kTurnMargin = 0.03;
+constexpr double kDrivenTurn = 0.15;
 /// A base stopped again within this distance (metres) of where it was stopped before on the same
 /// leg is not sent that way a third time.
 constexpr double kSameBlock = 0.25;
@@ -459,13 +464,11 @@ class Job {
   /// the goal is then entered along its own yaw (a waypoint 0.2-0.8 m before it on that line), so
   /// the base does not turn beside the furniture it parks at. Turns with no such way stay as planned.
   void turnSafe(const planning::GridView& view, planning::BasePath& path, double start_yaw, double final_yaw) const {
-    constexpr double kMargin = 0.03;    // the follower passes a corner within 5 cm of it
-    constexpr double kDriven = 0.15;    // BaseController's drive_heading_window_rad: smaller turns are driven
     constexpr int kSearch = 4;          // cells
     auto& w = path.waypoints;
     if (w.size() < 2) return;
     const mapping::ObstacleGrid& grid = live_.grid();
-    const Eigen::AlignedBox2d box(router_.baseBox().min().head<2>(), router_.baseBox().max().head<2>());
+    const Eigen::AlignedBox2d box = baseFootprint();
     std::size_t last = w.size() - 1;
     auto xy = [&](std::size_t k) { return Eigen::Vector2d(w[k].x, w[k].y); };
     auto heading = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return std::atan2(b.y() - a.y(), b.x() - a.x()); };
@@ -474,8 +477,8 @@ class Job {
       auto p = [&](std::size_t n) { return n == moved ? at : xy(n); };
       const double in = k == 0 ? start_yaw : heading(p(k - 1), p(k));
       const double out = k == last ? final_yaw : heading(p(k), p(k + 1));
-      if (std::abs(angleDiff(out, in)) < kDriven) return false;
-      return turnSweepHits(grid, p(k), in, out, box, kMargin).has_value();
+      if (std::abs(angleDiff(out, in)) < kDrivenTurn) return false;
+      return turnSweepHits(grid, p(k), in, out, box, kTurnMargin).has_value();
     };
     auto hitsAround = [&](std::size_t k, const Eigen::Vector2d& at) {
       int n = 0;
@@ -485,7 +488,7 @@ class Job {
     // Turns at the ends cannot move. Leave the start straight ahead before turning, and come into
     // the goal along its yaw (no turn there at all), when a waypoint on that line makes it clear.
     auto turnAt = [&](const Eigen::Vector2d& at, double from, double to) {
-      return std::abs(angleDiff(to, from)) >= kDriven && turnSweepHits(grid, at, from, to, box, kMargin).has_value();
+      return std::abs(angleDiff(to, from)) >= kDrivenTurn && turnSweepHits(grid, at, from, to, box, kTurnMargin).has_value();
     };
     auto reachable = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
       return view.passable(view.cellOf(b)) && planning::lineOfSight(view, view.cellOf(a), view.cellOf(b));
@@ -585,6 +588,11 @@ class Job {
     return result;
   }
 
+  /// base_link's collision box (grown 1 cm) seen from above, base frame.
+  Eigen::AlignedBox2d baseFootprint() const {
+    return {router_.baseBox().min().head<2>(), router_.baseBox().max().head<2>()};
+  }
+
   /// The follower turns in place the short way round towards its first waypoint. Parked beside
   /// furniture with a wall behind, that can swing the base box's back corners into the wall where
   /// the long way round is clear: then the base first turns the long way (a position-mode base
@@ -592,18 +600,16 @@ class Job {
   /// refuses leaves the turn to the follower.
   void turnTheClearWay(const std::vector<Pose2D>& waypoints_map) {
     if (waypoints_map.size() < 2 || router_.baseBox().isEmpty()) return;
-    constexpr double kMargin = 0.03;  // turnSafe's
-    constexpr double kDriven = 0.15;  // BaseController's drive_heading_window_rad
     const Pose2D at = robotInMap();
     const Eigen::Vector2d here(at.x, at.y), to(waypoints_map[1].x, waypoints_map[1].y);
     if ((to - here).norm() < 0.05) return;
     const double short_turn = angleDiff(std::atan2(to.y() - here.y(), to.x() - here.x()), at.yaw);
-    if (std::abs(short_turn) < kDriven) return;
+    if (std::abs(short_turn) < kDrivenTurn) return;
     const mapping::ObstacleGrid& grid = live_.grid();
-    const Eigen::AlignedBox2d box(router_.baseBox().min().head<2>(), router_.baseBox().max().head<2>());
-    if (!turnSweepHitsBy(grid, here, at.yaw, short_turn, box, kMargin)) return;
+    const Eigen::AlignedBox2d box = baseFootprint();
+    if (!turnSweepHitsBy(grid, here, at.yaw, short_turn, box, kTurnMargin)) return;
     const double long_turn = short_turn > 0 ? short_turn - 2 * M_PI : short_turn + 2 * M_PI;
-    if (turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kMargin)) return;
+    if (turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kTurnMargin)) return;
     ctx_.robot.setMode("position");
     tryBaseMove("rotate_mobile_base", long_turn);
   }
