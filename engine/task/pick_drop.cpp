@@ -1417,7 +1417,7 @@ class Job {
   std::optional<VoxelOccupancy> occupancy_;
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss
-  std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages  ///< why the last grasp was refused by IK (for messages)
+  std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages
   Phase phase_ = Phase::localizing;
   double phase_started_ = -1;
   std::uint64_t frame_key_ = 0;
