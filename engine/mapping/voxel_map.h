@@ -30,6 +30,11 @@ struct Voxel {
   /// Row of this voxel's embedding in VoxelMap::embeddings_*; -1 when weight == 0.
   std::int32_t embedding_row = -1;
   BestView best;
+
+  /// weight / points: the detection score its points carried, on average (0 when no detection
+  /// covered it). How surely the voxel belongs to what was detected there, whatever the number of
+  /// pixels that saw it.
+  double detectionRate() const noexcept { return points > 0 ? static_cast<double>(weight) / points : 0.0; }
 };
 
 /// The map. Voxels are sorted by (iz, iy, ix) of their integer key, so the layout is the same

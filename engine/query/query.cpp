@@ -105,14 +105,10 @@ struct VoxelScores {
   double typical_rate = 0;
 };
 
-double detectionRate(const mapping::Voxel& v) {
-  return v.points > 0 ? static_cast<double>(v.weight) / v.points : 0.0;
-}
-
 // Whether voxel `v` may belong to a candidate of this text.
 bool eligible(const mapping::VoxelMap& map, const VoxelScores& scores, std::uint32_t v, float floor,
               double min_rate) {
-  return scores.sim[v] >= floor && detectionRate(map.voxels[v]) >= min_rate;
+  return scores.sim[v] >= floor && map.voxels[v].detectionRate() >= min_rate;
 }
 
 // Eligible voxels, grouped by connectivity within two voxels.
@@ -157,7 +153,10 @@ std::vector<Component> components(const mapping::VoxelMap& map, const VoxelScore
 Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std::vector<float>& voxel_sim,
                     double typical_rate) {
   Candidate out;
-  double wsum = 0, ssum = 0, r = 0, g = 0, b = 0, csum = 0, detected = 0, observed = 0;
+  double wsum = 0, ssum = 0, r = 0, g = 0, b = 0, csum = 0, detected = 0, observed = 0, rsum = 0;
+  // The centre weighs each voxel by its detection rate, not by its weight: a book lying on a high
+  // shelf shows the camera its front edge face-on (800 pixels a voxel) and its top at a grazing
+  // angle (80), and pixel-weighted its centre sat on the edge, 11 cm off.
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   out.min = Eigen::Vector3f::Constant(1e30f);
   out.max = Eigen::Vector3f::Constant(-1e30f);
@@ -169,7 +168,9 @@ Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std:
     ssum += w * voxel_sim[v];
     detected += vox.weight;
     observed += vox.points;
-    centre += w * vox.position.cast<double>();
+    const double rate = std::max(vox.detectionRate(), 1e-9);
+    rsum += rate;
+    centre += rate * vox.position.cast<double>();
     out.min = out.min.cwiseMin(vox.position - Eigen::Vector3f::Constant(half));
     out.max = out.max.cwiseMax(vox.position + Eigen::Vector3f::Constant(half));
     r += static_cast<double>(vox.rgb[0]) * vox.points;
@@ -180,7 +181,7 @@ Candidate summarize(const mapping::VoxelMap& map, const Component& c, const std:
     if (vox.best.frame >= 0 && (out.best.frame < 0 || vox.best.score > out.best.score)) out.best = vox.best;
   }
   out.voxels = static_cast<int>(c.voxels.size());
-  out.center = (centre / wsum).cast<float>();
+  out.center = (centre / rsum).cast<float>();
   out.similarity = static_cast<float>(ssum / wsum);
   out.support = observed > 0 && typical_rate > 0 ? static_cast<float>(detected / observed / typical_rate) : 0.0f;
   if (csum > 0)
@@ -200,7 +201,7 @@ VoxelScores voxelSimilarities(const mapping::VoxelMap& map, const std::vector<fl
     const mapping::Voxel& vox = map.voxels[v];
     if (vox.embedding_row < 0) continue;
     out.sim[v] = rows[static_cast<std::size_t>(vox.embedding_row)];
-    rate_sum += static_cast<double>(vox.weight) * detectionRate(vox);
+    rate_sum += static_cast<double>(vox.weight) * vox.detectionRate();
     weight_sum += vox.weight;
   }
   out.typical_rate = weight_sum > 0 ? rate_sum / weight_sum : 0;

@@ -108,8 +108,9 @@ Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::Occupa
       q.floor_error_m = std::max(q.floor_error_m, std::abs((T_map_world * Eigen::Vector3d(x, y, 0)).z()));
   q.tilt_error_deg = std::acos(std::clamp(T_world_map.linear().col(2).z(), -1.0, 1.0)) * 180.0 / kPi;
 
-  // Objects: the score-weighted centre of the voxels near each seen graspable object whose
-  // embedding matches its label best among the home's labels.
+  // Objects: the centre of the voxels near each seen graspable object whose embedding matches its
+  // label best among the home's labels, each voxel weighted by its detection rate (as the query
+  // weighs a candidate's voxels).
   const perception::TextEncoder* enc = backend.textEncoder();
   if (!enc || m.voxels.embedding_dim == 0) return q;
   std::vector<std::string> labels;
@@ -163,8 +164,8 @@ Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::Occupa
     for (std::size_t v = 0; v < m.voxels.voxels.size(); ++v) {
       if (owner[v] != scored[k]) continue;
       const auto& vox = m.voxels.voxels[v];
-      sum += vox.weight * vox.position.cast<double>();
-      weight += vox.weight;
+      sum += vox.detectionRate() * vox.position.cast<double>();  // as a query's candidate centre
+      weight += vox.detectionRate();
     }
     const double err = weight > 0 ? (sum / weight - centres[k].cast<double>()).norm() : 99.0;
     q.object_errors.emplace_back(scored[k]->label + "#" + std::to_string(scored[k]->id), err);

@@ -42,9 +42,9 @@ class MapQuality(unittest.TestCase):
         self.assertIsNotNone(self.result["object_center_error_m"])
         for row in self.result["per_seed"]:
             self.assertGreater(row["objects_scored"], 0, row)
-        # The issue's target is 0.10 m for every object; measured max 0.108 m (one book of seed 5:
-        # its voxels are its visible faces, its centre is its box's). This guards against
-        # regressions; README and the issue note report the miss.
+        # The issue's target is 0.10 m for every object; measured max 0.102 m (one remote of seed 3:
+        # its few voxels lie outside its true box). This guards against regressions; README and
+        # the issue note report the miss.
         self.assertLess(self.result["object_center_error_m"], 0.15)
 
     def test_bad_arguments_are_refused(self):

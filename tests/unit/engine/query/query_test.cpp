@@ -220,6 +220,26 @@ TEST(RunQuery, FoundAmbiguousNotFound) {
   EXPECT_LT(r.best_similarity, r.threshold);
 }
 
+TEST(RunQuery, ACandidatesCentreWeighsItsVoxelsByDetectionRateNotByPixels) {
+  // One mug of four voxels in a row: its front voxel seen face-on (800 points), the two behind
+  // at a grazing angle (80 each), all fully inside the detections (rate 0.9), and a fourth voxel
+  // that the detections covered a third of the time (rate 0.3).
+  mapping::VoxelMap m;
+  m.embedding_dim = 4;
+  blob(m, {0, 0, 0.9f}, 0, {200, 30, 30}, 1);
+  blob(m, {0.05f, 0, 0.9f}, 0, {200, 30, 30}, 1);
+  blob(m, {0.10f, 0, 0.9f}, 0, {200, 30, 30}, 1);
+  blob(m, {0.15f, 0, 0.9f}, 0, {200, 30, 30}, 1);
+  const std::uint32_t points[4] = {800, 80, 80, 20};
+  const float weight[4] = {720, 72, 72, 6};
+  for (int k = 0; k < 4; ++k) m.voxels[k].points = points[k], m.voxels[k].weight = weight[k];
+  const AxisEncoder enc;
+  const QueryResult r = runQuery(m, enc, "mug");
+  ASSERT_EQ(r.status, QueryStatus::found) << r.reason;
+  // (0.9 * (0 + 0.05 + 0.1) + 0.3 * 0.15) / (2.7 + 0.3) = 0.06; by weight it would be 0.0134.
+  EXPECT_NEAR(r.candidates.front().center.x(), 0.06, 0.001);
+}
+
 TEST(RunQuery, RelationsPickTheObjectNearTheAnchor) {
   const mapping::VoxelMap m = kitchen();
   const AxisEncoder enc;
