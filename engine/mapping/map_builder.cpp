@@ -78,6 +78,20 @@ std::uint8_t minConfidence(ConfidenceFilter c) {
   return 2;
 }
 
+// A depth pixel's grade by its depth and confidence: 0 = dropped, 1 = obstacle grid only
+// (passes grid_confidence), 2 = map and grid.
+struct ConfidenceGrades {
+  explicit ConfidenceGrades(const MapOptions& o)
+      : lo(static_cast<float>(o.min_depth)), hi(static_cast<float>(o.max_depth)), need(minConfidence(o.confidence)),
+        need_grid(std::min(need, minConfidence(o.grid_confidence))) {}
+  std::uint8_t operator()(float depth, std::uint8_t confidence) const {
+    if (!(depth >= lo && depth <= hi) || confidence < need_grid) return 0;
+    return confidence >= need ? 2 : 1;
+  }
+  float lo, hi;
+  std::uint8_t need, need_grid;
+};
+
 // Which depth pixels pass: range, confidence (or, without confidence, no depth edge nearby:
 // flying pixels between a foreground edge and the background are the usual artefact).
 // ok[k]: 0 = dropped, 1 = obstacle grid only (passes grid_confidence), 2 = map and grid.
@@ -86,30 +100,25 @@ void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8
   ok.assign(static_cast<std::size_t>(w) * h, 0);
   const float lo = static_cast<float>(o.min_depth), hi = static_cast<float>(o.max_depth);
   const bool use_conf = !f.confidence.empty();
-  const std::uint8_t need = minConfidence(o.confidence);
-  const std::uint8_t need_grid = std::min(need, minConfidence(o.grid_confidence));
   const float edge = static_cast<float>(o.edge_threshold);
+  const ConfidenceGrades grades(o);
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
       const std::size_t k = static_cast<std::size_t>(v) * w + u;
       const float d = f.depth[k];
-      if (!(d >= lo && d <= hi)) continue;
       if (use_conf) {
-        const std::uint8_t c = f.confidence[k];
-        if (c < need_grid) continue;
-        ok[k] = c >= need ? 2 : 1;
+        ok[k] = grades(d, f.confidence[k]);
         continue;
-      } else {
-        bool edge_px = false;
-        const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
-        for (const auto& q : nb) {
-          if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
-          const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
-          if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
-        }
-        if (edge_px) continue;
       }
-      ok[k] = 2;
+      if (!(d >= lo && d <= hi)) continue;
+      bool edge_px = false;
+      const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
+      for (const auto& q : nb) {
+        if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
+        const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
+        if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
+      }
+      if (!edge_px) ok[k] = 2;
     }
   }
 }
@@ -158,6 +167,7 @@ struct WorkerState {
   // scratch
   std::vector<std::uint8_t> ok;
   std::vector<std::uint8_t> owner;
+  std::vector<std::int64_t> emb_q;  // detections * dim: embeddings scaled by kEmbeddingScale
   FlatIndex pairs{1024};
   std::vector<std::uint32_t> pair_count;
   std::vector<std::uint64_t> pair_key;
@@ -166,6 +176,20 @@ struct WorkerState {
 };
 
 }  // namespace
+
+scan::FrameParts mapFrameParts(const scan::ScanInfo& info, const perception::Detector* detector) {
+  scan::FrameParts parts;
+  parts.instance_ids = detector != nullptr;
+  if (detector && detector->readsRgbPixels()) return parts;
+  for (int scale : {8, 4, 2}) {
+    const int w = (info.rgb_width + scale - 1) / scale, h = (info.rgb_height + scale - 1) / scale;  // as TJSCALED
+    if (10 * w >= 9 * info.depth_width && 10 * h >= 9 * info.depth_height) {
+      parts.rgb_scale = scale;
+      break;
+    }
+  }
+  return parts;
+}
 
 MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perception::BackendInfo& backend,
                    const perception::Detector* detector, ThreadPool& pool, const Progress& progress,
@@ -252,8 +276,7 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
   // 3. The frame pass.
   std::vector<std::unique_ptr<WorkerState>> workers;
   for (std::size_t w = 0; w < pool.workerSlots(); ++w) workers.push_back(std::make_unique<WorkerState>(dim));
-  scan::FrameParts parts;
-  parts.instance_ids = detector != nullptr;
+  const scan::FrameParts parts = mapFrameParts(info, detector);
   std::atomic<std::size_t> done{0};
   std::mutex progress_mutex;
   const auto t_frames = Clock::now();
@@ -286,13 +309,18 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
 
     // Detections, and which detection owns each depth pixel (the highest score wins).
     std::vector<perception::Instance> instances;
-    std::vector<std::vector<std::int64_t>> emb_q;
     std::vector<std::int64_t> weight_q;
+    std::vector<std::uint32_t> emb_id;  // VoxelAccumulator::embeddingId of each detection's embedding
     if (detector) {
       // The frame's buffers lent to the detector's image and taken back for the fusion below:
       // a copy of each frame's RGB cost as much as the labels backend's detection.
       RgbdImage image = scan::toRgbdImage(std::move(f));
       instances = detector->detect(image, f.index, stop);
+      if (f.rgb_width != info.rgb_width) {  // RGB decoded at a reduced scale: boxes in full-size pixels
+        const float bx = static_cast<float>(info.rgb_width) / static_cast<float>(f.rgb_width);
+        const float by = static_cast<float>(info.rgb_height) / static_cast<float>(f.rgb_height);
+        for (auto& inst : instances) inst.box = {inst.box.x0 * bx, inst.box.y0 * by, inst.box.x1 * bx, inst.box.y1 * by};
+      }
       f.rgb = std::move(image.rgb);
       f.depth = std::move(image.depth);
       f.confidence = std::move(image.confidence);
@@ -319,19 +347,24 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
               ws.owner[p] = static_cast<std::uint8_t>(i);
         }
       }
-      for (const auto& inst : instances) {
+      ws.emb_q.assign(instances.size() * static_cast<std::size_t>(dim), 0);
+      for (std::size_t i = 0; i < instances.size(); ++i) {
+        const auto& inst = instances[i];
         weight_q.push_back(std::max<std::int64_t>(1, std::llround(std::clamp(inst.score, 0.0f, 1.0f) * kScoreScale)));
-        std::vector<std::int64_t> q(static_cast<std::size_t>(dim), 0);
+        std::int64_t* q = ws.emb_q.data() + i * static_cast<std::size_t>(dim);
         if (static_cast<int>(inst.embedding.size()) == dim)
           for (int c = 0; c < dim; ++c) q[c] = std::llround(inst.embedding[c] * kEmbeddingScale);
-        emb_q.push_back(std::move(q));
+        emb_id.push_back(ws.voxels.embeddingId(dim > 0 ? q : nullptr));
       }
     }
     const auto t2 = Clock::now();
     ws.perception += t2 - t1;
 
-    // Back-project and fuse.
-    validMask(f, options, ws.ok);
+    // Back-project and fuse. With a confidence map each pixel is graded in the loop (a separate
+    // pass over the frame cost as much as the grading).
+    const bool graded_here = !f.confidence.empty();
+    if (!graded_here) validMask(f, options, ws.ok);
+    const ConfidenceGrades grades(options);
     const Eigen::Isometry3d T_map_camera = T_map_scan * f.T_world_camera;
     const Eigen::Matrix3f R = T_map_camera.linear().cast<float>();
     const Eigen::Vector3f t = T_map_camera.translation().cast<float>();
@@ -342,8 +375,6 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     ws.pairs.clear();
     ws.pair_count.clear();
     ws.pair_key.clear();
-    std::uint64_t last_key = FlatIndex::kEmpty;
-    std::uint32_t last_voxel = 0;
     std::uint64_t last_pair = ~0ull;  // (voxel << 8 | detection) of the last pixel, and its slot
     std::uint32_t last_slot = 0;
     // Per-column factors, computed once per frame.
@@ -359,9 +390,9 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
       const Eigen::Vector3f row_base = R.col(1) * yn + R.col(2);  // R * (0, yn, 1)
       for (int u = 0; u < w; ++u) {
         const std::size_t p = static_cast<std::size_t>(v) * w + u;
-        const std::uint8_t grade = ws.ok[p];
-        if (!grade) continue;
         const float d = f.depth[p];
+        const std::uint8_t grade = graded_here ? grades(d, f.confidence[p]) : ws.ok[p];
+        if (!grade) continue;
         const Eigen::Vector3f pm = (R.col(0) * ws.xn[u] + row_base) * d + t;
         if (grade == 1) {  // obstacle grid only
           countCell(ws, pm);
@@ -369,16 +400,12 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
         }
         const std::uint64_t key = packVoxelKey(floorToInt(pm.x() * vinv), floorToInt(pm.y() * vinv), floorToInt(pm.z() * vinv));
         if (key == FlatIndex::kEmpty) continue;
-        if (key != last_key) {
-          last_voxel = ws.voxels.voxel(key);
-          last_key = key;
-        }
         const std::uint8_t* rgb = nullptr;
         if (has_rgb) rgb = &f.rgb[(static_cast<std::size_t>(rv) * f.rgb_width + ws.rgb_col[u]) * 3];
-        ws.voxels.addPoint(last_voxel, pm, rgb);
+        const std::uint32_t voxel = ws.voxels.addPoint(key, pm, rgb);
         ++ws.points;
         if (detector && ws.owner[p] != 255) {
-          const std::uint64_t pk = static_cast<std::uint64_t>(last_voxel) << 8 | ws.owner[p];
+          const std::uint64_t pk = static_cast<std::uint64_t>(voxel) << 8 | ws.owner[p];
           if (pk != last_pair) {  // neighbouring pixels mostly share voxel and detection
             bool inserted = false;
             last_slot = ws.pairs.findOrInsert(pk, static_cast<std::uint32_t>(ws.pair_count.size()), inserted);
@@ -401,7 +428,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
       best.frame = static_cast<std::int32_t>(f.index);
       best.score = in.score;
       best.box = {in.box.x0, in.box.y0, in.box.x1, in.box.y1};
-      ws.voxels.addDetection(voxel, ws.pair_count[s], weight_q[inst], dim > 0 ? emb_q[inst].data() : nullptr, best);
+      ws.voxels.addDetection(voxel, ws.pair_count[s], weight_q[inst],
+                             dim > 0 ? ws.emb_q.data() + inst * static_cast<std::size_t>(dim) : nullptr, emb_id[inst], best);
     }
     ws.fusion += Clock::now() - t2;
 

@@ -14,9 +14,11 @@
 #include "engine/mapping/obstacle_grid.h"
 #include "engine/mapping/voxel_map.h"
 #include "engine/perception/perception.h"
+#include "engine/scan/frame.h"
 
 namespace okrobot::scan {
 class Scan;
+struct ScanInfo;
 }
 
 namespace okrobot::mapping {
@@ -106,6 +108,13 @@ struct MapResult {
   std::int64_t points_used = 0; ///< depth points that passed the filters
   int min_obstacle_points = 0;  ///< the threshold actually used
 };
+
+/// The frame parts buildMap decodes for `detector` (null: geometry only): depth, confidence,
+/// instance ids when there is a detector, and the RGB at the smallest DCT scale that keeps at
+/// least 0.9 of the depth resolution on each side (the fusion samples colour at depth pixels)
+/// unless the detector reads RGB pixels, which then get the full size. A 720x960 RGB frame over
+/// 192x256 depth decodes at 1/4.
+scan::FrameParts mapFrameParts(const scan::ScanInfo& info, const perception::Detector* detector);
 
 /// Build the map of `scan`. `detector` may be null (geometry only; backend.semantic == false).
 /// Runs the per-frame work on `pool` (the caller helps); the result is bit-identical for any

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 namespace okrobot::mapping {
@@ -89,34 +90,89 @@ std::uint64_t packVoxelKey(std::int64_t ix, std::int64_t iy, std::int64_t iz) no
   return static_cast<std::uint64_t>(iz) << 42 | static_cast<std::uint64_t>(iy) << 21 | static_cast<std::uint64_t>(ix);
 }
 
+void VoxelAccumulator::writeBack(CachedVoxel& c) {
+  if (c.points > 0) {
+    Sums& a = sums_[c.voxel];
+    a.x += c.x;
+    a.y += c.y;
+    a.z += c.z;
+    a.r += c.r;
+    a.g += c.g;
+    a.b += c.b;
+    a.points += c.points;
+    a.colored += c.colored;
+  }
+  c = CachedVoxel{};
+}
+
+void VoxelAccumulator::writeBackAll() {
+  for (CachedVoxel& c : cache_) writeBack(c);
+}
+
 std::uint32_t VoxelAccumulator::voxel(std::uint64_t key) {
   bool inserted = false;
   const auto v = index_.findOrInsert(key, static_cast<std::uint32_t>(keys_.size()), inserted);
   if (inserted) {
     keys_.push_back(key);
     sums_.emplace_back();
+    pending_.emplace_back();
     best_.push_back(BestView{});
   }
   return v;
 }
 
-void VoxelAccumulator::addDetection(std::uint32_t v, std::uint32_t count, std::int64_t weight_q,
-                                    const std::int64_t* embedding_q, const BestView& best) {
-  const std::int64_t w = weight_q * static_cast<std::int64_t>(count);
+std::uint32_t VoxelAccumulator::embeddingId(const std::int64_t* embedding_q) {
+  if (dim_ <= 0 || !embedding_q) return FlatIndex::kNone;
+  std::uint64_t h = 0x9e3779b97f4a7c15ull;
+  for (int k = 0; k < dim_; ++k) h = mix(h ^ static_cast<std::uint64_t>(embedding_q[k]));
+  if (h == FlatIndex::kEmpty) h = 0;
+  const std::size_t bytes = static_cast<std::size_t>(dim_) * sizeof(std::int64_t);
+  const std::uint32_t found = embedding_index_.find(h);
+  if (found != FlatIndex::kNone)  // the same hash of other values: no id (sums stay right)
+    return std::memcmp(embeddingValues(found), embedding_q, bytes) == 0 ? found : FlatIndex::kNone;
+  if (embedding_index_.size() >= kMaxEmbeddingIds) return FlatIndex::kNone;
+  bool inserted = false;
+  const auto id = embedding_index_.findOrInsert(h, static_cast<std::uint32_t>(embedding_index_.size()), inserted);
+  embeddings_.insert(embeddings_.end(), embedding_q, embedding_q + dim_);
+  return id;
+}
+
+void VoxelAccumulator::addToRow(std::uint32_t v, std::int64_t weight_q, const std::int64_t* embedding_q) {
   Sums& a = sums_[v];
-  a.weight_q += w;
+  if (a.emb_row < 0) {
+    a.emb_row = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
+    emb_sum_.resize(emb_sum_.size() + static_cast<std::size_t>(dim_), 0);
+  }
+  std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
+  for (int k = 0; k < dim_; ++k) row[k] += weight_q * embedding_q[k];
+}
+
+void VoxelAccumulator::addDetection(std::uint32_t v, std::uint32_t count, std::int64_t weight_q,
+                                    const std::int64_t* embedding_q, std::uint32_t embedding_id,
+                                    const BestView& best) {
+  const std::int64_t w = weight_q * static_cast<std::int64_t>(count);
+  sums_[v].weight_q += w;
   if (dim_ > 0 && embedding_q) {
-    if (a.emb_row < 0) {
-      a.emb_row = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
-      emb_sum_.resize(emb_sum_.size() + static_cast<std::size_t>(dim_), 0);
+    Pending& p = pending_[v];
+    if (embedding_id == FlatIndex::kNone) {
+      addToRow(v, w, embedding_q);
+    } else if (p.id == embedding_id) {
+      p.weight_q += w;
+    } else {
+      if (p.id != FlatIndex::kNone) addToRow(v, p.weight_q, embeddingValues(p.id));
+      p = {embedding_id, w};
     }
-    std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
-    for (int k = 0; k < dim_; ++k) row[k] += w * embedding_q[k];
   }
   if (better(best, best_[v])) best_[v] = best;
 }
 
-void VoxelAccumulator::merge(const VoxelAccumulator& o) {
+void VoxelAccumulator::merge(VoxelAccumulator& o) {
+  writeBackAll();
+  o.writeBackAll();
+  // o's embedding ids as ids of this accumulator (the same values), so that pending weights on
+  // the same embedding merge as weights.
+  std::vector<std::uint32_t> id_here(o.embedding_index_.size(), FlatIndex::kNone);
+  for (std::uint32_t id = 0; id < id_here.size(); ++id) id_here[id] = embeddingId(o.embeddingValues(id));
   for (std::size_t s = 0; s < o.keys_.size(); ++s) {
     const std::uint32_t v = voxel(o.keys_[s]);
     Sums& a = sums_[v];
@@ -130,20 +186,22 @@ void VoxelAccumulator::merge(const VoxelAccumulator& o) {
     a.points += b.points;
     a.colored += b.colored;
     a.weight_q += b.weight_q;
-    if (b.emb_row >= 0 && dim_ > 0) {
-      if (a.emb_row < 0) {
-        a.emb_row = static_cast<std::int32_t>(emb_sum_.size() / static_cast<std::size_t>(dim_));
-        emb_sum_.resize(emb_sum_.size() + static_cast<std::size_t>(dim_), 0);
+    if (b.emb_row >= 0 && dim_ > 0) addToRow(v, 1, o.emb_sum_.data() + static_cast<std::size_t>(b.emb_row) * dim_);
+    if (const Pending& p = o.pending_[s]; p.id != FlatIndex::kNone) {
+      Pending& here = pending_[v];
+      if (id_here[p.id] != FlatIndex::kNone && (here.id == id_here[p.id] || here.id == FlatIndex::kNone)) {
+        here.id = id_here[p.id];
+        here.weight_q += p.weight_q;
+      } else {
+        addToRow(v, p.weight_q, o.embeddingValues(p.id));
       }
-      std::int64_t* dst = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
-      const std::int64_t* src = o.emb_sum_.data() + static_cast<std::size_t>(b.emb_row) * dim_;
-      for (int k = 0; k < dim_; ++k) dst[k] += src[k];
     }
     if (better(o.best_[s], best_[v])) best_[v] = o.best_[s];
   }
 }
 
-VoxelMap VoxelAccumulator::finish(double voxel_size, bool float16) const {
+VoxelMap VoxelAccumulator::finish(double voxel_size, bool float16) {
+  writeBackAll();
   VoxelMap map;
   map.voxel_size = voxel_size;
   map.embedding_dim = dim_;
@@ -154,7 +212,7 @@ VoxelMap VoxelAccumulator::finish(double voxel_size, bool float16) const {
   map.voxels.reserve(order.size());
   std::size_t rows = 0;
   for (std::uint32_t v : order)
-    if (sums_[v].emb_row >= 0 && sums_[v].weight_q > 0) ++rows;
+    if (hasEmbedding(v)) ++rows;
   if (float16) map.embeddings_f16.reserve(rows * static_cast<std::size_t>(std::max(dim_, 0)));
   else map.embeddings_f32.reserve(rows * static_cast<std::size_t>(std::max(dim_, 0)));
   std::vector<double> e(static_cast<std::size_t>(std::max(dim_, 0)));
@@ -174,11 +232,14 @@ VoxelMap VoxelAccumulator::finish(double voxel_size, bool float16) const {
     out.points = a.points;
     out.weight = static_cast<float>(a.weight_q / kScoreScale);
     out.best = best_[v];
-    if (dim_ > 0 && a.emb_row >= 0 && a.weight_q > 0) {
-      const std::int64_t* row = emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_;
+    if (hasEmbedding(v)) {
+      const std::int64_t* row = a.emb_row >= 0 ? emb_sum_.data() + static_cast<std::size_t>(a.emb_row) * dim_ : nullptr;
+      const Pending& p = pending_[v];
+      const std::int64_t* pending = p.id != FlatIndex::kNone ? embeddingValues(p.id) : nullptr;
       double norm2 = 0;
       for (int k = 0; k < dim_; ++k) {
-        e[k] = static_cast<double>(row[k]);
+        const std::int64_t sum = (row ? row[k] : 0) + (pending ? p.weight_q * pending[k] : 0);
+        e[k] = static_cast<double>(sum);
         norm2 += e[k] * e[k];
       }
       const double inv = norm2 > 0 ? 1.0 / std::sqrt(norm2) : 0.0;

@@ -53,31 +53,52 @@ class VoxelAccumulator {
 
   /// Index of the voxel `key`, created empty on first use.
   std::uint32_t voxel(std::uint64_t key);
-  /// One point at `p_map` (metres) with colour `rgb`.
-  void addPoint(std::uint32_t v, const Eigen::Vector3f& p_map, const std::uint8_t* rgb) {
-    Sums& a = sums_[v];
-    a.x += static_cast<std::int64_t>(static_cast<double>(p_map.x()) * kPositionScale);
-    a.y += static_cast<std::int64_t>(static_cast<double>(p_map.y()) * kPositionScale);
-    a.z += static_cast<std::int64_t>(static_cast<double>(p_map.z()) * kPositionScale);
-    if (rgb) {
-      a.r += rgb[0];
-      a.g += rgb[1];
-      a.b += rgb[2];
-      ++a.colored;
+  /// One point at `p_map` (metres) with colour `rgb` (may be null) in the voxel `key` (created on
+  /// first use); returns the voxel's index. Points are summed in a cache of the voxels around the
+  /// last ones touched and written to the voxels when evicted, by merge and by finish.
+  std::uint32_t addPoint(std::uint64_t key, const Eigen::Vector3f& p_map, const std::uint8_t* rgb) {
+    // Depth noise moves neighbouring pixels between adjacent voxels (the voxel changes every two
+    // points or so) and the voxels outgrow the caches: a direct-mapped cache over the low four
+    // bits of (ix, iy, iz) keeps the sums of a frame's neighbourhood close at hand.
+    CachedVoxel& c = cache_[(key & 15) | ((key >> 17) & 0xF0) | ((key >> 34) & 0xF00)];
+    if (c.key != key) {
+      writeBack(c);
+      c.key = key;
+      c.voxel = voxel(key);
     }
-    ++a.points;
+    c.x += static_cast<std::int64_t>(static_cast<double>(p_map.x()) * kPositionScale);
+    c.y += static_cast<std::int64_t>(static_cast<double>(p_map.y()) * kPositionScale);
+    c.z += static_cast<std::int64_t>(static_cast<double>(p_map.z()) * kPositionScale);
+    if (rgb) {
+      c.r += rgb[0];
+      c.g += rgb[1];
+      c.b += rgb[2];
+      ++c.colored;
+    }
+    ++c.points;
+    return c.voxel;
   }
+  /// An id for the embedding `embedding_q` (dim values, scaled by kEmbeddingScale): the same id
+  /// for the same values, so that detections sharing an embedding (a label backend's prompt, seen
+  /// frame after frame) add to a voxel as one weight instead of dim products each. FlatIndex::kNone
+  /// once kMaxEmbeddingIds distinct embeddings are held (a backend whose every detection has its
+  /// own embedding): such detections add their products at once.
+  std::uint32_t embeddingId(const std::int64_t* embedding_q);
+  static constexpr std::uint32_t kMaxEmbeddingIds = 1024;
   /// `count` points of one detection (integer weight `weight_q` each, embedding `embedding_q`
-  /// already scaled by kEmbeddingScale) fell in voxel `v`; `best` is that detection's view.
+  /// already scaled by kEmbeddingScale, `embedding_id` = embeddingId(embedding_q) or
+  /// FlatIndex::kNone) fell in voxel `v`; `best` is that detection's view. The sums are the same
+  /// integers whichever id is given.
   void addDetection(std::uint32_t v, std::uint32_t count, std::int64_t weight_q, const std::int64_t* embedding_q,
-                    const BestView& best);
-  /// Add everything of `other` (any order of merges gives the same sums).
-  void merge(const VoxelAccumulator& other);
+                    std::uint32_t embedding_id, const BestView& best);
+  /// Add everything of `other` (any order of merges gives the same sums). Writes back the point
+  /// caches of both.
+  void merge(VoxelAccumulator& other);
   std::size_t size() const noexcept { return keys_.size(); }
 
   /// The finished map: voxels sorted by key, positions and colours averaged, embeddings
-  /// normalised and stored as float16 or float32.
-  VoxelMap finish(double voxel_size, bool float16) const;
+  /// normalised and stored as float16 or float32. Writes back the point cache first.
+  VoxelMap finish(double voxel_size, bool float16);
 
  private:
   static bool better(const BestView& a, const BestView& b) {
@@ -92,12 +113,39 @@ class VoxelAccumulator {
     std::int32_t emb_row = -1;
     std::int64_t weight_q = 0;
   };
+  // A voxel's weight on one embedding id not yet added to its row (most voxels only ever see one
+  // label: their 2 KB row is then written once, at the end, not once per frame).
+  struct Pending {
+    std::uint32_t id = FlatIndex::kNone;
+    std::int64_t weight_q = 0;
+  };
+  void addToRow(std::uint32_t v, std::int64_t weight_q, const std::int64_t* embedding_q);
+  bool hasEmbedding(std::uint32_t v) const {
+    return dim_ > 0 && sums_[v].weight_q > 0 && (sums_[v].emb_row >= 0 || pending_[v].id != FlatIndex::kNone);
+  }
+  const std::int64_t* embeddingValues(std::uint32_t id) const {
+    return embeddings_.data() + static_cast<std::size_t>(id) * dim_;
+  }
   int dim_;
   FlatIndex index_{4096};
   std::vector<std::uint64_t> keys_;
   std::vector<Sums> sums_;
   std::vector<std::int64_t> emb_sum_;  // rows * dim_
+  std::vector<Pending> pending_;       // per voxel
   std::vector<BestView> best_;
+  // Point sums of one voxel not yet added to its Sums.
+  struct alignas(64) CachedVoxel {
+    std::uint64_t key = FlatIndex::kEmpty;
+    std::uint32_t voxel = 0;
+    std::uint32_t points = 0, colored = 0;
+    std::uint32_t r = 0, g = 0, b = 0;
+    std::int64_t x = 0, y = 0, z = 0;
+  };
+  void writeBack(CachedVoxel& c);
+  void writeBackAll();
+  std::vector<CachedVoxel> cache_ = std::vector<CachedVoxel>(4096);  // 16 x 16 x 16 voxels
+  FlatIndex embedding_index_{64};      // hash of an embedding's values -> id
+  std::vector<std::int64_t> embeddings_;  // ids * dim_
 };
 
 }  // namespace okrobot::mapping

@@ -139,21 +139,26 @@ std::vector<Instance> LabelsDetector::detect(const RgbdImage& image, std::uint64
                                             " values for a " + std::to_string(w) + "x" + std::to_string(h) +
                                             " depth image");
 
-  // Extent of every id present (ids are few per frame; a sorted map keeps the output ordered).
+  // Extent of every id present (ids are few per frame; a sorted map keeps the output ordered),
+  // a run of one id along a row at a time: per pixel, only the comparison that ends the run.
   std::map<std::uint16_t, Extent> extents;
-  {
-    std::uint16_t last = 0;
-    Extent* e = nullptr;
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const std::uint16_t id = image.instance_ids[static_cast<std::size_t>(y) * w + x];
-        if (id == 0) continue;
-        if (!e || id != last) {
-          e = &extents[id];
-          last = id;
-        }
-        e->add(x, y);
+  std::uint16_t last_id = 0;
+  Extent* last = nullptr;
+  for (int y = 0; y < h; ++y) {
+    const std::uint16_t* row = image.instance_ids.data() + static_cast<std::size_t>(y) * w;
+    for (int x = 0; x < w;) {
+      const std::uint16_t id = row[x];
+      const int start = x;
+      while (++x < w && row[x] == id) {
       }
+      if (id == 0) continue;
+      if (!last || id != last_id) {
+        last = &extents[id];
+        last_id = id;
+      }
+      last->add(start, y);
+      last->add(x - 1, y);
+    }
   }
 
   const double sx = image.rgb_width > 0 ? static_cast<double>(image.rgb_width) / w : 1.0;

@@ -51,6 +51,8 @@ class LabelsDetector final : public Detector {
                                const StopToken& stop = {}) const override;
   /// The prompts instances refer to by label_index (the constructor's, or the default list).
   const std::vector<std::string>& prompts() const override { return prompts_; }
+  /// False: masks and labels come from the instance ids; the RGB gives only the boxes' scale.
+  bool readsRgbPixels() const override { return false; }
 
  private:
   SceneLabels scene_;

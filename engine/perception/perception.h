@@ -66,6 +66,10 @@ class Detector {
                                        const StopToken& stop = {}) const = 0;
   /// The prompts (labels) instances refer to by label_index.
   virtual const std::vector<std::string>& prompts() const = 0;
+  /// Whether detect() reads the RGB pixels. False: it reads only their size (to give boxes in
+  /// RGB pixels), so a caller may hand it an image whose RGB was decoded at a reduced scale and
+  /// scale the boxes back.
+  virtual bool readsRgbPixels() const { return true; }
 };
 
 /// What a detector may use besides the images.

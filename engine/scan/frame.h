@@ -59,6 +59,12 @@ struct FrameParts {
   bool depth = true;          ///< decode Frame::depth
   bool confidence = true;     ///< decode Frame::confidence (if the scan has it)
   bool instance_ids = false;  ///< decode Frame::instance_ids (if the scan has them: synthetic scans)
+  /// Decode the JPEG at 1/rgb_scale of its size: 1, 2, 4 or 8 (libjpeg's DCT scaling, which
+  /// skips most of the inverse transform and the upsampling: a 720x960 frame decodes at 1/4 in
+  /// 0.83 ms instead of 1.34 ms here; the entropy decoding stays). Frame::rgb_width and
+  /// rgb_height give the size decoded; K stays at depth resolution. Other values:
+  /// Error(Code::invalid_argument).
+  int rgb_scale = 1;
 };
 
 /// The zip entry of frame `n`'s instance ids in a synthetic scan: "okrobot/instances/<n>.ids",

@@ -249,12 +249,16 @@ class Record3dScan final : public Scan {
     f.timestamp = info_.timestamps[n];
     f.K = info_.K[n];
     f.T_world_camera = info_.T_world_camera[n];
-    f.rgb_width = info_.rgb_width;
-    f.rgb_height = info_.rgb_height;
+    if (parts.rgb_scale != 1 && parts.rgb_scale != 2 && parts.rgb_scale != 4 && parts.rgb_scale != 8)
+      throw Error(Code::invalid_argument,
+                  "rgb_scale " + std::to_string(parts.rgb_scale) + " is not 1, 2, 4 or 8", "rgb_scale");
+    const tjscalingfactor scale{1, parts.rgb_scale};
+    f.rgb_width = TJSCALED(info_.rgb_width, scale);
+    f.rgb_height = TJSCALED(info_.rgb_height, scale);
     f.depth_width = info_.depth_width;
     f.depth_height = info_.depth_height;
     const FrameEntries& e = frames_[n];
-    if (parts.rgb) f.rgb = decodeJpeg(*e.rgb);
+    if (parts.rgb) f.rgb = decodeJpeg(*e.rgb, f.rgb_width, f.rgb_height);
     if (parts.depth) f.depth = decodeDepth(*e.depth);
     if (parts.confidence && e.conf) f.confidence = decodeConfidence(*e.conf);
     if (parts.instance_ids) f.instance_ids = decodeInstanceIds(n);
@@ -419,14 +423,16 @@ class Record3dScan final : public Scan {
                   e.name);
   }
 
-  std::vector<std::uint8_t> decodeJpeg(const ArchiveEntry& e) const {
+  // `width` x `height`: the JPEG's size or one of libjpeg's scaled sizes of it (TJSCALED), which
+  // tjDecompress2 then decodes at that scale.
+  std::vector<std::uint8_t> decodeJpeg(const ArchiveEntry& e, int width, int height) const {
     const std::vector<std::uint8_t> jpeg = archive_->read(e);
     const TjDecoder d;
     checkJpegSize(jpeg, e, &d);
-    std::vector<std::uint8_t> rgb(static_cast<std::size_t>(info_.rgb_width) * info_.rgb_height * 3);
+    std::vector<std::uint8_t> rgb(static_cast<std::size_t>(width) * height * 3);
     // Warnings count as failures: a truncated JPEG "decodes" to grey rows otherwise.
     if (tjDecompress2(d.get(), jpeg.data(), static_cast<unsigned long>(jpeg.size()), rgb.data(),
-                      info_.rgb_width, 0, info_.rgb_height, TJPF_RGB,
+                      width, 0, height, TJPF_RGB,
                       TJFLAG_FASTDCT | TJFLAG_STOPONWARNING) != 0)
       throw Error(Code::corrupt_input, e.name + ": JPEG decode failed: " + tjGetErrorStr2(d.get()),
                   e.name);

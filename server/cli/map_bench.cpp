@@ -178,6 +178,7 @@ Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::Occupa
 struct Speed {
   std::size_t threads = 0;
   double decode_only_s = 0, build_s = 0;
+  double decode_as_built_s = 0;  // the parts the build decodes (RGB at its reduced scale)
   mapping::MapTimings timing;
   int frames = 0;
 };
@@ -298,11 +299,15 @@ int runMapBench(const std::vector<std::string>& args) {
       s.threads = t;
       scan::FrameParts parts;
       parts.instance_ids = detector != nullptr;
-      s.decode_only_s = onPool(t, [&](ThreadPool& p) {
-        const auto t0 = Clock::now();
-        p.parallelFor(scan->info().frame_count, [&](std::size_t i) { (void)scan->frame(i, parts); });
-        return since(t0);
-      });
+      const auto decodeAll = [&](const scan::FrameParts& what) {
+        return onPool(t, [&](ThreadPool& p) {
+          const auto t0 = Clock::now();
+          p.parallelFor(scan->info().frame_count, [&](std::size_t i) { (void)scan->frame(i, what); });
+          return since(t0);
+        });
+      };
+      s.decode_only_s = decodeAll(parts);
+      s.decode_as_built_s = decodeAll(mapping::mapFrameParts(scan->info(), detector.get()));
       const mapping::MapResult m = onPool(t, [&](ThreadPool& p) {
         return buildMap(*scan, options, backend->info(), detector.get(), p);
       });
@@ -311,9 +316,11 @@ int runMapBench(const std::vector<std::string>& args) {
       s.frames = m.frames_used;
       speeds.push_back(s);
       if (!quiet && !as_json)
-        std::printf("speed, %zu thread(s), %d frames: decode-only %.2f s, build %.2f s (%.2fx); per frame: "
+        std::printf("speed, %zu thread(s), %d frames: decode-only %.2f s, build %.2f s (%.2fx; %.2fx the %.2f s "
+                    "decode of the parts the build reads); per frame: "
                     "decode %.2f ms, perception %.2f ms, fusion %.2f ms; floor %.2f s, grid %.2f s\n",
                     t, s.frames, s.decode_only_s, s.build_s, s.build_s / s.decode_only_s,
+                    s.build_s / s.decode_as_built_s, s.decode_as_built_s,
                     1e3 * m.timing.decode_s / s.frames, 1e3 * m.timing.perception_s / s.frames,
                     1e3 * m.timing.fusion_s / s.frames, m.timing.floor_s, m.timing.grid_s);
     }
@@ -322,6 +329,8 @@ int runMapBench(const std::vector<std::string>& args) {
     for (const auto& s : speeds)
       speed_rows.push_back({{"threads", s.threads}, {"decode_only_s", s.decode_only_s}, {"build_s", s.build_s},
                             {"ratio", s.build_s / s.decode_only_s},
+                            {"decode_as_built_s", s.decode_as_built_s},
+                            {"ratio_as_built", s.build_s / s.decode_as_built_s},
                             {"per_frame_ms", {{"decode", 1e3 * s.timing.decode_s / s.frames},
                                               {"perception", 1e3 * s.timing.perception_s / s.frames},
                                               {"fusion", 1e3 * s.timing.fusion_s / s.frames}}},

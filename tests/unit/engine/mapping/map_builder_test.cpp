@@ -10,6 +10,7 @@
 #include "engine/core/error.h"
 #include "engine/mapping/map_builder.h"
 #include "engine/mapping/map_file.h"
+#include "engine/perception/perception.h"
 #include "engine/scan/scan.h"
 #include "engine/sim/ground_truth.h"
 #include "engine/sim/scene_generator.h"
@@ -155,6 +156,74 @@ TEST(MapBuilder, CancelStopsTheBuild) {
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), Code::canceled);
   }
+}
+
+// A detector that reads RGB pixels (as the torch backend does): the build must hand it full size.
+class RgbReadingDetector final : public perception::Detector {
+ public:
+  std::vector<perception::Instance> detect(const RgbdImage&, std::uint64_t, const StopToken&) const override { return {}; }
+  const std::vector<std::string>& prompts() const override { return prompts_; }
+
+ private:
+  std::vector<std::string> prompts_;
+};
+
+perception::DetectorContext labelsContext(const scan::Scan& scan) {
+  perception::DetectorContext context;
+  const std::vector<std::uint8_t> scene = scan.readExtraEntry("okrobot/scene.json");
+  context.scene_json.assign(scene.begin(), scene.end());
+  return context;
+}
+
+TEST(MapBuilder, DecodesRgbAtTheDepthResolutionUnlessTheDetectorReadsIt) {
+  const auto scan = scan::openScan(home().scan_path);
+  ASSERT_EQ(scan->info().rgb_width, 720);
+  ASSERT_EQ(scan->info().depth_width, 192);
+  const auto labels = perception::makeBackend({})->makeDetector(labelsContext(*scan));
+  ASSERT_FALSE(labels->readsRgbPixels());
+  EXPECT_EQ(mapFrameParts(scan->info(), labels.get()).rgb_scale, 4) << "180 x 240 RGB over 192 x 256 depth";
+  EXPECT_TRUE(mapFrameParts(scan->info(), labels.get()).instance_ids);
+  EXPECT_EQ(mapFrameParts(scan->info(), nullptr).rgb_scale, 4);
+  EXPECT_FALSE(mapFrameParts(scan->info(), nullptr).instance_ids);
+  const RgbReadingDetector reads;
+  EXPECT_EQ(mapFrameParts(scan->info(), &reads).rgb_scale, 1);
+  scan::ScanInfo faceid = scan->info();
+  faceid.rgb_width = 640;
+  faceid.rgb_height = 480;
+  faceid.depth_width = 640;
+  faceid.depth_height = 480;
+  EXPECT_EQ(mapFrameParts(faceid, nullptr).rgb_scale, 1) << "depth as large as the RGB";
+}
+
+TEST(MapBuilder, BestViewBoxesAreInFullSizeRgbPixels) {
+  // The build decodes RGB at 1/4 for the labels backend; a voxel's best-view box must still be
+  // the detection's box in the stored frame's pixels (thumbnails crop the full JPEG): the same
+  // box the detector gives on that frame decoded at full size.
+  const auto scan = scan::openScan(home().scan_path);
+  const auto backend = perception::makeBackend({});
+  const auto detector = backend->makeDetector(labelsContext(*scan));
+  ThreadPool pool(1);
+  const MapResult m = buildMap(*scan, {}, backend->info(), detector.get(), pool);
+  scan::FrameParts full;
+  full.instance_ids = true;
+  int checked = 0;
+  float widest = 0;
+  for (std::size_t i = 0; i < m.voxels.voxels.size() && checked < 40; i += 97) {
+    const BestView& best = m.voxels.voxels[i].best;
+    if (best.frame < 0) continue;
+    const RgbdImage image = scan::toRgbdImage(scan->frame(static_cast<std::size_t>(best.frame), full));
+    ASSERT_EQ(image.rgb_width, 720);
+    bool found = false;
+    for (const auto& inst : detector->detect(image, static_cast<std::uint64_t>(best.frame)))
+      found = found || (std::abs(inst.box.x0 - best.box[0]) < 1e-3f && std::abs(inst.box.y0 - best.box[1]) < 1e-3f &&
+                        std::abs(inst.box.x1 - best.box[2]) < 1e-3f && std::abs(inst.box.y1 - best.box[3]) < 1e-3f);
+    EXPECT_TRUE(found) << "voxel " << i << ": box " << best.box[0] << "," << best.box[1] << " - " << best.box[2] << ","
+                       << best.box[3] << " is no detection's box in frame " << best.frame;
+    widest = std::max(widest, best.box[2]);
+    ++checked;
+  }
+  EXPECT_GE(checked, 10);
+  EXPECT_GT(widest, 200.0f) << "boxes never reach past the quarter-size image";
 }
 
 TEST(MapFile, RoundTripAndCorruption) {

@@ -75,11 +75,13 @@ TEST(VoxelAccumulator, MergeOrderDoesNotChangeTheResult) {
     for (int i = 0; i < 500; ++i) {
       if (i % 3 != part) continue;
       const Eigen::Vector3f p(0.013f * i, -0.007f * i, 0.002f * (i % 17));
-      const std::uint32_t v = acc.voxel(packVoxelKey(i % 7, i % 5, 0));
       const std::uint8_t rgb[3] = {static_cast<std::uint8_t>(i), 10, 200};
-      acc.addPoint(v, p, rgb);
+      // ix 16 apart share a slot of the point cache: points evict each other's sums.
+      const std::uint64_t key = packVoxelKey(i % 7 + 16 * (i % 2), i % 5, 0);
+      const std::uint32_t v = acc.addPoint(key, p, rgb);
+      EXPECT_EQ(v, acc.voxel(key));
       const std::int64_t e[3] = {i * 100, -i * 30, 65536};
-      acc.addDetection(v, 1 + i % 4, 1000 + i, e, BestView{i, 0.5f + (i % 10) * 0.01f, {0, 0, 1, 1}});
+      acc.addDetection(v, 1 + i % 4, 1000 + i, e, FlatIndex::kNone, BestView{i, 0.5f + (i % 10) * 0.01f, {0, 0, 1, 1}});
     }
   };
   VoxelAccumulator a(dim), b(dim), c(dim);
@@ -94,8 +96,19 @@ TEST(VoxelAccumulator, MergeOrderDoesNotChangeTheResult) {
   y.merge(a);
   y.merge(b);
   const VoxelMap mx = x.finish(0.05, true), my = y.finish(0.05, true);
-  ASSERT_EQ(mx.voxels.size(), 35u);
+  ASSERT_EQ(mx.voxels.size(), 70u);
   ASSERT_EQ(mx.voxels.size(), my.voxels.size());
+  std::uint32_t points = 0;
+  for (const Voxel& v : mx.voxels) points += v.points;
+  EXPECT_EQ(points, 500u) << "every point counted once, cached or evicted";
+  // Voxel (ix 0, iy 0) holds the points i = 0 mod 70 (i % 7 == 0, i % 5 == 0, i even): its mean
+  // position is theirs.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (int i = 0; i < 500; i += 70, ++n) mean += Eigen::Vector3d(0.013 * i, -0.007 * i, 0.002 * (i % 17));
+  mean /= n;
+  EXPECT_NEAR((mx.voxels.front().position.cast<double>() - mean).norm(), 0.0, 1e-5);
+  EXPECT_EQ(mx.voxels.front().points, static_cast<std::uint32_t>(n));
   for (std::size_t i = 0; i < mx.voxels.size(); ++i) {
     EXPECT_EQ(std::memcmp(&mx.voxels[i].position, &my.voxels[i].position, sizeof(Eigen::Vector3f)), 0);
     EXPECT_EQ(mx.voxels[i].points, my.voxels[i].points);
@@ -108,6 +121,49 @@ TEST(VoxelAccumulator, MergeOrderDoesNotChangeTheResult) {
     const auto e = mx.embedding(i);
     EXPECT_NEAR(std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), 1.0, 2e-3);
   }
+}
+
+// Detections that share an embedding add to a voxel as one pending weight (embeddingId); the
+// finished embeddings must be the very integers of adding every detection's products at once.
+TEST(VoxelAccumulator, SharedEmbeddingIdsGiveTheSameSums) {
+  const int dim = 4;
+  const std::int64_t labels[3][4] = {{65536, 0, 0, 0}, {1000, -40000, 12345, 7}, {-3, 5, 60000, -60000}};
+  auto fill = [&](VoxelAccumulator& acc, bool ids, int part) {
+    for (int i = 0; i < 900; ++i) {
+      if (i % 2 != part) continue;
+      const std::uint32_t v = acc.addPoint(packVoxelKey(i % 11, i % 3, 0), Eigen::Vector3f(0.01f * (i % 11), 0.01f * (i % 3), 0), nullptr);
+      // Mostly one label per voxel, now and then another; every 7th detection its own embedding.
+      const std::int64_t* e = labels[(i % 11 == 4 && i % 5 == 0) ? 1 : (i % 11) % 3];
+      std::int64_t own[4] = {i, -2 * i, 3, 65536 - i};
+      if (i % 7 == 0) e = own;
+      const std::uint32_t id = ids ? acc.embeddingId(e) : FlatIndex::kNone;
+      acc.addDetection(v, 1 + i % 5, 2000 + i % 13, e, id, BestView{i, 0.5f, {0, 0, 1, 1}});
+    }
+  };
+  VoxelAccumulator direct(dim), by_id(dim), merged(dim), half0(dim), half1(dim);
+  fill(direct, false, 0);
+  fill(direct, false, 1);
+  fill(by_id, true, 0);
+  fill(by_id, true, 1);
+  fill(half0, true, 0);
+  fill(half1, true, 1);
+  merged.merge(half0);
+  merged.merge(half1);
+  const VoxelMap a = direct.finish(0.05, false), b = by_id.finish(0.05, false), c = merged.finish(0.05, false);
+  ASSERT_EQ(a.embeddingRows(), 33u);
+  EXPECT_EQ(a.embeddings_f32, b.embeddings_f32);
+  EXPECT_EQ(a.embeddings_f32, c.embeddings_f32);
+  // Ids: the same values, the same id; distinct values up to the cap, then none.
+  VoxelAccumulator ids(dim);
+  EXPECT_EQ(ids.embeddingId(labels[1]), ids.embeddingId(labels[1]));
+  EXPECT_NE(ids.embeddingId(labels[0]), ids.embeddingId(labels[1]));
+  std::uint32_t last = 0;
+  for (std::int64_t i = 0; i < VoxelAccumulator::kMaxEmbeddingIds + 5; ++i) {
+    const std::int64_t e[4] = {i, 1, 2, 3};
+    last = ids.embeddingId(e);
+  }
+  EXPECT_EQ(last, FlatIndex::kNone);
+  EXPECT_EQ(ids.embeddingId(labels[1]), ids.embeddingId(labels[1])) << "ids given before the cap stay";
 }
 
 TEST(MapOptions, ParsesAndRefusesNamingTheField) {

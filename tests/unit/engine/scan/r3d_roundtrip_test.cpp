@@ -88,6 +88,49 @@ INSTANTIATE_TEST_SUITE_P(
              (std::get<2>(info.param) ? "_old" : "_new");
     });
 
+// FrameParts::rgb_scale: libjpeg's DCT-scaled decode, checked against the full-size decode of the
+// same JPEG averaged over each block of scale x scale pixels.
+TEST(R3dReader, RgbDecodesAtAReducedScale) {
+  TempDir dir;
+  SynthScanSpec spec;
+  spec.frames = 2;
+  const auto path = dir / "scan.r3d";
+  writeSynthScan(path, spec);
+  const auto scan = openScan(path);
+  const Frame full = scan->frame(1);
+  for (const int scale : {2, 4, 8}) {
+    SCOPED_TRACE("scale " + std::to_string(scale));
+    FrameParts parts;
+    parts.rgb_scale = scale;
+    const Frame f = scan->frame(1, parts);
+    ASSERT_EQ(f.rgb_width, (spec.rgb_w + scale - 1) / scale);
+    ASSERT_EQ(f.rgb_height, (spec.rgb_h + scale - 1) / scale);
+    ASSERT_EQ(f.rgb.size(), static_cast<std::size_t>(f.rgb_width) * f.rgb_height * 3);
+    EXPECT_EQ(f.depth, full.depth);
+    EXPECT_TRUE(f.K.isApprox(full.K)) << "K stays at depth resolution";
+    std::vector<std::uint8_t> averaged(f.rgb.size());
+    for (int y = 0; y < f.rgb_height; ++y)
+      for (int x = 0; x < f.rgb_width; ++x)
+        for (int c = 0; c < 3; ++c) {
+          int sum = 0, n = 0;
+          for (int yy = y * scale; yy < std::min(full.rgb_height, (y + 1) * scale); ++yy)
+            for (int xx = x * scale; xx < std::min(full.rgb_width, (x + 1) * scale); ++xx, ++n)
+              sum += full.rgb[(static_cast<std::size_t>(yy) * full.rgb_width + xx) * 3 + c];
+          averaged[(static_cast<std::size_t>(y) * f.rgb_width + x) * 3 + c] = static_cast<std::uint8_t>((sum + n / 2) / n);
+        }
+    EXPECT_LT(meanAbsDiff(f.rgb, averaged), 4.0);
+  }
+  FrameParts bad;
+  bad.rgb_scale = 3;
+  try {
+    scan->frame(0, bad);
+    FAIL() << "rgb_scale 3 accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), Code::invalid_argument);
+    EXPECT_EQ(e.field(), "rgb_scale");
+  }
+}
+
 // Old exports have no dw/dh: the 256x192 LiDAR buffer must be read in the RGB image's orientation.
 TEST(R3dOldMetadata, InfersDepthSizeInBothOrientations) {
   TempDir dir;
