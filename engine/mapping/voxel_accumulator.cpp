@@ -91,17 +91,7 @@ std::uint64_t packVoxelKey(std::int64_t ix, std::int64_t iy, std::int64_t iz) no
 }
 
 void VoxelAccumulator::writeBack(CachedVoxel& c) {
-  if (c.points > 0) {
-    Sums& a = sums_[c.voxel];
-    a.x += c.x;
-    a.y += c.y;
-    a.z += c.z;
-    a.r += c.r;
-    a.g += c.g;
-    a.b += c.b;
-    a.points += c.points;
-    a.colored += c.colored;
-  }
+  if (c.points > 0) sums_[c.voxel].add(c);
   c = CachedVoxel{};
 }
 
@@ -177,14 +167,7 @@ void VoxelAccumulator::merge(VoxelAccumulator& o) {
     const std::uint32_t v = voxel(o.keys_[s]);
     Sums& a = sums_[v];
     const Sums& b = o.sums_[s];
-    a.x += b.x;
-    a.y += b.y;
-    a.z += b.z;
-    a.r += b.r;
-    a.g += b.g;
-    a.b += b.b;
-    a.points += b.points;
-    a.colored += b.colored;
+    a.add(b);
     a.weight_q += b.weight_q;
     if (b.emb_row >= 0 && dim_ > 0) addToRow(v, 1, o.emb_sum_.data() + static_cast<std::size_t>(b.emb_row) * dim_);
     if (const Pending& p = o.pending_[s]; p.id != FlatIndex::kNone) {

@@ -104,12 +104,25 @@ class VoxelAccumulator {
   static bool better(const BestView& a, const BestView& b) {
     return a.score > b.score || (a.score == b.score && a.frame >= 0 && (b.frame < 0 || a.frame < b.frame));
   }
-  // One record per voxel: the sums a point touches share one 64-byte line (a structure of arrays
-  // cost a cache miss per array each time a row of pixels entered a new voxel).
-  struct alignas(64) Sums {
+  // What points add to a voxel.
+  struct PointSums {
     std::int64_t x = 0, y = 0, z = 0;  // position, kPositionScale units
     std::uint32_t r = 0, g = 0, b = 0;  // colour sums (< 2^32 / 255 points per voxel)
     std::uint32_t points = 0, colored = 0;
+    void add(const PointSums& o) {
+      x += o.x;
+      y += o.y;
+      z += o.z;
+      r += o.r;
+      g += o.g;
+      b += o.b;
+      points += o.points;
+      colored += o.colored;
+    }
+  };
+  // One record per voxel: the sums a point touches share one 64-byte line (a structure of arrays
+  // cost a cache miss per array each time a row of pixels entered a new voxel).
+  struct alignas(64) Sums : PointSums {
     std::int32_t emb_row = -1;
     std::int64_t weight_q = 0;
   };
@@ -134,13 +147,11 @@ class VoxelAccumulator {
   std::vector<Pending> pending_;       // per voxel
   std::vector<BestView> best_;
   // Point sums of one voxel not yet added to its Sums.
-  struct alignas(64) CachedVoxel {
+  struct alignas(64) CachedVoxel : PointSums {
     std::uint64_t key = FlatIndex::kEmpty;
     std::uint32_t voxel = 0;
-    std::uint32_t points = 0, colored = 0;
-    std::uint32_t r = 0, g = 0, b = 0;
-    std::int64_t x = 0, y = 0, z = 0;
   };
+  static_assert(sizeof(Sums) == 64 && sizeof(CachedVoxel) == 64, "one cache line each");
   void writeBack(CachedVoxel& c);
   void writeBackAll();
   std::vector<CachedVoxel> cache_ = std::vector<CachedVoxel>(4096);  // 16 x 16 x 16 voxels
