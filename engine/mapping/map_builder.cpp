@@ -78,20 +78,6 @@ std::uint8_t minConfidence(ConfidenceFilter c) {
   return 2;
 }
 
-// A depth pixel's grade by its depth and confidence: 0 = dropped, 1 = obstacle grid only
-// (passes grid_confidence), 2 = map and grid.
-struct ConfidenceGrades {
-  explicit ConfidenceGrades(const MapOptions& o)
-      : lo(static_cast<float>(o.min_depth)), hi(static_cast<float>(o.max_depth)), need(minConfidence(o.confidence)),
-        need_grid(std::min(need, minConfidence(o.grid_confidence))) {}
-  std::uint8_t operator()(float depth, std::uint8_t confidence) const {
-    if (!(depth >= lo && depth <= hi) || confidence < need_grid) return 0;
-    return confidence >= need ? 2 : 1;
-  }
-  float lo, hi;
-  std::uint8_t need, need_grid;
-};
-
 // Which depth pixels pass: range, confidence (or, without confidence, no depth edge nearby:
 // flying pixels between a foreground edge and the background are the usual artefact).
 // ok[k]: 0 = dropped, 1 = obstacle grid only (passes grid_confidence), 2 = map and grid.
@@ -100,25 +86,30 @@ void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8
   ok.assign(static_cast<std::size_t>(w) * h, 0);
   const float lo = static_cast<float>(o.min_depth), hi = static_cast<float>(o.max_depth);
   const bool use_conf = !f.confidence.empty();
+  const std::uint8_t need = minConfidence(o.confidence);
+  const std::uint8_t need_grid = std::min(need, minConfidence(o.grid_confidence));
   const float edge = static_cast<float>(o.edge_threshold);
-  const ConfidenceGrades grades(o);
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
       const std::size_t k = static_cast<std::size_t>(v) * w + u;
       const float d = f.depth[k];
-      if (use_conf) {
-        ok[k] = grades(d, f.confidence[k]);
-        continue;
-      }
       if (!(d >= lo && d <= hi)) continue;
-      bool edge_px = false;
-      const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
-      for (const auto& q : nb) {
-        if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
-        const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
-        if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
+      if (use_conf) {
+        const std::uint8_t c = f.confidence[k];
+        if (c < need_grid) continue;
+        ok[k] = c >= need ? 2 : 1;
+        continue;
+      } else {
+        bool edge_px = false;
+        const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
+        for (const auto& q : nb) {
+          if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
+          const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
+          if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
+        }
+        if (edge_px) continue;
       }
-      if (!edge_px) ok[k] = 2;
+      ok[k] = 2;
     }
   }
 }
@@ -360,11 +351,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     const auto t2 = Clock::now();
     ws.perception += t2 - t1;
 
-    // Back-project and fuse. With a confidence map each pixel is graded in the loop (a separate
-    // pass over the frame cost as much as the grading).
-    const bool graded_here = !f.confidence.empty();
-    if (!graded_here) validMask(f, options, ws.ok);
-    const ConfidenceGrades grades(options);
+    // Back-project and fuse.
+    validMask(f, options, ws.ok);
     const Eigen::Isometry3d T_map_camera = T_map_scan * f.T_world_camera;
     const Eigen::Matrix3f R = T_map_camera.linear().cast<float>();
     const Eigen::Vector3f t = T_map_camera.translation().cast<float>();
@@ -390,9 +378,9 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
       const Eigen::Vector3f row_base = R.col(1) * yn + R.col(2);  // R * (0, yn, 1)
       for (int u = 0; u < w; ++u) {
         const std::size_t p = static_cast<std::size_t>(v) * w + u;
-        const float d = f.depth[p];
-        const std::uint8_t grade = graded_here ? grades(d, f.confidence[p]) : ws.ok[p];
+        const std::uint8_t grade = ws.ok[p];
         if (!grade) continue;
+        const float d = f.depth[p];
         const Eigen::Vector3f pm = (R.col(0) * ws.xn[u] + row_base) * d + t;
         if (grade == 1) {  // obstacle grid only
           countCell(ws, pm);
