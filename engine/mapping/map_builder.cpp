@@ -173,8 +173,8 @@ scan::FrameParts mapFrameParts(const scan::ScanInfo& info, const perception::Det
   parts.instance_ids = detector != nullptr;
   if (detector && detector->readsRgbPixels()) return parts;
   for (int scale : {8, 4, 2}) {
-    const int w = (info.rgb_width + scale - 1) / scale, h = (info.rgb_height + scale - 1) / scale;  // as TJSCALED
-    if (10 * w >= 9 * info.depth_width && 10 * h >= 9 * info.depth_height) {
+    if (10 * scan::rgbScaledSize(info.rgb_width, scale) >= 9 * info.depth_width &&
+        10 * scan::rgbScaledSize(info.rgb_height, scale) >= 9 * info.depth_height) {
       parts.rgb_scale = scale;
       break;
     }

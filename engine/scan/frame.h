@@ -67,6 +67,10 @@ struct FrameParts {
   int rgb_scale = 1;
 };
 
+/// The size along one side of an image of `pixels` decoded at 1/`scale` (FrameParts::rgb_scale):
+/// rounded up, as libjpeg's scaled decode (TJSCALED) makes it.
+inline int rgbScaledSize(int pixels, int scale) { return (pixels + scale - 1) / scale; }
+
 /// The zip entry of frame `n`'s instance ids in a synthetic scan: "okrobot/instances/<n>.ids",
 /// an LZFSE stream of uint16 little-endian ids at depth resolution. Writers and the reader use
 /// this one name; callers read ids through FrameParts::instance_ids, not the raw entry.

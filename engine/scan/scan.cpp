@@ -252,9 +252,8 @@ class Record3dScan final : public Scan {
     if (parts.rgb_scale != 1 && parts.rgb_scale != 2 && parts.rgb_scale != 4 && parts.rgb_scale != 8)
       throw Error(Code::invalid_argument,
                   "rgb_scale " + std::to_string(parts.rgb_scale) + " is not 1, 2, 4 or 8", "rgb_scale");
-    const tjscalingfactor scale{1, parts.rgb_scale};
-    f.rgb_width = TJSCALED(info_.rgb_width, scale);
-    f.rgb_height = TJSCALED(info_.rgb_height, scale);
+    f.rgb_width = rgbScaledSize(info_.rgb_width, parts.rgb_scale);
+    f.rgb_height = rgbScaledSize(info_.rgb_height, parts.rgb_scale);
     f.depth_width = info_.depth_width;
     f.depth_height = info_.depth_height;
     const FrameEntries& e = frames_[n];
@@ -423,8 +422,8 @@ class Record3dScan final : public Scan {
                   e.name);
   }
 
-  // `width` x `height`: the JPEG's size or one of libjpeg's scaled sizes of it (TJSCALED), which
-  // tjDecompress2 then decodes at that scale.
+  // `width` x `height`: the JPEG's size or one of libjpeg's scaled sizes of it (rgbScaledSize),
+  // which tjDecompress2 then decodes at that scale.
   std::vector<std::uint8_t> decodeJpeg(const ArchiveEntry& e, int width, int height) const {
     const std::vector<std::uint8_t> jpeg = archive_->read(e);
     const TjDecoder d;

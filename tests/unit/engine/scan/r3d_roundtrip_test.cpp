@@ -103,7 +103,7 @@ TEST(R3dReader, RgbDecodesAtAReducedScale) {
     FrameParts parts;
     parts.rgb_scale = scale;
     const Frame f = scan->frame(1, parts);
-    ASSERT_EQ(f.rgb_width, (spec.rgb_w + scale - 1) / scale);
+    ASSERT_EQ(f.rgb_width, (spec.rgb_w + scale - 1) / scale);  // rounded up, as libjpeg does
     ASSERT_EQ(f.rgb_height, (spec.rgb_h + scale - 1) / scale);
     ASSERT_EQ(f.rgb.size(), static_cast<std::size_t>(f.rgb_width) * f.rgb_height * 3);
     EXPECT_EQ(f.depth, full.depth);
