@@ -118,4 +118,35 @@ std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid
   return std::nullopt;
 }
 
+std::optional<BackOut> backOutForTurn(const mapping::ObstacleGrid& grid, const Pose2D& pose,
+                                      const Eigen::Vector2d& toward, const Eigen::AlignedBox2d& footprint,
+                                      double margin, double min_turn_rad, double max_back_m) {
+  if (footprint.isEmpty()) return std::nullopt;
+  const Eigen::Vector2d here(pose.x, pose.y);
+  auto turnClear = [&](const Eigen::Vector2d& pivot, double yaw) {
+    const double turn = angleDiff(std::atan2(toward.y() - pivot.y(), toward.x() - pivot.x()), yaw);
+    if (std::abs(turn) < min_turn_rad) return true;
+    const double other = turn > 0 ? turn - 2 * M_PI : turn + 2 * M_PI;
+    return !turnSweepHitsBy(grid, pivot, yaw, turn, footprint, margin) ||
+           !turnSweepHitsBy(grid, pivot, yaw, other, footprint, margin);
+  };
+  if (turnClear(here, pose.yaw)) return std::nullopt;
+  const double half_cell = 0.5 * grid.resolution;
+  std::vector<double> turns = {0.0};
+  for (int k = 1; k <= 8; ++k) turns.insert(turns.end(), {k * M_PI / 8, -k * M_PI / 8});
+  for (const double turn : turns) {
+    if (turn != 0.0 && turnSweepHitsBy(grid, here, pose.yaw, turn, footprint, 0.0)) continue;
+    const double yaw = pose.yaw + turn;
+    const Eigen::Vector2d ahead(std::cos(yaw), std::sin(yaw));
+    for (int step = 1; 0.1 * step <= max_back_m + 1e-9; ++step) {
+      const double back = 0.1 * step;
+      const Eigen::AlignedBox2d behind(Eigen::Vector2d(footprint.min().x() - back, footprint.min().y() + half_cell),
+                                       Eigen::Vector2d(footprint.min().x(), footprint.max().y() - half_cell));
+      if (turnSweepHitsBy(grid, here, yaw, 0.0, behind, 0.0)) break;  // something behind: farther is no better
+      if (turnClear(here - back * ahead, yaw)) return BackOut{turn, back};
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace okrobot::task

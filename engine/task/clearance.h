@@ -68,4 +68,23 @@ std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid
                                                double yaw_from, double turn_rad, const Eigen::AlignedBox2d& footprint,
                                                double margin);
 
+/// A way out of a spot where the base cannot turn: a turn in place, then a straight move backwards.
+struct BackOut {
+  double turn_rad = 0;  ///< signed, 0 for none
+  double back_m = 0;    ///< > 0
+};
+
+/// The base drives forwards only and parks beside furniture; in a corner (furniture on the arm
+/// side, a wall ahead) its turn in place at `pose` towards `toward` may swing the footprint box
+/// (grown by `margin`) into an obstacle cell both ways round. Then this finds the escape with the
+/// smallest turn first (none, then pi/8 steps either way up to half a turn), and for it the
+/// shortest move back (0.1 m steps up to `max_back_m`), after which one of the two turns towards
+/// `toward` is clear. The escape itself is checked without the margin, its move backwards only
+/// over the region behind the box with the sides half a cell in: parked, the box may lie within
+/// a cell's blur of the furniture it slides along. nullopt when the turn is clear already
+/// (or smaller than `min_turn_rad`, which the follower drives through) or nothing works.
+std::optional<BackOut> backOutForTurn(const mapping::ObstacleGrid& grid, const Pose2D& pose,
+                                      const Eigen::Vector2d& toward, const Eigen::AlignedBox2d& footprint,
+                                      double margin, double min_turn_rad, double max_back_m = 1.0);
+
 }  // namespace okrobot::task

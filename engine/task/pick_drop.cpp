@@ -90,6 +90,13 @@ std::string fmt(double value, int precision = 2) {
   return s.str();
 }
 
+/// "the " + what a person typed, unless it starts with an article already ("the green bowl").
+std::string theName(const std::string& text) {
+  for (const char* article : {"the ", "a ", "an ", "my "})
+    if (text.rfind(article, 0) == 0) return text;
+  return "the " + text;
+}
+
 /// Progress of the whole job at the start of each phase (the rest of the phase fills the gap).
 /// "the mug" for "mug", "the green mug" as it is (messages read "dropped the mug at the sink").
 std::string withArticle(const std::string& text) {
@@ -253,7 +260,7 @@ class Job {
     }
     if (!reached) {
       const FailCode code = reason.find("no path") != std::string::npos ? FailCode::no_path : FailCode::unreachable;
-      throw Abort{code, "cannot reach the " + request_.place + ": " + reason};
+      throw Abort{code, "cannot reach " + theName(request_.place) + ": " + reason};
     }
     requireHolding("on the way to the receptacle");
     enter(Phase::perceiving_receptacle);
@@ -339,7 +346,7 @@ class Job {
     // catches the counter's overhang.
     raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
-    bool looked_around = false, drove_nearer = false;
+    bool looked_around = false, drove_nearer = false, backed_out = false;
     std::vector<Eigen::Vector2d> blocked_at;  // where the base was stopped on this leg (map frame)
     // `first_pose`: the placement to start from (in), the one reached (out).
     for (int pose_try = first_pose ? *first_pose : 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
@@ -373,6 +380,13 @@ class Job {
           }
           if (nowhere) return false;
           break;  // next placement
+        }
+        // Parked deep beside furniture, the path's first turn may not fit where the base stands:
+        // back out, once, and plan from there.
+        if (!backed_out && backOutToTurn(leg.path.waypoints)) {
+          backed_out = true;
+          --replan;
+          continue;
         }
         outcome_.plan.path = leg.path.waypoints;
         outcome_.plan.base_goals.push_back(leg.placement.placement.pose);
@@ -579,8 +593,7 @@ class Job {
       const double share = std::clamp(1.0 - p.remaining_m / total, 0.0, 1.0);
       const double progress = phaseStart(phase) + share * (phaseEnd(phase) - phaseStart(phase));
       report(phase, progress, p.remaining_m,
-             std::string(phase == Phase::navigating_to_object ? "driving to the " + request_.pick
-                                                              : "driving to the " + request_.place) +
+             "driving to " + theName(phase == Phase::navigating_to_object ? request_.pick : request_.place) +
                  " (" + fmt(p.remaining_m, 1) + " m left)");
     };
     robot::DriveResult result = ctx_.robot.followPath(waypoints_odom, drive, stop_, on_progress);
@@ -612,6 +625,26 @@ class Job {
     if (turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kTurnMargin)) return;
     ctx_.robot.setMode("position");
     tryBaseMove("rotate_mobile_base", long_turn);
+  }
+
+  /// backOutForTurn towards where the path goes (its first waypoint over 0.4 m away), done in
+  /// position mode. True when the base moved.
+  bool backOutToTurn(const std::vector<Pose2D>& waypoints_map) {
+    if (waypoints_map.size() < 2 || router_.baseBox().isEmpty()) return false;
+    const Pose2D at = robotInMap();
+    const Eigen::Vector2d here(at.x, at.y);
+    Eigen::Vector2d toward(waypoints_map.back().x, waypoints_map.back().y);
+    for (const Pose2D& w : waypoints_map)
+      if ((Eigen::Vector2d(w.x, w.y) - here).norm() > 0.4) {
+        toward = {w.x, w.y};
+        break;
+      }
+    const auto out = backOutForTurn(live_.grid(), at, toward, baseFootprint(), kTurnMargin, kDrivenTurn);
+    if (!out) return false;
+    ctx_.robot.setMode("position");
+    if (out->turn_rad != 0.0) tryBaseMove("rotate_mobile_base", out->turn_rad);
+    tryBaseMove("translate_mobile_base", -out->back_m);
+    return true;
   }
 
   void refineAfterLeg() {
@@ -709,7 +742,7 @@ class Job {
     // Look at where the map says, then around it (the object may have moved a little).
     const std::vector<Eigen::Vector2d> offsets = {{0, 0}, {0.35, 0}, {-0.35, 0}};
     for (const auto& offset : offsets) {
-      checkTime(deadline, "looking for the " + request_.pick);
+      checkTime(deadline, "looking for " + theName(request_.pick));
       aimHeadAt(target_odom, offset.x());
       const RgbdImage image = grab();
       auto best = findInstance(image, text, threshold, target_odom);
@@ -762,7 +795,7 @@ class Job {
         const RgbdImage image = grab();
         auto again = findInstance(image, text, query::defaultMinSimilarity(ctx_.perception.info()), seen.center_odom);
         if (!again) {
-          *reason = "lost sight of the " + request_.pick + " after a failed grasp";
+          *reason = "lost sight of " + theName(request_.pick) + " after a failed grasp";
           return false;
         }
         seen = *again;
@@ -935,7 +968,7 @@ class Job {
 
   void requireHolding(const std::string& when) {
     if (jointNow("gripper_aperture") <= kGripperHolding)
-      throw Abort{FailCode::object_dropped, "the " + request_.pick + " slipped out of the gripper " + when};
+      throw Abort{FailCode::object_dropped, theName(request_.pick) + " slipped out of the gripper " + when};
   }
 
   // ------------------------------------------------------------------ the drop

@@ -136,5 +136,55 @@ TEST(TurnSweep, CellsBeyondTheBoxsReachNeverCountAndNeitherDoUnexploredOnes) {
   EXPECT_FALSE(turnSweepHits(grid, pivot, 0, M_PI, kBaseBox, 0.02));
 }
 
+// Parked facing -y in a corner: a sofa's side 0.25-0.35 m to the arm side (-x of the map here),
+// its end at y = 2.4, and a wall 0.45 m ahead. The path leaves to the north-east, behind the base.
+struct Corner {
+  Eigen::Vector2d pivot{2.05, 2.05};
+  double yaw = -M_PI / 2;
+  Eigen::Vector2d toward{2.6, 3.0};
+  std::vector<Eigen::Vector2d> cells;
+  Corner() {
+    for (double y = 1.65; y < 2.4; y += 0.1) cells.push_back({1.75, y});
+    for (double x = 1.05; x < 3.0; x += 0.1) cells.push_back({x, 1.55});
+  }
+};
+
+TEST(BackOut, FromACornerItBacksOutUntilTheTurnTowardsThePathIsClear) {
+  const Corner c;
+  const auto grid = gridWith(c.cells);
+  const double turn = angleDiff(std::atan2(c.toward.y() - c.pivot.y(), c.toward.x() - c.pivot.x()), c.yaw);
+  ASSERT_TRUE(turnSweepHitsBy(grid, c.pivot, c.yaw, turn, kBaseBox, 0.03)) << "the short way round meets the sofa";
+  ASSERT_TRUE(turnSweepHitsBy(grid, c.pivot, c.yaw, turn - 2 * M_PI, kBaseBox, 0.03)) << "the long way the wall";
+  const auto out = backOutForTurn(grid, Pose2D{c.pivot.x(), c.pivot.y(), c.yaw}, c.toward, kBaseBox, 0.03, 0.15);
+  ASSERT_TRUE(out);
+  EXPECT_EQ(out->turn_rad, 0.0) << "straight back along the sofa is free";
+  // From there a turn towards the path is clear, and from 0.1 m less it is not (the shortest move).
+  auto clearFrom = [&](double back) {
+    const Eigen::Vector2d p = c.pivot - back * Eigen::Vector2d(std::cos(c.yaw), std::sin(c.yaw));
+    const double t = angleDiff(std::atan2(c.toward.y() - p.y(), c.toward.x() - p.x()), c.yaw);
+    return !turnSweepHitsBy(grid, p, c.yaw, t, kBaseBox, 0.03) ||
+           !turnSweepHitsBy(grid, p, c.yaw, t > 0 ? t - 2 * M_PI : t + 2 * M_PI, kBaseBox, 0.03);
+  };
+  EXPECT_TRUE(clearFrom(out->back_m)) << out->back_m;
+  EXPECT_FALSE(clearFrom(out->back_m - 0.1)) << out->back_m;
+  // The back corner must pass the sofa's end (y = 2.4) by its 0.34 m reach: not less than 0.5 m back.
+  EXPECT_GE(out->back_m, 0.5);
+  EXPECT_LE(out->back_m, 1.0 + 1e-9);
+}
+
+TEST(BackOut, NoneWhereTheTurnIsClearOrEverythingIsBlocked) {
+  const Corner c;
+  const Pose2D parked{c.pivot.x(), c.pivot.y(), c.yaw};
+  // Open floor: the turn is clear already.
+  EXPECT_FALSE(backOutForTurn(gridWith({}), parked, c.toward, kBaseBox, 0.03, 0.15));
+  // The path straight ahead: nothing to turn.
+  EXPECT_FALSE(backOutForTurn(gridWith(c.cells), parked, c.pivot + Eigen::Vector2d(0, -0.3), kBaseBox, 0.03, 0.15));
+  // Boxed in: a chair right behind and the walls round the corner -- no escape, not a wrong one.
+  std::vector<Eigen::Vector2d> boxed = c.cells;
+  for (double x = 1.75; x < 2.5; x += 0.1) boxed.push_back({x, 2.45});
+  for (double y = 1.65; y < 2.5; y += 0.1) boxed.push_back({2.45, y});
+  EXPECT_FALSE(backOutForTurn(gridWith(boxed), parked, c.toward, kBaseBox, 0.03, 0.15));
+}
+
 }  // namespace
 }  // namespace okrobot::task
