@@ -1,5 +1,6 @@
 #include "engine/query/color.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace okrobot::query {
@@ -72,6 +73,28 @@ std::optional<double> colorMatch(std::string_view word, const std::array<double,
     return grey * std::exp(-dl * dl);
   }
   return std::nullopt;
+}
+
+std::optional<std::array<std::uint8_t, 3>> maskMeanRgb(const RgbdImage& image, const std::vector<std::uint8_t>& mask) {
+  const int w = image.depthWidth(), h = image.depthHeight();
+  if (image.rgb.empty() || w <= 0 || h <= 0 || image.rgb_width <= 0 || image.rgb_height <= 0) return std::nullopt;
+  std::array<double, 3> sum{0, 0, 0};
+  std::size_t n = 0;
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      if (k >= mask.size() || !mask[k]) continue;
+      // The RGB pixel under the depth pixel's centre.
+      const int x = std::min(image.rgb_width - 1, static_cast<int>((u + 0.5) * image.rgb_width / w));
+      const int y = std::min(image.rgb_height - 1, static_cast<int>((v + 0.5) * image.rgb_height / h));
+      const std::size_t p = (static_cast<std::size_t>(y) * image.rgb_width + x) * 3;
+      for (int c = 0; c < 3; ++c) sum[c] += image.rgb[p + c];
+      ++n;
+    }
+  if (n == 0) return std::nullopt;
+  std::array<std::uint8_t, 3> mean{};
+  for (int c = 0; c < 3; ++c) mean[c] = static_cast<std::uint8_t>(std::lround(sum[c] / static_cast<double>(n)));
+  return mean;
 }
 
 }  // namespace okrobot::query

@@ -10,6 +10,8 @@
 #include <string_view>
 #include <vector>
 
+#include "engine/core/rgbd_image.h"
+
 namespace okrobot::query {
 
 /// CIE L*a*b* of an 8-bit sRGB colour (D65 white).
@@ -22,5 +24,10 @@ const std::vector<std::string>& colorWords();
 /// chroma); lightness and low chroma for white, grey, silver and black, so shading (a lit surface
 /// is darker than its paint) moves the score little. nullopt for an unknown word.
 std::optional<double> colorMatch(std::string_view word, const std::array<double, 3>& lab);
+
+/// Mean 8-bit sRGB of an instance in one frame: the RGB pixels under the depth pixels set in
+/// `mask` (one byte per depth pixel; RGB sampled where each depth pixel lies in the RGB image).
+/// nullopt when the image has no RGB or the mask no pixel.
+std::optional<std::array<std::uint8_t, 3>> maskMeanRgb(const RgbdImage& image, const std::vector<std::uint8_t>& mask);
 
 }  // namespace okrobot::query

@@ -21,6 +21,7 @@
 #include "engine/planning/arm_planner.h"
 #include "engine/planning/line_of_sight.h"
 #include "engine/planning/path_planner.h"
+#include "engine/query/color.h"
 #include "engine/query/query.h"
 #include "engine/robot/robot_link.h"
 #include "engine/task/arm_motion.h"
@@ -69,6 +70,15 @@ constexpr double kDrivenTurn = 0.15;
 /// A base stopped again within this distance (metres) of where it was stopped before on the same
 /// leg is not sent that way a third time.
 constexpr double kSameBlock = 0.25;
+/// An instance the head camera sees farther than this from where the object is expected is not it.
+constexpr double kSeenMaxDistance = 0.6;
+/// Choosing among instances of the object word seen round where it is expected, a full match of
+/// the colour the request names counts as this much nearer (metres): "the white bowl" is not the
+/// bowl beside it that the map's candidate centre happens to lie closer to.
+constexpr double kColorMetres = 0.5;
+/// ... and one whose colour fits the word less than this is not it (the labels backend's green mug
+/// 0.5 m from where the yellow one should be scores 0.06, the yellow one 0.99).
+constexpr double kMinColorMatch = 0.25;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first
 /// A drop is made this far over the receptacle's top (REFERENCE step 9), lower where the arm
 /// cannot get that high (dropHeight).
@@ -754,8 +764,9 @@ class Job {
   std::optional<Seen> findInstance(const RgbdImage& image, const std::vector<float>& text, float threshold,
                                    const Eigen::Vector3d& near_odom) {
     const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
+    const std::string color = query::parseQuery(request_.pick).color;
     std::optional<Seen> best;
-    double best_distance = 0.6;  // farther than this from the expected place: not it
+    double best_cost = std::numeric_limits<double>::infinity();
     std::ostringstream seen;
     seen.precision(2);
     for (const auto& instance : instances) {
@@ -765,8 +776,12 @@ class Job {
       if (center) seen << " at " << (center->head<2>() - near_odom.head<2>()).norm() << " m";
       if (sim < threshold || !center) continue;
       const double d = (center->head<2>() - near_odom.head<2>()).norm();
-      if (d >= best_distance) continue;
-      best_distance = d;
+      if (d >= kSeenMaxDistance) continue;
+      const double match = instanceColor(image, instance.mask, color);
+      if (match < kMinColorMatch) continue;
+      const double cost = d - kColorMetres * match;
+      if (cost >= best_cost) continue;
+      best_cost = cost;
       best = Seen{image, instance.mask, *center};
     }
     last_seen_ = seen.str().empty() ? "nothing" : seen.str();
@@ -1001,17 +1016,22 @@ class Job {
     const RgbdImage image = grab();
     std::vector<std::uint8_t> mask;
     if (ctx_.head_detector) {
-      const std::vector<float> text = encoder.encode(query::parseQuery(request_.place).object);
+      const query::ParsedQuery parsed = query::parseQuery(request_.place);
+      const std::vector<float> text = encoder.encode(parsed.object);
       const float threshold = query::defaultMinSimilarity(ctx_.perception.info());
       const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
-      double best = 1.0;
+      double best = std::numeric_limits<double>::infinity();
       for (const auto& instance : instances) {
         if (perception::similarity(instance.embedding, text) < threshold) continue;
         const auto center = maskCentroid(image, instance.mask);
         if (!center) continue;
         const double d = (center->head<2>() - place_odom.head<2>()).norm();
-        if (d < best) {
-          best = d;
+        if (d >= 1.0) continue;
+        const double match = instanceColor(image, instance.mask, parsed.color);
+        if (match < kMinColorMatch) continue;
+        const double cost = d - kColorMetres * match;
+        if (cost < best) {
+          best = cost;
           mask = instance.mask;
         }
       }
@@ -1276,6 +1296,15 @@ class Job {
         if (!(z > 0.1f) || z > 4.0f) continue;
         out.push_back(image.T_world_camera * image.intrinsics.unproject(u, v, z));
       }
+  }
+
+  /// How well an instance in `image` fits colour word `color` (0..1; 1 without a colour or RGB:
+  /// nothing to tell instances apart by).
+  static double instanceColor(const RgbdImage& image, const std::vector<std::uint8_t>& mask, const std::string& color) {
+    if (color.empty()) return 1;
+    const auto rgb = query::maskMeanRgb(image, mask);
+    if (!rgb) return 1;
+    return query::colorMatch(color, query::srgbToLab((*rgb)[0], (*rgb)[1], (*rgb)[2])).value_or(0.0);
   }
 
   static std::optional<Eigen::Vector3d> maskCentroid(const RgbdImage& image, const std::vector<std::uint8_t>& mask) {

@@ -45,6 +45,42 @@ TEST(Color, LabOfKnownColours) {
   EXPECT_NEAR(red[2], 67.20, 0.1);
 }
 
+TEST(Color, AMasksMeanColourReadsTheRgbUnderItsDepthPixels) {
+  // Depth 4 x 2, RGB twice as large (8 x 4): each depth pixel covers a 2 x 2 RGB block. The left
+  // half of the RGB image is yellow, the right half green; the mask takes the left depth column
+  // and one right-half pixel.
+  RgbdImage image;
+  image.intrinsics.width = 4;
+  image.intrinsics.height = 2;
+  image.depth.assign(8, 1.0f);
+  image.rgb_width = 8;
+  image.rgb_height = 4;
+  image.rgb.resize(8 * 4 * 3);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 8; ++x) {
+      const std::uint8_t yellow[3] = {230, 200, 20}, green[3] = {30, 120, 50};
+      const std::uint8_t* c = x < 4 ? yellow : green;
+      std::copy(c, c + 3, image.rgb.begin() + (y * 8 + x) * 3);
+    }
+  std::vector<std::uint8_t> mask(8, 0);
+  mask[0] = mask[4] = 1;  // (0, 0) and (0, 1): yellow
+  auto rgb = maskMeanRgb(image, mask);
+  ASSERT_TRUE(rgb);
+  EXPECT_EQ((*rgb)[0], 230);
+  EXPECT_EQ((*rgb)[1], 200);
+  EXPECT_EQ((*rgb)[2], 20);
+  mask[3] = 1;  // (3, 0): green, a third of the pixels
+  rgb = maskMeanRgb(image, mask);
+  ASSERT_TRUE(rgb);
+  EXPECT_EQ((*rgb)[0], 163);  // (230 + 230 + 30) / 3
+  EXPECT_EQ((*rgb)[1], 173);  // (200 + 200 + 120) / 3
+  EXPECT_EQ((*rgb)[2], 30);   // (20 + 20 + 50) / 3
+  EXPECT_GT(*colorMatch("yellow", srgbToLab(230, 200, 20)), 0.7);
+  EXPECT_FALSE(maskMeanRgb(image, std::vector<std::uint8_t>(8, 0))) << "no pixel";
+  image.rgb.clear();
+  EXPECT_FALSE(maskMeanRgb(image, mask)) << "no RGB";
+}
+
 TEST(Color, WordsMatchShadedColours) {
   // A red mug under a lamp reads darker than its paint; it must still be red, not blue.
   const auto shaded_red = srgbToLab(140, 30, 28);
