@@ -30,6 +30,10 @@ ReachCheck conservativeReach(const Eigen::Vector3d& robot_position_world, const 
 
 namespace {
 
+/// A top band longer than this (metres) along its major axis also gets top-down grasps nearer the
+/// robot than its middle (topDownCandidates).
+constexpr double kLongObject = 0.12;
+
 /// Unit vector along v with its component along unit `axis` removed; zero when v is along axis.
 Eigen::Vector3d orthogonalTo(const Eigen::Vector3d& v, const Eigen::Vector3d& axis) {
   const Eigen::Vector3d o = v - v.dot(axis) * axis;
@@ -150,20 +154,31 @@ std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object,
       }
       width = std::max(width, std::min(across_hi - across_lo, max_width));
     }
-    const Eigen::Vector2d c = 0.5 * (lo + hi) * axis + 0.5 * (olo + ohi) * other;
+    const Eigen::Vector2d middle = 0.5 * (lo + hi) * axis + 0.5 * (olo + ohi) * other;
+    // Closing across a long object (a remote lying along the arm), also a quarter of its length
+    // nearer the robot than its middle: as firm a grasp of the same section, within a top-down
+    // reach (0.67 m from the Stretch's base, against 0.94 m level) that the middle may lie beyond.
+    std::vector<Eigen::Vector2d> centres = {middle};
+    const double length = ohi - olo;
+    if (k == 0 && length > kLongObject) {
+      const double away = other.dot(view_h) >= 0 ? 1.0 : -1.0;  // +1: `other` points away from the robot
+      if (std::abs(other.dot(view_h)) > 0.5) centres.push_back(middle - away * 0.25 * length * other);
+    }
     const Eigen::Vector3d closing(axis.x(), axis.y(), 0.0);
     // Straight down first (HomeRobot), then tilted toward the robot: under a shelf or cabinet the
     // wrist cannot rise above the object, a tilted or level approach from the robot's side can.
     Eigen::Vector3d level = Eigen::Vector3d::UnitZ().cross(closing);
     if (level.dot(toward_object) < 0) level = -level;
-    for (double tilt : tilts) {
-      Grasp g;
-      g.center = {c.x(), c.y(), z};
-      g.approach = (std::cos(tilt) * level - std::sin(tilt) * Eigen::Vector3d::UnitZ()).normalized();
-      g.closing = closing;
-      g.width = std::max(width, 0.0);
-      g.source = tilt > 1.5 ? GraspSource::top_down : GraspSource::top_tilted;
-      out.push_back(g);
+    for (const Eigen::Vector2d& c : centres) {
+      for (double tilt : tilts) {
+        Grasp g;
+        g.center = {c.x(), c.y(), z};
+        g.approach = (std::cos(tilt) * level - std::sin(tilt) * Eigen::Vector3d::UnitZ()).normalized();
+        g.closing = closing;
+        g.width = std::max(width, 0.0);
+        g.source = tilt > 1.5 ? GraspSource::top_down : GraspSource::top_tilted;
+        out.push_back(g);
+      }
     }
   }
   return out;

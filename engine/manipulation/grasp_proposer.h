@@ -103,6 +103,9 @@ GraspResult proposeGrasp(const GraspCloud& cloud, const RgbdImage& image,
 /// middle, `top_depth` below the top but at least `min_tip_height` above the lowest object point.
 /// One grasp per axis and tilt: the approach leaves the vertical toward `toward_object` (the
 /// camera-to-object direction) by `tilts` (radians below the horizontal: pi/2 = straight down).
+/// A band over 12 cm long whose major axis runs within 60 degrees of the view also gets the
+/// minor-axis grasps a quarter of its length nearer the camera (a remote lying along the arm:
+/// a top-down grasp reaches less far than a level one).
 std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object, double top_band,
                                      double top_depth, double max_width, double min_tip_height,
                                      const Eigen::Vector3d& toward_object, const std::vector<double>& tilts);

@@ -212,12 +212,22 @@ class Job {
         if (stand > 0) {
           if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
           ++outcome_.attempts;
-          ++pose;
+          // Beyond the arm from where it stood: the nearest other stand (the placement score
+          // trades distance for clearance, by 10 cm at a cell beside the bed); blocked motions:
+          // the next placement in the score's order.
+          if (last_reason.find("beyond the fully extended arm") != std::string::npos) {
+            const Pose2D stood = robotInMap();
+            near_stand_ = NearStand{Eigen::Vector2d(stood.x, stood.y)};
+            pose = 0;
+          } else {
+            ++pose;
+          }
         }
         enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
-        if (!navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
-                             target.max_map.z() + 0.1, &pose))
-          break;
+        const bool there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
+                                           target.max_map.z() + 0.1, &pose);
+        near_stand_.reset();
+        if (!there) break;
         enter(Phase::perceiving_object, static_cast<int>(k) + 1);
         auto seen = perceiveObject(target, *encoder);
         if (!seen) {
@@ -463,6 +473,19 @@ class Job {
       const bool spare = s.joints.count("joint_arm") && s.joints.at("joint_arm") <= kArmSpareExtension;
       ranks[clear ? (spare ? 0 : 1) : 2].push_back(placement);
     }
+    if (near_stand_) {
+      // Nearest first (clear ones before the rest), never where the base stood.
+      ranks[0].insert(ranks[0].end(), ranks[1].begin(), ranks[1].end());
+      ranks[1].clear();
+      for (auto& rank : ranks) {
+        std::erase_if(rank, [&](const planning::BasePlacement& b) {
+          return (Eigen::Vector2d(b.pose.x, b.pose.y) - near_stand_->was).norm() < 0.05;
+        });
+        std::stable_sort(rank.begin(), rank.end(), [](const auto& a, const auto& b) {
+          return a.score.distance_m < b.score.distance_m;
+        });
+      }
+    }
     std::vector<planning::BasePlacement> clear = ranks[0];
     for (int r = 1; r < 3; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
     if (clear.empty()) return leg;
@@ -637,19 +660,20 @@ class Job {
     tryBaseMove("rotate_mobile_base", long_turn);
   }
 
-  /// backOutForTurn towards where the path goes (its first waypoint over 0.4 m away), done in
-  /// position mode. True when the base moved.
+  /// backOutForTurn towards where the path goes (its first waypoint over 0.4 m away; none on a
+  /// shorter path), done in position mode. True when the base moved.
   bool backOutToTurn(const std::vector<Pose2D>& waypoints_map) {
     if (waypoints_map.size() < 2 || router_.baseBox().isEmpty()) return false;
     const Pose2D at = robotInMap();
     const Eigen::Vector2d here(at.x, at.y);
-    Eigen::Vector2d toward(waypoints_map.back().x, waypoints_map.back().y);
+    std::optional<Eigen::Vector2d> toward;
     for (const Pose2D& w : waypoints_map)
       if ((Eigen::Vector2d(w.x, w.y) - here).norm() > 0.4) {
-        toward = {w.x, w.y};
+        toward = Eigen::Vector2d(w.x, w.y);
         break;
       }
-    const auto out = backOutForTurn(live_.grid(), at, toward, baseFootprint(), kTurnMargin, kDrivenTurn);
+    if (!toward) return false;  // a short leg (a stand beside this one): no heading to turn to
+    const auto out = backOutForTurn(live_.grid(), at, *toward, baseFootprint(), kTurnMargin, kDrivenTurn);
     if (!out) return false;
     ctx_.robot.setMode("position");
     if (out->turn_rad != 0.0) tryBaseMove("rotate_mobile_base", out->turn_rad);
@@ -1469,6 +1493,12 @@ class Job {
   /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation.
   LivePlanner live_planners_[3];
   bool was_blocked_ = false;  ///< the base was blocked on a leg of this job
+  /// Set when a grasp was beyond the arm from where the base stood (`was`, map frame): the next
+  /// placement for the object is the nearest other one.
+  struct NearStand {
+    Eigen::Vector2d was;
+  };
+  std::optional<NearStand> near_stand_;
   /// The base's moves of the grasp that held, undone after the lift.
   struct GraspBaseMoves {
     double line_up = 0;  ///< metres along x, before the arm moved

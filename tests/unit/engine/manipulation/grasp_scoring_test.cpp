@@ -171,6 +171,50 @@ TEST(ProposeGrasp, BoxPrefersLevelGraspAndRescoresByTheta) {
   }
 }
 
+// A remote-like slab, 5 cm x `length` x 2.2 cm on a table top at z = 0.52, its long side along
+// `along` (a horizontal unit vector), centred at (0.8, 0).
+std::vector<Eigen::Vector3d> slab(double length, const Eigen::Vector3d& along) {
+  const Eigen::Vector3d across = Eigen::Vector3d::UnitZ().cross(along);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i <= 20; ++i)
+    for (int j = 0; j <= 10; ++j) {
+      const Eigen::Vector3d base = Eigen::Vector3d(0.8, 0, 0) + (i / 20.0 - 0.5) * length * along + (j / 10.0 - 0.5) * 0.05 * across;
+      points.push_back(base + Eigen::Vector3d(0, 0, 0.542));  // top
+      points.push_back(base + Eigen::Vector3d(0, 0, 0.53));   // a side's middle (width over the upper half)
+    }
+  return points;
+}
+
+TEST(TopDown, ALongObjectAlongTheViewIsAlsoGraspedAQuarterOfItsLengthNearerTheCamera) {
+  const Eigen::Vector3d view = Eigen::Vector3d::UnitX();  // camera -> object
+  const std::vector<double> down = {std::numbers::pi / 2};
+  auto centresClosingAcross = [&](const std::vector<Grasp>& grasps, const Eigen::Vector3d& across) {
+    std::vector<Eigen::Vector3d> out;
+    for (const auto& g : grasps)
+      if (std::abs(g.closing.dot(across)) > 0.99) out.push_back(g.center);
+    return out;
+  };
+  // 17 cm along the view: the middle (0.8) and 4.25 cm nearer the camera (0.7575).
+  auto c = centresClosingAcross(topDownCandidates(slab(0.17, view), 0.02, 0.04, 0.1, 0.005, view, down),
+                                Eigen::Vector3d::UnitY());
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_NEAR(c[0].x(), 0.8, 1e-6);
+  EXPECT_NEAR(c[1].x(), 0.8 - 0.25 * 0.17, 1e-6);
+  EXPECT_NEAR(c[1].y(), 0.0, 1e-6);
+  // Seen from the other side, the extra grasp is on the other half: still the camera's.
+  c = centresClosingAcross(topDownCandidates(slab(0.17, view), 0.02, 0.04, 0.1, 0.005, -view, down),
+                           Eigen::Vector3d::UnitY());
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_NEAR(c[1].x(), 0.8 + 0.25 * 0.17, 1e-6);
+  // Lying across the view, or short: only the middle.
+  c = centresClosingAcross(topDownCandidates(slab(0.17, Eigen::Vector3d::UnitY()), 0.02, 0.04, 0.1, 0.005, view, down),
+                           Eigen::Vector3d::UnitX());
+  EXPECT_EQ(c.size(), 1u);
+  c = centresClosingAcross(topDownCandidates(slab(0.09, view), 0.02, 0.04, 0.1, 0.005, view, down),
+                           Eigen::Vector3d::UnitY());
+  EXPECT_EQ(c.size(), 1u);
+}
+
 TEST(ProposeGrasp, FailureReasons) {
   const RgbdImage image = tinyCamera();
   // no_points
