@@ -100,19 +100,12 @@ std::string fmt(double value, int precision = 2) {
   return s.str();
 }
 
-/// "the " + what a person typed, unless it starts with an article already ("the green bowl").
-std::string theName(const std::string& text) {
-  for (const char* article : {"the ", "a ", "an ", "my "})
-    if (text.rfind(article, 0) == 0) return text;
-  return "the " + text;
-}
-
-/// Progress of the whole job at the start of each phase (the rest of the phase fills the gap).
 /// "the mug" for "mug", "the green mug" as it is (messages read "dropped the mug at the sink").
 std::string withArticle(const std::string& text) {
   return text.rfind("the ", 0) == 0 || text.rfind("a ", 0) == 0 ? text : "the " + text;
 }
 
+/// Progress of the whole job at the start of each phase (the rest of the phase fills the gap).
 double phaseStart(Phase phase) {
   switch (phase) {
     case Phase::localizing: return 0.0;
@@ -280,7 +273,7 @@ class Job {
     }
     if (!reached) {
       const FailCode code = reason.find("no path") != std::string::npos ? FailCode::no_path : FailCode::unreachable;
-      throw Abort{code, "cannot reach " + theName(request_.place) + ": " + reason};
+      throw Abort{code, "cannot reach " + withArticle(request_.place) + ": " + reason};
     }
     requireHolding("on the way to the receptacle");
     enter(Phase::perceiving_receptacle);
@@ -626,7 +619,7 @@ class Job {
       const double share = std::clamp(1.0 - p.remaining_m / total, 0.0, 1.0);
       const double progress = phaseStart(phase) + share * (phaseEnd(phase) - phaseStart(phase));
       report(phase, progress, p.remaining_m,
-             "driving to " + theName(phase == Phase::navigating_to_object ? request_.pick : request_.place) +
+             "driving to " + withArticle(phase == Phase::navigating_to_object ? request_.pick : request_.place) +
                  " (" + fmt(p.remaining_m, 1) + " m left)");
     };
     robot::DriveResult result = ctx_.robot.followPath(waypoints_odom, drive, stop_, on_progress);
@@ -776,7 +769,7 @@ class Job {
     // Look at where the map says, then around it (the object may have moved a little).
     const std::vector<Eigen::Vector2d> offsets = {{0, 0}, {0.35, 0}, {-0.35, 0}};
     for (const auto& offset : offsets) {
-      checkTime(deadline, "looking for " + theName(request_.pick));
+      checkTime(deadline, "looking for " + withArticle(request_.pick));
       aimHeadAt(target_odom, offset.x());
       const RgbdImage image = grab();
       auto best = findInstance(image, text, threshold, target_odom);
@@ -801,11 +794,9 @@ class Job {
       if (sim < threshold || !center) continue;
       const double d = (center->head<2>() - near_odom.head<2>()).norm();
       if (d >= kSeenMaxDistance) continue;
-      const double match = instanceColor(image, instance.mask, color);
-      if (match < kMinColorMatch) continue;
-      const double cost = d - kColorMetres * match;
-      if (cost >= best_cost) continue;
-      best_cost = cost;
+      const auto cost = rankingCost(image, instance.mask, d, color);
+      if (!cost || *cost >= best_cost) continue;
+      best_cost = *cost;
       best = Seen{image, instance.mask, *center};
     }
     last_seen_ = seen.str().empty() ? "nothing" : seen.str();
@@ -834,7 +825,7 @@ class Job {
         const RgbdImage image = grab();
         auto again = findInstance(image, text, query::defaultMinSimilarity(ctx_.perception.info()), seen.center_odom);
         if (!again) {
-          *reason = "lost sight of " + theName(request_.pick) + " after a failed grasp";
+          *reason = "lost sight of " + withArticle(request_.pick) + " after a failed grasp";
           return false;
         }
         seen = *again;
@@ -1007,7 +998,7 @@ class Job {
 
   void requireHolding(const std::string& when) {
     if (jointNow("gripper_aperture") <= kGripperHolding)
-      throw Abort{FailCode::object_dropped, theName(request_.pick) + " slipped out of the gripper " + when};
+      throw Abort{FailCode::object_dropped, withArticle(request_.pick) + " slipped out of the gripper " + when};
   }
 
   // ------------------------------------------------------------------ the drop
@@ -1051,11 +1042,9 @@ class Job {
         if (!center) continue;
         const double d = (center->head<2>() - place_odom.head<2>()).norm();
         if (d >= 1.0) continue;
-        const double match = instanceColor(image, instance.mask, parsed.color);
-        if (match < kMinColorMatch) continue;
-        const double cost = d - kColorMetres * match;
-        if (cost < best) {
-          best = cost;
+        const auto cost = rankingCost(image, instance.mask, d, parsed.color);
+        if (cost && *cost < best) {
+          best = *cost;
           mask = instance.mask;
         }
       }
@@ -1322,13 +1311,18 @@ class Job {
       }
   }
 
-  /// How well an instance in `image` fits colour word `color` (0..1; 1 without a colour or RGB:
-  /// nothing to tell instances apart by).
-  static double instanceColor(const RgbdImage& image, const std::vector<std::uint8_t>& mask, const std::string& color) {
-    if (color.empty()) return 1;
-    const auto rgb = query::maskMeanRgb(image, mask);
-    if (!rgb) return 1;
-    return query::colorMatch(color, query::srgbToLab((*rgb)[0], (*rgb)[1], (*rgb)[2])).value_or(0.0);
+  /// The rank of an instance of the object word `distance` metres from where it is expected, seen
+  /// in `image`: that distance, less kColorMetres times how well its measured colour fits `color`
+  /// (a full match without a colour word or RGB: nothing to tell instances apart by). nullopt when
+  /// the colour fits less than kMinColorMatch: not it.
+  static std::optional<double> rankingCost(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
+                                           double distance, const std::string& color) {
+    double match = 1;
+    if (!color.empty())
+      if (const auto rgb = query::maskMeanRgb(image, mask))
+        match = query::colorMatch(color, query::srgbToLab((*rgb)[0], (*rgb)[1], (*rgb)[2])).value_or(0.0);
+    if (match < kMinColorMatch) return std::nullopt;
+    return distance - kColorMetres * match;
   }
 
   static std::optional<Eigen::Vector3d> maskCentroid(const RgbdImage& image, const std::vector<std::uint8_t>& mask) {
