@@ -20,6 +20,9 @@ std::string fmt(double value) {
 
 /// How many of the ranked side grasps are tried again tilted down when none is clear level.
 constexpr std::size_t kTiltedDownGrasps = 3;
+/// How route() says the approach is blocked, and blocked by a finger.
+constexpr char kApproachBlocked[] = "approach the object: ";
+constexpr char kFingerOnApproach[] = "approach the object: link_gripper_finger";
 
 std::string fmtPoint(const Eigen::Vector3d& p) { return "(" + fmt(p.x()) + ", " + fmt(p.y()) + ", " + fmt(p.z()) + ")"; }
 
@@ -254,7 +257,7 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
   if (plan.slide.empty()) {
     for (std::size_t k = 1; k < plan.waypoints.size(); ++k) {
       const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
-      if (std::string hit = check.checkSegment(q, next, true); !hit.empty()) return "approach the object: " + hit;
+      if (std::string hit = check.checkSegment(q, next, true); !hit.empty()) return std::string(kApproachBlocked) + hit;
       q = next;
     }
     return {};
@@ -278,7 +281,7 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
     slid = to;
     const model::JointValues next = applyTargets(q, jointTargets(plan.waypoints[k]));
     if (std::string hit = check.movedBase({slid, 0, 0}).checkSegment(q, next, true); !hit.empty())
-      return "approach the object: " + hit;
+      return std::string(kApproachBlocked) + hit;
     q = next;
   }
   return {};
@@ -292,7 +295,18 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
   if (ranked.empty()) return out;
   const auto tryGrasp = [&](std::optional<SolvedGrasp> solved) {
     if (!solved) return false;
-    const std::string why = route(solved->plan, obstacles_world, T_base_world, current, stop);
+    std::string why = route(solved->plan, obstacles_world, T_base_world, current, stop);
+    // A finger meeting something beside the object on the approach (an apple in a bowl, the
+    // bowl's rim): the jaws opened only just wider than the object.
+    if (why.starts_with(kFingerOnApproach) && options_.narrow_clearance_m < options_.finger_clearance_m) {
+      SolvedGrasp narrow = *solved;
+      narrow.plan.aperture =
+          apertureForWidth(model_, narrow.grasp.width + 2 * options_.narrow_clearance_m, kGripperOpen);
+      if (route(narrow.plan, obstacles_world, T_base_world, current, stop).empty()) {
+        solved = std::move(narrow);
+        why.clear();
+      }
+    }
     if (why.empty()) {
       out.chosen = std::move(solved);
       return true;

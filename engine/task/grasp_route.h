@@ -33,6 +33,9 @@ struct GraspRouteOptions {
   double arm_plan_budget_s = 1.0;          ///< per OMPL plan
   /// Room between each fingertip and the object on the approach (grasp centre and control error).
   double finger_clearance_m = 0.025;
+  /// The same room when a finger meets something beside the object on the wider approach (an
+  /// apple in a bowl): the jaws opened only just wider than the object.
+  double narrow_clearance_m = 0.01;
   /// The base's footprint disc round base_link (a real Stretch's and the sim's), kept clear up to
   /// the head's height when the base moves for a grasp: it cannot pass under a table.
   double footprint_radius_m = 0.21;
@@ -91,7 +94,8 @@ class GraspRouter {
                     const StopToken& stop) const;
 
   /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear (a
-  /// leant top-down grasp whose route is blocked leant further first); when
+  /// leant top-down grasp whose route is blocked leant further first; one whose approach meets a
+  /// finger with the jaws opened narrow_clearance_m wider than the object each side); when
   /// none is, the first three side grasps from `first` tilted down about their jaw axis by 0.3,
   /// then 0.5 rad (the wrist passes over the board the object stands on).
   ChosenGrasp choose(const std::vector<manipulation::Grasp>& ranked, std::size_t first,

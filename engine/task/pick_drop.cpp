@@ -83,8 +83,6 @@ constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most thi
 /// A drop is made this far over the receptacle's top (REFERENCE step 9), lower where the arm
 /// cannot get that high (dropHeight).
 constexpr double kDropClearance = 0.2;
-/// A relation's later candidates: at most this much farther from the anchor than the first.
-constexpr float kRelationSlack = 0.25f;
 
 /// How a job ends early: a code and a sentence. Thrown inside the Job, caught at its top.
 struct Abort {
@@ -131,6 +129,9 @@ struct Target {
   Eigen::Vector3d min_map = Eigen::Vector3d::Zero();
   Eigen::Vector3d max_map = Eigen::Vector3d::Zero();
   Eigen::AlignedBox3d box() const { return {min_map, max_map}; }
+  /// It answers the query as well as the first candidate (answersAlike): where the first has
+  /// nowhere to stand, this one is the object meant too.
+  bool alike = false;
 };
 
 class Job {
@@ -189,8 +190,13 @@ class Job {
       if (k > 0) {
         // The next candidate is for an object that is not where the map says. One that was seen
         // and could not be reached or grasped is still the object meant: another one that looks
-        // like it is not ("the bottle on the shelf" is not the bottle on the table).
-        if (last_reason.find("not where the map says") == std::string::npos) break;
+        // like it is not ("the bottle on the shelf" is not the bottle on the table). Except where
+        // the words fit both ("the toy near the remote", two toys near it) and the first has
+        // nowhere to stand within the arm's reach (mid-bed).
+        const bool nowhere = last_reason.find("unreachable (target_out_of_reach") != std::string::npos ||
+                             last_reason.find("unreachable (no_free_cell_near_target") != std::string::npos;
+        if (last_reason.find("not where the map says") == std::string::npos && !(nowhere && pick_targets[k].alike))
+          break;
         ++outcome_.attempts;
         earlier += (earlier.empty() ? "" : "; ") + std::string("candidate ") + std::to_string(k) + " at (" +
                    fmt(pick_targets[k - 1].center_map.x()) + ", " + fmt(pick_targets[k - 1].center_map.y()) +
@@ -307,7 +313,8 @@ class Job {
                                                  : answer.reason};
     }
     const float first_anchor_distance = answer.candidates.empty() ? -1 : answer.candidates.front().anchor_distance;
-    for (const auto& c : answer.candidates) {
+    for (std::size_t k = 0; k < answer.candidates.size(); ++k) {
+      const query::Candidate& c = answer.candidates[k];
       if (c.score < answer.threshold) continue;
       // A relation ("the mug on the table"): later candidates only as near to the anchor.
       if (first_anchor_distance >= 0 && c.anchor_distance > first_anchor_distance + kRelationSlack) continue;
@@ -315,6 +322,7 @@ class Job {
       t.center_map = c.center.cast<double>();
       t.min_map = c.min.cast<double>();
       t.max_map = c.max.cast<double>();
+      t.alike = answersAlike(answer, k);
       targets.push_back(t);
       if (!is_pick) break;  // the receptacle: the best one
     }

@@ -76,6 +76,44 @@ PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& plan
   return leg;
 }
 
+bool answersAlike(const query::QueryResult& answer, std::size_t k) {
+  if (k >= answer.candidates.size()) return false;
+  if (k == 0) return true;
+  if (answer.status != query::QueryStatus::found || answer.parsed.relation == query::Relation::none) return false;
+  const query::Candidate& first = answer.candidates.front();
+  const query::Candidate& c = answer.candidates[k];
+  return c.score >= answer.threshold && first.anchor_distance >= 0 && c.anchor_distance >= 0 &&
+         c.anchor_distance <= first.anchor_distance + kRelationSlack;
+}
+
+namespace {
+
+/// The leg to the first candidate whose placement is found, among those that answer the query
+/// alike (answersAlike), from the first: "the toy near the remote" is either toy near it, and
+/// the nearer one may lie mid-bed. `target` gives a candidate's target point.
+template <typename TargetOf>
+PlanLeg planAlike(PlanLeg queried, const mapping::MapResult& map, const planning::PathPlanner& planner,
+                  const model::StretchIk& ik, const Pose2D& start, const PlanPreviewOptions& options,
+                  const StopToken* stop, TargetOf target) {
+  PlanLeg first;
+  for (std::size_t k = 0; answersAlike(queried.query, k); ++k) {
+    PlanLeg leg = planLeg(map, planner, ik, target(queried.query.candidates[k]), start, options, stop);
+    const bool nowhere = leg.reason == planning::toString(planning::PlanReason::target_out_of_reach) ||
+                         leg.reason == planning::toString(planning::PlanReason::no_free_cell_near_target);
+    if (k == 0) first = leg;
+    if (!nowhere) {
+      if (k > 0 && !leg.ok()) break;  // the first's reason says more than a later one's
+      first = std::move(leg);
+      break;
+    }
+  }
+  first.text = std::move(queried.text);
+  first.query = std::move(queried.query);
+  return first;
+}
+
+}  // namespace
+
 double dropHeight(double top_z, double clearance_m, const model::StretchIk& ik) {
   const double wanted = top_z + clearance_m;
   const auto reaches = [&](double z) { return ik.solve({Eigen::Vector3d(0, -0.35, z), std::nullopt}).ok(); };
@@ -103,23 +141,17 @@ PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::Tex
   PlanPreview out;
 
   // Pick: the best candidate's centre is where the grasp centre goes.
-  if (const query::Candidate* object = queryLeg(out.pick, map, encoder, pick, options.query)) {
-    PlanLeg leg = planLeg(map, planner, ik, object->center.cast<double>(), start, options, stop);
-    leg.text = std::move(out.pick.text);
-    leg.query = std::move(out.pick.query);
-    out.pick = std::move(leg);
-  }
+  if (queryLeg(out.pick, map, encoder, pick, options.query))
+    out.pick = planAlike(std::move(out.pick), map, planner, ik, start, options, stop,
+                         [](const query::Candidate& c) { return c.center.cast<double>(); });
 
   // Place: the drop point over the receptacle's top (its centre in x, y; top + clearance in z),
   // from the pick base goal (or from `start` when the pick leg has none).
   // (A leg without a target has a default, meaningless placement: check the target first.)
   const Pose2D place_start = out.pick.target && out.pick.placement.ok() ? out.pick.placement.placement.pose : start;
-  if (const query::Candidate* receptacle = queryLeg(out.place, map, encoder, place, options.query)) {
-    PlanLeg leg = planLeg(map, planner, ik, dropTarget(*receptacle, options.drop_clearance_m, ik), place_start, options, stop);
-    leg.text = std::move(out.place.text);
-    leg.query = std::move(out.place.query);
-    out.place = std::move(leg);
-  }
+  if (queryLeg(out.place, map, encoder, place, options.query))
+    out.place = planAlike(std::move(out.place), map, planner, ik, place_start, options, stop,
+                          [&](const query::Candidate& c) { return dropTarget(c, options.drop_clearance_m, ik); });
   return out;
 }
 

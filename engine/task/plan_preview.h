@@ -66,6 +66,16 @@ PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& plan
                 const Eigen::Vector3d& target_map, const Pose2D& start, const PlanPreviewOptions& options,
                 const StopToken* stop = nullptr);
 
+/// A relation's later candidates: at most this much farther (metres) from the anchor than the first.
+inline constexpr float kRelationSlack = 0.25f;
+
+/// Whether candidate `k` of a found answer answers it as well as the first: for a relation ("the
+/// toy near the remote"), one that scores above the threshold and stands to the anchor within
+/// kRelationSlack of the first (the words fit both; the method's nearest pair only ranks them);
+/// without a relation only the first (the rest look less like the words). Where the first has
+/// nowhere to stand within the arm's reach, the preview and the job turn to the next of these.
+bool answersAlike(const query::QueryResult& answer, std::size_t k);
+
 /// A drop over a high receptacle is made at least this far (metres) over its top: a held object
 /// hangs up to ~8 cm under the grasp centre.
 inline constexpr double kMinDropClearance = 0.1;

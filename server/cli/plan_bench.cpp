@@ -417,8 +417,15 @@ int runPlanBench(const std::vector<std::string>& args) {
                 failures.push_back({{"seed", seed}, {"task", ti}, {"leg", k ? "place" : "pick"}, {"reason", "footprint_collides"},
                                     {"goal_world", {goal_world.x, goal_world.y, goal_world.yaw}}});
             } else if (failures.size() < 60) {
-              failures.push_back({{"seed", seed}, {"task", ti}, {"leg", k ? "place" : "pick"}, {"reason", leg->reason},
-                                  {"ik", model::toString(leg->placement.ik.status)}, {"ik_message", leg->placement.ik.message}});
+              json f = {{"seed", seed}, {"task", ti}, {"leg", k ? "place" : "pick"}, {"reason", leg->reason},
+                        {"ik", model::toString(leg->placement.ik.status)}, {"ik_message", leg->placement.ik.message}};
+              if (leg->target) {
+                const Eigen::Vector3d w = T_world_map * *leg->target;
+                f["target_world"] = {w.x(), w.y(), w.z()};
+              }
+              const Eigen::Vector3d from = T_world_map * Eigen::Vector3d(both[k].second.x, both[k].second.y, 0);
+              f["from_world"] = {from.x(), from.y()};
+              failures.push_back(std::move(f));
             }
             goals_valid += valid;
             seed_valid += valid;

@@ -98,6 +98,36 @@ TEST(GraspRoute, TheFirstRankedGraspWithAClearRouteIsChosen) {
   EXPECT_TRUE(second.blocked.empty());
 }
 
+TEST(GraspRoute, AFingerMeetingSomethingBesideTheObjectOpensOnlyJustWiderThanIt) {
+  // A post beside the object (a bowl's rim round an apple), 2 cm before the grasp centre, moved
+  // out from the object in 5 mm steps: where the fingers opened for 2.5 cm each side meet it, the
+  // jaws open for 1 cm each side instead, and the route is clear.
+  const GraspRouter router(stretch());
+  const manipulation::Grasp g = sideGrasp();
+  const auto solved = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved);
+  const double wide = solved->plan.aperture;
+  bool narrowed = false;
+  for (double out = 0.035; out <= 0.09 && !narrowed; out += 0.005) {
+    std::vector<Eigen::Vector3d> post;
+    for (double dz = -0.03; dz <= 0.03; dz += 0.005) post.push_back(g.center - 0.02 * g.approach + Eigen::Vector3d(out, 0, dz));
+    GraspPlan plan = solved->plan;
+    const std::string why = router.route(plan, post, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+    if (why.rfind("approach the object: link_gripper_finger", 0) != 0) continue;
+    const ChosenGrasp c = router.choose({g}, 0, post, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+    if (!c.chosen) continue;  // the narrower fingers meet it too
+    narrowed = true;
+    EXPECT_LT(c.chosen->plan.aperture, wide) << out;
+    EXPECT_GE(fingerGap(stretch(), c.chosen->plan.aperture), g.width + 2 * 0.01 - 1e-3);
+    EXPECT_LT(fingerGap(stretch(), c.chosen->plan.aperture), g.width + 2 * 0.025 - 1e-3);
+    // Without the narrower room it stays refused.
+    GraspRouteOptions o;
+    o.narrow_clearance_m = o.finger_clearance_m;
+    EXPECT_FALSE(GraspRouter(stretch(), o).choose({g}, 0, post, Eigen::Isometry3d::Identity(), kStowed, StopToken()).chosen);
+  }
+  EXPECT_TRUE(narrowed) << "no post position that only the wider opening meets";
+}
+
 TEST(GraspRoute, ABoardJustUnderALevelApproachIsPassedOverTiltedDown) {
   const GraspRouter router(stretch());
   const manipulation::Grasp g = sideGrasp();

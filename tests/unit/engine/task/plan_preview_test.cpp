@@ -208,6 +208,57 @@ TEST(PlanPreview, PlanLegReasons) {
   EXPECT_THROW(planLeg(r.map, planner, r.ik, {3.0, 1.9, 0.8}, kStart, bad), Error);
 }
 
+TEST(PlanPreview, ARelationTurnsToTheOtherObjectItFitsWhenTheFirstHasNowhereToStand) {
+  // A 2 m x 2 m bed against the wall; on it a remote, a toy 0.25 m from it mid-bed (1 m from
+  // every edge: beyond the arm from any free cell) and a toy 0.35 m from it 0.25 m from the bed's
+  // edge. "The toy near the remote" fits both; the method's nearest pair ranks the mid-bed one
+  // first.
+  Room r;
+  auto& m = r.map;
+  m.perception = r.encoder.info();
+  m.voxels.embedding_dim = perception::LexicalEncoder::kDim;
+  m.voxels.float16 = true;
+  m.grid.resolution = 0.1;
+  m.grid.width = 60;
+  m.grid.height = 40;
+  m.grid.cells.assign(60 * 40, CellState::free);
+  for (int i = 0; i < 60; ++i) m.grid.cells[m.grid.index(i, 0)] = m.grid.cells[m.grid.index(i, 39)] = CellState::obstacle;
+  for (int j = 0; j < 40; ++j) m.grid.cells[m.grid.index(0, j)] = m.grid.cells[m.grid.index(59, j)] = CellState::obstacle;
+  addObject(m, r.encoder, "bed", {2.0f, 0.1f, 0.45f}, {4.0f, 2.1f, 0.5f}, true);
+  addObject(m, r.encoder, "toy", {3.0f, 1.0f, 0.5f}, {3.1f, 1.1f, 0.6f}, false);
+  addObject(m, r.encoder, "remote", {3.0f, 1.35f, 0.5f}, {3.1f, 1.4f, 0.55f}, false);
+  addObject(m, r.encoder, "toy", {3.0f, 1.75f, 0.5f}, {3.1f, 1.85f, 0.6f}, false);
+  m.grid.inflation_radius = 0.2;
+  m.grid.inflated = mapping::inflateObstacles(m.grid, 0.2);
+  const Pose2D start{1.0, 3.0, 0.0};
+
+  const PlanPreview p = previewPickDrop(m, r.encoder, r.ik, "the toy near the remote", "bed", start);
+  ASSERT_EQ(p.pick.query.status, query::QueryStatus::found) << p.pick.query.reason;
+  ASSERT_GE(p.pick.query.candidates.size(), 2u);
+  EXPECT_NEAR(p.pick.query.candidates[0].center.y(), 1.05, 0.03);  // the mid-bed toy ranks first
+  EXPECT_TRUE(answersAlike(p.pick.query, 1));
+  // Its own leg has nowhere to stand...
+  const planning::PathPlanner planner(m.grid);
+  const PlanLeg first = planLeg(m, planner, r.ik, p.pick.query.candidates[0].center.cast<double>(), start, {});
+  EXPECT_TRUE(first.reason == "no_free_cell_near_target" || first.reason == "target_out_of_reach") << first.reason;
+  // ...so the preview plans the other toy the words fit.
+  ASSERT_TRUE(p.pick.ok()) << p.pick.reason;
+  ASSERT_TRUE(p.pick.target);
+  EXPECT_NEAR(p.pick.target->y(), 1.8, 0.03);
+  EXPECT_TRUE(p.pick.placement.ik.ok());
+
+  // Without a relation only the first answers: "toy" here is two toys, not one and a spare.
+  query::QueryResult plain = p.pick.query;
+  plain.parsed.relation = query::Relation::none;
+  EXPECT_TRUE(answersAlike(plain, 0));
+  EXPECT_FALSE(answersAlike(plain, 1));
+  // Nor one farther from the anchor than the first by more than kRelationSlack.
+  query::QueryResult far = p.pick.query;
+  far.candidates[1].anchor_distance = far.candidates[0].anchor_distance + kRelationSlack + 0.01f;
+  EXPECT_FALSE(answersAlike(far, 1));
+  EXPECT_FALSE(answersAlike(far, 5));
+}
+
 TEST(PlanPreview, GeometryOnlyMapAndEmptyTextThrow) {
   const Room& r = room();
   mapping::MapResult geometry = r.map;
