@@ -103,6 +103,7 @@ std::vector<BasePlacement> rankPlacements(const GridView& grid, const Eigen::Vec
   for (int j = j0; j <= j1; ++j) {
     for (int i = i0; i <= i1; ++i) {
       if (!reachable[grid.index(i, j)]) continue;
+      if (options.stand_states && options.stand_states[grid.index(i, j)] != mapping::CellState::free) continue;
       if ((grid.center({i, j}) - target_xy).norm() > options.max_distance_m) continue;
       BasePlacement p;
       p.cell = {i, j};

@@ -46,6 +46,10 @@ struct BasePlacementOptions {
   /// x (base_link, metres) of the arm's line of extension: the target is put on that line.
   /// 0 puts it straight along -y from the base origin.
   double arm_x_offset_m = 0.0;
+  /// When set (width * height states of the searched grid, which must outlive the search): a
+  /// stand must be free here too. A plan through a grid inflated less than the map's (a narrow
+  /// passage) still stands where the map's own inflation allows.
+  const mapping::CellState* stand_states = nullptr;
 };
 
 /// The score of one candidate, metres (see the header comment).

@@ -62,6 +62,8 @@ constexpr double kWideInflation = 0.28;
 /// After the base was blocked on the way (a box corner against a wall in a doorway turn): the
 /// inflation tried first from then on, for a wider berth.
 constexpr double kWiderInflation = 0.36;
+/// livePlanner's level for narrow passages (kNarrowInflation), tried after the map's own.
+constexpr int kNarrowLevel = 3;
 /// In-place turns: the base box's sweep is checked grown by this (the follower passes a corner
 /// within 5 cm of it), for turns of at least kDrivenTurn (BaseController's
 /// drive_heading_window_rad: smaller turns are driven through).
@@ -443,11 +445,16 @@ class Job {
                  int pose_try) {
     // With the wide margin first (the base keeps its disc clear of walls despite 10 cm cells and
     // localisation error), wider still once the base was blocked; through a narrow place only
-    // with the map's own inflation.
+    // with the map's own inflation; through a narrower one (kNarrowInflation: a gap of four free
+    // cells) last, to a stand the map's own inflation allows.
     PlanLeg leg;
     for (int level = was_blocked_ ? 2 : 1; level >= 0; --level) {
       leg = planWithMargin(point_map, object, start, pose_try, level);
       if (leg.ok()) return leg;
+    }
+    if (noWayOrStand(leg.reason) && ctx_.map.grid.inflation_radius > kNarrowInflation) {
+      PlanLeg narrow = planWithMargin(point_map, object, start, pose_try, kNarrowLevel);
+      if (narrow.ok()) return narrow;
     }
     return leg;
   }
@@ -458,6 +465,7 @@ class Job {
     const planning::PathPlanner& planner = *live.planner;
     PlanPreviewOptions po;
     po.placement.arm_x_offset_m = armXOffset();
+    if (level == kNarrowLevel) po.placement.stand_states = livePlanner(0).map->grid.inflated.data();
     PlanLeg leg = planLeg(*live.map, planner, ik_, point_map, start, po, &stop_);
     if (!leg.placement.ok()) return leg;  // no free cell, out of reach: the reason stands
     const auto ranked = planning::rankPlacements(planner.view(), point_map.head<2>(), start, po.placement, 48);
@@ -1380,8 +1388,9 @@ class Job {
   }
 
   // ------------------------------------------------------------------ planning helpers
-  /// The map with the live grid, inflated by the map's own radius (level 0), kWideInflation (1) or
-  /// kWiderInflation (2), and its planner; rebuilt when the live grid changed.
+  /// The map with the live grid, inflated by the map's own radius (level 0), kWideInflation (1),
+  /// kWiderInflation (2) or kNarrowInflation (kNarrowLevel), and its planner; rebuilt when the
+  /// live grid changed.
   struct LivePlanner {
     std::shared_ptr<mapping::MapResult> map;
     std::unique_ptr<planning::PathPlanner> planner;
@@ -1393,8 +1402,10 @@ class Job {
     if (lp.planner && lp.version == live_.version()) return lp;
     lp.map = std::make_shared<mapping::MapResult>();
     lp.map->grid = live_.grid();
-    const double inflation = level == 2 ? kWiderInflation : kWideInflation;
-    if (level > 0 && lp.map->grid.inflation_radius < inflation) {
+    if (level == kNarrowLevel) {
+      lp.map->grid = narrowGrid(lp.map->grid);
+    } else if (const double inflation = level == 2 ? kWiderInflation : kWideInflation;
+               level > 0 && lp.map->grid.inflation_radius < inflation) {
       lp.map->grid.inflated = mapping::inflateObstacles(lp.map->grid, inflation);
       lp.map->grid.largest_free_region_cells =
           mapping::largestFreeRegion(lp.map->grid.inflated, lp.map->grid.width, lp.map->grid.height);
@@ -1493,7 +1504,7 @@ class Job {
   Transform2D map_from_odom_;
   LiveGrid live_;
   /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation.
-  LivePlanner live_planners_[3];
+  LivePlanner live_planners_[4];
   bool was_blocked_ = false;  ///< the base was blocked on a leg of this job
   /// Set when a grasp was beyond the arm from where the base stood (`was`, map frame): the next
   /// placement for the object is the nearest other one.

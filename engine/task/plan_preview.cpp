@@ -3,6 +3,8 @@
 // embeddings throw (from the query and planner constructors), as the header says.
 #include "engine/task/plan_preview.h"
 
+#include <optional>
+
 #include "engine/core/error.h"
 #include "engine/mapping/map_builder.h"
 #include "engine/model/stretch_ik.h"
@@ -76,6 +78,24 @@ PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& plan
   return leg;
 }
 
+mapping::ObstacleGrid narrowGrid(const mapping::ObstacleGrid& grid) {
+  mapping::ObstacleGrid out = grid;
+  if (grid.inflation_radius > kNarrowInflation) {
+    out.inflated = mapping::inflateObstacles(grid, kNarrowInflation);
+    out.inflation_radius = kNarrowInflation;
+    out.largest_free_region_cells = mapping::largestFreeRegion(out.inflated, out.width, out.height);
+  }
+  return out;
+}
+
+bool noWayOrStand(const std::string& reason) {
+  using planning::PlanReason;
+  for (const PlanReason r : {PlanReason::goal_unreachable, PlanReason::no_free_cell_near_target,
+                             PlanReason::target_out_of_reach})
+    if (reason == planning::toString(r)) return true;
+  return false;
+}
+
 bool answersAlike(const query::QueryResult& answer, std::size_t k) {
   if (k >= answer.candidates.size()) return false;
   if (k == 0) return true;
@@ -91,13 +111,37 @@ namespace {
 /// The leg to the first candidate whose placement is found, among those that answer the query
 /// alike (answersAlike), from the first: "the toy near the remote" is either toy near it, and
 /// the nearer one may lie mid-bed. `target` gives a candidate's target point.
+/// The map's planner, and the one through narrow passages (built when first needed).
+struct Planners {
+  const mapping::MapResult& map;
+  const planning::PathPlanner& own;
+  const PlanPreviewOptions& options;
+  std::optional<mapping::MapResult> narrow_map;
+  std::optional<planning::PathPlanner> narrow;
+
+  /// The leg to `target` with the map's inflation; where that finds no way or no stand, through
+  /// narrow passages to a stand the map's inflation allows.
+  PlanLeg leg(const model::StretchIk& ik, const Eigen::Vector3d& target, const Pose2D& start, const StopToken* stop) {
+    PlanLeg out = planLeg(map, own, ik, target, start, options, stop);
+    if (!noWayOrStand(out.reason) || map.grid.inflation_radius <= kNarrowInflation) return out;
+    if (!narrow) {
+      narrow_map.emplace();
+      narrow_map->grid = narrowGrid(map.grid);
+      narrow.emplace(narrow_map->grid, options.path);
+    }
+    PlanPreviewOptions o = options;
+    o.placement.stand_states = map.grid.inflated.data();
+    PlanLeg through = planLeg(*narrow_map, *narrow, ik, target, start, o, stop);
+    return through.ok() ? through : out;
+  }
+};
+
 template <typename TargetOf>
-PlanLeg planAlike(PlanLeg queried, const mapping::MapResult& map, const planning::PathPlanner& planner,
-                  const model::StretchIk& ik, const Pose2D& start, const PlanPreviewOptions& options,
+PlanLeg planAlike(PlanLeg queried, Planners& planners, const model::StretchIk& ik, const Pose2D& start,
                   const StopToken* stop, TargetOf target) {
   PlanLeg first;
   for (std::size_t k = 0; answersAlike(queried.query, k); ++k) {
-    PlanLeg leg = planLeg(map, planner, ik, target(queried.query.candidates[k]), start, options, stop);
+    PlanLeg leg = planners.leg(ik, target(queried.query.candidates[k]), start, stop);
     const bool nowhere = leg.reason == planning::toString(planning::PlanReason::target_out_of_reach) ||
                          leg.reason == planning::toString(planning::PlanReason::no_free_cell_near_target);
     if (k == 0) first = leg;
@@ -138,11 +182,12 @@ PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::Tex
                 "map");
   // Throws invalid_argument for an inconsistent grid or bad path options.
   const planning::PathPlanner planner(map.grid, options.path);
+  Planners planners{map, planner, options, std::nullopt, std::nullopt};
   PlanPreview out;
 
   // Pick: the best candidate's centre is where the grasp centre goes.
   if (queryLeg(out.pick, map, encoder, pick, options.query))
-    out.pick = planAlike(std::move(out.pick), map, planner, ik, start, options, stop,
+    out.pick = planAlike(std::move(out.pick), planners, ik, start, stop,
                          [](const query::Candidate& c) { return c.center.cast<double>(); });
 
   // Place: the drop point over the receptacle's top (its centre in x, y; top + clearance in z),
@@ -150,7 +195,7 @@ PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::Tex
   // (A leg without a target has a default, meaningless placement: check the target first.)
   const Pose2D place_start = out.pick.target && out.pick.placement.ok() ? out.pick.placement.placement.pose : start;
   if (queryLeg(out.place, map, encoder, place, options.query))
-    out.place = planAlike(std::move(out.place), map, planner, ik, place_start, options, stop,
+    out.place = planAlike(std::move(out.place), planners, ik, place_start, stop,
                           [&](const query::Candidate& c) { return dropTarget(c, options.drop_clearance_m, ik); });
   return out;
 }

@@ -18,6 +18,7 @@
 
 namespace okrobot::mapping {
 struct MapResult;
+struct ObstacleGrid;
 }
 namespace okrobot::perception {
 class TextEncoder;
@@ -65,6 +66,20 @@ struct PlanPreview {
 PlanLeg planLeg(const mapping::MapResult& map, const planning::PathPlanner& planner, const model::StretchIk& ik,
                 const Eigen::Vector3d& target_map, const Pose2D& start, const PlanPreviewOptions& options,
                 const StopToken* stop = nullptr);
+
+/// The narrow passage's inflation (metres): the map's 0.2 m disc less the cells exactly 0.2 m
+/// away along a row or column. A gap of four free 10 cm cells (0.4-0.6 m between the true
+/// surfaces: a chair and a fridge, a table and a wall) keeps its middle two, which 0.2 m closes;
+/// the Stretch's base is 0.33 m wide. Used only where the map's own inflation finds no way (or
+/// no stand) and never for the stand itself.
+inline constexpr double kNarrowInflation = 0.19;
+
+/// `grid` with its obstacles inflated by kNarrowInflation (the same grid when the map's own
+/// inflation is no wider).
+mapping::ObstacleGrid narrowGrid(const mapping::ObstacleGrid& grid);
+
+/// Whether a leg's reason says the map gave it no way or no stand (a narrower passage may).
+bool noWayOrStand(const std::string& reason);
 
 /// A relation's later candidates: at most this much farther (metres) from the anchor than the first.
 inline constexpr float kRelationSlack = 0.25f;

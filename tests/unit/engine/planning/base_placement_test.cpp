@@ -158,6 +158,23 @@ TEST(BasePlacement, RankedCandidatesAreSortedAndStartWithPlaceBase) {
   EXPECT_EQ(ranked.front().cell, placeBase(v, target, {0.05, 0.05, 0}).cell);
 }
 
+TEST(BasePlacement, StandStatesLeaveOutStandsTheyDoNotHoldFree) {
+  auto g = test::openGrid(20, 20);
+  const GridView v = GridView::inflatedOf(g);
+  const Eigen::Vector2d target = v.center({10, 10});
+  const auto all = rankPlacements(v, target, {0.15, 0.15, 0}, {}, 1000);
+  ASSERT_FALSE(all.empty());
+  // A second grid that holds the best stand (and only it) as an obstacle.
+  std::vector<mapping::CellState> stands(g.inflated);
+  stands[v.index(all.front().cell.i, all.front().cell.j)] = mapping::CellState::obstacle;
+  BasePlacementOptions o;
+  o.stand_states = stands.data();
+  const auto some = rankPlacements(v, target, {0.15, 0.15, 0}, o, 1000);
+  ASSERT_EQ(some.size() + 1, all.size());
+  for (const auto& p : some) EXPECT_FALSE(p.cell == all.front().cell);
+  EXPECT_TRUE(some.front().cell == all[1].cell);
+}
+
 TEST(BasePlacement, WithinReachChecksTheArmWithIk) {
   const auto m = model::StretchModel::load(std::string(OKROBOT_SOURCE_DIR) + "/config/stretch.urdf");
   const model::StretchIk ik(m);

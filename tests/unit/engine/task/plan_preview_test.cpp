@@ -259,6 +259,62 @@ TEST(PlanPreview, ARelationTurnsToTheOtherObjectItFitsWhenTheFirstHasNowhereToSt
   EXPECT_FALSE(answersAlike(far, 5));
 }
 
+TEST(PlanPreview, ThroughAGapOfFourFreeCellsToAStandTheMapsOwnInflationAllows) {
+  // A wall across the room at x = 3.0-3.1 m with a gap of four free cells (y 1.8-2.2 m), which
+  // the map's 0.2 m inflation closes; a mug on a table beyond it.
+  Room r;
+  auto& m = r.map;
+  m.perception = r.encoder.info();
+  m.voxels.embedding_dim = perception::LexicalEncoder::kDim;
+  m.voxels.float16 = true;
+  m.grid.resolution = 0.1;
+  m.grid.width = 60;
+  m.grid.height = 40;
+  m.grid.cells.assign(60 * 40, CellState::free);
+  for (int i = 0; i < 60; ++i) m.grid.cells[m.grid.index(i, 0)] = m.grid.cells[m.grid.index(i, 39)] = CellState::obstacle;
+  for (int j = 0; j < 40; ++j) {
+    m.grid.cells[m.grid.index(0, j)] = m.grid.cells[m.grid.index(59, j)] = CellState::obstacle;
+    if (j < 18 || j > 21) m.grid.cells[m.grid.index(30, j)] = CellState::obstacle;
+  }
+  addObject(m, r.encoder, "table", {4.6f, 0.8f, 0.70f}, {5.4f, 1.4f, 0.75f}, true);
+  addObject(m, r.encoder, "mug", {4.95f, 1.25f, 0.75f}, {5.05f, 1.35f, 0.85f}, false);
+  m.grid.inflation_radius = 0.2;
+  m.grid.inflated = mapping::inflateObstacles(m.grid, 0.2);
+  const Pose2D start{1.0, 2.0, 0.0};
+
+  // The map's own inflation: no way through.
+  const planning::PathPlanner own(m.grid);
+  const PlanLeg closed = planLeg(m, own, r.ik, {5.0, 1.3, 0.8}, start, {});
+  EXPECT_TRUE(noWayOrStand(closed.reason)) << closed.reason;
+
+  const PlanPreview p = previewPickDrop(m, r.encoder, r.ik, "mug", "table", start);
+  ASSERT_TRUE(p.pick.ok()) << p.pick.reason;
+  // The path crosses the wall's line in the gap's middle two cells, clear of the wall by 0.2 m.
+  bool crossed = false;
+  const auto& w = p.pick.path.waypoints;
+  for (std::size_t k = 1; k < w.size(); ++k) {
+    if ((w[k - 1].x - 3.05) * (w[k].x - 3.05) > 0) continue;
+    const double t = (3.05 - w[k - 1].x) / (w[k].x - w[k - 1].x);
+    const double y = w[k - 1].y + t * (w[k].y - w[k - 1].y);
+    EXPECT_GT(y, 1.9 - 1e-6);
+    EXPECT_LT(y, 2.1 + 1e-6);
+    crossed = true;
+  }
+  EXPECT_TRUE(crossed);
+  // The stand is free with the map's own inflation, and the arm reaches the mug from it.
+  const planning::GridView view = planning::GridView::inflatedOf(m.grid);
+  const Pose2D& goal = p.pick.placement.placement.pose;
+  EXPECT_TRUE(view.passable(view.cellOf({goal.x, goal.y})));
+  EXPECT_GT(goal.x, 3.1);
+  EXPECT_TRUE(p.pick.placement.ik.ok());
+
+  // The narrow grid keeps the gap's middle two cells and nothing of the wall.
+  const mapping::ObstacleGrid narrow = narrowGrid(m.grid);
+  EXPECT_DOUBLE_EQ(narrow.inflation_radius, kNarrowInflation);
+  for (int j = 17; j <= 22; ++j)
+    EXPECT_EQ(narrow.inflated[narrow.index(30, j)] == CellState::free, j == 19 || j == 20) << j;
+}
+
 TEST(PlanPreview, GeometryOnlyMapAndEmptyTextThrow) {
   const Room& r = room();
   mapping::MapResult geometry = r.map;
