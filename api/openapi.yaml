@@ -74,6 +74,14 @@ components:
                 base_rotation_rad: {type: number}
                 joints: {type: object, additionalProperties: {type: number}}
                 position_error_m: {type: number}
+            reach:
+              type: object
+              nullable: true
+              description: "from a found base goal: map voxels on the arm's straight line to the target (at its centre height or just over its top, the better) and on the head camera's line of sight; behind_obstacle when either crosses one (a shelf's side panel, a cupboard's front: IK alone does not see it)"
+              properties:
+                arm_blocked: {type: integer}
+                camera_blocked: {type: integer}
+                behind_obstacle: {type: boolean}
         path:
           type: object
           nullable: true

@@ -88,6 +88,11 @@ json legJson(const task::PlanLeg& leg) {
                                    {"total", pl.placement.score.total}}},
                         {"candidates", pl.placement.candidates},
                         {"ik", ikJson(pl.ik, pl.tried)}};
+    out["base_goal"]["reach"] =
+        leg.reach ? json{{"arm_blocked", leg.reach->arm_blocked},
+                         {"camera_blocked", leg.reach->camera_blocked},
+                         {"behind_obstacle", leg.behindObstacle()}}
+                  : json(nullptr);
   } else {
     out["base_goal"] = nullptr;
   }

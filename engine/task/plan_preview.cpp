@@ -118,6 +118,12 @@ struct Planners {
   const PlanPreviewOptions& options;
   std::optional<mapping::MapResult> narrow_map;
   std::optional<planning::PathPlanner> narrow;
+  std::optional<VoxelOccupancy> occupied;
+
+  const VoxelOccupancy& occupancy() {
+    if (!occupied) occupied.emplace(map.voxels);
+    return *occupied;
+  }
 
   /// The leg to `target` with the map's inflation; where that finds no way or no stand, through
   /// narrow passages to a stand the map's inflation allows.
@@ -140,6 +146,7 @@ template <typename TargetOf>
 PlanLeg planAlike(PlanLeg queried, Planners& planners, const model::StretchIk& ik, const Pose2D& start,
                   const StopToken* stop, TargetOf target) {
   PlanLeg first;
+  std::size_t chosen = 0;
   for (std::size_t k = 0; answersAlike(queried.query, k); ++k) {
     PlanLeg leg = planners.leg(ik, target(queried.query.candidates[k]), start, stop);
     const bool nowhere = leg.reason == planning::toString(planning::PlanReason::target_out_of_reach) ||
@@ -148,8 +155,16 @@ PlanLeg planAlike(PlanLeg queried, Planners& planners, const model::StretchIk& i
     if (!nowhere) {
       if (k > 0 && !leg.ok()) break;  // the first's reason says more than a later one's
       first = std::move(leg);
+      chosen = k;
       break;
     }
+  }
+  if (first.placement.ok()) {
+    const query::Candidate& c = queried.query.candidates[chosen];
+    ReachGeometry geometry;
+    geometry.arm_x_m = planners.options.placement.arm_x_offset_m;
+    first.reach = reachView(planners.occupancy(), first.placement.placement.pose,
+                            Eigen::AlignedBox3d(c.min.cast<double>(), c.max.cast<double>()), geometry);
   }
   first.text = std::move(queried.text);
   first.query = std::move(queried.query);
@@ -182,7 +197,7 @@ PlanPreview previewPickDrop(const mapping::MapResult& map, const perception::Tex
                 "map");
   // Throws invalid_argument for an inconsistent grid or bad path options.
   const planning::PathPlanner planner(map.grid, options.path);
-  Planners planners{map, planner, options, std::nullopt, std::nullopt};
+  Planners planners{map, planner, options, std::nullopt, std::nullopt, std::nullopt};
   PlanPreview out;
 
   // Pick: the best candidate's centre is where the grasp centre goes.

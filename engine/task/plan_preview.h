@@ -15,6 +15,7 @@
 #include "engine/planning/base_placement.h"
 #include "engine/planning/path_planner.h"
 #include "engine/query/query.h"
+#include "engine/task/clearance.h"
 
 namespace okrobot::mapping {
 struct MapResult;
@@ -47,6 +48,11 @@ struct PlanLeg {
   std::optional<Eigen::Vector3d> target;   ///< map frame: the chosen candidate's centre
   planning::ReachablePlacement placement;  ///< base goal (map frame) and the IK at it
   planning::BasePath path;                 ///< from the previous pose to the base goal (map frame)
+  /// From the base goal (when found): the arm's and the head camera's straight lines to the
+  /// target's box through the map's voxels (reachView). Not clear: the target is behind an
+  /// obstacle from there (a shelf's side panel, a cupboard's front), which IK alone cannot see.
+  std::optional<ReachView> reach;
+  bool behindObstacle() const noexcept { return reach && !reach->clear(); }
   /// "ok", or why this leg cannot be done: a query status (not_found, ambiguous) or a planning
   /// reason (start_blocked, goal_unreachable, no_free_cell_near_target, target_out_of_reach, ...).
   std::string reason = "ok";

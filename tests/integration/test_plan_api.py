@@ -108,6 +108,11 @@ class PlanApi(unittest.TestCase):
         for key in ("distance_m", "standoff", "clearance", "total"):
             self.assertIn(key, goal["score"])
         self.assertLess(goal["score"]["distance_m"], 1.0)
+        # The straight lines from the goal to the target, counted through the map's voxels.
+        reach = goal["reach"]
+        self.assertGreaterEqual(reach["arm_blocked"], 0)
+        self.assertGreaterEqual(reach["camera_blocked"], 0)
+        self.assertEqual(reach["behind_obstacle"], reach["arm_blocked"] > 0 or reach["camera_blocked"] > 0)
         path = pick["path"]
         self.assertTrue(path["ok"])
         self.assertGreaterEqual(len(path["waypoints"]), 1)

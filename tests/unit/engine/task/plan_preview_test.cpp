@@ -105,6 +105,9 @@ TEST(PlanPreview, MugToBinPlansBothLegs) {
   EXPECT_NEAR(p.pick.target->y(), 1.9, 0.02);
   EXPECT_NEAR(p.pick.target->z(), 0.8, 0.02);
   EXPECT_EQ(p.pick.query.status, query::QueryStatus::found);
+  // Nothing between the base goal and the mug.
+  ASSERT_TRUE(p.pick.reach);
+  EXPECT_FALSE(p.pick.behindObstacle());
   // The place target is over the bin's top (0.4 m) by the drop clearance, at its centre.
   ASSERT_TRUE(p.place.target);
   EXPECT_NEAR(p.place.target->x(), 0.95, 0.02);
@@ -129,6 +132,28 @@ TEST(PlanPreview, MugToBinPlansBothLegs) {
   EXPECT_LT(std::hypot(p.pick.path.waypoints.front().x - kStart.x, p.pick.path.waypoints.front().y - kStart.y), 0.08);
   const auto& pick_goal = p.pick.placement.placement.pose;
   EXPECT_LT(std::hypot(p.place.path.waypoints.front().x - pick_goal.x, p.place.path.waypoints.front().y - pick_goal.y), 0.08);
+}
+
+TEST(PlanPreview, AMugInAGlassCabinetIsReachedByIkButBehindAnObstacle) {
+  // The same room with a cabinet's panels (voxels only: the grid does not see glass from the
+  // floor band's side) 10 cm round the mug, up to 1.05 m.
+  Room r;
+  r.map = room().map;
+  const Eigen::Vector3f lo(2.85f, 1.75f, 0.75f), hi(3.15f, 2.05f, 1.05f);
+  addObject(r.map, r.encoder, "cabinet", lo, {lo.x() + 0.05f, hi.y(), hi.z()}, false);
+  addObject(r.map, r.encoder, "cabinet", {hi.x() - 0.05f, lo.y(), lo.z()}, hi, false);
+  addObject(r.map, r.encoder, "cabinet", lo, {hi.x(), lo.y() + 0.05f, hi.z()}, false);
+  addObject(r.map, r.encoder, "cabinet", {lo.x(), hi.y() - 0.05f, lo.z()}, hi, false);
+  const PlanPreview p = previewPickDrop(r.map, r.encoder, r.ik, "mug", "bin", kStart);
+  ASSERT_TRUE(p.pick.ok()) << p.pick.reason;
+  EXPECT_TRUE(p.pick.placement.ik.ok());
+  ASSERT_TRUE(p.pick.reach);
+  EXPECT_GT(p.pick.reach->arm_blocked, 0);
+  EXPECT_GT(p.pick.reach->camera_blocked, 0);
+  EXPECT_TRUE(p.pick.behindObstacle());
+  // The bin beside the wall stays clear.
+  ASSERT_TRUE(p.place.reach);
+  EXPECT_FALSE(p.place.behindObstacle());
 }
 
 TEST(PlanPreview, NotFoundEndsTheLegAndKeepsTheAnswer) {
