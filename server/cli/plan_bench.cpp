@@ -325,7 +325,7 @@ int runPlanBench(const std::vector<std::string>& args) {
     const Footprint footprint = baseFootprint(model);
     ThreadPool pool(0);
 
-    int tasks_total = 0, crashes = 0, legs = 0, targeted = 0, goals_valid = 0, goals_valid_disc = 0, goals_ok = 0,
+    int tasks_total = 0, crashes = 0, legs = 0, targeted = 0, goals_valid = 0, goals_valid_disc = 0, goals_ok = 0, goals_behind = 0,
         paths_ok = 0, query_failures = 0, grasps_tried = 0, grasps_found = 0, arm_ok = 0, ompl_ok = 0;
     std::vector<double> astar_ms;
     double arm_s_max = 0;
@@ -409,6 +409,7 @@ int runPlanBench(const std::vector<std::string>& args) {
               const bool box_free = footprintFree(gt, footprint, goal_world);
               valid = box_free;
               goals_valid_disc += discFree(gt, m.grid.inflation_radius, goal_world);
+              goals_behind += leg->behindObstacle();
               const auto t0 = Clock::now();
               const planning::BasePath path = planner.plan(both[k].second, leg->placement.placement.pose);
               astar_ms.push_back(msSince(t0));
@@ -495,6 +496,7 @@ int runPlanBench(const std::vector<std::string>& args) {
     const json out = {{"goal_valid_rate", targeted ? double(goals_valid) / targeted : 0.0},
                       {"goal_valid_rate_disc", targeted ? double(goals_valid_disc) / targeted : 0.0},
                       {"goal_found_rate", targeted ? double(goals_ok) / targeted : 0.0},
+                      {"goals_behind_obstacle", goals_behind},
                       {"path_ok_rate", goals_ok ? double(paths_ok) / goals_ok : 0.0},
                       {"astar_ms_max", astar_ms.empty() ? 0.0 : *std::max_element(astar_ms.begin(), astar_ms.end())},
                       {"astar_ms_p50", percentile(astar_ms, 0.5)},

@@ -53,14 +53,12 @@ class PlanBench(unittest.TestCase):
         self.assertGreaterEqual(self.grasp["grasp_found_rate"], GRASP_FOUND_FLOOR, self.grasp["misses"])
 
 
-# The targets are 1.0 (base goals: not met on seeds 1-2, 53 of 54 legs since the walk's
-# looks, 0.846 before them; the floor is the measured value less a margin, so that a regression
-# shows) and 0.95 (arm plans as the task routes them: met on the maps of the walk before its looks,
-# 20 of 20; on this walk's maps 18 of 20, the gripper's body against points in front of a bottle
-# on seed 2 and on the way to the pre-grasp on seed 1; README says so; the floor is that less a
-# margin).
-GOAL_VALID_FLOOR = 0.95
-ARM_PLAN_FLOOR = 0.85
+# The targets: base goals 1.0 (met on seeds 1-5 since the narrow passages and a relation's
+# other object: 136 of 136; deterministic maps, so the floor is the target), arm plans 0.95 (seeds
+# 1-2: 19 of 20, the refusal a slide along a side approach 0.46 m from base_link; seeds 1-5 50 of
+# 52; the floor is a margin under it, as OMPL's random plans may differ).
+GOAL_VALID_FLOOR = 1.0
+ARM_PLAN_FLOOR = 0.9
 GRASP_FOUND_FLOOR = 0.9
 
 if __name__ == "__main__":
