@@ -1045,6 +1045,7 @@ class Job {
     const Eigen::Vector3d place_odom = mapToOdom(Eigen::Vector3d(aim_map.x(), aim_map.y(), place.center_map.z()));
     aimHeadAt(place_odom);
     const RgbdImage image = grab();
+    receptacle_frame_ = image;
     std::vector<std::uint8_t> mask;
     if (ctx_.head_detector) {
       const query::ParsedQuery parsed = query::parseQuery(request_.place);
@@ -1097,12 +1098,15 @@ class Job {
       outcome_.plan.drop_point = aim_map;
     }
     checkTime(deadline, "dropping");
+    const double lift = clearDropLift(s);
     // Lift first (over the rim), then base, then reach out, open, retract.
-    moveJoints({{"joint_lift", std::max(jointNow("joint_lift"), s.joints.at("joint_lift"))}}, "lift over the receptacle");
+    moveJoints({{"joint_lift", std::max(jointNow("joint_lift"), lift)}}, "lift over the receptacle");
     if (std::abs(s.base_translation_m) > 1e-3)
       moveJoints({{"translate_mobile_base", s.base_translation_m}}, "line up the base");
     if (std::abs(s.base_rotation_rad) > 1e-3) moveJoints({{"rotate_mobile_base", s.base_rotation_rad}}, "turn the base");
-    moveJoints(jointTargets(s.joints), "reach over the receptacle");
+    model::JointValues reach = s.joints;
+    reach["joint_lift"] = std::max(jointNow("joint_lift"), lift);
+    moveJoints(jointTargets(reach), "reach over the receptacle");
     checkTime(deadline, "dropping");
     // Wider than it holds the object, not just to the usual opening: fingers that closed on a
     // large object stopped near that opening, and opening only to it does not let go.
@@ -1111,6 +1115,43 @@ class Job {
     ctx_.robot.sleepFor(0.5, stop_);
     moveJoints({{"joint_arm", 0.0}}, "retract the arm");
     moveJoints({{"joint_wrist_yaw", kStowYaw}, {"gripper_aperture", 0.0}}, "stow the wrist");
+  }
+
+  /// The lift for the drop `s`: its own, or (where the arm's moves there would hit what the head
+  /// camera saw of the receptacle and round it: a cupboard over a sink, a shelf above a box) up to
+  /// 0.3 m higher in 5 cm steps, the same check as a grasp's moves. None clear: drop_failed naming
+  /// what the arm would hit.
+  double clearDropLift(const model::IkSolution& s) {
+    if (!receptacle_frame_) return s.joints.at("joint_lift");
+    // The frame's points in the base frame after the drop's small line-up; none within 12 cm of
+    // the grasp centre (the held object hangs there, and moves with the gripper).
+    const Pose2D base = ctx_.robot.state().odom_pose;
+    const Eigen::Isometry3d T_base_world =
+        planarPose({s.base_translation_m, 0, s.base_rotation_rad}).inverse() * planarPose(base).inverse();
+    const model::JointValues start = currentJoints();
+    const Eigen::Vector3d held = ctx_.model.linkPose("link_grasp_center", start).translation();
+    std::vector<Eigen::Vector3d> world;
+    appendPoints(*receptacle_frame_, 2, world);
+    std::vector<Eigen::Vector3d> points;
+    points.reserve(world.size());
+    for (const auto& p : world) {
+      const Eigen::Vector3d q = T_base_world * p;
+      if (q.z() > 0.03 && (q - held).norm() > 0.12) points.push_back(q);
+    }
+    const ArmMotionCheck check(ctx_.model, std::move(points), start);
+    const auto top = ctx_.model.limits("joint_lift");
+    std::string first;
+    for (double raise = 0; raise <= 0.3 + 1e-9; raise += 0.05) {
+      const double lift = std::max(start.at("joint_lift"), s.joints.at("joint_lift") + raise);
+      if (top && lift > top->second) break;
+      model::JointValues reach = s.joints;
+      reach["joint_lift"] = lift;
+      const ArmMotionResult r =
+          check.check({{{{"joint_lift", lift}}, "lift over the receptacle"}, {jointTargets(reach), "reach over the receptacle"}});
+      if (r.clear) return lift;
+      if (first.empty()) first = r.why;
+    }
+    throw Abort{FailCode::drop_failed, "every way to reach over " + withArticle(request_.place) + " hits something: " + first};
   }
 
   // ------------------------------------------------------------------ robot helpers
@@ -1503,8 +1544,11 @@ class Job {
   GraspRouter router_;
   Transform2D map_from_odom_;
   LiveGrid live_;
-  /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation.
+  /// By level: the map's own inflation, kWideInflation (planned with first), kWiderInflation,
+  /// kNarrowInflation (kNarrowLevel).
   LivePlanner live_planners_[4];
+  /// The head camera's frame of the receptacle (dropPointAt), for the drop's arm check.
+  std::optional<RgbdImage> receptacle_frame_;
   bool was_blocked_ = false;  ///< the base was blocked on a leg of this job
   /// Set when a grasp was beyond the arm from where the base stood (`was`, map frame): the next
   /// placement for the object is the nearest other one.
