@@ -54,19 +54,25 @@ void addObject(mapping::MapResult& m, const perception::TextEncoder& enc, const 
     }
 }
 
+/// A 6 m x 4 m room of 10 cm cells with walls round it and no voxels yet (not inflated).
+void emptyRoom(Room& r) {
+  auto& m = r.map;
+  m.perception = r.encoder.info();
+  m.voxels.embedding_dim = perception::LexicalEncoder::kDim;
+  m.voxels.float16 = true;
+  m.grid.resolution = 0.1;
+  m.grid.width = 60;
+  m.grid.height = 40;
+  m.grid.cells.assign(60 * 40, CellState::free);
+  for (int i = 0; i < 60; ++i) m.grid.cells[m.grid.index(i, 0)] = m.grid.cells[m.grid.index(i, 39)] = CellState::obstacle;
+  for (int j = 0; j < 40; ++j) m.grid.cells[m.grid.index(0, j)] = m.grid.cells[m.grid.index(59, j)] = CellState::obstacle;
+}
+
 const Room& room() {
   static const Room* r = [] {
     auto* out = new Room;
     auto& m = out->map;
-    m.perception = out->encoder.info();
-    m.voxels.embedding_dim = perception::LexicalEncoder::kDim;
-    m.voxels.float16 = true;
-    m.grid.resolution = 0.1;
-    m.grid.width = 60;
-    m.grid.height = 40;
-    m.grid.cells.assign(60 * 40, CellState::free);
-    for (int i = 0; i < 60; ++i) m.grid.cells[m.grid.index(i, 0)] = m.grid.cells[m.grid.index(i, 39)] = CellState::obstacle;
-    for (int j = 0; j < 40; ++j) m.grid.cells[m.grid.index(0, j)] = m.grid.cells[m.grid.index(59, j)] = CellState::obstacle;
+    emptyRoom(*out);
     const auto& enc = out->encoder;
     addObject(m, enc, "table", {2.5f, 1.7f, 0.70f}, {3.5f, 2.3f, 0.75f}, true);
     addObject(m, enc, "mug", {2.95f, 1.85f, 0.75f}, {3.05f, 1.95f, 0.85f}, false);
@@ -240,15 +246,7 @@ TEST(PlanPreview, ARelationTurnsToTheOtherObjectItFitsWhenTheFirstHasNowhereToSt
   // first.
   Room r;
   auto& m = r.map;
-  m.perception = r.encoder.info();
-  m.voxels.embedding_dim = perception::LexicalEncoder::kDim;
-  m.voxels.float16 = true;
-  m.grid.resolution = 0.1;
-  m.grid.width = 60;
-  m.grid.height = 40;
-  m.grid.cells.assign(60 * 40, CellState::free);
-  for (int i = 0; i < 60; ++i) m.grid.cells[m.grid.index(i, 0)] = m.grid.cells[m.grid.index(i, 39)] = CellState::obstacle;
-  for (int j = 0; j < 40; ++j) m.grid.cells[m.grid.index(0, j)] = m.grid.cells[m.grid.index(59, j)] = CellState::obstacle;
+  emptyRoom(r);
   addObject(m, r.encoder, "bed", {2.0f, 0.1f, 0.45f}, {4.0f, 2.1f, 0.5f}, true);
   addObject(m, r.encoder, "toy", {3.0f, 1.0f, 0.5f}, {3.1f, 1.1f, 0.6f}, false);
   addObject(m, r.encoder, "remote", {3.0f, 1.35f, 0.5f}, {3.1f, 1.4f, 0.55f}, false);
@@ -289,18 +287,9 @@ TEST(PlanPreview, ThroughAGapOfFourFreeCellsToAStandTheMapsOwnInflationAllows) {
   // the map's 0.2 m inflation closes; a mug on a table beyond it.
   Room r;
   auto& m = r.map;
-  m.perception = r.encoder.info();
-  m.voxels.embedding_dim = perception::LexicalEncoder::kDim;
-  m.voxels.float16 = true;
-  m.grid.resolution = 0.1;
-  m.grid.width = 60;
-  m.grid.height = 40;
-  m.grid.cells.assign(60 * 40, CellState::free);
-  for (int i = 0; i < 60; ++i) m.grid.cells[m.grid.index(i, 0)] = m.grid.cells[m.grid.index(i, 39)] = CellState::obstacle;
-  for (int j = 0; j < 40; ++j) {
-    m.grid.cells[m.grid.index(0, j)] = m.grid.cells[m.grid.index(59, j)] = CellState::obstacle;
+  emptyRoom(r);
+  for (int j = 0; j < 40; ++j)
     if (j < 18 || j > 21) m.grid.cells[m.grid.index(30, j)] = CellState::obstacle;
-  }
   addObject(m, r.encoder, "table", {4.6f, 0.8f, 0.70f}, {5.4f, 1.4f, 0.75f}, true);
   addObject(m, r.encoder, "mug", {4.95f, 1.25f, 0.75f}, {5.05f, 1.35f, 0.85f}, false);
   m.grid.inflation_radius = 0.2;
