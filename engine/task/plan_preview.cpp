@@ -108,9 +108,6 @@ bool answersAlike(const query::QueryResult& answer, std::size_t k) {
 
 namespace {
 
-/// The leg to the first candidate whose placement is found, among those that answer the query
-/// alike (answersAlike), from the first: "the toy near the remote" is either toy near it, and
-/// the nearer one may lie mid-bed. `target` gives a candidate's target point.
 /// The map's planner, and the one through narrow passages (built when first needed).
 struct Planners {
   const mapping::MapResult& map;
@@ -142,6 +139,10 @@ struct Planners {
   }
 };
 
+/// The leg to the first candidate whose placement is found, among those that answer the query
+/// alike (answersAlike), from the first: "the toy near the remote" is either toy near it, and
+/// the nearer one may lie mid-bed. `target` gives a candidate's target point.
+/// Its `reach` from the base goal to that candidate's box.
 template <typename TargetOf>
 PlanLeg planAlike(PlanLeg queried, Planners& planners, const model::StretchIk& ik, const Pose2D& start,
                   const StopToken* stop, TargetOf target) {
