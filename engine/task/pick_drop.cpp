@@ -382,7 +382,7 @@ class Job {
         if (!leg.ok()) {
           *reason = leg.reason == "goal_unreachable" || leg.reason == "start_blocked" ? "no path (" + leg.reason + ")"
                                                                                      : "unreachable (" + leg.reason + ")";
-          const bool nowhere = leg.reason == "target_out_of_reach" || leg.reason == "no_free_cell_near_target";
+          const bool nowhere = nowhereToStand(leg.reason);
           // The scan may have left a doorway's floor unexplored (a wall then seems to close the
           // room off): look around once, fold what the head camera sees into the grid, plan again.
           if (!looked_around && (nowhere || leg.reason == "goal_unreachable")) {
@@ -1100,12 +1100,12 @@ class Job {
     checkTime(deadline, "dropping");
     const double lift = clearDropLift(s);
     // Lift first (over the rim), then base, then reach out, open, retract.
-    moveJoints({{"joint_lift", std::max(jointNow("joint_lift"), lift)}}, "lift over the receptacle");
+    moveJoints({{"joint_lift", lift}}, "lift over the receptacle");
     if (std::abs(s.base_translation_m) > 1e-3)
       moveJoints({{"translate_mobile_base", s.base_translation_m}}, "line up the base");
     if (std::abs(s.base_rotation_rad) > 1e-3) moveJoints({{"rotate_mobile_base", s.base_rotation_rad}}, "turn the base");
     model::JointValues reach = s.joints;
-    reach["joint_lift"] = std::max(jointNow("joint_lift"), lift);
+    reach["joint_lift"] = lift;
     moveJoints(jointTargets(reach), "reach over the receptacle");
     checkTime(deadline, "dropping");
     // Wider than it holds the object, not just to the usual opening: fingers that closed on a
@@ -1117,12 +1117,12 @@ class Job {
     moveJoints({{"joint_wrist_yaw", kStowYaw}, {"gripper_aperture", 0.0}}, "stow the wrist");
   }
 
-  /// The lift for the drop `s`: its own, or (where the arm's moves there would hit what the head
+  /// The lift for the drop `s`: its own (never lower than the lift is now), or (where the arm's moves there would hit what the head
   /// camera saw of the receptacle and round it: a cupboard over a sink, a shelf above a box) up to
   /// 0.3 m higher in 5 cm steps, the same check as a grasp's moves. None clear: drop_failed naming
   /// what the arm would hit.
   double clearDropLift(const model::IkSolution& s) {
-    if (!receptacle_frame_) return s.joints.at("joint_lift");
+    if (!receptacle_frame_) return std::max(jointNow("joint_lift"), s.joints.at("joint_lift"));
     // The frame's points in the base frame after the drop's small line-up; none within 12 cm of
     // the grasp centre (the held object hangs there, and moves with the gripper).
     const Pose2D base = ctx_.robot.state().odom_pose;

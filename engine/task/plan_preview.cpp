@@ -88,12 +88,13 @@ mapping::ObstacleGrid narrowGrid(const mapping::ObstacleGrid& grid) {
   return out;
 }
 
+bool nowhereToStand(const std::string& reason) {
+  return reason == planning::toString(planning::PlanReason::target_out_of_reach) ||
+         reason == planning::toString(planning::PlanReason::no_free_cell_near_target);
+}
+
 bool noWayOrStand(const std::string& reason) {
-  using planning::PlanReason;
-  for (const PlanReason r : {PlanReason::goal_unreachable, PlanReason::no_free_cell_near_target,
-                             PlanReason::target_out_of_reach})
-    if (reason == planning::toString(r)) return true;
-  return false;
+  return nowhereToStand(reason) || reason == planning::toString(planning::PlanReason::goal_unreachable);
 }
 
 bool answersAlike(const query::QueryResult& answer, std::size_t k) {
@@ -150,10 +151,8 @@ PlanLeg planAlike(PlanLeg queried, Planners& planners, const model::StretchIk& i
   std::size_t chosen = 0;
   for (std::size_t k = 0; answersAlike(queried.query, k); ++k) {
     PlanLeg leg = planners.leg(ik, target(queried.query.candidates[k]), start, stop);
-    const bool nowhere = leg.reason == planning::toString(planning::PlanReason::target_out_of_reach) ||
-                         leg.reason == planning::toString(planning::PlanReason::no_free_cell_near_target);
     if (k == 0) first = leg;
-    if (!nowhere) {
+    if (!nowhereToStand(leg.reason)) {
       if (k > 0 && !leg.ok()) break;  // the first's reason says more than a later one's
       first = std::move(leg);
       chosen = k;

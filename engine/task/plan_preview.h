@@ -84,6 +84,10 @@ inline constexpr double kNarrowInflation = 0.19;
 /// inflation is no wider).
 mapping::ObstacleGrid narrowGrid(const mapping::ObstacleGrid& grid);
 
+/// Whether a leg's reason says there is no stand within the arm's reach (target_out_of_reach,
+/// no_free_cell_near_target).
+bool nowhereToStand(const std::string& reason);
+
 /// Whether a leg's reason says the map gave it no way or no stand (a narrower passage may).
 bool noWayOrStand(const std::string& reason);
 
