@@ -122,6 +122,7 @@ IkSolution StretchIk::solve(const IkRequest& request) const {
       msg << "target is " << bottom - target.z() << " m below the lowest grasp point (z " << bottom << " m)";
     } else if (horizontal > farthest + o.position_tolerance_m) {
       quick.status = IkStatus::too_far;
+      quick.beyond_m = horizontal - farthest;
       msg << "target is " << horizontal - farthest << " m beyond the fully extended arm (reach " << farthest << " m)";
     }
     if (quick.status != IkStatus::no_solution) {
@@ -251,6 +252,7 @@ IkSolution StretchIk::solve(const IkRequest& request) const {
       msg << "target is " << -e.z() << " m below the lowest grasp point (lift at " << b.lo[2] << " m)";
     } else if (best_v[3] >= b.hi[3] - at_bound && e.y() < -tol) {
       best.status = IkStatus::too_far;
+      best.beyond_m = -e.y();
       msg << "target is " << -e.y() << " m beyond the fully extended arm (" << b.hi[3] << " m)";
     } else if (best_v[3] <= b.lo[3] + at_bound && e.y() > tol) {
       best.status = IkStatus::too_close;

@@ -66,6 +66,7 @@ struct IkSolution {
   JointValues joints;
   double position_error_m = 0;
   double orientation_error_rad = 0;  ///< 0 for position-only requests
+  double beyond_m = 0;               ///< too_far: how far the target lies beyond the arm's reach
   std::string message;               ///< why it is not ok, with the numbers (empty when ok)
   int iterations = 0;
   bool ok() const noexcept { return status == IkStatus::ok; }

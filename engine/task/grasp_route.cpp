@@ -105,6 +105,7 @@ std::optional<SolvedGrasp> GraspRouter::solveLeaning(const manipulation::Grasp& 
   if (out.norm() < 1e-6) return std::nullopt;
   out.normalize();
   const std::string first_failure = last_ik_failure_;
+  const double first_beyond = last_ik_beyond_m_;
   for (const double lean : kLeans) {
     if (lean <= more_than + 1e-9) continue;
     manipulation::Grasp t = g;
@@ -116,6 +117,7 @@ std::optional<SolvedGrasp> GraspRouter::solveLeaning(const manipulation::Grasp& 
     if (auto plan = solveLevel(t, T_base_world)) return SolvedGrasp{t, std::move(*plan)};
   }
   last_ik_failure_ = first_failure;  // the grasp as proposed: what a person reading it expects
+  last_ik_beyond_m_ = first_beyond;
   return std::nullopt;
 }
 
@@ -140,7 +142,10 @@ std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, c
     first.position = T_base_world * (g.waypoints.back() - standoff * g.approach.normalized());
     pre = ik_.solve(first);
     if (pre.ok()) break;
-    if (standoff == 0.20) last_ik_failure_ = "pre-grasp: " + pre.message;
+    if (standoff == 0.20) {
+      last_ik_failure_ = "pre-grasp: " + pre.message;
+      last_ik_beyond_m_ = pre.beyond_m;
+    }
   }
   if (!pre.ok()) return std::nullopt;
   plan.base_translation = pre.base_translation_m;
@@ -168,6 +173,7 @@ std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, c
                            ", " + fmt(a.z()) + " in the base frame; base moved " + fmt(pre.base_translation_m) +
                            " m, " + fmt(pre.base_rotation_rad) + " rad" + (sliding ? ", sliding" : "") +
                            "): " + s.message;
+        last_ik_beyond_m_ = s.beyond_m;
         break;
       }
       approach.push_back(s.joints);

@@ -111,6 +111,8 @@ class GraspRouter {
 
   /// Why the last solve() found no IK solution (empty before any failure).
   const std::string& lastIkFailure() const noexcept { return last_ik_failure_; }
+  /// How far beyond the arm's reach that failure's target lay (0: it was not too far).
+  double lastIkBeyond() const noexcept { return last_ik_beyond_m_; }
   /// base_link's collision box, grown 1 cm, in base_link's frame (empty: none in the model).
   const Eigen::AlignedBox3d& baseBox() const noexcept { return base_box_; }
 
@@ -129,6 +131,7 @@ class GraspRouter {
   Eigen::Matrix3d body_to_grasp_center_;
   Eigen::AlignedBox3d base_box_;  ///< base_link's collision box, grown 1 cm (empty: none in the model)
   mutable std::string last_ik_failure_;
+  mutable double last_ik_beyond_m_ = 0;
 };
 
 /// Obstacle points (world frame) round an object for checking the arm's motions: the head

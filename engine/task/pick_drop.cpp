@@ -82,6 +82,9 @@ constexpr double kColorMetres = 0.5;
 /// 0.5 m from where the yellow one should be scores 0.06, the yellow one 0.99).
 constexpr double kMinColorMatch = 0.25;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first
+constexpr double kArmMaxExtension = 0.52;    ///< the arm's full extension
+/// A stand taken because a grasp lay beyond the arm needs the arm out by this much less again.
+constexpr double kReachMargin = 0.03;
 /// A drop is made this far over the receptacle's top (REFERENCE step 9), lower where the arm
 /// cannot get that high (dropHeight).
 constexpr double kDropClearance = 0.2;
@@ -214,21 +217,33 @@ class Job {
           if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
           ++outcome_.attempts;
           // Beyond the arm from where it stood: the nearest other stand (the placement score
-          // trades distance for clearance, by 10 cm at a cell beside the bed); blocked motions:
+          // trades distance for clearance, by 10 cm at a cell beside the bed) from which the
+          // target needs the arm out by the shortfall (and kReachMargin) less; blocked motions:
           // the next placement in the score's order.
-          if (last_reason.find("beyond the fully extended arm") != std::string::npos) {
+          if (unreached_beyond_ > 0) {
             const Pose2D stood = robotInMap();
-            near_stand_ = NearStand{Eigen::Vector2d(stood.x, stood.y)};
+            model::IkRequest request;
+            request.position = planarPose(stood).inverse() * target.center_map;
+            const model::IkSolution here = ik_.solve(request);
+            const double arm_here = here.ok() && here.joints.count("joint_arm") ? here.joints.at("joint_arm") : kArmMaxExtension;
+            near_stand_ = NearStand{Eigen::Vector2d(stood.x, stood.y), arm_here - unreached_beyond_ - kReachMargin};
             pose = 0;
           } else {
             ++pose;
           }
         }
         enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
+        const std::string grasp_reason = last_reason;
         const bool there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
                                            target.max_map.z() + 0.1, &pose);
+        const bool nearer = near_stand_.has_value();
         near_stand_.reset();
-        if (!there) break;
+        if (!there) {
+          // No stand brings it nearer: why the grasp failed from where the base stood tells more.
+          if (nearer && last_reason.find("unreachable (target_out_of_reach") != std::string::npos)
+            last_reason = grasp_reason + "; no free stand brings it within the arm's reach";
+          break;
+        }
         enter(Phase::perceiving_object, static_cast<int>(k) + 1);
         auto seen = perceiveObject(target, *encoder);
         if (!seen) {
@@ -245,6 +260,7 @@ class Job {
         target.max_map += shift;
         enter(Phase::grasping, static_cast<int>(k) + 1);
         unreached_grasp_ = false;
+        unreached_beyond_ = 0;
         holding = grasp(*seen, *encoder, &last_reason);
       }
     }
@@ -479,7 +495,9 @@ class Job {
       const model::IkSolution s = ik_.solve(request);
       if (!s.ok()) continue;
       const bool clear = reachView(occupancy(), placement.pose, object, geometry).clear();
-      const bool spare = s.joints.count("joint_arm") && s.joints.at("joint_arm") <= kArmSpareExtension;
+      const double arm = s.joints.count("joint_arm") ? s.joints.at("joint_arm") : kArmMaxExtension;
+      if (near_stand_ && arm > near_stand_->max_arm) continue;
+      const bool spare = arm <= kArmSpareExtension;
       ranks[clear ? (spare ? 0 : 1) : 2].push_back(placement);
     }
     if (near_stand_) {
@@ -497,7 +515,10 @@ class Job {
     }
     std::vector<planning::BasePlacement> clear = ranks[0];
     for (int r = 1; r < 3; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
-    if (clear.empty()) return leg;
+    if (clear.empty()) {
+      if (near_stand_) leg.reason = "target_out_of_reach";  // no stand nearer in the arm's reach
+      return leg;
+    }
     if (static_cast<std::size_t>(pose_try) >= clear.size()) {
       leg.reason = "target_out_of_reach";  // every placement tried
       return leg;
@@ -860,6 +881,7 @@ class Job {
                        : "");
         if (proposals.reason == manipulation::GraspFailure::unreachable) {
           unreached_grasp_ = true;
+          unreached_beyond_ = router_.lastIkBeyond();
           return false;
         }
         continue;
@@ -1554,6 +1576,7 @@ class Job {
   /// placement for the object is the nearest other one.
   struct NearStand {
     Eigen::Vector2d was;
+    double max_arm = kArmMaxExtension;  ///< the arm's extension to the target from the stand, at most
   };
   std::optional<NearStand> near_stand_;
   /// The base's moves of the grasp that held, undone after the lift.
@@ -1565,7 +1588,9 @@ class Job {
   GraspBaseMoves grasp_base_moves_;
   std::optional<VoxelOccupancy> occupancy_;
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
-  bool unreached_grasp_ = false;  ///< the last grasp() failed for reach or blocked motions, not a miss
+  bool unreached_grasp_ = false;
+  /// ... and how far beyond the arm's reach its IK found the grasp (0: not too far).
+  double unreached_beyond_ = 0;  ///< the last grasp() failed for reach or blocked motions, not a miss
   std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages
   Phase phase_ = Phase::localizing;
   double phase_started_ = -1;

@@ -117,6 +117,10 @@ TEST_F(StretchIkTest, ReportsWhyATargetIsOutOfReach) {
   s = ik_.solve({Eigen::Vector3d(0.0, -1.6, 0.8), std::nullopt});
   EXPECT_EQ(s.status, IkStatus::too_far) << s.message;
   EXPECT_NE(s.message.find("beyond"), std::string::npos);
+  // The shortfall as a number, the one the message gives (a next stand must be nearer by it).
+  EXPECT_GT(s.beyond_m, 0.5);
+  EXPECT_NEAR(s.beyond_m, std::stod(s.message.substr(s.message.find("target is ") + 10)), 1e-3) << s.message;
+  EXPECT_EQ(ik_.solve({p0() + Eigen::Vector3d(0, -0.2, 0), std::nullopt}).beyond_m, 0.0);
   EXPECT_EQ(toString(IkStatus::too_far), "too_far");
   EXPECT_THROW(ik_.solve({Eigen::Vector3d(std::nan(""), 0, 0), std::nullopt}), Error);
   // Just above the top (0.2 m over the grasp centre at full lift with a level wrist; pitching up
