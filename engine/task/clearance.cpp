@@ -118,6 +118,39 @@ std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid
   return std::nullopt;
 }
 
+std::optional<Eigen::Vector2d> driveSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& from,
+                                              const Eigen::Vector2d& to, const Eigen::AlignedBox2d& footprint,
+                                              double margin) {
+  if (footprint.isEmpty() || grid.cells.empty()) return std::nullopt;
+  const Eigen::Vector2d lo = footprint.min() - Eigen::Vector2d::Constant(margin);
+  const Eigen::Vector2d hi = footprint.max() + Eigen::Vector2d::Constant(margin);
+  const double length = (to - from).norm();
+  const double yaw = length > 1e-9 ? std::atan2(to.y() - from.y(), to.x() - from.x()) : 0.0;
+  const Eigen::Vector2d along(std::cos(yaw), std::sin(yaw)), side(-along.y(), along.x());
+  // The swept box, in the frame of the base at `from`: x from lo.x to length + hi.x.
+  const double reach = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).norm();
+  const double res = grid.resolution;
+  const Eigen::Vector2d bb_lo = from.cwiseMin(to) - Eigen::Vector2d::Constant(reach);
+  const Eigen::Vector2d bb_hi = from.cwiseMax(to) + Eigen::Vector2d::Constant(reach);
+  const Eigen::Vector2i c0 = grid.cellOf(bb_lo), c1 = grid.cellOf(bb_hi);
+  for (int j = c0.y(); j <= c1.y(); ++j) {
+    for (int i = c0.x(); i <= c1.x(); ++i) {
+      if (!grid.inside(i, j) || grid.at(i, j) != mapping::CellState::obstacle) continue;
+      const Eigen::Vector2d cell_lo = grid.origin + res * Eigen::Vector2d(i, j);
+      // The cell as 5 x 5 points (2.5 cm apart at 10 cm cells), as turnSweepHitsBy tests them.
+      for (int a = 0; a <= 4; ++a) {
+        for (int b = 0; b <= 4; ++b) {
+          const Eigen::Vector2d d = cell_lo + res * Eigen::Vector2d(a / 4.0, b / 4.0) - from;
+          const double bx = d.dot(along), by = d.dot(side);
+          if (bx >= lo.x() && bx <= length + hi.x() && by >= lo.y() && by <= hi.y())
+            return cell_lo + Eigen::Vector2d::Constant(res / 2);
+        }
+      }
+    }
+  }
+  return std::nullopt;
+}
+
 std::optional<BackOut> backOutForTurn(const mapping::ObstacleGrid& grid, const Pose2D& pose,
                                       const Eigen::Vector2d& toward, const Eigen::AlignedBox2d& footprint,
                                       double margin, double min_turn_rad, double max_back_m) {

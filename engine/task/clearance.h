@@ -68,6 +68,13 @@ std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid
                                                double yaw_from, double turn_rad, const Eigen::AlignedBox2d& footprint,
                                                double margin);
 
+/// Whether the footprint box (grown by `margin`), heading from `from` to `to`, meets an obstacle
+/// cell of `grid` while the base drives straight between them. Returns the centre of a cell it
+/// meets, if any.
+std::optional<Eigen::Vector2d> driveSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& from,
+                                              const Eigen::Vector2d& to, const Eigen::AlignedBox2d& footprint,
+                                              double margin);
+
 /// A way out of a spot where the base cannot turn: a turn in place, then a straight move backwards.
 struct BackOut {
   double turn_rad = 0;  ///< signed, 0 for none

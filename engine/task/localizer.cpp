@@ -148,15 +148,23 @@ LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vect
   result.dx = robot_after.x() - robot_map_xy.x();
   result.dy = robot_after.y() - robot_map_xy.y();
   result.dyaw = dyaw;
-  const Transform2D refined = correction.compose(map_from_odom);
+  Transform2D refined = correction.compose(map_from_odom);
   const Cloud::Ptr moved = toCloud(source_points, refined);
-  const auto [fit, fraction] = fitness(*moved, tree, options.inlier_m);
+  auto [fit, fraction] = fitness(*moved, tree, options.inlier_m);
+  const auto [fit_given, fraction_given] = fitness(*source, tree, options.inlier_m);
+  if (fraction < fraction_given + options.min_gain) {
+    result.kept = true;
+    result.dx = result.dy = result.dyaw = 0;
+    refined = map_from_odom;
+    fit = fit_given;
+    fraction = fraction_given;
+  }
   result.fitness_m = fit;
   result.inlier_fraction = fraction;
   std::ostringstream m;
   m.precision(3);
-  if (std::hypot(result.dx, result.dy) > options.max_correction_m || std::abs(dyaw) > options.max_correction_rad) {
-    m << "ICP wanted a correction of " << std::hypot(result.dx, result.dy) << " m / " << dyaw * 180 / M_PI
+  if (std::hypot(result.dx, result.dy) > options.max_correction_m || std::abs(result.dyaw) > options.max_correction_rad) {
+    m << "ICP wanted a correction of " << std::hypot(result.dx, result.dy) << " m / " << result.dyaw * 180 / M_PI
       << " deg, more than the " << options.max_correction_m << " m / " << options.max_correction_rad * 180 / M_PI
       << " deg believed";
   } else if (fraction < options.min_inlier_fraction) {

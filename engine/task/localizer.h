@@ -34,6 +34,11 @@ struct LocalizerOptions {
   /// all). 0: the given alignment only (after a leg, when only drift is expected).
   double multi_start_m = 0.0;
   double multi_start_rad = 0.0;
+  /// A correction that raises the share of camera points within inlier_m of the map by less than
+  /// this is not applied (the given alignment stands, accepted when it passes the same tests).
+  /// Facing one wall or a shelf's front, ICP slides freely along it: such a slide of 0.21 m
+  /// after a leg put seed 1's base 0.26 m from where it thought, and its turn into the shelf.
+  double min_gain = 0.02;
 };
 
 /// The result of one refinement.
@@ -42,6 +47,7 @@ struct LocalizationResult {
   Transform2D map_from_odom;      ///< refined (equal to the input when not accepted)
   double dx = 0, dy = 0, dyaw = 0;///< correction applied in the map frame
   double fitness_m = 0;           ///< mean distance of inliers after ICP
+  bool kept = false;              ///< ICP's correction gained less than min_gain: not applied
   double inlier_fraction = 0;
   int points = 0;                 ///< camera points used
   std::string message;            ///< why not accepted, with numbers

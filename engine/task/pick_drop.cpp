@@ -620,6 +620,31 @@ class Job {
       }
       if (moved) w[k].x = moved->x(), w[k].y = moved->y();
     }
+    // A corner whose turn still meets something, where the inflation narrows a bending passage to
+    // a jog of passable cells: cut it and up to two corners after it with one straight segment,
+    // where the base's box driving along it meets no obstacle cell, its centre stays on free
+    // cells, and the turns at the segment's ends meet nothing.
+    auto onFree = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+      const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / 0.025)));
+      for (int s = 0; s <= n; ++s) {
+        const Eigen::Vector2i c = grid.cellOf(a + (b - a) * (static_cast<double>(s) / n));
+        if (!grid.inside(c.x(), c.y()) || grid.at(c.x(), c.y()) != mapping::CellState::free) return false;
+      }
+      return true;
+    };
+    for (std::size_t k = 1; k < last; ++k) {
+      if (!turnHits(k, none, {})) continue;
+      for (std::size_t j = k + 1; j <= std::min(last, k + 3); ++j) {
+        const Eigen::Vector2d a = xy(k - 1), b = xy(j);
+        if (!onFree(a, b) || driveSweepHits(grid, a, b, box, kTurnMargin)) continue;
+        const double in_a = k - 1 == 0 ? start_yaw : heading(xy(k - 2), a);
+        const double out_b = j == last ? final_yaw : heading(b, xy(j + 1));
+        if (turnAt(a, in_a, heading(a, b)) || turnAt(b, heading(a, b), out_b)) continue;
+        w.erase(w.begin() + static_cast<long>(k), w.begin() + static_cast<long>(j));
+        last -= j - k;
+        break;
+      }
+    }
     for (std::size_t k = 0; k < last; ++k) w[k].yaw = heading(xy(k), xy(k + 1));
     w.back().yaw = final_yaw;
   }
@@ -724,6 +749,8 @@ class Job {
     LocalizerOptions lo;
     lo.max_fitness_m = options_.icp_max_fitness_m;
     lo.max_correction_m = 0.25;  // after a leg only odometry drift is expected
+    // ... so no coarse pass: at 0.6 m, one view of a shelf's front pairs with the wall beside it.
+    lo.max_correspondence_m = {0.2, 0.1, 0.06};
     const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
     outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
     if (r.accepted) map_from_odom_ = r.map_from_odom;

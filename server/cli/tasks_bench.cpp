@@ -180,7 +180,23 @@ int runTasksBench(const std::vector<std::string>& args) {
               last = u.message;
               std::fprintf(stderr, "  [%s #%d] %s\n", task::phaseName(u.phase), u.attempt, u.message.c_str());
             };
+          const Pose2D true_start = planar(T_map_world * T_world_base);
+          const bool debug = std::getenv("OKROBOT_BENCH_DEBUG") != nullptr;
+          if (debug)  // developers: how far the click and each localisation left the robot from the truth
+            std::fprintf(stderr, "  true start (%.3f, %.3f, %.3f), clicked (%.3f, %.3f, %.3f)\n", true_start.x,
+                         true_start.y, true_start.yaw, in_map.x, in_map.y, in_map.yaw);
           outcome = task::runPickDrop(ctx, request, options, trace, stop);
+          if (debug) {
+            for (const auto& l : outcome.plan.localizations)
+              std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s\n", l.dx, l.dy,
+                           l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused");
+            const Eigen::Vector3d wnow = simulated.basePoseWorld();
+            Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+            T.translate(Eigen::Vector3d(wnow.x(), wnow.y(), 0));
+            T.rotate(Eigen::AngleAxisd(wnow.z(), Eigen::Vector3d::UnitZ()));
+            const Pose2D now = planar(T_map_world * T);
+            std::fprintf(stderr, "  true end (%.3f, %.3f, %.3f)\n", now.x, now.y, now.yaw);
+          }
           // What a person does in the web app: confirm the candidate that is one of the objects
           // meant (at most once for the pick and once for the place).
           for (int round = 0; round < 2 && outcome.code == task::FailCode::ambiguous_query &&
@@ -198,7 +214,23 @@ int runTasksBench(const std::vector<std::string>& args) {
                 }
             (pick ? request.confirm_pick : request.confirm_place) = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
             row[pick ? "confirmed_pick" : "confirmed_place"] = true;
-            outcome = task::runPickDrop(ctx, request, options, trace, stop);
+            const Pose2D true_start = planar(T_map_world * T_world_base);
+          const bool debug = std::getenv("OKROBOT_BENCH_DEBUG") != nullptr;
+          if (debug)  // developers: how far the click and each localisation left the robot from the truth
+            std::fprintf(stderr, "  true start (%.3f, %.3f, %.3f), clicked (%.3f, %.3f, %.3f)\n", true_start.x,
+                         true_start.y, true_start.yaw, in_map.x, in_map.y, in_map.yaw);
+          outcome = task::runPickDrop(ctx, request, options, trace, stop);
+          if (debug) {
+            for (const auto& l : outcome.plan.localizations)
+              std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s\n", l.dx, l.dy,
+                           l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused");
+            const Eigen::Vector3d wnow = simulated.basePoseWorld();
+            Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+            T.translate(Eigen::Vector3d(wnow.x(), wnow.y(), 0));
+            T.rotate(Eigen::AngleAxisd(wnow.z(), Eigen::Vector3d::UnitZ()));
+            const Pose2D now = planar(T_map_world * T);
+            std::fprintf(stderr, "  true end (%.3f, %.3f, %.3f)\n", now.x, now.y, now.yaw);
+          }
           }
         }
         simulated.stop();

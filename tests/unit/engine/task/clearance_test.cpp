@@ -136,6 +136,30 @@ TEST(TurnSweep, CellsBeyondTheBoxsReachNeverCountAndNeitherDoUnexploredOnes) {
   EXPECT_FALSE(turnSweepHits(grid, pivot, 0, M_PI, kBaseBox, 0.02));
 }
 
+TEST(DriveSweep, ADiagonalThroughAPassageClearsWallsTheBoxPassesAndMeetsOnesItSweeps) {
+  // Walls along x at y = 1.6-1.7 and y = 2.2-2.3 (a 0.5 m passage, centre y = 1.95), from x = 1.0
+  // to 3.0. The box is 0.37 m wide with a 2 cm margin: 6.5 cm to spare each side at the centre.
+  std::vector<Eigen::Vector2d> walls;
+  for (double x = 1.05; x < 3.0; x += 0.1) walls.insert(walls.end(), {{x, 1.65}, {x, 2.25}});
+  const auto grid = gridWith(walls);
+  EXPECT_FALSE(driveSweepHits(grid, {1.2, 1.95}, {2.8, 1.95}, kBaseBox, 0.02)) << "straight along the middle";
+  // A 6 cm shift over 1.6 m turns the box by 2.1 degrees: its back corners swing 1.1 cm out,
+  // within the 2 cm left at the start (y 1.92: the box's lower side at 1.725, the wall's at 1.7).
+  EXPECT_FALSE(driveSweepHits(grid, {1.2, 1.92}, {2.8, 1.98}, kBaseBox, 0.02));
+  // 5 cm lower at the start, the back corner meets the wall.
+  EXPECT_TRUE(driveSweepHits(grid, {1.2, 1.87}, {2.8, 1.93}, kBaseBox, 0.02));
+  // 0.5 m over 1.6 m: the box's side meets the wall.
+  const auto hit = driveSweepHits(grid, {1.2, 1.75}, {2.8, 2.15}, kBaseBox, 0.02);
+  ASSERT_TRUE(hit);
+  EXPECT_TRUE(std::abs(hit->y() - 1.65) < 0.06 || std::abs(hit->y() - 2.25) < 0.06) << hit->transpose();
+  // The box's back with its margin (0.31 m behind base_link) starts 9 cm beyond a cell behind the
+  // start: clear; the front (9 cm ahead) ends over a cell 5 cm beyond the end: met.
+  const auto behind = gridWith({{0.75, 1.95}});
+  EXPECT_FALSE(driveSweepHits(behind, {1.2, 1.95}, {2.0, 1.95}, kBaseBox, 0.02));
+  const auto ahead = gridWith({{2.05, 1.95}});
+  EXPECT_TRUE(driveSweepHits(ahead, {1.2, 1.95}, {2.0, 1.95}, kBaseBox, 0.02));
+}
+
 // Parked facing -y in a corner: a sofa's side 0.25-0.35 m to the arm side (-x of the map here),
 // its end at y = 2.4, and a wall 0.45 m ahead. The path leaves to the north-east, behind the base.
 struct Corner {

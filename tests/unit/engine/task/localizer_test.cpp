@@ -132,6 +132,38 @@ TEST(Localizer, StartsRoundTheClickFindWhatOneStartAlongAHallwayMisses) {
   EXPECT_GE(multi.inlier_fraction, single.inlier_fraction);
 }
 
+TEST(Localizer, FacingOnlyAShelfsFrontTheGivenAlignmentStands) {
+  // A plain wall along x at y = 2 and a shelf's front 0.3 m before it: seen from 0.8 m, nothing
+  // fixes x, and ICP's pairs drift along the planes. The given alignment is right: it must stand.
+  auto front = [](double step) {
+    std::vector<Eigen::Vector3d> p;
+    for (double z = 0.1; z <= 2.0; z += step)
+      for (double x = 0; x <= 6.0; x += step) p.emplace_back(x, x >= 2.0 && x <= 3.5 && z <= 1.4 ? 1.7 : 2.0, z);
+    return p;
+  };
+  const mapping::VoxelMap map = mapOf(front(0.05));
+  const Pose2D robot{2.7, 0.9, M_PI / 2};
+  std::vector<Eigen::Vector3d> points;
+  for (const auto& q : front(0.037)) {
+    const Eigen::Vector2d d = q.head<2>() - Eigen::Vector2d(robot.x, robot.y);
+    if (d.norm() < 1.6 && std::abs(d.x()) < 0.6) points.push_back(q);  // map = odom
+  }
+  LocalizerOptions lo;
+  lo.max_correspondence_m = {0.2, 0.1, 0.06};
+  const LocalizationResult r = refineAlignment(map, points, Transform2D{0, 0, 0}, {robot.x, robot.y}, lo);
+  ASSERT_TRUE(r.accepted) << r.message;
+  EXPECT_TRUE(r.kept);
+  EXPECT_EQ(r.dx, 0.0);
+  EXPECT_EQ(r.dy, 0.0);
+  const Pose2D at = r.map_from_odom.apply(robot);
+  EXPECT_EQ(at.x, robot.x);
+  // A real offset (8 cm across the planes) still gains and is corrected.
+  const LocalizationResult moved = refineAlignment(map, points, Transform2D{0, 0.08, 0}, {robot.x, robot.y}, lo);
+  ASSERT_TRUE(moved.accepted) << moved.message;
+  EXPECT_FALSE(moved.kept);
+  EXPECT_NEAR(moved.map_from_odom.apply(robot).y, robot.y, 0.02);
+}
+
 TEST(Localizer, RefusesPointsThatMatchNothing) {
   const mapping::VoxelMap map = mapOf(room(0.05, 0.0, 1));
   std::mt19937_64 rng(3);
