@@ -102,12 +102,13 @@ class PickAndDrop(unittest.TestCase):
         return sim
 
     def wait_connected(self, timeout=30):
-        """Until the server sees the new simulator: connected, and its odometry (which starts at
+        """Until the server sees the new simulator: connected and homed (the job's gate: the homed
+        flag can come a moment after the first joint states), and its odometry (which starts at
         zero) replacing the last simulator's, so the alignment records the new robot's pose."""
         deadline = time.time() + timeout
         while time.time() < deadline:
             r = self.server.request("GET", "/api/v1/robot")
-            if r.status == 200 and r.json().get("connected"):
+            if r.status == 200 and r.json().get("connected") and r.json().get("homed"):
                 pose = r.json().get("pose") or {}
                 if abs(pose.get("x", 1)) + abs(pose.get("y", 1)) < 0.05:
                     return
