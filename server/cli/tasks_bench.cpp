@@ -180,23 +180,29 @@ int runTasksBench(const std::vector<std::string>& args) {
               last = u.message;
               std::fprintf(stderr, "  [%s #%d] %s\n", task::phaseName(u.phase), u.attempt, u.message.c_str());
             };
-          const Pose2D true_start = planar(T_map_world * T_world_base);
+          // Runs the task; developers (OKROBOT_BENCH_DEBUG): how far the click and each
+          // localisation left the robot from the truth.
           const bool debug = std::getenv("OKROBOT_BENCH_DEBUG") != nullptr;
-          if (debug)  // developers: how far the click and each localisation left the robot from the truth
-            std::fprintf(stderr, "  true start (%.3f, %.3f, %.3f), clicked (%.3f, %.3f, %.3f)\n", true_start.x,
-                         true_start.y, true_start.yaw, in_map.x, in_map.y, in_map.yaw);
-          outcome = task::runPickDrop(ctx, request, options, trace, stop);
-          if (debug) {
-            for (const auto& l : outcome.plan.localizations)
+          auto run = [&] {
+            if (debug) {
+              const Pose2D truth = planar(T_map_world * T_world_base);
+              std::fprintf(stderr, "  true start (%.3f, %.3f, %.3f), clicked (%.3f, %.3f, %.3f)\n", truth.x, truth.y,
+                           truth.yaw, in_map.x, in_map.y, in_map.yaw);
+            }
+            task::TaskOutcome o = task::runPickDrop(ctx, request, options, trace, stop);
+            if (!debug) return o;
+            for (const auto& l : o.plan.localizations)
               std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s\n", l.dx, l.dy,
                            l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused");
-            const Eigen::Vector3d wnow = simulated.basePoseWorld();
+            const Eigen::Vector3d w = simulated.basePoseWorld();
             Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-            T.translate(Eigen::Vector3d(wnow.x(), wnow.y(), 0));
-            T.rotate(Eigen::AngleAxisd(wnow.z(), Eigen::Vector3d::UnitZ()));
+            T.translate(Eigen::Vector3d(w.x(), w.y(), 0));
+            T.rotate(Eigen::AngleAxisd(w.z(), Eigen::Vector3d::UnitZ()));
             const Pose2D now = planar(T_map_world * T);
             std::fprintf(stderr, "  true end (%.3f, %.3f, %.3f)\n", now.x, now.y, now.yaw);
-          }
+            return o;
+          };
+          outcome = run();
           // What a person does in the web app: confirm the candidate that is one of the objects
           // meant (at most once for the pick and once for the place).
           for (int round = 0; round < 2 && outcome.code == task::FailCode::ambiguous_query &&
@@ -214,23 +220,7 @@ int runTasksBench(const std::vector<std::string>& args) {
                 }
             (pick ? request.confirm_pick : request.confirm_place) = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
             row[pick ? "confirmed_pick" : "confirmed_place"] = true;
-            const Pose2D true_start = planar(T_map_world * T_world_base);
-          const bool debug = std::getenv("OKROBOT_BENCH_DEBUG") != nullptr;
-          if (debug)  // developers: how far the click and each localisation left the robot from the truth
-            std::fprintf(stderr, "  true start (%.3f, %.3f, %.3f), clicked (%.3f, %.3f, %.3f)\n", true_start.x,
-                         true_start.y, true_start.yaw, in_map.x, in_map.y, in_map.yaw);
-          outcome = task::runPickDrop(ctx, request, options, trace, stop);
-          if (debug) {
-            for (const auto& l : outcome.plan.localizations)
-              std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s\n", l.dx, l.dy,
-                           l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused");
-            const Eigen::Vector3d wnow = simulated.basePoseWorld();
-            Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-            T.translate(Eigen::Vector3d(wnow.x(), wnow.y(), 0));
-            T.rotate(Eigen::AngleAxisd(wnow.z(), Eigen::Vector3d::UnitZ()));
-            const Pose2D now = planar(T_map_world * T);
-            std::fprintf(stderr, "  true end (%.3f, %.3f, %.3f)\n", now.x, now.y, now.yaw);
-          }
+            outcome = run();
           }
         }
         simulated.stop();
