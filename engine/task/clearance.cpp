@@ -74,6 +74,24 @@ ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, con
   return view;
 }
 
+namespace {
+
+/// Whether the grid cell at `cell_lo` (side `res`), as 5 x 5 points (2.5 cm apart at 10 cm
+/// cells), has a point in the box [lo, hi] of the frame at `origin` turned by `yaw`.
+bool cellMeetsBox(const Eigen::Vector2d& cell_lo, double res, const Eigen::Vector2d& origin, double yaw,
+                  const Eigen::Vector2d& lo, const Eigen::Vector2d& hi) {
+  const double cy = std::cos(yaw), sy = std::sin(yaw);
+  for (int a = 0; a <= 4; ++a)
+    for (int b = 0; b <= 4; ++b) {
+      const Eigen::Vector2d d = cell_lo + res * Eigen::Vector2d(a / 4.0, b / 4.0) - origin;
+      const double bx = cy * d.x() + sy * d.y(), by = -sy * d.x() + cy * d.y();
+      if (bx >= lo.x() && bx <= hi.x() && by >= lo.y() && by <= hi.y()) return true;
+    }
+  return false;
+}
+
+}  // namespace
+
 std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
                                              double yaw_from, double yaw_to, const Eigen::AlignedBox2d& footprint,
                                              double margin) {
@@ -100,18 +118,10 @@ std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid
       // The cell's nearest point to the pivot farther than the box reaches: never met.
       const Eigen::Vector2d nearest = pivot.cwiseMax(cell_lo).cwiseMin(cell_lo + Eigen::Vector2d::Constant(res));
       if ((nearest - pivot).norm() > reach) continue;
-      // The cell as 5 x 5 points (2.5 cm apart at 10 cm cells), each tested in the box along the turn.
+      // Each tested in the box along the turn.
       for (int s = 0; s <= steps; ++s) {
         const double yaw = yaw_from + turn * s / steps;
-        const double cy = std::cos(yaw), sy = std::sin(yaw);
-        for (int a = 0; a <= 4; ++a) {
-          for (int b = 0; b <= 4; ++b) {
-            const Eigen::Vector2d d = cell_lo + res * Eigen::Vector2d(a / 4.0, b / 4.0) - pivot;
-            const double bx = cy * d.x() + sy * d.y(), by = -sy * d.x() + cy * d.y();
-            if (bx >= lo.x() && bx <= hi.x() && by >= lo.y() && by <= hi.y())
-              return cell_lo + Eigen::Vector2d::Constant(res / 2);
-          }
-        }
+        if (cellMeetsBox(cell_lo, res, pivot, yaw, lo, hi)) return cell_lo + Eigen::Vector2d::Constant(res / 2);
       }
     }
   }
@@ -126,8 +136,8 @@ std::optional<Eigen::Vector2d> driveSweepHits(const mapping::ObstacleGrid& grid,
   const Eigen::Vector2d hi = footprint.max() + Eigen::Vector2d::Constant(margin);
   const double length = (to - from).norm();
   const double yaw = length > 1e-9 ? std::atan2(to.y() - from.y(), to.x() - from.x()) : 0.0;
-  const Eigen::Vector2d along(std::cos(yaw), std::sin(yaw)), side(-along.y(), along.x());
   // The swept box, in the frame of the base at `from`: x from lo.x to length + hi.x.
+  const Eigen::Vector2d swept_hi(length + hi.x(), hi.y());
   const double reach = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).norm();
   const double res = grid.resolution;
   const Eigen::Vector2d bb_lo = from.cwiseMin(to) - Eigen::Vector2d::Constant(reach);
@@ -137,15 +147,7 @@ std::optional<Eigen::Vector2d> driveSweepHits(const mapping::ObstacleGrid& grid,
     for (int i = c0.x(); i <= c1.x(); ++i) {
       if (!grid.inside(i, j) || grid.at(i, j) != mapping::CellState::obstacle) continue;
       const Eigen::Vector2d cell_lo = grid.origin + res * Eigen::Vector2d(i, j);
-      // The cell as 5 x 5 points (2.5 cm apart at 10 cm cells), as turnSweepHitsBy tests them.
-      for (int a = 0; a <= 4; ++a) {
-        for (int b = 0; b <= 4; ++b) {
-          const Eigen::Vector2d d = cell_lo + res * Eigen::Vector2d(a / 4.0, b / 4.0) - from;
-          const double bx = d.dot(along), by = d.dot(side);
-          if (bx >= lo.x() && bx <= length + hi.x() && by >= lo.y() && by <= hi.y())
-            return cell_lo + Eigen::Vector2d::Constant(res / 2);
-        }
-      }
+      if (cellMeetsBox(cell_lo, res, from, yaw, lo, swept_hi)) return cell_lo + Eigen::Vector2d::Constant(res / 2);
     }
   }
   return std::nullopt;
