@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "engine/planning/footprint.h"
+
 namespace okrobot::task {
 
 namespace {
@@ -74,23 +76,7 @@ ReachView reachView(const VoxelOccupancy& occupancy, const Pose2D& base_map, con
   return view;
 }
 
-namespace {
-
-/// Whether the grid cell at `cell_lo` (side `res`), as 5 x 5 points (2.5 cm apart at 10 cm
-/// cells), has a point in the box [lo, hi] of the frame at `origin` turned by `yaw`.
-bool cellMeetsBox(const Eigen::Vector2d& cell_lo, double res, const Eigen::Vector2d& origin, double yaw,
-                  const Eigen::Vector2d& lo, const Eigen::Vector2d& hi) {
-  const double cy = std::cos(yaw), sy = std::sin(yaw);
-  for (int a = 0; a <= 4; ++a)
-    for (int b = 0; b <= 4; ++b) {
-      const Eigen::Vector2d d = cell_lo + res * Eigen::Vector2d(a / 4.0, b / 4.0) - origin;
-      const double bx = cy * d.x() + sy * d.y(), by = -sy * d.x() + cy * d.y();
-      if (bx >= lo.x() && bx <= hi.x() && by >= lo.y() && by <= hi.y()) return true;
-    }
-  return false;
-}
-
-}  // namespace
+using planning::cellMeetsBox;
 
 std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
                                              double yaw_from, double yaw_to, const Eigen::AlignedBox2d& footprint,

@@ -20,6 +20,7 @@
 #include "engine/perception/perception.h"
 #include "engine/planning/arm_planner.h"
 #include "engine/planning/line_of_sight.h"
+#include "engine/planning/lattice_planner.h"
 #include "engine/planning/path_planner.h"
 #include "engine/query/color.h"
 #include "engine/query/query.h"
@@ -527,8 +528,28 @@ class Job {
     leg.placement.placement = chosen;
     leg.path = planner.plan(start, chosen.pose, &stop_);
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
-    if (leg.path.ok()) turnSafe(planner.view(), leg.path, start.yaw, chosen.pose.yaw);
+    if (leg.path.ok()) {
+      turnSafe(planner.view(), leg.path, start.yaw, chosen.pose.yaw);
+      boxSafe(leg.path, start, chosen.pose);
+    }
     return leg;
+  }
+
+  /// Where the disc path's turns or drives would still bring the base's box into an obstacle cell
+  /// (a jog the inflation makes a staircase of turns in place, a corner turnSafe could not move),
+  /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands.
+  void boxSafe(planning::BasePath& path, const Pose2D& start, const Pose2D& goal) const {
+    if (router_.baseBox().isEmpty() || path.waypoints.size() < 2) return;
+    planning::LatticeOptions lo;
+    lo.margin_m = kTurnMargin;
+    const planning::LatticePlanner lattice(live_.grid(), baseFootprint(), lo);
+    const auto hit = lattice.sweepHits(path.waypoints, start.yaw, kDrivenTurn);
+    if (!hit) return;
+    planning::BasePath boxed = lattice.plan(start, goal, &stop_);
+    if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
+      std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); box lattice: %s (%zu waypoints, %zu expanded)\n",
+                   hit->x(), hit->y(), planning::toString(boxed.reason).c_str(), boxed.waypoints.size(), boxed.expanded);
+    if (boxed.ok()) path = std::move(boxed);
   }
 
   /// The base turns in place where its heading changes by more than the controller drives
@@ -571,8 +592,9 @@ class Job {
       return view.passable(view.cellOf(b)) && planning::lineOfSight(view, view.cellOf(a), view.cellOf(b));
     };
     constexpr std::size_t none = std::numeric_limits<std::size_t>::max();  // no waypoint moved
+    const Eigen::Vector2d kNowhere = Eigen::Vector2d::Zero();              // ... so no position for it
     constexpr double kLeads[] = {0.2, 0.3, 0.45, 0.6, 0.8};
-    if (turnHits(last, none, {}))
+    if (turnHits(last, none, kNowhere))
       for (const double lead : kLeads) {
         const Eigen::Vector2d goal = xy(last), before = xy(last - 1);
         const Eigen::Vector2d p = goal - lead * Eigen::Vector2d(std::cos(final_yaw), std::sin(final_yaw));
@@ -584,7 +606,7 @@ class Job {
         ++last;
         break;
       }
-    if (turnHits(0, none, {}))
+    if (turnHits(0, none, kNowhere))
       for (const double lead : kLeads) {
         const Eigen::Vector2d p = xy(0) + lead * Eigen::Vector2d(std::cos(start_yaw), std::sin(start_yaw));
         if (!reachable(xy(0), p) || !reachable(p, xy(1)) ||
@@ -633,7 +655,7 @@ class Job {
       return true;
     };
     for (std::size_t k = 1; k < last; ++k) {
-      if (!turnHits(k, none, {})) continue;
+      if (!turnHits(k, none, kNowhere)) continue;
       for (std::size_t j = k + 1; j <= std::min(last, k + 3); ++j) {
         const Eigen::Vector2d a = xy(k - 1), b = xy(j);
         if (!onFree(a, b) || driveSweepHits(grid, a, b, box, kTurnMargin)) continue;

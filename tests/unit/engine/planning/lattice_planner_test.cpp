@@ -1,0 +1,166 @@
+// LatticePlanner: paths for the Stretch's box through bends the disc planner's path cannot turn
+// in, checked pose by pose with an exact rectangle-against-square test written here (separating
+// axes, not the planner's 5 x 5 point sampling).
+#include "engine/planning/lattice_planner.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "engine/planning/path_planner.h"
+#include "grid_fixtures.h"
+
+namespace okrobot::planning {
+namespace {
+
+// The Stretch's base_link collision box (config/stretch.urdf, grown 1 cm as the task grows it).
+const Eigen::AlignedBox2d kBox(Eigen::Vector2d(-0.29, -0.175), Eigen::Vector2d(0.07, 0.175));
+
+// Whether the box [lo, hi] at pose (p, yaw) overlaps the square cell [c, c + res]^2, exactly.
+bool boxOverlapsCell(const Eigen::Vector2d& p, double yaw, const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
+                     const Eigen::Vector2d& c, double res) {
+  const Eigen::Vector2d ux(std::cos(yaw), std::sin(yaw)), uy(-std::sin(yaw), std::cos(yaw));
+  std::vector<Eigen::Vector2d> box, cell;
+  for (const double a : {lo.x(), hi.x()})
+    for (const double b : {lo.y(), hi.y()}) box.push_back(p + a * ux + b * uy);
+  for (const double a : {0.0, res})
+    for (const double b : {0.0, res}) cell.push_back(c + Eigen::Vector2d(a, b));
+  for (const Eigen::Vector2d& axis : {Eigen::Vector2d(1, 0), Eigen::Vector2d(0, 1), ux, uy}) {
+    double b0 = 1e9, b1 = -1e9, c0 = 1e9, c1 = -1e9;
+    for (const auto& q : box) b0 = std::min(b0, q.dot(axis)), b1 = std::max(b1, q.dot(axis));
+    for (const auto& q : cell) c0 = std::min(c0, q.dot(axis)), c1 = std::max(c1, q.dot(axis));
+    if (b1 < c0 || c1 < b0) return false;
+  }
+  return true;
+}
+
+// The first pose along the path (turns in place the short way, straight drives, 1 cm / 1 degree
+// apart) at which the box grown by `margin` overlaps an obstacle cell; -1 when none does.
+int firstOverlap(const mapping::ObstacleGrid& g, const std::vector<Pose2D>& w, double start_yaw, double margin) {
+  const Eigen::Vector2d lo = kBox.min() - Eigen::Vector2d::Constant(margin);
+  const Eigen::Vector2d hi = kBox.max() + Eigen::Vector2d::Constant(margin);
+  int pose = 0;
+  auto meets = [&](const Eigen::Vector2d& p, double yaw) {
+    ++pose;
+    for (int j = 0; j < g.height; ++j)
+      for (int i = 0; i < g.width; ++i)
+        if (g.at(i, j) == mapping::CellState::obstacle &&
+            boxOverlapsCell(p, yaw, lo, hi, g.origin + g.resolution * Eigen::Vector2d(i, j), g.resolution))
+          return true;
+    return false;
+  };
+  auto turn = [&](const Eigen::Vector2d& p, double from, double to) {
+    const double by = angleDiff(to, from);
+    const int n = std::max(1, static_cast<int>(std::ceil(std::abs(by) / (M_PI / 180))));
+    for (int s = 0; s <= n; ++s)
+      if (meets(p, from + by * s / n)) return true;
+    return false;
+  };
+  double yaw = start_yaw;
+  for (std::size_t k = 0; k + 1 < w.size(); ++k) {
+    const Eigen::Vector2d a(w[k].x, w[k].y), b(w[k + 1].x, w[k + 1].y);
+    const double heading = std::atan2(b.y() - a.y(), b.x() - a.x());
+    if (turn(a, yaw, heading)) return pose;
+    yaw = heading;
+    const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / 0.01)));
+    for (int s = 1; s <= n; ++s)
+      if (meets(a + (b - a) * (static_cast<double>(s) / n), heading)) return pose;
+  }
+  if (turn({w.back().x, w.back().y}, yaw, w.back().yaw)) return pose;
+  return -1;
+}
+
+// A 0.6 m corridor along x that jogs sideways past a bin into a 0.6 m gap, then a room, like
+// seed 4's passage (rows are j = 0, 1, ... from the bottom). Inflated by 0.2 m, the jog is a
+// staircase one cell wide.
+mapping::ObstacleGrid chicane() {
+  return test::gridFromText({
+      "##############################",
+      "#.................###........#",
+      "#.................###........#",
+      "#.................###........#",
+      "#............................#",
+      "#............................#",
+      "#............................#",
+      "#............................#",
+      "###############..............#",
+      "###############..............#",
+      "###############..............#",
+      "##############################",
+  });
+}
+
+TEST(LatticePlanner, OpenFloorGivesAStraightPathWithNoTurnsBetween) {
+  const auto g = test::openGrid(30, 20);
+  const LatticePlanner planner(g, kBox);
+  const BasePath p = planner.plan({0.55, 0.55, 0.0}, {2.45, 0.55, 0.0});
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  ASSERT_EQ(p.waypoints.size(), 2u);
+  EXPECT_NEAR(p.length_m, 1.9, 1e-9);
+  EXPECT_FALSE(planner.sweepHits(p.waypoints, 0.0));
+  EXPECT_EQ(firstOverlap(g, p.waypoints, 0.0, 0.03), -1);
+}
+
+TEST(LatticePlanner, ThroughTheJogItFindsTurnsTheBoxClearsWhereTheDiscPathsTurnsHit) {
+  auto g = chicane();
+  g.inflated = mapping::inflateObstacles(g, 0.2);
+  const Pose2D start{0.55, 0.45, 0.0}, goal{2.45, 0.65, 0.0};
+  // The disc path turns where the box does not fit (the failure this planner is for).
+  const PathPlanner disc(g);
+  const BasePath dp = disc.plan(start, goal);
+  ASSERT_TRUE(dp.ok()) << toString(dp.reason);
+  const LatticePlanner planner(g, kBox);
+  EXPECT_TRUE(planner.sweepHits(dp.waypoints, start.yaw));
+  EXPECT_GE(firstOverlap(g, dp.waypoints, start.yaw, 0.03), 0);
+
+  const BasePath p = planner.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  ASSERT_GE(p.waypoints.size(), 3u) << "the jog needs turns";
+  EXPECT_NEAR(p.waypoints.back().x, goal.x, 1e-12);
+  EXPECT_NEAR(p.waypoints.back().y, goal.y, 1e-12);
+  EXPECT_NEAR(p.waypoints.back().yaw, goal.yaw, 1e-12);
+  EXPECT_FALSE(planner.sweepHits(p.waypoints, start.yaw));
+  // Exact overlap with 2 cm of the 3 cm margin left: the sampling may miss no more than that.
+  EXPECT_EQ(firstOverlap(g, p.waypoints, start.yaw, 0.02), -1);
+  for (std::size_t k = 0; k + 1 < p.waypoints.size(); ++k)
+    EXPECT_NEAR(p.waypoints[k].yaw,
+                std::atan2(p.waypoints[k + 1].y - p.waypoints[k].y, p.waypoints[k + 1].x - p.waypoints[k].x), 1e-12);
+}
+
+TEST(LatticePlanner, AGapNarrowerThanTheBoxIsUnreachableAndTheGoalMustBeFree) {
+  const auto g = test::gridFromText({
+      "###########",
+      "#....#....#",
+      "#....#....#",
+      "#....#....#",
+      "#.........#",  // a one-cell (10 cm) door
+      "#....#....#",
+      "#....#....#",
+      "#....#....#",
+      "###########",
+  });
+  const LatticePlanner planner(g, kBox);
+  EXPECT_EQ(planner.plan({0.25, 0.45, 0.0}, {0.75, 0.45, 0.0}).reason, PlanReason::goal_unreachable);
+  EXPECT_EQ(planner.plan({0.25, 0.45, 0.0}, {0.55, 0.25, 0.0}).reason, PlanReason::goal_blocked);
+  EXPECT_EQ(planner.plan({-1.0, 0.45, 0.0}, {0.25, 0.45, 0.0}).reason, PlanReason::start_outside_grid);
+}
+
+TEST(LatticePlanner, ABaseParkedAgainstFurnitureLeavesAndTheSweepIgnoresOnlyItsOwnCells) {
+  // The box's back edge lies 2 cm from a cabinet behind it: within the margin, so the start's own
+  // cells may be met, yet the base can drive away forwards.
+  auto g = test::openGrid(30, 12);
+  for (int j = 0; j < 12; ++j) test::setBlocked(g, 0, j), test::setBlocked(g, 1, j);
+  const Pose2D start{0.51, 0.55, 0.0}, goal{2.45, 0.55, 0.0};
+  const LatticePlanner planner(g, kBox);
+  const BasePath p = planner.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  EXPECT_FALSE(planner.sweepHits(p.waypoints, start.yaw));
+  // A turn in place there swings the back corners into the cabinet, and that is found.
+  const std::vector<Pose2D> turning = {start, {0.51, 0.55, M_PI / 2}};
+  EXPECT_TRUE(planner.sweepHits(turning, start.yaw));
+}
+
+}  // namespace
+}  // namespace okrobot::planning
