@@ -4,6 +4,7 @@
 /// pieces (astar.h, proximity_cost.h, line_of_sight.h) that the task stage and the plan preview
 /// call.
 
+#include <cstdint>
 #include <vector>
 
 #include "engine/core/pose2d.h"
@@ -30,7 +31,13 @@ struct BasePath {
   std::vector<Pose2D> waypoints;
   std::vector<GridCell> cells;     ///< the A* cells before smoothing
   std::vector<GridCell> smoothed;  ///< the cells the waypoints sit on
+  /// Per waypoint: 1 when the base drives backwards to it from the one before (then the earlier
+  /// waypoint's yaw faces away from it). Only lattice paths have any; empty means all forwards.
+  std::vector<std::uint8_t> backwards;
   double length_m = 0;             ///< length of the waypoint polyline
+  /// How near the base must pass each intermediate waypoint for the plan to hold: the lattice
+  /// checks its turns at the corners themselves.
+  double waypoint_tolerance_m = 0.05;
   double cost = 0;                 ///< A* cost of the unsmoothed path
   std::size_t expanded = 0;
   bool ok() const noexcept { return reason == PlanReason::ok; }

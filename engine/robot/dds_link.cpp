@@ -596,7 +596,7 @@ DriveResult DdsLink::followPath(const std::vector<Pose2D>& waypoints_odom, const
   follow.controller.position_tolerance_m = opt.position_tolerance_m;
   follow.controller.yaw_tolerance_rad = opt.yaw_tolerance_rad;
   follow.controller.final_yaw = opt.final_yaw;
-  follow.waypoint_tolerance_m = std::max(0.05, opt.position_tolerance_m);
+  follow.waypoint_tolerance_m = std::max(opt.waypoint_tolerance_m, opt.position_tolerance_m);
   planning::PathFollower follower(waypoints_odom, follow);
   auto& impl = *impl_;
   return baseLoop(

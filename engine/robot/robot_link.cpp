@@ -53,7 +53,7 @@ DriveResult RobotLink::followPath(const std::vector<Pose2D>& waypoints_odom, con
     DriveOptions leg = options;
     const bool last = k + 1 == waypoints_odom.size();
     leg.final_yaw = last && options.final_yaw;
-    if (!last) leg.position_tolerance_m = std::max(options.position_tolerance_m, 0.05);
+    if (!last) leg.position_tolerance_m = std::max(options.position_tolerance_m, options.waypoint_tolerance_m);
     if (on_progress) {
       double remaining = 0;
       Pose2D from = state().odom_pose;

@@ -122,6 +122,9 @@ struct DriveOptions {
   double max_angular_radps = 0.6;
   double position_tolerance_m = 0.005;
   double yaw_tolerance_rad = 0.005;
+  /// followPath: an intermediate waypoint counts as passed within this (metres; at least
+  /// position_tolerance_m). A path whose turns were checked at its corners wants it small.
+  double waypoint_tolerance_m = 0.05;
   double timeout_s = 60;            ///< the whole motion; Error(Code::timeout) after it
   bool final_yaw = true;            ///< also turn to goal.yaw at the end
 };

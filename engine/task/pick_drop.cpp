@@ -70,6 +70,8 @@ constexpr int kNarrowLevel = 3;
 /// drive_heading_window_rad: smaller turns are driven through).
 constexpr double kTurnMargin = 0.03;
 constexpr double kDrivenTurn = 0.15;
+/// The box lattice's positions per 10 cm cell along each axis (5 cm apart).
+constexpr int kSubdivision = 2;
 /// A base stopped again within this distance (metres) of where it was stopped before on the same
 /// leg is not sent that way a third time.
 constexpr double kSameBlock = 0.25;
@@ -430,7 +432,7 @@ class Job {
         }
         outcome_.plan.path = leg.path.waypoints;
         outcome_.plan.base_goals.push_back(leg.placement.placement.pose);
-        const robot::DriveResult drive = follow(leg.path.waypoints, phase, deadline);
+        const robot::DriveResult drive = follow(leg.path.waypoints, phase, deadline, leg.path.waypoint_tolerance_m);
         if (drive.reached) {
           if (first_pose) *first_pose = pose_try;
           refineAfterLeg();
@@ -530,26 +532,52 @@ class Job {
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
     if (leg.path.ok()) {
       turnSafe(planner.view(), leg.path, start.yaw, chosen.pose.yaw);
-      boxSafe(leg.path, start, chosen.pose);
+      if (!boxSafe(leg.path, start, chosen.pose)) {
+        leg.path.reason = planning::PlanReason::goal_unreachable;
+        leg.reason = "goal_unreachable";
+      }
     }
     return leg;
   }
 
   /// Where the disc path's turns or drives would still bring the base's box into an obstacle cell
   /// (a jog the inflation makes a staircase of turns in place, a corner turnSafe could not move),
-  /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands.
-  void boxSafe(planning::BasePath& path, const Pose2D& start, const Pose2D& goal) const {
-    if (router_.baseBox().isEmpty() || path.waypoints.size() < 2) return;
+  /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands,
+  /// unless the box would meet an obstacle on it even with no margin at all (its first turn left to
+  /// backOutToTurn): false, no way for the box.
+  /// Obstacles are where the map's voxels put them within each obstacle cell (5 cm subcells), and
+  /// the lattice tries narrower margins (down to 1 cm over the 1 cm the box is grown) before giving
+  /// up: a passage the box fits with 2.5 cm to spare each side is one it can drive, straight down
+  /// its middle.
+  bool boxSafe(planning::BasePath& path, const Pose2D& start, const Pose2D& goal) {
+    if (router_.baseBox().isEmpty() || path.waypoints.size() < 2) return true;
+    const mapping::ObstacleGrid& grid = live_.grid();
+    if (subcells_.empty())
+      subcells_ = planning::obstacleSubcells(grid, ctx_.map.voxels, kSubdivision, ctx_.map.options.obstacle_min_z,
+                                             ctx_.map.options.obstacle_max_z);
     planning::LatticeOptions lo;
+    lo.subdivision = kSubdivision;
     lo.margin_m = kTurnMargin;
-    const planning::LatticePlanner lattice(live_.grid(), baseFootprint(), lo);
-    const auto hit = lattice.sweepHits(path.waypoints, start.yaw, kDrivenTurn);
-    if (!hit) return;
-    planning::BasePath boxed = lattice.plan(start, goal, &stop_);
-    if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
-      std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); box lattice: %s (%zu waypoints, %zu expanded)\n",
-                   hit->x(), hit->y(), planning::toString(boxed.reason).c_str(), boxed.waypoints.size(), boxed.expanded);
-    if (boxed.ok()) path = std::move(boxed);
+    const auto hit =
+        planning::LatticePlanner(grid, baseFootprint(), lo, subcells_).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
+    if (!hit) return true;
+    for (const double margin : {kTurnMargin, 0.02, 0.01}) {
+      lo.margin_m = margin;
+      planning::BasePath boxed = planning::LatticePlanner(grid, baseFootprint(), lo, subcells_).plan(start, goal, &stop_);
+      if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
+        std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); box lattice at %.0f cm: %s (%zu waypoints, %zu expanded)\n",
+                     hit->x(), hit->y(), 100 * margin, planning::toString(boxed.reason).c_str(), boxed.waypoints.size(),
+                     boxed.expanded);
+      if (boxed.ok()) {
+        path = std::move(boxed);
+        return true;
+      }
+    }
+    lo.margin_m = 0.0;
+    const Pose2D& a = path.waypoints[0];
+    const Pose2D& b = path.waypoints[1];
+    return !planning::LatticePlanner(grid, baseFootprint(), lo, subcells_)
+                .sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
   }
 
   /// The base turns in place where its heading changes by more than the controller drives
@@ -687,7 +715,8 @@ class Job {
     return g;
   }
 
-  robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline) {
+  robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline,
+                            double waypoint_tolerance_m = 0.05) {
     turnTheClearWay(waypoints_map);
     std::vector<Pose2D> waypoints_odom;
     const Transform2D odom_from_map = map_from_odom_.inverse();
@@ -697,6 +726,7 @@ class Job {
     drive.timeout_s = std::max(1.0, deadline - ctx_.robot.clockNow());
     drive.position_tolerance_m = 0.03;
     drive.yaw_tolerance_rad = 0.03;
+    drive.waypoint_tolerance_m = waypoint_tolerance_m;
     double total = -1;
     const auto on_progress = [&](const robot::FollowProgress& p) {
       if (total < 0) total = std::max(p.remaining_m, 1e-3);
@@ -1636,6 +1666,7 @@ class Job {
   };
   GraspBaseMoves grasp_base_moves_;
   std::optional<VoxelOccupancy> occupancy_;
+  std::vector<std::uint8_t> subcells_;  ///< boxSafe: the voxels' obstacle subcells of the map, built once
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;
   /// ... and how far beyond the arm's reach its IK found the grasp (0: not too far).

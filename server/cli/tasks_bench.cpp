@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <limits>
 #include <map>
+#include <optional>
 #include <random>
 
 #include <nlohmann/json.hpp>
@@ -13,9 +15,12 @@
 #include "engine/core/error.h"
 #include "engine/core/json_io.h"
 #include "engine/core/thread_pool.h"
+#include "engine/mapping/obstacle_grid.h"
 #include "engine/model/stretch_model.h"
+#include "engine/planning/lattice_planner.h"
 #include "engine/robot/robot_link.h"
 #include "engine/scan/scan.h"
+#include "engine/sim/ground_truth.h"
 #include "engine/sim/tasks.h"
 #include "engine/sim_robot/sim_stretch.h"
 #include "engine/task/pick_drop.h"
@@ -52,6 +57,54 @@ bool placedIn(const sim::Scene& scene, std::uint16_t id, std::uint16_t place) {
   const Eigen::Vector3d p = object->T_world_object.translation();
   return p.x() >= box.min.x() - 0.02 && p.x() <= box.max.x() + 0.02 && p.y() >= box.min.y() - 0.02 &&
          p.y() <= box.max.y() + 0.02 && p.z() >= box.min.z() - 0.02 && p.z() <= box.max.z() + 0.3;
+}
+
+/// Where the Stretch's base can get to in a scene from where the simulator starts it. The task
+/// generator tests a 0.22 m disc, which passes jogs that the 0.34 x 0.33 m base box, with
+/// base_link at its front, cannot turn through; this is the lattice planner's reach for the box
+/// itself (driving forwards and backwards, turning in place, no margin) on the scene's true
+/// occupancy at 5 cm, obstacles 2 cm to 1.5 m over the floor as the generator has them.
+struct BaseReach {
+  sim::OccupancyGrid truth;         ///< world frame
+  std::vector<std::uint8_t> cells;  ///< per cell of `truth`: the base can stand there
+
+  /// Whether the base can stand with base_link within [min_m, max_m] of `xy` (world), as the
+  /// generator asks of a stand.
+  bool within(const Eigen::Vector2d& xy, double min_m, double max_m) const {
+    for (int j = 0; j < truth.height; ++j)
+      for (int i = 0; i < truth.width; ++i) {
+        if (!cells[static_cast<std::size_t>(j) * truth.width + i]) continue;
+        const double d = (truth.center(i, j) - xy).norm();
+        if (d >= min_m && d <= max_m) return true;
+      }
+    return false;
+  }
+};
+
+BaseReach baseReach(const sim::Scene& scene, const Eigen::AlignedBox3d& base_box, const Eigen::Vector3d& start) {
+  sim::GridOptions go;
+  go.resolution = 0.05;
+  go.z_min = 0.02;
+  go.z_max = 1.5;
+  BaseReach out{sim::groundTruthGrid(scene, go), {}};
+  mapping::ObstacleGrid grid;
+  grid.resolution = out.truth.resolution;
+  grid.origin = out.truth.origin;
+  grid.width = out.truth.width;
+  grid.height = out.truth.height;
+  grid.cells.reserve(out.truth.cells.size());
+  for (const sim::Cell c : out.truth.cells)
+    grid.cells.push_back(c == sim::Cell::occupied ? mapping::CellState::obstacle
+                         : c == sim::Cell::free   ? mapping::CellState::free
+                                                  : mapping::CellState::unexplored);
+  planning::LatticeOptions lo;
+  lo.margin_m = 0.0;
+  lo.subdivision = 1;
+  lo.reverse_cost_factor = 2.0;
+  lo.max_expansions = std::numeric_limits<std::size_t>::max();
+  const planning::LatticePlanner lattice(grid, {base_box.min().head<2>(), base_box.max().head<2>()}, lo);
+  out.cells = lattice.reachableCells({start.x(), start.y(), start.z()});
+  return out;
 }
 
 Pose2D planar(const Eigen::Isometry3d& T) {
@@ -119,6 +172,7 @@ int runTasksBench(const std::vector<std::string>& args) {
     double wall_total = 0;
     std::map<std::string, int> failures, phase_failures;
     json rows = json::array();
+    json skipped = json::array();  // generated tasks the base cannot get to
     for (std::uint64_t seed = common.seed_lo; seed <= common.seed_hi; ++seed) {
       const BenchHome home = prepareHome(seed, common.frames, common.cache, common.quiet);
       const mapping::MapResult map = cachedMap(home, *backend, pool, common.cache);
@@ -129,10 +183,34 @@ int runTasksBench(const std::vector<std::string>& args) {
       sim::TaskOptions to;
       to.seed = seed;
       const auto tasks = sim::generateTasks(home.scene, to);
+      // From where the simulator starts the robot (the same for every task of the home).
+      const Eigen::Vector3d sim_start = [&] {
+        sim::SimStretchOptions so;
+        so.domain = domain;
+        return sim::SimStretch(home.scene, so).basePoseWorld();
+      }();
+      const BaseReach base_reach = baseReach(home.scene, model.linkBox("base_link"), sim_start);
       int seed_tasks = 0;
       for (std::size_t k = 0; k < tasks.size() && seed_tasks < max_tasks; ++k, ++seed_tasks) {
         if (only_task >= 0 && static_cast<int>(k) != only_task) continue;
         const sim::Task& t = tasks[k];
+        // Tasks the base's box cannot get to are not feasible, whatever the disc test said: listed,
+        // not run, not counted.
+        std::string beyond;
+        for (const auto& [id, what] : {std::pair{t.pick_id, t.pick.text}, std::pair{t.place_id, t.place.text}})
+          for (const auto& o : home.scene.objects)
+            if (o.id == id && beyond.empty() &&
+                !base_reach.within(o.T_world_object.translation().head<2>(), to.min_reach, to.max_reach))
+              beyond = what;
+        if (!beyond.empty()) {
+          skipped.push_back({{"seed", seed}, {"task", k}, {"pick", t.pick.text}, {"place", t.place.text},
+                             {"why", "the base's box cannot get within reach of " + beyond}});
+          if (!common.quiet && !common.json)
+            std::printf("seed %llu task %2zu skip %-28s -> %-22s the base's box cannot get within reach of %s\n",
+                        static_cast<unsigned long long>(seed), k, t.pick.text.c_str(), t.place.text.c_str(),
+                        beyond.c_str());
+          continue;
+        }
         const auto started = std::chrono::steady_clock::now();
         sim::SimStretchOptions so;
         // A fresh domain per task (of 16): nothing of the last task's participants is still discovered.
@@ -317,14 +395,17 @@ int runTasksBench(const std::vector<std::string>& args) {
                 {"speed", speed},
                 {"click_error_m", click_m},
                 {"click_error_deg", click_deg},
-                {"seeds", {common.seed_lo, common.seed_hi}}};
+                {"seeds", {common.seed_lo, common.seed_hi}},
+                {"skipped", skipped.size()},
+                {"skipped_tasks", skipped}};
     if (common.json) {
       out["runs"] = rows;
       std::printf("%s\n", dumpJson(out).c_str());
     } else {
-      std::printf("\n%d/%d tasks succeeded (%.1f%%), %d collisions (%d hard), %.1f s wall per task at speed %g\n",
+      std::printf("\n%d/%d tasks succeeded (%.1f%%), %d collisions (%d hard), %.1f s wall per task at speed %g; "
+                  "%zu generated tasks skipped (the base cannot get there)\n",
                   succeeded, tasks_run, 100 * rate, collisions, hard_collisions,
-                  tasks_run > 0 ? wall_total / tasks_run : 0.0, speed);
+                  tasks_run > 0 ? wall_total / tasks_run : 0.0, speed, skipped.size());
       for (const auto& [code, n] : failures) std::printf("  failure %-22s %d\n", code.c_str(), n);
       for (const auto& [phase, n] : phase_failures) std::printf("  in phase %-24s %d\n", phase.c_str(), n);
     }

@@ -162,5 +162,66 @@ TEST(LatticePlanner, ABaseParkedAgainstFurnitureLeavesAndTheSweepIgnoresOnlyItsO
   EXPECT_TRUE(planner.sweepHits(turning, start.yaw));
 }
 
+TEST(LatticePlanner, OutOfADeadEndTheBoxBacksOutOnlyWhenReversingIsAllowed) {
+  // A dead end one box wide (0.5 m), the base in it facing its end; the goal lies behind it.
+  const auto g = test::gridFromText({
+      "###################",
+      "#######...........#",
+      "#######...........#",
+      "#.................#",
+      "#.................#",
+      "#.................#",
+      "#.................#",
+      "#.................#",
+      "#######...........#",
+      "#######...........#",
+      "###################",
+  });
+  const Pose2D start{0.35, 0.55, M_PI}, goal{1.45, 0.45, 0.0};
+  const LatticePlanner forwards(g, kBox);
+  EXPECT_EQ(forwards.plan(start, goal).reason, PlanReason::goal_unreachable);
+  LatticeOptions o;
+  o.reverse_cost_factor = 2.0;
+  const LatticePlanner reversing(g, kBox, o);
+  const BasePath p = reversing.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  ASSERT_EQ(p.backwards.size(), p.waypoints.size());
+  EXPECT_EQ(p.backwards[1], 1) << "the first move backs out";
+  // Backing out, the base keeps facing the dead end's end.
+  EXPECT_NEAR(std::abs(angleDiff(p.waypoints[0].yaw, M_PI)), 0.0, 0.3);
+  EXPECT_FALSE(reversing.sweepHits(p.waypoints, start.yaw, 0.15, p.backwards));
+  // Read forwards, the same path drives the box into the dead end's end.
+  EXPECT_TRUE(reversing.sweepHits(p.waypoints, start.yaw));
+}
+
+TEST(LatticePlanner, ReachableCellsAreThoseTheBoxGetsToNotTheDiscs) {
+  // Two rooms joined by a 0.5 m door, which the 0.35 m box passes; closed down to 0.3 m, it does not.
+  const auto g = test::gridFromText({
+      "#####################",
+      "#........#..........#",
+      "#........#..........#",
+      "#...................#",
+      "#...................#",
+      "#...................#",
+      "#...................#",
+      "#...................#",
+      "#........#..........#",
+      "#........#..........#",
+      "#####################",
+  });
+  const LatticePlanner planner(g, kBox, LatticeOptions{.margin_m = 0.0, .reverse_cost_factor = 2.0});
+  const auto reach = planner.reachableCells({0.45, 0.55, 0.0});
+  ASSERT_EQ(reach.size(), g.cells.size());
+  EXPECT_TRUE(reach[g.index(4, 5)]);
+  EXPECT_TRUE(reach[g.index(15, 5)]) << "through the door";
+  EXPECT_FALSE(reach[g.index(9, 1)]) << "an obstacle cell";
+  auto narrow = g;
+  for (const int j : {3, 7}) test::setBlocked(narrow, 9, j);  // the door: 0.3 m
+  const LatticePlanner blocked(narrow, kBox, LatticeOptions{.margin_m = 0.0, .reverse_cost_factor = 2.0});
+  const auto cut = blocked.reachableCells({0.45, 0.55, 0.0});
+  EXPECT_TRUE(cut[g.index(4, 5)]);
+  EXPECT_FALSE(cut[g.index(15, 5)]);
+}
+
 }  // namespace
 }  // namespace okrobot::planning
