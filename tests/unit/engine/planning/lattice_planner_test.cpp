@@ -5,10 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
 
+#include "engine/core/error.h"
 #include "engine/planning/path_planner.h"
 #include "grid_fixtures.h"
 
@@ -221,6 +223,60 @@ TEST(LatticePlanner, ReachableCellsAreThoseTheBoxGetsToNotTheDiscs) {
   const auto cut = blocked.reachableCells({0.45, 0.55, 0.0});
   EXPECT_TRUE(cut[g.index(4, 5)]);
   EXPECT_FALSE(cut[g.index(15, 5)]);
+}
+
+TEST(LatticePlanner, WithTheVoxelsSubcellsAWallBlocksOnlyTheHalfOfItsCellsItStandsIn) {
+  // A corridor of four free cells (0.4 m) between walls of obstacle cells: the 0.41 m box (grown by
+  // its 3 cm margin) cannot pass on whole cells. The walls' points lie in the outer halves of those
+  // cells, so the corridor is 0.5 m wide, and with the subcells it passes.
+  auto g = test::gridFromText({
+      "#################",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#....#######....#",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#....#######....#",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#...............#",
+      "#################",
+  });
+  mapping::VoxelMap voxels;
+  for (int i = 10; i < 24; ++i) {  // 5 cm columns over x 0.5-1.2
+    mapping::Voxel v;
+    v.points = 10;
+    const float x = 0.05f * i + 0.025f;
+    v.position = Eigen::Vector3f(x, 0.62f, 0.5f);  // the lower wall's lower half
+    voxels.voxels.push_back(v);
+    v.position = Eigen::Vector3f(x, 1.18f, 0.5f);  // the upper wall's upper half
+    voxels.voxels.push_back(v);
+    v.position = Eigen::Vector3f(x, 1.12f, 2.5f);  // over the obstacle band: not counted
+    voxels.voxels.push_back(v);
+  }
+  const auto sub = obstacleSubcells(g, voxels, 2, 0.1, 1.5);
+  ASSERT_EQ(sub.size(), static_cast<std::size_t>(g.width * 2 * g.height * 2));
+  EXPECT_EQ(std::count(sub.begin(), sub.end(), 1), 28);
+  EXPECT_EQ(sub[12 * g.width * 2 + 10], 1) << "x 0.5-0.55, y 0.6-0.65";
+  EXPECT_EQ(sub[13 * g.width * 2 + 10], 0) << "x 0.5-0.55, y 0.65-0.7";
+
+  const Pose2D start{0.45, 0.9, 0.0}, goal{1.4, 0.9, 0.0};
+  EXPECT_EQ(LatticePlanner(g, kBox).plan(start, goal).reason, PlanReason::goal_unreachable);
+  const LatticePlanner fine(g, kBox, {}, sub);
+  const BasePath p = fine.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  EXPECT_FALSE(fine.sweepHits(p.waypoints, start.yaw));
+  // Checked exactly against where the walls' points are (0.6-0.65 and 1.15-1.2 over x 0.5-1.2).
+  mapping::ObstacleGrid walls = test::openGrid(34, 34, 0.05);
+  for (int i = 10; i < 24; ++i) test::setBlocked(walls, i, 12), test::setBlocked(walls, i, 23);
+  EXPECT_EQ(firstOverlap(walls, p.waypoints, start.yaw, 0.02), -1);
+  EXPECT_THROW(LatticePlanner(g, kBox, {}, std::vector<std::uint8_t>(3, 0)), Error);
 }
 
 }  // namespace
