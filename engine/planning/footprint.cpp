@@ -16,4 +16,9 @@ bool cellMeetsBox(const Eigen::Vector2d& cell_lo, double res, const Eigen::Vecto
   return false;
 }
 
+bool cellMeetsDisc(const Eigen::Vector2d& cell_lo, double res, const Eigen::Vector2d& centre, double radius) {
+  const Eigen::Vector2d nearest = centre.cwiseMax(cell_lo).cwiseMin(cell_lo + Eigen::Vector2d::Constant(res));
+  return (nearest - centre).squaredNorm() <= radius * radius;
+}
+
 }  // namespace okrobot::planning

@@ -12,4 +12,8 @@ namespace okrobot::planning {
 bool cellMeetsBox(const Eigen::Vector2d& cell_lo, double res, const Eigen::Vector2d& origin, double yaw,
                   const Eigen::Vector2d& lo, const Eigen::Vector2d& hi);
 
+/// Whether the cell whose lower corner is `cell_lo` (side `res`) comes within `radius` of `centre`
+/// (exact: its nearest point).
+bool cellMeetsDisc(const Eigen::Vector2d& cell_lo, double res, const Eigen::Vector2d& centre, double radius);
+
 }  // namespace okrobot::planning

@@ -57,8 +57,10 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
                 "lattice planner: margin, turn and reverse costs must be >= 0, expansions > 0");
   if (options.subdivision < 1 || options.subdivision > 4)
     throw Error(Code::invalid_argument, "lattice planner: subdivision must be 1-4");
+  if (!(options.disc_radius_m >= 0)) throw Error(Code::invalid_argument, "lattice planner: disc radius must be >= 0");
   lo_ = footprint.min() - Eigen::Vector2d::Constant(options.margin_m);
   hi_ = footprint.max() + Eigen::Vector2d::Constant(options.margin_m);
+  disc_ = options.disc_radius_m > 0 ? options.disc_radius_m + options.margin_m : 0.0;
   sub_ = options.subdivision;
   width_ = grid.width * sub_;
   height_ = grid.height * sub_;
@@ -73,7 +75,7 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
   }
   // Cells (relative to the cell of the node the base starts on) that the box meets at any of
   // `poses` (relative to that node).
-  const double reach = lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm();
+  const double reach = std::max(disc_, lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm());
   auto sweptCells = [&](const std::vector<Pose2D>& poses) {
     std::set<std::pair<int, int>> met;
     for (const Pose2D& p : poses) {
@@ -83,7 +85,7 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
       const int j1 = static_cast<int>(std::ceil((p.y + reach) / res - 0.5)) + 1;
       for (int dj = j0; dj <= j1; ++dj)
         for (int di = i0; di <= i1; ++di)
-          if (cellMeetsBox(res * Eigen::Vector2d(di - node_shift_, dj - node_shift_), res, {p.x, p.y}, p.yaw, lo_, hi_))
+          if (meets(res * Eigen::Vector2d(di - node_shift_, dj - node_shift_), {p.x, p.y}, p.yaw))
             met.insert({di, dj});
     }
     std::vector<Offset> out;
@@ -109,6 +111,10 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
   }
 }
 
+bool LatticePlanner::meets(const Eigen::Vector2d& cell_lo, const Eigen::Vector2d& at, double yaw) const {
+  return cellMeetsBox(cell_lo, res_, at, yaw, lo_, hi_) || (disc_ > 0 && cellMeetsDisc(cell_lo, res_, at, disc_));
+}
+
 int LatticePlanner::nearestHeading(double yaw) const {
   int best = 0;
   for (int h = 1; h < kHeadings; ++h)
@@ -118,12 +124,12 @@ int LatticePlanner::nearestHeading(double yaw) const {
 
 bool LatticePlanner::poseMeets(const std::vector<std::uint8_t>& blocked, const Eigen::Vector2d& at, double yaw,
                                std::uint8_t blocking) const {
-  const double reach = lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm();
+  const double reach = std::max(disc_, lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm());
   const Eigen::Vector2i c0 = cellOf(at - Eigen::Vector2d::Constant(reach));
   const Eigen::Vector2i c1 = cellOf(at + Eigen::Vector2d::Constant(reach));
   for (int j = std::max(c0.y(), 0); j <= std::min(c1.y(), height_ - 1); ++j)
     for (int i = std::max(c0.x(), 0); i <= std::min(c1.x(), width_ - 1); ++i)
-      if (blocked[index(i, j)] >= blocking && cellMeetsBox(corner(i, j), res_, at, yaw, lo_, hi_)) return true;
+      if (blocked[index(i, j)] >= blocking && meets(corner(i, j), at, yaw)) return true;
   return false;
 }
 
@@ -144,7 +150,7 @@ std::vector<std::uint8_t> LatticePlanner::blockedFor(const Pose2D& start, const 
     }
   // What the box meets where the base stands and where it parks (each at its own yaw and at its
   // lattice heading) blocks turns only.
-  const double reach = lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm();
+  const double reach = std::max(disc_, lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm());
   for (const auto& [at, yaws] :
        {std::pair{start, std::vector<double>{start.yaw, angles_[nearestHeading(start.yaw)]}},
         std::pair{goal, std::vector<double>{goal.yaw, angles_[nearestHeading(goal.yaw)]}}}) {
@@ -154,7 +160,7 @@ std::vector<std::uint8_t> LatticePlanner::blockedFor(const Pose2D& start, const 
     for (int j = std::max(c0.y(), 0); j <= std::min(c1.y(), height_ - 1); ++j)
       for (int i = std::max(c0.x(), 0); i <= std::min(c1.x(), width_ - 1); ++i)
         for (const double yaw : yaws)
-          if (blocked[index(i, j)] && cellMeetsBox(corner(i, j), res_, p, yaw, lo_, hi_)) blocked[index(i, j)] = kOwn;
+          if (blocked[index(i, j)] && meets(corner(i, j), p, yaw)) blocked[index(i, j)] = kOwn;
   }
   return blocked;
 }

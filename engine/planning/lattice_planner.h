@@ -44,6 +44,9 @@ struct LatticeOptions {
   /// a box with 2 cm to spare in a passage of whole cells can drive down its middle; the search
   /// grows with its square.
   int subdivision = 2;
+  /// A disc about base_link that is part of the footprint too (the Stretch's footprint radius,
+  /// the mast and head column over it), grown by the same margin; 0 for none.
+  double disc_radius_m = 0;
   ProximityCostOptions proximity;     ///< PathPlanner's penalty, on the raw grid's distances
   std::size_t max_expansions = 3'000'000;
   std::size_t stop_check_interval = 4096;
@@ -137,6 +140,9 @@ class LatticePlanner {
   const mapping::ObstacleGrid& grid_;
   std::vector<std::uint8_t> subcells_;
   Eigen::Vector2d lo_, hi_;  ///< the grown box
+  double disc_ = 0;          ///< the grown disc's radius (0: none)
+  /// Whether the grown box or disc at (at, yaw) meets the cell whose lower corner is `cell_lo`.
+  bool meets(const Eigen::Vector2d& cell_lo, const Eigen::Vector2d& at, double yaw) const;
   int sub_ = 1;              ///< lattice cells per grid cell along an axis
   int width_ = 0, height_ = 0;
   double res_ = 0.1;         ///< lattice cell size (metres)

@@ -72,6 +72,8 @@ constexpr double kTurnMargin = 0.03;
 constexpr double kDrivenTurn = 0.15;
 /// The box lattice's positions per 10 cm cell along each axis (5 cm apart).
 constexpr int kSubdivision = 2;
+/// A step backwards costs this many forward ones (the head camera looks ahead).
+constexpr double kReverseCost = 3.0;
 /// A base stopped again within this distance (metres) of where it was stopped before on the same
 /// leg is not sent that way a third time.
 constexpr double kSameBlock = 0.25;
@@ -389,6 +391,7 @@ class Job {
     raiseArmTo(carry_z);
     const double deadline = ctx_.robot.clockNow() + options_.navigate_timeout_s;
     bool looked_around = false, drove_nearer = false, backed_out = false;
+    may_back_out_ = true;
     std::vector<Eigen::Vector2d> blocked_at;  // where the base was stopped on this leg (map frame)
     // `first_pose`: the placement to start from (in), the one reached (out).
     for (int pose_try = first_pose ? *first_pose : 0; pose_try < std::max(1, options_.max_base_poses); ++pose_try) {
@@ -424,9 +427,10 @@ class Job {
           break;  // next placement
         }
         // Parked deep beside furniture, the path's first turn may not fit where the base stands:
-        // back out, once, and plan from there.
-        if (!backed_out && backOutToTurn(leg.path.waypoints)) {
+        // back out, once (as the box's path does, else to where the turn fits), and plan from there.
+        if (!backed_out && (backOutAlong(leg.path) || backOutToTurn(leg.path.waypoints))) {
           backed_out = true;
+          may_back_out_ = false;
           --replan;
           continue;
         }
@@ -545,6 +549,28 @@ class Job {
   /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands,
   /// unless the box would meet an obstacle on it even with no margin at all (its first turn left to
   /// backOutToTurn): false, no way for the box.
+  /// Whether the path's backwards moves, if any, all come before its first forwards one.
+  static bool backsOutOnlyFirst(const planning::BasePath& path) {
+    std::size_t k = 1;
+    while (k < path.backwards.size() && path.backwards[k]) ++k;
+    for (; k < path.backwards.size(); ++k)
+      if (path.backwards[k]) return false;
+    return true;
+  }
+
+  /// Drives a path's leading backwards moves (position mode: a turn to the heading it backs along,
+  /// a straight move back) and drops them from it. False when it has none.
+  bool backOutAlong(const planning::BasePath& path) {
+    if (path.backwards.size() < 2 || !path.backwards[1]) return false;
+    ctx_.robot.setMode("position");
+    for (std::size_t k = 0; k + 1 < path.waypoints.size() && path.backwards[k + 1]; ++k) {
+      const double turn = angleDiff(path.waypoints[k].yaw, robotInMap().yaw);
+      if (std::abs(turn) > 0.02) tryBaseMove("rotate_mobile_base", turn);
+      tryBaseMove("translate_mobile_base", -distance(path.waypoints[k], path.waypoints[k + 1]));
+    }
+    return true;
+  }
+
   /// Obstacles are where the map's voxels put them within each obstacle cell (5 cm subcells), and
   /// the lattice tries narrower margins (down to 1 cm over the 1 cm the box is grown) before giving
   /// up: a passage the box fits with 2.5 cm to spare each side is one it can drive, straight down
@@ -555,29 +581,43 @@ class Job {
     if (subcells_.empty())
       subcells_ = planning::obstacleSubcells(grid, ctx_.map.voxels, kSubdivision, ctx_.map.options.obstacle_min_z,
                                              ctx_.map.options.obstacle_max_z);
-    planning::LatticeOptions lo;
-    lo.subdivision = kSubdivision;
-    lo.margin_m = kTurnMargin;
-    const auto hit =
-        planning::LatticePlanner(grid, baseFootprint(), lo, subcells_).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
+    // margin, footprint disc radius (0: the box alone), cost of a step backwards (0: none).
+    struct Try {
+      double margin, disc, reverse;
+    };
+    const auto lattice = [&](const Try& t) {
+      planning::LatticeOptions lo;
+      lo.subdivision = kSubdivision;
+      lo.margin_m = t.margin;
+      lo.disc_radius_m = t.disc;
+      lo.reverse_cost_factor = t.reverse;
+      return planning::LatticePlanner(grid, baseFootprint(), lo, subcells_);
+    };
+    const double r = options_.base_radius_m;
+    // The disc path stands where its box (with the turn margin) and its footprint disc (with none)
+    // meet nothing.
+    auto hit = lattice({kTurnMargin, 0, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
+    if (!hit) hit = lattice({0, r, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
     if (!hit) return true;
-    for (const double margin : {kTurnMargin, 0.02, 0.01}) {
-      lo.margin_m = margin;
-      planning::BasePath boxed = planning::LatticePlanner(grid, baseFootprint(), lo, subcells_).plan(start, goal, &stop_);
+    // The box with the disc, then the box alone (what the disc path was held to), each with less
+    // margin; parked where no turn fits and nothing lies straight ahead, backing out first (the
+    // follower drives forwards only, so a path that backs up later than at its start is not taken).
+    std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0.02, 0, 0}, {0.01, 0, 0}};
+    if (may_back_out_) tries.insert(tries.end(), {{0.02, r, kReverseCost}, {0.02, 0, kReverseCost}});
+    for (const Try& t : tries) {
+      planning::BasePath boxed = lattice(t).plan(start, goal, &stop_);
       if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
-        std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); box lattice at %.0f cm: %s (%zu waypoints, %zu expanded)\n",
-                     hit->x(), hit->y(), 100 * margin, planning::toString(boxed.reason).c_str(), boxed.waypoints.size(),
-                     boxed.expanded);
-      if (boxed.ok()) {
+        std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); lattice (margin %.0f cm, disc %.2f m%s): %s (%zu waypoints, %zu expanded)\n",
+                     hit->x(), hit->y(), 100 * t.margin, t.disc, t.reverse > 0 ? ", backing out" : "",
+                     planning::toString(boxed.reason).c_str(), boxed.waypoints.size(), boxed.expanded);
+      if (boxed.ok() && (t.reverse == 0 || backsOutOnlyFirst(boxed))) {
         path = std::move(boxed);
         return true;
       }
     }
-    lo.margin_m = 0.0;
     const Pose2D& a = path.waypoints[0];
     const Pose2D& b = path.waypoints[1];
-    return !planning::LatticePlanner(grid, baseFootprint(), lo, subcells_)
-                .sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
+    return !lattice({0, 0, 0}).sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
   }
 
   /// The base turns in place where its heading changes by more than the controller drives
@@ -1666,7 +1706,8 @@ class Job {
   };
   GraspBaseMoves grasp_base_moves_;
   std::optional<VoxelOccupancy> occupancy_;
-  std::vector<std::uint8_t> subcells_;  ///< boxSafe: the voxels' obstacle subcells of the map, built once
+  std::vector<std::uint8_t> subcells_;
+  bool may_back_out_ = true;  ///< boxSafe may plan a path that backs out first (once per leg)  ///< boxSafe: the voxels' obstacle subcells of the map, built once
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;
   /// ... and how far beyond the arm's reach its IK found the grasp (0: not too far).

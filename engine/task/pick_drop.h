@@ -140,6 +140,9 @@ struct TaskOptions {
   double icp_max_fitness_m = 0.06;
   bool refine_localization = true;         ///< run ICP at the start and after each navigation leg
   bool update_map = true;                  ///< head-camera frames update the live grid and voxels
+  /// The base's footprint radius about base_link (REFERENCE.md section 4: ~0.22 m), checked with
+  /// its collision box where a path's turns may meet furniture.
+  double base_radius_m = 0.22;
 };
 
 /// Every change the job reports: phase, overall progress, distance left on a navigation leg.

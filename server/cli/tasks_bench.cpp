@@ -62,8 +62,9 @@ bool placedIn(const sim::Scene& scene, std::uint16_t id, std::uint16_t place) {
 /// Where the Stretch's base can get to in a scene from where the simulator starts it. The task
 /// generator tests a 0.22 m disc, which passes jogs that the 0.34 x 0.33 m base box, with
 /// base_link at its front, cannot turn through; this is the lattice planner's reach for the box
-/// itself (driving forwards and backwards, turning in place, no margin) on the scene's true
-/// occupancy at 5 cm, obstacles 2 cm to 1.5 m over the floor as the generator has them.
+/// with that disc about base_link (driving forwards and backwards, turning in place, no margin) on
+/// the scene's true occupancy at 5 cm, obstacles 2 cm to 1.5 m over the floor as the generator
+/// has them.
 struct BaseReach {
   sim::OccupancyGrid truth;         ///< world frame
   std::vector<std::uint8_t> cells;  ///< per cell of `truth`: the base can stand there
@@ -81,7 +82,8 @@ struct BaseReach {
   }
 };
 
-BaseReach baseReach(const sim::Scene& scene, const Eigen::AlignedBox3d& base_box, const Eigen::Vector3d& start) {
+BaseReach baseReach(const sim::Scene& scene, const Eigen::AlignedBox3d& base_box, double radius,
+                    const Eigen::Vector3d& start) {
   sim::GridOptions go;
   go.resolution = 0.05;
   go.z_min = 0.02;
@@ -102,6 +104,7 @@ BaseReach baseReach(const sim::Scene& scene, const Eigen::AlignedBox3d& base_box
   lo.subdivision = 1;
   lo.reverse_cost_factor = 2.0;
   lo.max_expansions = std::numeric_limits<std::size_t>::max();
+  lo.disc_radius_m = radius;
   const planning::LatticePlanner lattice(grid, {base_box.min().head<2>(), base_box.max().head<2>()}, lo);
   out.cells = lattice.reachableCells({start.x(), start.y(), start.z()});
   return out;
@@ -189,7 +192,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         so.domain = domain;
         return sim::SimStretch(home.scene, so).basePoseWorld();
       }();
-      const BaseReach base_reach = baseReach(home.scene, model.linkBox("base_link"), sim_start);
+      const BaseReach base_reach = baseReach(home.scene, model.linkBox("base_link"), to.robot_radius, sim_start);
       int seed_tasks = 0;
       for (std::size_t k = 0; k < tasks.size() && seed_tasks < max_tasks; ++k, ++seed_tasks) {
         if (only_task >= 0 && static_cast<int>(k) != only_task) continue;
