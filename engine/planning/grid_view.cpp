@@ -22,13 +22,17 @@ std::string toString(PlanReason reason) {
   return "unknown";
 }
 
-GridView GridView::inflatedOf(const mapping::ObstacleGrid& grid) {
+namespace {
+
+// A view of `states` (one of the grid's cell vectors, named `field`) with the grid's geometry.
+GridView viewOver(const mapping::ObstacleGrid& grid, const std::vector<mapping::CellState>& states,
+                  const std::string& field) {
   if (grid.width < 0 || grid.height < 0 ||
-      grid.inflated.size() != static_cast<std::size_t>(grid.width) * static_cast<std::size_t>(grid.height))
+      states.size() != static_cast<std::size_t>(grid.width) * static_cast<std::size_t>(grid.height))
     throw Error(Code::invalid_argument,
-                "obstacle grid: inflated has " + std::to_string(grid.inflated.size()) + " cells, expected " +
+                "obstacle grid: " + field + " has " + std::to_string(states.size()) + " cells, expected " +
                     std::to_string(grid.width) + " x " + std::to_string(grid.height),
-                "grid.inflated");
+                "grid." + field);
   if (!(grid.resolution > 0) || !std::isfinite(grid.resolution))
     throw Error(Code::invalid_argument, "obstacle grid: resolution must be > 0, got " + std::to_string(grid.resolution),
                 "grid.resolution");
@@ -37,9 +41,15 @@ GridView GridView::inflatedOf(const mapping::ObstacleGrid& grid) {
   view.height = grid.height;
   view.resolution = grid.resolution;
   view.origin = grid.origin;
-  view.states = grid.inflated.data();
+  view.states = states.data();
   return view;
 }
+
+}  // namespace
+
+GridView GridView::inflatedOf(const mapping::ObstacleGrid& grid) { return viewOver(grid, grid.inflated, "inflated"); }
+
+GridView GridView::cellsOf(const mapping::ObstacleGrid& grid) { return viewOver(grid, grid.cells, "cells"); }
 
 GridCell GridView::cellOf(const Eigen::Vector2d& xy) const {
   const Eigen::Vector2d q = (xy - origin) / resolution;

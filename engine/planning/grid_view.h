@@ -52,6 +52,8 @@ struct GridView {
   /// The view planners use: `grid.inflated`. Throws Error(Code::invalid_argument) when
   /// `inflated` does not hold width * height cells or the resolution is not positive.
   static GridView inflatedOf(const mapping::ObstacleGrid& grid);
+  /// The same over `grid.cells` (what was observed, not inflated): the lattice planner's view.
+  static GridView cellsOf(const mapping::ObstacleGrid& grid);
 
   std::size_t index(int i, int j) const noexcept { return static_cast<std::size_t>(j) * width + i; }
   bool inside(int i, int j) const noexcept { return i >= 0 && j >= 0 && i < width && j < height; }

@@ -28,19 +28,6 @@ constexpr double kCornerTolerance = 0.02;
 constexpr std::uint8_t kOwn = 1;
 constexpr std::uint8_t kObstacle = 2;
 
-GridView rawView(const mapping::ObstacleGrid& grid) {
-  if (!(grid.resolution > 0) || grid.width <= 0 || grid.height <= 0 ||
-      grid.cells.size() != static_cast<std::size_t>(grid.width) * grid.height)
-    throw Error(Code::invalid_argument, "lattice planner: the grid's cells do not match its size");
-  GridView view;
-  view.width = grid.width;
-  view.height = grid.height;
-  view.resolution = grid.resolution;
-  view.origin = grid.origin;
-  view.states = grid.cells.data();
-  return view;
-}
-
 PlanReason stopReason(const StopToken& stop) {
   return stop.reason() == StopReason::deadline ? PlanReason::timed_out : PlanReason::canceled;
 }
@@ -49,7 +36,7 @@ PlanReason stopReason(const StopToken& stop) {
 
 LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::AlignedBox2d& footprint,
                                const LatticeOptions& options, std::vector<std::uint8_t> subcells)
-    : grid_(grid), subcells_(std::move(subcells)), options_(options), proximity_(rawView(grid), options.proximity) {
+    : grid_(grid), subcells_(std::move(subcells)), options_(options), proximity_(GridView::cellsOf(grid), options.proximity) {
   if (footprint.isEmpty()) throw Error(Code::invalid_argument, "lattice planner: the footprint box is empty");
   if (!(options.margin_m >= 0) || !(options.turn_cost_m_per_rad >= 0) || !(options.reverse_cost_factor >= 0) ||
       options.max_expansions == 0)
