@@ -15,7 +15,7 @@ namespace okrobot::planning {
 
 namespace {
 
-constexpr int kHeadings = 16;
+constexpr int kHeadings = LatticePlanner::kHeadings;
 /// The lattice steps, counter-clockwise from +x: 16 headings 18-27 degrees apart.
 constexpr int kSteps[kHeadings][2] = {{1, 0},  {2, 1},   {1, 1},   {1, 2},  {0, 1},  {-1, 2}, {-1, 1}, {-2, 1},
                                       {-1, 0}, {-2, -1}, {-1, -1}, {-1, -2}, {0, -1}, {1, -2}, {1, -1}, {2, -1}};
@@ -167,7 +167,6 @@ LatticePlanner::Search LatticePlanner::search(const std::vector<std::uint8_t>& b
   Search out;
   const int w = width_;
   const std::size_t states = static_cast<std::size_t>(w) * height_ * kHeadings;
-  auto index = [&](int i, int j, int k) { return (static_cast<std::size_t>(j) * w + i) * kHeadings + k; };
   Eigen::Vector2d goal_c = Eigen::Vector2d::Zero();
   if (goal_s) goal_c = node(static_cast<int>((*goal_s / kHeadings) % w), static_cast<int>(*goal_s / kHeadings / w));
   // Straight-line distance to the goal (every move costs at least its length): none to flood.
@@ -200,7 +199,7 @@ LatticePlanner::Search LatticePlanner::search(const std::vector<std::uint8_t>& b
     const int i = static_cast<int>((state / kHeadings) % w), j = static_cast<int>(state / kHeadings / w);
     const double here = out.cost[state];
     auto relax = [&](int ni, int nj, int nk, double step_cost) {
-      const std::size_t next = index(ni, nj, nk);
+      const std::size_t next = stateOf(ni, nj, nk);
       if (out.closed[next] || here + step_cost >= out.cost[next]) return;
       out.cost[next] = static_cast<float>(here + step_cost);
       out.parent[next] = static_cast<std::int32_t>(state);
@@ -233,7 +232,7 @@ std::vector<std::uint8_t> LatticePlanner::reachableCells(const Pose2D& start, co
   const Eigen::Vector2i s = nodeOf({start.x, start.y});
   if (!inside(s.x(), s.y())) return out;
   const std::vector<std::uint8_t> blocked = blockedFor(start, start);
-  const std::size_t start_s = (static_cast<std::size_t>(s.y()) * width_ + s.x()) * kHeadings + nearestHeading(start.yaw);
+  const std::size_t start_s = stateOf(s.x(), s.y(), nearestHeading(start.yaw));
   const Search found = search(blocked, start_s, std::nullopt, stop);
   for (std::size_t st = 0; st < found.closed.size(); ++st)
     if (found.closed[st]) {
@@ -252,22 +251,19 @@ BasePath LatticePlanner::plan(const Pose2D& start, const Pose2D& goal, const Sto
   if (!free(g.x(), g.y())) return out.reason = PlanReason::goal_blocked, out;
   const std::vector<std::uint8_t> blocked = blockedFor(start, goal);
   const int w = width_;
-  auto index = [&](int i, int j, int k) { return (static_cast<std::size_t>(j) * w + i) * kHeadings + k; };
-  const std::size_t start_s = index(s.x(), s.y(), nearestHeading(start.yaw));
-  const std::size_t goal_s = index(g.x(), g.y(), nearestHeading(goal.yaw));
+  const std::size_t start_s = stateOf(s.x(), s.y(), nearestHeading(start.yaw));
+  const std::size_t goal_s = stateOf(g.x(), g.y(), nearestHeading(goal.yaw));
   const Search found = search(blocked, start_s, goal_s, stop);
   out.expanded = found.expanded;
   if (found.reason != PlanReason::ok) return out.reason = found.reason, out;
-  const bool ok = found.found;
-  const auto& cost = found.cost;
+  if (!found.found) return out.reason = PlanReason::goal_unreachable, out;
   const auto& parent = found.parent;
-  if (!ok) return out.reason = PlanReason::goal_unreachable, out;
 
   std::vector<std::size_t> chain;
   for (std::int64_t at = static_cast<std::int64_t>(goal_s); at >= 0; at = parent[static_cast<std::size_t>(at)])
     chain.push_back(static_cast<std::size_t>(at));
   std::reverse(chain.begin(), chain.end());
-  out.cost = cost[goal_s];
+  out.cost = found.cost[goal_s];
   // Waypoints: the start, each cell where the base turns or changes direction between two
   // straight steps, the goal. A turn of more than half a turn in one place would be driven the
   // other way round by BaseController; the search never needs one (its cost), but say so if it

@@ -56,6 +56,8 @@ struct LatticeOptions {
 /// const methods are thread-safe.
 class LatticePlanner {
  public:
+  static constexpr int kHeadings = 16;  ///< the lattice's headings, 18-27 degrees apart
+
   /// `footprint`: the base's box seen from above, base frame (metres). Throws
   /// Error(Code::invalid_argument) for an empty box, an inconsistent grid or bad options.
   /// `subcells` (optional, see obstacleSubcells): per lattice cell, whether an obstacle lies in it;
@@ -121,6 +123,8 @@ class LatticePlanner {
   // centre for an odd subdivision, its lower corner for an even one).
   bool inside(int i, int j) const noexcept { return i >= 0 && j >= 0 && i < width_ && j < height_; }
   std::size_t index(int i, int j) const noexcept { return static_cast<std::size_t>(j) * width_ + i; }
+  /// A search state: node (i, j) at heading k.
+  std::size_t stateOf(int i, int j, int k) const noexcept { return index(i, j) * kHeadings + static_cast<std::size_t>(k); }
   Eigen::Vector2d corner(int i, int j) const { return grid_.origin + res_ * Eigen::Vector2d(i, j); }
   Eigen::Vector2i cellOf(const Eigen::Vector2d& xy) const {
     const Eigen::Vector2d q = (xy - grid_.origin) / res_;

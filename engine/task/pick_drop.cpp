@@ -544,11 +544,6 @@ class Job {
     return leg;
   }
 
-  /// Where the disc path's turns or drives would still bring the base's box into an obstacle cell
-  /// (a jog the inflation makes a staircase of turns in place, a corner turnSafe could not move),
-  /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands,
-  /// unless the box would meet an obstacle on it even with no margin at all (its first turn left to
-  /// backOutToTurn): false, no way for the box.
   /// Whether the path's backwards moves, if any, all come before its first forwards one.
   static bool backsOutOnlyFirst(const planning::BasePath& path) {
     std::size_t k = 1;
@@ -559,7 +554,7 @@ class Job {
   }
 
   /// Drives a path's leading backwards moves (position mode: a turn to the heading it backs along,
-  /// a straight move back) and drops them from it. False when it has none.
+  /// a straight move back); the leg is then planned again from there. False when it has none.
   bool backOutAlong(const planning::BasePath& path) {
     if (path.backwards.size() < 2 || !path.backwards[1]) return false;
     ctx_.robot.setMode("position");
@@ -571,6 +566,11 @@ class Job {
     return true;
   }
 
+  /// Where the disc path's turns or drives would still bring the base's box into an obstacle cell
+  /// (a jog the inflation makes a staircase of turns in place, a corner turnSafe could not move),
+  /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands,
+  /// unless the box would meet an obstacle on it even with no margin at all (its first turn left to
+  /// backOutToTurn): false, no way for the box.
   /// Obstacles are where the map's voxels put them within each obstacle cell (5 cm subcells), and
   /// the lattice tries narrower margins (down to 1 cm over the 1 cm the box is grown) before giving
   /// up: a passage the box fits with 2.5 cm to spare each side is one it can drive, straight down
@@ -1706,8 +1706,8 @@ class Job {
   };
   GraspBaseMoves grasp_base_moves_;
   std::optional<VoxelOccupancy> occupancy_;
-  std::vector<std::uint8_t> subcells_;
-  bool may_back_out_ = true;  ///< boxSafe may plan a path that backs out first (once per leg)  ///< boxSafe: the voxels' obstacle subcells of the map, built once
+  std::vector<std::uint8_t> subcells_;  ///< boxSafe: the voxels' obstacle subcells of the map, built once
+  bool may_back_out_ = true;            ///< boxSafe may plan a path that backs out first (once per leg)
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;
   /// ... and how far beyond the arm's reach its IK found the grasp (0: not too far).

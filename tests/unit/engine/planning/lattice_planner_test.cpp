@@ -211,7 +211,10 @@ TEST(LatticePlanner, ReachableCellsAreThoseTheBoxGetsToNotTheDiscs) {
       "#........#..........#",
       "#####################",
   });
-  const LatticePlanner planner(g, kBox, LatticeOptions{.margin_m = 0.0, .reverse_cost_factor = 2.0});
+  LatticeOptions exact;
+  exact.margin_m = 0.0;
+  exact.reverse_cost_factor = 2.0;
+  const LatticePlanner planner(g, kBox, exact);
   const auto reach = planner.reachableCells({0.45, 0.55, 0.0});
   ASSERT_EQ(reach.size(), g.cells.size());
   EXPECT_TRUE(reach[g.index(4, 5)]);
@@ -219,7 +222,7 @@ TEST(LatticePlanner, ReachableCellsAreThoseTheBoxGetsToNotTheDiscs) {
   EXPECT_FALSE(reach[g.index(9, 1)]) << "an obstacle cell";
   auto narrow = g;
   for (const int j : {3, 7}) test::setBlocked(narrow, 9, j);  // the door: 0.3 m
-  const LatticePlanner blocked(narrow, kBox, LatticeOptions{.margin_m = 0.0, .reverse_cost_factor = 2.0});
+  const LatticePlanner blocked(narrow, kBox, exact);
   const auto cut = blocked.reachableCells({0.45, 0.55, 0.0});
   EXPECT_TRUE(cut[g.index(4, 5)]);
   EXPECT_FALSE(cut[g.index(15, 5)]);
