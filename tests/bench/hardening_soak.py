@@ -13,7 +13,6 @@ import os
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 
 here = os.path.dirname(os.path.abspath(__file__))
@@ -54,7 +53,7 @@ def flood(server, n=300):
 def main():
     rounds = int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 2
     corpus = sys.argv[sys.argv.index("--corpus") + 1] if "--corpus" in sys.argv else None
-    tmp = tempfile.mkdtemp(prefix="okrobot-soak-")
+    tmp = harness.temp_dir("okrobot-soak-")
     scan_path = os.path.join(tmp, "home.r3d")
     subprocess.run([harness.BINARY, "synth", "--seed", "5", "--frames", "12", "--out", scan_path], check=True,
                    capture_output=True)

@@ -15,7 +15,6 @@ import re
 import shutil
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import http.client
@@ -145,7 +144,7 @@ def main():
     parser.add_argument("--seconds", type=int, default=5)
     parser.add_argument("--set", action="append", default=[], help="extra okrobot --set key=value")
     args = parser.parse_args()
-    tmp = tempfile.mkdtemp(prefix="okrobot-load-")
+    tmp = harness.temp_dir("okrobot-load-")
     server = harness.ServerProcess(overrides=["auth.tokens=[%s]" % TOKEN, "server.debug_routes=true",
                                               "uploads.max_bytes=%d" % ((args.upload_mib + 1) << 20)] + args.set).start()
     nginx, nginx_port = start_nginx(tmp)

@@ -6,7 +6,6 @@ import hashlib
 import os
 import socket
 import sys
-import tempfile
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "../integration"))
@@ -46,7 +45,7 @@ def stream_patch(server, location, offset, total, stop_at=None):
 def main():
     mib = int(sys.argv[1]) if len(sys.argv) > 1 else 1024
     total = mib * CHUNK
-    data_dir = tempfile.mkdtemp(prefix="okrobot-soak-")
+    data_dir = harness.temp_dir("okrobot-soak-")
     server = harness.ServerProcess(data_dir=data_dir).start()
     time.sleep(0.5)
     base = harness.rss_kib(server.proc.pid)

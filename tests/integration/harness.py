@@ -1,14 +1,13 @@
 """Shared helpers for integration tests: start the real okrobot binary on port 0 with a temp data
 dir, talk HTTP with http.client and WebSocket with Debian's `websockets` package."""
 
-import contextlib
+import atexit
 import http.client
 import json
 import os
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 import unittest
@@ -16,6 +15,14 @@ import unittest
 BINARY = os.environ.get("OKROBOT_BINARY", os.path.join(os.path.dirname(__file__), "../../build/bin/okrobot"))
 SOURCE_DIR = os.environ.get("OKROBOT_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "../.."))
 SHARED_DIR = os.environ.get("OKROBOT_SHARED_DIR", os.path.join(SOURCE_DIR, "../shared"))
+
+
+def temp_dir(prefix):
+    """A new folder under the temp dir, removed when this process exits however the test ended (a folder left
+    per run had filled the disk)."""
+    path = tempfile.mkdtemp(prefix=prefix)
+    atexit.register(shutil.rmtree, path, True)
+    return path
 
 
 class ServerProcess:

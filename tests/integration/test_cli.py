@@ -1,7 +1,6 @@
 """The okrobot binary's subcommands as a user runs them: help texts, exit codes, `synth` ->
 `scan inspect --json`, `lzfse -e/-d` round trip and refusal of the malformed test vector."""
 
-import hashlib
 import json
 import os
 import subprocess

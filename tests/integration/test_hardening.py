@@ -7,10 +7,7 @@ import json
 import os
 import socket
 import sqlite3
-import subprocess
 import sys
-import tempfile
-import threading
 import time
 import unittest
 
@@ -37,7 +34,7 @@ class HardeningTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.tmp = tempfile.mkdtemp(prefix="okrobot-hard-")
+        cls.tmp = harness.temp_dir("okrobot-hard-")
         cls.scan_bytes = synth_scan(os.path.join(cls.tmp, "home.r3d"))
         cls.server = harness.ServerProcess(overrides=["auth.tokens=[%s]" % TOKEN, "server.max_connections=64"]).start()
 
@@ -258,7 +255,7 @@ class QuarantineTest(unittest.TestCase):
 
     def test_interrupted_indexing_is_retried_once_then_quarantined(self):
         harness.require_binary(self)
-        tmp = tempfile.mkdtemp(prefix="okrobot-quar-")
+        tmp = harness.temp_dir("okrobot-quar-")
         data = synth_scan(os.path.join(tmp, "home.r3d"), frames=8, seed=6)
         server = harness.ServerProcess()
         try:

@@ -19,7 +19,6 @@ import shutil
 import signal
 import sqlite3
 import sys
-import tempfile
 import threading
 import time
 import unittest
@@ -91,7 +90,7 @@ def free_cell(grid):
 class JobsApi(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.tmp = tempfile.mkdtemp(prefix="okrobot-jobs-")
+        cls.tmp = harness.temp_dir("okrobot-jobs-")
         cls.scan_path = os.path.join(cls.tmp, "home.r3d")
         with open(cls.scan_path, "wb") as f:
             f.write(scan_bytes(90))

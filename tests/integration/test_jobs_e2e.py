@@ -10,7 +10,6 @@ import random
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 import unittest
 import zipfile
@@ -62,7 +61,7 @@ class SimProcess:
 class PickAndDrop(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.tmp = tempfile.mkdtemp(prefix="okrobot-e2e-")
+        cls.tmp = harness.temp_dir("okrobot-e2e-")
         cls.scan = harness.synth_scan(os.path.join(cls.tmp, "home.r3d"), frames=FRAMES, seed=SEED)
         with zipfile.ZipFile(cls.scan) as z:
             cls.scene = json.loads(z.read("okrobot/scene.json"))

@@ -13,7 +13,6 @@ import signal
 import struct
 import subprocess
 import sys
-import tempfile
 import time
 import unittest
 
@@ -31,7 +30,7 @@ def scan_bytes(frames, seed=1):
     """A synthetic home (cached per test run): `okrobot synth`, one room."""
     key = (frames, seed)
     if key not in _scans:
-        tmp = tempfile.mkdtemp(prefix="okrobot-maps-scan-")
+        tmp = harness.temp_dir("okrobot-maps-scan-")
         path = os.path.join(tmp, "home.r3d")
         p = subprocess.run([harness.BINARY, "synth", "--seed", str(seed), "--frames", str(frames), "--rooms", "1",
                             "--out", path, "--quiet"], capture_output=True, text=True, timeout=600)
@@ -422,7 +421,7 @@ class MapRecoveryTest(unittest.TestCase):
 class MapCliTest(unittest.TestCase):
     def test_map_build_offline(self):
         harness.require_binary(self)
-        tmp = tempfile.mkdtemp(prefix="okrobot-mapcli-")
+        tmp = harness.temp_dir("okrobot-mapcli-")
         try:
             scan = os.path.join(tmp, "home.r3d")
             with open(scan, "wb") as f:

@@ -44,7 +44,7 @@ class PlanApi(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.data = tempfile.mkdtemp(prefix="okrobot-plan-")
+        cls.data = harness.temp_dir("okrobot-plan-")
         cls.server = harness.ServerProcess(data_dir=cls.data).start()
         cls.scan = harness.upload_scan(cls.server, scan_bytes(FRAMES))
         r = cls.server.request("POST", "/api/v1/maps", body={"scan_id": cls.scan["id"]})

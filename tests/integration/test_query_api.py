@@ -8,7 +8,6 @@ import json
 import os
 import shutil
 import sys
-import tempfile
 import unittest
 import zipfile
 
@@ -21,7 +20,7 @@ class QueryApi(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.data = tempfile.mkdtemp(prefix="okrobot-query-")
+        cls.data = harness.temp_dir("okrobot-query-")
         cls.server = harness.ServerProcess(data_dir=cls.data).start()
         cls.scan = harness.upload_scan(cls.server, scan_bytes(90))
         r = cls.server.request("POST", "/api/v1/maps", body={"scan_id": cls.scan["id"]})

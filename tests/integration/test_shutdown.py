@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import unittest
@@ -23,7 +22,7 @@ import websockets  # noqa: E402
 class ShutdownTest(unittest.TestCase):
     def test_sigterm_under_load_exits_cleanly(self):
         harness.require_binary(self)
-        tmp = tempfile.mkdtemp(prefix="okrobot-stop-")
+        tmp = harness.temp_dir("okrobot-stop-")
         path = os.path.join(tmp, "home.r3d")
         subprocess.run([harness.BINARY, "synth", "--seed", "7", "--frames", "120", "--out", path], check=True,
                        capture_output=True, timeout=300)

@@ -9,10 +9,9 @@ import http.client
 import io
 import json
 import os
+import shutil
 import socket
-import subprocess
 import sys
-import tempfile
 import time
 import unittest
 import zipfile
@@ -44,7 +43,7 @@ class UploadTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.tmp = tempfile.mkdtemp(prefix="okrobot-upl-")
+        cls.tmp = harness.temp_dir("okrobot-upl-")
         cls.scan_path = synth_scan(os.path.join(cls.tmp, "home.r3d"))
         with open(cls.scan_path, "rb") as f:
             cls.scan_bytes = f.read()
@@ -53,6 +52,7 @@ class UploadTest(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.server.cleanup()
+        shutil.rmtree(cls.tmp, ignore_errors=True)
 
     def test_options_advertises_tus(self):
         r = self.server.request("OPTIONS", "/api/v1/uploads")
@@ -201,7 +201,7 @@ class UploadTest(unittest.TestCase):
 class UploadRestartTest(unittest.TestCase):
     def test_resume_after_kill9(self):
         harness.require_binary(self)
-        tmp = tempfile.mkdtemp(prefix="okrobot-upl-")
+        tmp = harness.temp_dir("okrobot-upl-")
         data = open(synth_scan(os.path.join(tmp, "home.r3d"), frames=20, seed=4), "rb").read()
         server = harness.ServerProcess()
         try:
@@ -221,6 +221,7 @@ class UploadRestartTest(unittest.TestCase):
                 self.assertEqual(hashlib.sha256(f.read()).digest(), hashlib.sha256(data).digest())
         finally:
             server.cleanup()
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

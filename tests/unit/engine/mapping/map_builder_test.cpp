@@ -29,11 +29,22 @@ struct SynthHome {
   Eigen::Isometry3d T_world_file;
 };
 
+// Removes the home's folder when the test process exits (ctest runs each test in its own process, so a left
+// folder per test filled the disk).
+struct RemovedAtExit {
+  fs::path dir;
+  ~RemovedAtExit() {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  }
+};
+
 // One small home for every test of this file (synthesis takes seconds).
 const SynthHome& home() {
+  static const RemovedAtExit cleanup{fs::temp_directory_path() / ("okrobot_map_test_" + std::to_string(::getpid()))};
   static const SynthHome h = [] {
     SynthHome out;
-    out.dir = fs::temp_directory_path() / ("okrobot_map_test_" + std::to_string(::getpid()));
+    out.dir = cleanup.dir;
     fs::create_directories(out.dir);
     sim::SynthOptions o;
     o.seed = 3;
