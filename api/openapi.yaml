@@ -206,7 +206,7 @@ components:
         path: {type: array, items: {$ref: "#/components/schemas/Pose2D"}}
         grasp: {type: object, nullable: true, properties: {center: {type: array, items: {type: number}}, approach: {type: array, items: {type: number}}, width: {type: number}, score: {type: number}, source: {type: string}}}
         drop_point: {type: array, items: {type: number}, nullable: true}
-        localizations: {type: array, items: {type: object, properties: {dx: {type: number}, dy: {type: number}, dyaw: {type: number}, fitness_m: {type: number}, accepted: {type: boolean}}}}
+        localizations: {type: array, items: {type: object, properties: {dx: {type: number}, dy: {type: number}, dyaw: {type: number}, fitness_m: {type: number}, accepted: {type: boolean}, pose: {$ref: "#/components/schemas/Pose2D"}}}}
         candidates: {type: array, items: {type: array, items: {type: number}}}
     Pose2D:
       type: object

@@ -96,7 +96,8 @@ nlohmann::json planJson(const task::TaskPlan& plan) {
   out["localizations"] = nlohmann::json::array();
   for (const auto& l : plan.localizations)
     out["localizations"].push_back(
-        {{"dx", l.dx}, {"dy", l.dy}, {"dyaw", l.dyaw}, {"fitness_m", l.fitness_m}, {"accepted", l.accepted}});
+        {{"dx", l.dx}, {"dy", l.dy}, {"dyaw", l.dyaw}, {"fitness_m", l.fitness_m}, {"accepted", l.accepted},
+         {"pose", pose(l.map)}});
   out["candidates"] = nlohmann::json::array();
   for (const auto& c : plan.candidates) out["candidates"].push_back(vec3(c));
   return out;

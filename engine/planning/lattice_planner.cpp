@@ -35,8 +35,8 @@ PlanReason stopReason(const StopToken& stop) {
 }  // namespace
 
 LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::AlignedBox2d& footprint,
-                               const LatticeOptions& options, std::vector<std::uint8_t> subcells)
-    : grid_(grid), subcells_(std::move(subcells)), options_(options), proximity_(GridView::cellsOf(grid), options.proximity) {
+                               const LatticeOptions& options, const std::vector<std::uint8_t>& subcells)
+    : grid_(grid), options_(options), proximity_(GridView::cellsOf(grid), options.proximity) {
   if (footprint.isEmpty()) throw Error(Code::invalid_argument, "lattice planner: the footprint box is empty");
   if (!(options.margin_m >= 0) || !(options.turn_cost_m_per_rad >= 0) || !(options.reverse_cost_factor >= 0) ||
       options.max_expansions == 0)
@@ -51,10 +51,24 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
   sub_ = options.subdivision;
   width_ = grid.width * sub_;
   height_ = grid.height * sub_;
-  if (!subcells_.empty() && subcells_.size() != static_cast<std::size_t>(width_) * height_)
+  if (!subcells.empty() && subcells.size() != static_cast<std::size_t>(width_) * height_)
     throw Error(Code::invalid_argument, "lattice planner: the obstacle subcells do not match the grid");
   res_ = grid.resolution / sub_;
   node_shift_ = sub_ % 2 == 1 ? 0.5 : 0.0;
+  obstacles_.assign(static_cast<std::size_t>(width_) * height_, 0);
+  for (int cj = 0; cj < grid_.height; ++cj)
+    for (int ci = 0; ci < grid_.width; ++ci) {
+      if (grid_.at(ci, cj) != mapping::CellState::obstacle) continue;
+      // The marked subcells only, or the whole cell when none is (an obstacle the live map added).
+      bool marked = false;
+      for (int b = 0; b < sub_ && !subcells.empty(); ++b)
+        for (int a = 0; a < sub_; ++a) marked = marked || subcells[index(ci * sub_ + a, cj * sub_ + b)];
+      for (int b = 0; b < sub_; ++b)
+        for (int a = 0; a < sub_; ++a) {
+          const std::size_t k = index(ci * sub_ + a, cj * sub_ + b);
+          if (!marked || subcells[k]) obstacles_[k] = kObstacle;
+        }
+    }
   const double res = res_;
   for (const auto& s : kSteps) {
     steps_.push_back({s[0], s[1]});
@@ -120,21 +134,12 @@ bool LatticePlanner::poseMeets(const std::vector<std::uint8_t>& blocked, const E
   return false;
 }
 
+bool LatticePlanner::footprintMeets(const Pose2D& pose) const {
+  return poseMeets(obstacles_, {pose.x, pose.y}, pose.yaw, kObstacle);
+}
+
 std::vector<std::uint8_t> LatticePlanner::blockedFor(const Pose2D& start, const Pose2D& goal) const {
-  std::vector<std::uint8_t> blocked(static_cast<std::size_t>(width_) * height_, 0);
-  for (int cj = 0; cj < grid_.height; ++cj)
-    for (int ci = 0; ci < grid_.width; ++ci) {
-      if (grid_.at(ci, cj) != mapping::CellState::obstacle) continue;
-      // The marked subcells only, or the whole cell when none is (an obstacle the live map added).
-      bool marked = false;
-      for (int b = 0; b < sub_ && !subcells_.empty(); ++b)
-        for (int a = 0; a < sub_; ++a) marked = marked || subcells_[index(ci * sub_ + a, cj * sub_ + b)];
-      for (int b = 0; b < sub_; ++b)
-        for (int a = 0; a < sub_; ++a) {
-          const std::size_t k = index(ci * sub_ + a, cj * sub_ + b);
-          if (!marked || subcells_[k]) blocked[k] = kObstacle;
-        }
-    }
+  std::vector<std::uint8_t> blocked = obstacles_;
   // What the box meets where the base stands and where it parks (each at its own yaw and at its
   // lattice heading) blocks turns only.
   const double reach = std::max(disc_, lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm());

@@ -64,7 +64,7 @@ class LatticePlanner {
   /// an obstacle cell of the grid then blocks only its lattice cells marked there (all of them when
   /// none is), so walls are where the map's points put them, not anywhere in a 10 cm cell.
   LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::AlignedBox2d& footprint,
-                 const LatticeOptions& options = {}, std::vector<std::uint8_t> subcells = {});
+                 const LatticeOptions& options = {}, const std::vector<std::uint8_t>& subcells = {});
 
   /// A path from `start` to `goal`, as waypoints where the heading or the direction of travel
   /// changes (start first, each yawed as the base drives to the next: towards it, or away from it
@@ -89,6 +89,10 @@ class LatticePlanner {
                                            double min_turn_rad = 0.15,
                                            const std::vector<std::uint8_t>& backwards = {}) const;
 
+  /// Whether the footprint (box and disc, grown by the margin) standing at `pose` meets an obstacle
+  /// cell (where the subcells mark one). For a stand: one whose footprint lies in the furniture
+  /// beside it cannot be driven to without touching it.
+  bool footprintMeets(const Pose2D& pose) const;
   /// The 16 headings' angles (radians, counter-clockwise from +x), those of the lattice steps.
   const std::vector<double>& headings() const noexcept { return angles_; }
 
@@ -97,7 +101,6 @@ class LatticePlanner {
     int di;
     int dj;
   };
-  /// Obstacle cells (1) and others (0), less those the box meets at `start` and `goal`.
   struct Search {
     std::vector<float> cost;
     std::vector<std::int32_t> parent;
@@ -142,7 +145,7 @@ class LatticePlanner {
   }
 
   const mapping::ObstacleGrid& grid_;
-  std::vector<std::uint8_t> subcells_;
+  std::vector<std::uint8_t> obstacles_;  ///< per lattice cell: kObstacle where an obstacle lies, else 0
   Eigen::Vector2d lo_, hi_;  ///< the grown box
   double disc_ = 0;          ///< the grown disc's radius (0: none)
   /// Whether the grown box or disc at (at, yaw) meets the cell whose lower corner is `cell_lo`.

@@ -374,9 +374,8 @@ class Job {
     lo.multi_start_m = 0.15;  // a person's click is off by up to 0.3 m / 10 deg
     lo.multi_start_rad = 0.1;
     const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
-    outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
+    applyLocalization(r, odom);
     if (!r.accepted) throw Abort{FailCode::localization_failed, "could not localise against the map: " + r.message};
-    map_from_odom_ = r.map_from_odom;
     (void)camera_odom;
   }
 
@@ -494,8 +493,13 @@ class Job {
     const auto ranked = planning::rankPlacements(planner.view(), point_map.head<2>(), start, po.placement, 48);
     // Ranks: clear and with arm to spare, clear, the rest (each in the placement score's order). The
     // spare: a grasp's approach and wrist orientation need more reach than the centre point does.
-    std::vector<planning::BasePlacement> ranks[3];
+    // Last of all, stands where the base's footprint (box and disc, no margin) meets the furniture
+    // it parks at: the grid's inflation keeps base_link 0.2 m from an obstacle cell, the disc
+    // reaches 0.22 m and the box's corners 0.37 m.
+    std::vector<planning::BasePlacement> ranks[4];
     const ReachGeometry geometry = reachGeometry();
+    const std::optional<planning::LatticePlanner> footprint =
+        router_.baseBox().isEmpty() ? std::nullopt : std::optional(lattice({0, options_.base_radius_m, 0}));
     for (const auto& placement : ranked) {
       model::IkRequest request;
       request.position = planarPose(placement.pose).inverse() * point_map;  // same maths, map frame
@@ -505,7 +509,8 @@ class Job {
       const double arm = s.joints.count("joint_arm") ? s.joints.at("joint_arm") : kArmMaxExtension;
       if (near_stand_ && arm > near_stand_->max_arm) continue;
       const bool spare = arm <= kArmSpareExtension;
-      ranks[clear ? (spare ? 0 : 1) : 2].push_back(placement);
+      const bool touches = footprint && footprint->footprintMeets(placement.pose);
+      ranks[touches ? 3 : clear ? (spare ? 0 : 1) : 2].push_back(placement);
     }
     if (near_stand_) {
       // Nearest first (clear ones before the rest), never where the base stood.
@@ -521,7 +526,7 @@ class Job {
       }
     }
     std::vector<planning::BasePlacement> clear = ranks[0];
-    for (int r = 1; r < 3; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
+    for (int r = 1; r < 4; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
     if (clear.empty()) {
       if (near_stand_) leg.reason = "target_out_of_reach";  // no stand nearer in the arm's reach
       return leg;
@@ -542,6 +547,26 @@ class Job {
       }
     }
     return leg;
+  }
+
+  /// A lattice try: the box's margin, the footprint disc's radius (0: the box alone), the cost of a
+  /// step backwards (0: none).
+  struct Try {
+    double margin, disc, reverse;
+  };
+
+  /// The lattice planner for the box on the live grid, with the map's obstacle subcells.
+  planning::LatticePlanner lattice(const Try& t) {
+    const mapping::ObstacleGrid& grid = live_.grid();
+    if (subcells_.empty())
+      subcells_ = planning::obstacleSubcells(grid, ctx_.map.voxels, kSubdivision, ctx_.map.options.obstacle_min_z,
+                                             ctx_.map.options.obstacle_max_z);
+    planning::LatticeOptions lo;
+    lo.subdivision = kSubdivision;
+    lo.margin_m = t.margin;
+    lo.disc_radius_m = t.disc;
+    lo.reverse_cost_factor = t.reverse;
+    return planning::LatticePlanner(grid, baseFootprint(), lo, subcells_);
   }
 
   /// Whether the path's backwards moves, if any, all come before its first forwards one.
@@ -577,32 +602,17 @@ class Job {
   /// its middle.
   bool boxSafe(planning::BasePath& path, const Pose2D& start, const Pose2D& goal) {
     if (router_.baseBox().isEmpty() || path.waypoints.size() < 2) return true;
-    const mapping::ObstacleGrid& grid = live_.grid();
-    if (subcells_.empty())
-      subcells_ = planning::obstacleSubcells(grid, ctx_.map.voxels, kSubdivision, ctx_.map.options.obstacle_min_z,
-                                             ctx_.map.options.obstacle_max_z);
-    // margin, footprint disc radius (0: the box alone), cost of a step backwards (0: none).
-    struct Try {
-      double margin, disc, reverse;
-    };
-    const auto lattice = [&](const Try& t) {
-      planning::LatticeOptions lo;
-      lo.subdivision = kSubdivision;
-      lo.margin_m = t.margin;
-      lo.disc_radius_m = t.disc;
-      lo.reverse_cost_factor = t.reverse;
-      return planning::LatticePlanner(grid, baseFootprint(), lo, subcells_);
-    };
     const double r = options_.base_radius_m;
     // The disc path stands where its box (with the turn margin) and its footprint disc (with none)
     // meet nothing.
     auto hit = lattice({kTurnMargin, 0, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
     if (!hit) hit = lattice({0, r, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
     if (!hit) return true;
-    // The box with the disc, then the box alone (what the disc path was held to), each with less
-    // margin; parked where no turn fits and nothing lies straight ahead, backing out first (the
+    // The box with the disc, each with less margin (down to none: the disc is REFERENCE's 0.22 m,
+    // the voxels' subcells already put walls up to 5 cm nearer than they are), then the box alone
+    // (what the disc path was held to); parked where no turn fits and nothing lies straight ahead, backing out first (the
     // follower drives forwards only, so a path that backs up later than at its start is not taken).
-    std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0.02, 0, 0}, {0.01, 0, 0}};
+    std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0, r, 0}, {0.02, 0, 0}, {0.01, 0, 0}};
     if (may_back_out_) tries.insert(tries.end(), {{0.02, r, kReverseCost}, {0.02, 0, kReverseCost}});
     for (const Try& t : tries) {
       planning::BasePath boxed = lattice(t).plan(start, goal, &stop_);
@@ -832,10 +842,13 @@ class Job {
     if (!options_.refine_localization) return;
     // One look ahead is enough after a leg: the error grows slowly with odometry.
     std::vector<Eigen::Vector3d> points;
+    for (double pan : {0.0, 1.2, -1.2}) {
+      moveHead(pan, -0.45);
+      const RgbdImage image = grab();
+      appendPoints(image, 6, points);
+      updateLive(image);
+    }
     moveHead(0.0, -0.45);
-    const RgbdImage image = grab();
-    appendPoints(image, 6, points);
-    updateLive(image);
     const Pose2D odom = ctx_.robot.state().odom_pose;
     const Eigen::Vector2d robot_map = map_from_odom_.apply(Eigen::Vector2d(odom.x, odom.y));
     LocalizerOptions lo;
@@ -844,8 +857,14 @@ class Job {
     // ... so no coarse pass: at 0.6 m, one view of a shelf's front pairs with the wall beside it.
     lo.max_correspondence_m = {0.2, 0.1, 0.06};
     const LocalizationResult r = refineAlignment(ctx_.map.voxels, points, map_from_odom_, robot_map, lo);
-    outcome_.plan.localizations.push_back({r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted});
+    applyLocalization(r, odom);
+  }
+
+  /// Applies a refinement when it is accepted, and keeps it in the plan with where it puts the base.
+  void applyLocalization(const LocalizationResult& r, const Pose2D& odom) {
     if (r.accepted) map_from_odom_ = r.map_from_odom;
+    outcome_.plan.localizations.push_back(
+        {r.dx, r.dy, r.dyaw, r.fitness_m, r.accepted, odom, map_from_odom_.apply(odom)});
   }
 
   /// Drives to the reachable free cell nearest `point_map` (when that is 0.5 m nearer than the robot
@@ -1125,10 +1144,27 @@ class Job {
     from_grasp.self_margin_m = 0;
     const ArmMotionCheck check(ctx_.model, std::move(points), currentJoints(), from_grasp);
     const auto clear = [&](const ArmMove& move) { return check.check({move}).clear; };
-    // Off its support only a little (skipped when even that would touch the board above).
-    const ArmMove up{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object", true};
-    if (clear(up)) moveJoints(up.targets, up.what);
-    moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+    // Off its support only a little (skipped when even that would touch the board above), or as
+    // much more as the arm then needs to come back clear of what is round the object: fingers
+    // round an apple in a bowl would drag through the bowl's rim.
+    const ArmMove back{{{"joint_arm", 0.0}}, "retract the arm", true};
+    std::optional<ArmMove> up;
+    for (const double by : {0.03, 0.06, 0.10, 0.15}) {
+      const ArmMove try_up{{{"joint_lift", std::min(1.05, lift + by)}}, "lift the object", true};
+      const ArmMotionResult r = check.check({try_up, back});
+      if (std::getenv("OKROBOT_TASK_DEBUG"))
+        std::fprintf(stderr, "[task] lift by %.2f m then retract (%zu points): %s\n", by, check.pointCount(),
+                     r.clear ? "clear" : r.why.c_str());
+      if (r.clear) {
+        up = try_up;
+        break;
+      }
+    }
+    if (const ArmMove little{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object", true};
+        !up && clear(little))
+      up = little;
+    if (up) moveJoints(up->targets, up->what);
+    moveJoints(back.targets, back.what);
     // Carry height, unless something overhead is in the way: then drive at this height.
     const double carry = std::max(kCarryLift, std::min(1.05, lift + 0.08));
     const ArmMove raise{{{"joint_lift", carry}}, "carry height", true};

@@ -175,6 +175,8 @@ struct TaskPlan {
     double dx = 0, dy = 0, dyaw = 0;
     double fitness_m = 0;
     bool accepted = false;
+    Pose2D odom;  ///< the base's odometry pose when the camera looked
+    Pose2D map;   ///< where the base then was in the map, by the alignment after this refinement
   };
   std::vector<Localization> localizations;
   /// For ambiguous_query: which query was ambiguous ("pick" or "place") and the candidates a

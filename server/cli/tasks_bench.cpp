@@ -115,6 +115,13 @@ Pose2D planar(const Eigen::Isometry3d& T) {
   return {T.translation().x(), T.translation().y(), std::atan2(R(1, 0), R(0, 0))};
 }
 
+Eigen::Isometry3d spatial(const Pose2D& p) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translate(Eigen::Vector3d(p.x, p.y, 0));
+  T.rotate(Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()));
+  return T;
+}
+
 bool waitConnected(const robot::RobotLink& link, double seconds) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < end) {
@@ -173,6 +180,7 @@ int runTasksBench(const std::vector<std::string>& args) {
     task::TaskOptions options;
     int tasks_run = 0, succeeded = 0, collisions = 0, hard_collisions = 0;
     double wall_total = 0;
+    double worst_localization_m = 0, worst_localization_deg = 0;  // of any refinement, by the truth
     std::map<std::string, int> failures, phase_failures;
     json rows = json::array();
     json skipped = json::array();  // generated tasks the base cannot get to
@@ -228,6 +236,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         const auto link = robot::makeRobotLink(lo);
         json row = {{"seed", seed}, {"task", k}, {"pick", t.pick.text}, {"place", t.place.text}};
         task::TaskOutcome outcome;
+        double localization_off_m = 0, localization_off_deg = 0;  // the worst, after any refinement
         if (!waitConnected(*link, 10)) {
           outcome.code = task::FailCode::robot_link_lost;
           outcome.message = "the simulated robot did not connect";
@@ -236,9 +245,8 @@ int runTasksBench(const std::vector<std::string>& args) {
           std::mt19937_64 rng(seed * 1000003ull + k);
           std::uniform_real_distribution<double> unit(-1.0, 1.0);
           const Eigen::Vector3d world = simulated.basePoseWorld();
-          Eigen::Isometry3d T_world_base = Eigen::Isometry3d::Identity();
-          T_world_base.translate(Eigen::Vector3d(world.x(), world.y(), 0));
-          T_world_base.rotate(Eigen::AngleAxisd(world.z(), Eigen::Vector3d::UnitZ()));
+          const Eigen::Isometry3d T_world_base = spatial({world.x(), world.y(), world.z()});
+          const Eigen::Isometry3d T_world_odom = T_world_base * spatial(link->state().odom_pose).inverse();
           Pose2D in_map = planar(T_map_world * T_world_base);
           const double angle = unit(rng) * M_PI;
           const double r = click_m * std::sqrt(std::abs(unit(rng)));
@@ -271,15 +279,21 @@ int runTasksBench(const std::vector<std::string>& args) {
                            truth.yaw, in_map.x, in_map.y, in_map.yaw);
             }
             task::TaskOutcome o = task::runPickDrop(ctx, request, options, trace, stop);
+            // Where each localisation put the base against where it was (the simulator's odometry
+            // is exact, so the truth then is the start's odometry-to-world transform applied).
+            for (const auto& l : o.plan.localizations) {
+              const Pose2D truth = planar(T_map_world * T_world_odom * spatial(l.odom));
+              const double off_m = std::hypot(l.map.x - truth.x, l.map.y - truth.y);
+              const double off_deg = std::abs(angleDiff(l.map.yaw, truth.yaw)) * 180 / M_PI;
+              localization_off_m = std::max(localization_off_m, off_m);
+              localization_off_deg = std::max(localization_off_deg, off_deg);
+              if (debug)
+                std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s; then off by %.3f m, %.2f deg\n",
+                             l.dx, l.dy, l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused", off_m, off_deg);
+            }
             if (!debug) return o;
-            for (const auto& l : o.plan.localizations)
-              std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s\n", l.dx, l.dy,
-                           l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused");
             const Eigen::Vector3d w = simulated.basePoseWorld();
-            Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-            T.translate(Eigen::Vector3d(w.x(), w.y(), 0));
-            T.rotate(Eigen::AngleAxisd(w.z(), Eigen::Vector3d::UnitZ()));
-            const Pose2D now = planar(T_map_world * T);
+            const Pose2D now = planar(T_map_world * spatial({w.x(), w.y(), w.z()}));
             std::fprintf(stderr, "  true end (%.3f, %.3f, %.3f)\n", now.x, now.y, now.yaw);
             return o;
           };
@@ -375,6 +389,10 @@ int runTasksBench(const std::vector<std::string>& args) {
         row["hard_collisions"] = stats.hard_collisions;
         if (stats.hard_collisions > 0) row["last_hard_collision"] = stats.last_hard_collision;
         row["wall_s"] = wall;
+        row["localization_error_m"] = localization_off_m;
+        row["localization_error_deg"] = localization_off_deg;
+        worst_localization_m = std::max(worst_localization_m, localization_off_m);
+        worst_localization_deg = std::max(worst_localization_deg, localization_off_deg);
         rows.push_back(row);
         if (!common.quiet && !common.json)
           std::printf("seed %llu task %2zu %-4s %-28s -> %-22s %6.1f s  target off %5.2f m  %s%s\n",
@@ -395,6 +413,8 @@ int runTasksBench(const std::vector<std::string>& args) {
                 {"collisions_per_task", tasks_run > 0 ? static_cast<double>(collisions) / tasks_run : 0.0},
                 {"wall_s_per_task", tasks_run > 0 ? wall_total / tasks_run : 0.0},
                 {"wall_s", wall_total},
+                {"max_localization_error_m", worst_localization_m},
+                {"max_localization_error_deg", worst_localization_deg},
                 {"speed", speed},
                 {"click_error_m", click_m},
                 {"click_error_deg", click_deg},

@@ -282,5 +282,50 @@ TEST(LatticePlanner, WithTheVoxelsSubcellsAWallBlocksOnlyTheHalfOfItsCellsItStan
   EXPECT_THROW(LatticePlanner(g, kBox, {}, std::vector<std::uint8_t>(3, 0)), Error);
 }
 
+TEST(LatticePlanner, AStandsFootprintMeetsTheFurnitureExactlyWhereTheBoxOrTheDiscOverlapsIt) {
+  // A counter (obstacle cells x 1.0-1.3) the base parks beside, sideways to it (the arm reaches
+  // out along -y). Stands from 0.45 m to 0.85 m: the box (0.07 m ahead of base_link, 0.29 m
+  // behind) and a 0.22 m disc about base_link.
+  auto g = test::openGrid(20, 12);
+  for (int j = 3; j < 9; ++j)
+    for (int i = 10; i < 13; ++i) test::setBlocked(g, i, j);
+  LatticeOptions exact;
+  exact.margin_m = 0.0;
+  const LatticePlanner box(g, kBox, exact);
+  exact.disc_radius_m = 0.22;
+  const LatticePlanner with_disc(g, kBox, exact);
+  auto discMeets = [&](const Eigen::Vector2d& p) {
+    for (int j = 0; j < g.height; ++j)
+      for (int i = 0; i < g.width; ++i) {
+        if (g.at(i, j) != mapping::CellState::obstacle) continue;
+        const Eigen::Vector2d lo = g.origin + g.resolution * Eigen::Vector2d(i, j);
+        const Eigen::Vector2d nearest = p.cwiseMax(lo).cwiseMin(lo + Eigen::Vector2d::Constant(g.resolution));
+        if ((nearest - p).norm() < 0.22) return true;
+      }
+    return false;
+  };
+  auto boxMeets = [&](const Pose2D& p) {
+    for (int j = 0; j < g.height; ++j)
+      for (int i = 0; i < g.width; ++i)
+        if (g.at(i, j) == mapping::CellState::obstacle &&
+            boxOverlapsCell({p.x, p.y}, p.yaw, kBox.min(), kBox.max(), g.origin + g.resolution * Eigen::Vector2d(i, j),
+                            g.resolution))
+          return true;
+    return false;
+  };
+  int box_hits = 0, disc_only = 0;
+  for (double x = 0.45; x <= 0.85 + 1e-9; x += 0.01)
+    for (const double yaw : {M_PI / 2, -M_PI / 2, 0.0}) {
+      const Pose2D stand{x, 0.6, yaw};
+      const bool b = boxMeets(stand), d = discMeets({x, 0.6});
+      EXPECT_EQ(box.footprintMeets(stand), b) << x << " " << yaw;
+      EXPECT_EQ(with_disc.footprintMeets(stand), b || d) << x << " " << yaw;
+      box_hits += b;
+      disc_only += d && !b;
+    }
+  EXPECT_GT(box_hits, 0);   // facing the counter, the box's front reaches it first
+  EXPECT_GT(disc_only, 0);  // sideways, the disc reaches it before the box does
+}
+
 }  // namespace
 }  // namespace okrobot::planning
