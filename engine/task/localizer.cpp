@@ -1,16 +1,19 @@
 // Planar ICP of head-camera points against the map's voxel cloud. PCL stays in this file.
 #include "engine/task/localizer.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <sstream>
 
 #include <pcl/common/transforms.h>
-#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/transformation_estimation_2D.h>
 
+#include "engine/mapping/nearest_points.h"
 #include "engine/mapping/voxel_map.h"
 
 namespace okrobot::task {
@@ -29,20 +32,49 @@ Cloud::Ptr toCloud(const std::vector<Eigen::Vector3d>& points, const Transform2D
   return cloud;
 }
 
+/// ICP's correspondences: each source point's nearest map point within the pass's distance, as
+/// PCL's CorrespondenceEstimation finds them, on mapping::NearestPoints instead of FLANN (which
+/// entered an OpenMP region per point: most of a task's CPU time went there).
+class NearestCorrespondences : public pcl::registration::CorrespondenceEstimationBase<pcl::PointXYZ, pcl::PointXYZ, float> {
+ public:
+  explicit NearestCorrespondences(std::shared_ptr<const mapping::NearestPoints> target)
+      : target_points_(std::move(target)) {
+    corr_name_ = "NearestCorrespondences";
+  }
+
+  void determineCorrespondences(pcl::Correspondences& out, double max_distance) override {
+    out.clear();
+    if (!pcl::PCLBase<pcl::PointXYZ>::initCompute()) return;  // the source's indices (not the base's FLANN tree)
+    out.reserve(indices_->size());
+    const auto limit = static_cast<float>(std::min<double>(max_distance, std::numeric_limits<float>::max()));
+    for (const auto idx : *indices_) {
+      const pcl::PointXYZ& p = (*input_)[idx];
+      if (const auto m = target_points_->nearest(Eigen::Vector3f(p.x, p.y, p.z), limit))
+        out.emplace_back(idx, static_cast<int>(m->index), m->squared_distance);
+    }
+    deinitCompute();
+  }
+
+  /// ICP asks for these only when told to use reciprocal correspondences (this file never does).
+  void determineReciprocalCorrespondences(pcl::Correspondences& out, double max_distance) override {
+    determineCorrespondences(out, max_distance);
+  }
+
+  Ptr clone() const override { return std::make_shared<NearestCorrespondences>(*this); }
+
+ private:
+  std::shared_ptr<const mapping::NearestPoints> target_points_;
+};
+
 /// Mean nearest-neighbour distance of the inliers and the inlier fraction.
-std::pair<double, double> fitness(const Cloud& source, const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_m) {
-  std::vector<int> index(1);
-  std::vector<float> d2(1);
+std::pair<double, double> fitness(const Cloud& source, const mapping::NearestPoints& tree, double inlier_m) {
   double sum = 0;
   int inliers = 0;
-  for (const auto& p : source) {
-    if (tree.nearestKSearch(p, 1, index, d2) < 1) continue;
-    const double d = std::sqrt(static_cast<double>(d2[0]));
-    if (d <= inlier_m) {
-      sum += d;
+  for (const auto& p : source)
+    if (const auto m = tree.nearest(Eigen::Vector3f(p.x, p.y, p.z), static_cast<float>(inlier_m))) {
+      sum += std::sqrt(static_cast<double>(m->squared_distance));
       ++inliers;
     }
-  }
   if (source.empty()) return {0.0, 0.0};
   return {inliers > 0 ? sum / inliers : 0.0, static_cast<double>(inliers) / static_cast<double>(source.size())};
 }
@@ -75,9 +107,13 @@ LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vect
     result.message = m.str();
     return result;
   }
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(target);
+  std::vector<Eigen::Vector3f> target_points;
+  target_points.reserve(target->size());
+  for (const auto& p : *target) target_points.emplace_back(p.x, p.y, p.z);
+  const auto nearest = std::make_shared<const mapping::NearestPoints>(std::move(target_points));
+  const mapping::NearestPoints& tree = *nearest;
   pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
+  icp.setCorrespondenceEstimation(std::make_shared<NearestCorrespondences>(nearest));
   icp.setTransformationEstimation(
       std::make_shared<pcl::registration::TransformationEstimation2D<pcl::PointXYZ, pcl::PointXYZ>>());
   icp.setInputTarget(target);
