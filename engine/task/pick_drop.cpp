@@ -610,8 +610,9 @@ class Job {
     if (!hit) return true;
     // The box with the disc, each with less margin (down to none: the disc is REFERENCE's 0.22 m,
     // the voxels' subcells already put walls up to 5 cm nearer than they are), then the box alone
-    // (what the disc path was held to); parked where no turn fits and nothing lies straight ahead, backing out first (the
-    // follower drives forwards only, so a path that backs up later than at its start is not taken).
+    // (what the disc path was held to); parked where no turn fits and nothing lies straight ahead,
+    // backing out first (the follower drives forwards only, so a path that backs up later than at
+    // its start is not taken).
     std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0, r, 0}, {0.02, 0, 0}, {0.01, 0, 0}};
     if (may_back_out_) tries.insert(tries.end(), {{0.02, r, kReverseCost}, {0.02, 0, kReverseCost}});
     for (const Try& t : tries) {
@@ -840,7 +841,8 @@ class Job {
 
   void refineAfterLeg() {
     if (!options_.refine_localization) return;
-    // One look ahead is enough after a leg: the error grows slowly with odometry.
+    // The start's three looks again: one look ahead fixed position but not yaw (seed 5 task 5's
+    // stand by a bed: 3 degrees off, 0.3 m in a doorway 4 m on; 1 degree with three).
     std::vector<Eigen::Vector3d> points;
     for (double pan : {0.0, 1.2, -1.2}) {
       moveHead(pan, -0.45);
