@@ -23,6 +23,7 @@
 #include "engine/sim/ground_truth.h"
 #include "engine/sim/tasks.h"
 #include "engine/sim_robot/sim_stretch.h"
+#include "engine/task/grasp_route.h"
 #include "engine/task/pick_drop.h"
 #include "server/cli/bench.h"
 #include "server/cli/bench_homes.h"
@@ -113,13 +114,6 @@ BaseReach baseReach(const sim::Scene& scene, const Eigen::AlignedBox3d& base_box
 Pose2D planar(const Eigen::Isometry3d& T) {
   const Eigen::Matrix3d R = T.linear();
   return {T.translation().x(), T.translation().y(), std::atan2(R(1, 0), R(0, 0))};
-}
-
-Eigen::Isometry3d spatial(const Pose2D& p) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translate(Eigen::Vector3d(p.x, p.y, 0));
-  T.rotate(Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()));
-  return T;
 }
 
 bool waitConnected(const robot::RobotLink& link, double seconds) {
@@ -245,8 +239,8 @@ int runTasksBench(const std::vector<std::string>& args) {
           std::mt19937_64 rng(seed * 1000003ull + k);
           std::uniform_real_distribution<double> unit(-1.0, 1.0);
           const Eigen::Vector3d world = simulated.basePoseWorld();
-          const Eigen::Isometry3d T_world_base = spatial({world.x(), world.y(), world.z()});
-          const Eigen::Isometry3d T_world_odom = T_world_base * spatial(link->state().odom_pose).inverse();
+          const Eigen::Isometry3d T_world_base = task::planarPose({world.x(), world.y(), world.z()});
+          const Eigen::Isometry3d T_world_odom = T_world_base * task::planarPose(link->state().odom_pose).inverse();
           Pose2D in_map = planar(T_map_world * T_world_base);
           const double angle = unit(rng) * M_PI;
           const double r = click_m * std::sqrt(std::abs(unit(rng)));
@@ -282,7 +276,7 @@ int runTasksBench(const std::vector<std::string>& args) {
             // Where each localisation put the base against where it was (the simulator's odometry
             // is exact, so the truth then is the start's odometry-to-world transform applied).
             for (const auto& l : o.plan.localizations) {
-              const Pose2D truth = planar(T_map_world * T_world_odom * spatial(l.odom));
+              const Pose2D truth = planar(T_map_world * T_world_odom * task::planarPose(l.odom));
               const double off_m = std::hypot(l.map.x - truth.x, l.map.y - truth.y);
               const double off_deg = std::abs(angleDiff(l.map.yaw, truth.yaw)) * 180 / M_PI;
               localization_off_m = std::max(localization_off_m, off_m);
@@ -293,7 +287,7 @@ int runTasksBench(const std::vector<std::string>& args) {
             }
             if (!debug) return o;
             const Eigen::Vector3d w = simulated.basePoseWorld();
-            const Pose2D now = planar(T_map_world * spatial({w.x(), w.y(), w.z()}));
+            const Pose2D now = planar(T_map_world * task::planarPose({w.x(), w.y(), w.z()}));
             std::fprintf(stderr, "  true end (%.3f, %.3f, %.3f)\n", now.x, now.y, now.yaw);
             return o;
           };
