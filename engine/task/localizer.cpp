@@ -12,6 +12,7 @@
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/transformation_estimation_2D.h>
+#include <pcl/search/kdtree.h>
 
 #include "engine/mapping/nearest_points.h"
 #include "engine/mapping/voxel_map.h"
@@ -114,6 +115,9 @@ LocalizationResult refineAlignment(const mapping::VoxelMap& map, const std::vect
   const mapping::NearestPoints& tree = *nearest;
   pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> icp;
   icp.setCorrespondenceEstimation(std::make_shared<NearestCorrespondences>(nearest));
+  // Registration would build its own FLANN tree over the target for the estimation above, which
+  // never reads it: an empty one, never built.
+  icp.setSearchMethodTarget(std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>(), true);
   icp.setTransformationEstimation(
       std::make_shared<pcl::registration::TransformationEstimation2D<pcl::PointXYZ, pcl::PointXYZ>>());
   icp.setInputTarget(target);
