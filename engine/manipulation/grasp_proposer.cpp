@@ -33,6 +33,8 @@ namespace {
 /// A top band longer than this (metres) along its major axis also gets top-down grasps nearer the
 /// robot than its middle (topDownCandidates).
 constexpr double kLongObject = 0.12;
+/// ... the nearest of them this far in from the near end (the finger pads are 2 cm broad).
+constexpr double kEndInset = 0.025;
 
 /// Unit vector along v with its component along unit `axis` removed; zero when v is along axis.
 Eigen::Vector3d orthogonalTo(const Eigen::Vector3d& v, const Eigen::Vector3d& axis) {
@@ -162,7 +164,13 @@ std::vector<Grasp> topDownCandidates(const std::vector<Eigen::Vector3d>& object,
     const double length = ohi - olo;
     if (k == 0 && length > kLongObject) {
       const double away = other.dot(view_h) >= 0 ? 1.0 : -1.0;  // +1: `other` points away from the robot
-      if (std::abs(other.dot(view_h)) > 0.5) centres.push_back(middle - away * 0.25 * length * other);
+      if (std::abs(other.dot(view_h)) > 0.5) {
+        centres.push_back(middle - away * 0.25 * length * other);
+        // And nearer still, the pads' breadth in from the near end, when that is farther out than
+        // the quarter: a remote 3 cm beyond the top-down reach at its quarter is within it there.
+        const double near_end = 0.5 * length - kEndInset;
+        if (near_end > 0.25 * length + 0.01) centres.push_back(middle - away * near_end * other);
+      }
     }
     const Eigen::Vector3d closing(axis.x(), axis.y(), 0.0);
     // Straight down first (HomeRobot), then tilted toward the robot: under a shelf or cabinet the

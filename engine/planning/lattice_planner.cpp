@@ -77,7 +77,7 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
   // Cells (relative to the cell of the node the base starts on) that the box meets at any of
   // `poses` (relative to that node).
   const double reach = std::max(disc_, lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm());
-  auto sweptCells = [&](const std::vector<Pose2D>& poses) {
+  auto sweptCells = [&](const std::vector<Pose2D>& poses, bool with_disc) {
     std::set<std::pair<int, int>> met;
     for (const Pose2D& p : poses) {
       const int i0 = static_cast<int>(std::floor((p.x - reach) / res + 0.5)) - 1;
@@ -86,7 +86,7 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
       const int j1 = static_cast<int>(std::ceil((p.y + reach) / res - 0.5)) + 1;
       for (int dj = j0; dj <= j1; ++dj)
         for (int di = i0; di <= i1; ++di)
-          if (meets(res * Eigen::Vector2d(di - node_shift_, dj - node_shift_), {p.x, p.y}, p.yaw))
+          if (meets(res * Eigen::Vector2d(di - node_shift_, dj - node_shift_), {p.x, p.y}, p.yaw, with_disc))
             met.insert({di, dj});
     }
     std::vector<Offset> out;
@@ -98,22 +98,26 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
     std::vector<Pose2D> poses;
     const int n = std::max(1, static_cast<int>(std::ceil(step.norm() / kDriveSample)));
     for (int s = 0; s <= n; ++s) poses.push_back({step.x() * s / n, step.y() * s / n, angles_[h]});
-    forward_.push_back(sweptCells(poses));
+    forward_.push_back(sweptCells(poses, true));
     for (Pose2D& p : poses) p.x = -p.x, p.y = -p.y;
-    backward_.push_back(sweptCells(poses));
+    backward_.push_back(sweptCells(poses, true));
     for (const int dir : {1, -1}) {
       const double to = angles_[(h + dir + kHeadings) % kHeadings];
       const double turn = angleDiff(to, angles_[h]);
       const int m = std::max(1, static_cast<int>(std::ceil(std::abs(turn) / kTurnSample)));
       std::vector<Pose2D> turning;
       for (int s = 0; s <= m; ++s) turning.push_back({0, 0, angles_[h] + turn * s / m});
-      (dir > 0 ? left_ : right_).push_back(sweptCells(turning));
+      // The box alone: the disc is centred on the axis the base turns about, so a turn leaves it
+      // where it was (a base whose disc lies in a cell's blur of the bed beside it can still turn).
+      (dir > 0 ? left_ : right_).push_back(sweptCells(turning, false));
     }
   }
 }
 
-bool LatticePlanner::meets(const Eigen::Vector2d& cell_lo, const Eigen::Vector2d& at, double yaw) const {
-  return cellMeetsBox(cell_lo, res_, at, yaw, lo_, hi_) || (disc_ > 0 && cellMeetsDisc(cell_lo, res_, at, disc_));
+bool LatticePlanner::meets(const Eigen::Vector2d& cell_lo, const Eigen::Vector2d& at, double yaw,
+                           bool with_disc) const {
+  return cellMeetsBox(cell_lo, res_, at, yaw, lo_, hi_) ||
+         (with_disc && disc_ > 0 && cellMeetsDisc(cell_lo, res_, at, disc_));
 }
 
 int LatticePlanner::nearestHeading(double yaw) const {
@@ -124,13 +128,13 @@ int LatticePlanner::nearestHeading(double yaw) const {
 }
 
 bool LatticePlanner::poseMeets(const std::vector<std::uint8_t>& blocked, const Eigen::Vector2d& at, double yaw,
-                               std::uint8_t blocking) const {
+                               std::uint8_t blocking, bool with_disc) const {
   const double reach = std::max(disc_, lo_.cwiseAbs().cwiseMax(hi_.cwiseAbs()).norm());
   const Eigen::Vector2i c0 = cellOf(at - Eigen::Vector2d::Constant(reach));
   const Eigen::Vector2i c1 = cellOf(at + Eigen::Vector2d::Constant(reach));
   for (int j = std::max(c0.y(), 0); j <= std::min(c1.y(), height_ - 1); ++j)
     for (int i = std::max(c0.x(), 0); i <= std::min(c1.x(), width_ - 1); ++i)
-      if (blocked[index(i, j)] >= blocking && meets(corner(i, j), at, yaw)) return true;
+      if (blocked[index(i, j)] >= blocking && meets(corner(i, j), at, yaw, with_disc)) return true;
   return false;
 }
 
@@ -328,8 +332,9 @@ std::optional<Eigen::Vector2d> LatticePlanner::sweepHits(const std::vector<Pose2
   if (waypoints.empty()) return std::nullopt;
   const std::vector<std::uint8_t> blocked =
       blockedFor({waypoints.front().x, waypoints.front().y, start_yaw}, waypoints.back());
-  auto hitAt = [&](const Eigen::Vector2d& p, double yaw, std::uint8_t blocking) -> std::optional<Eigen::Vector2d> {
-    if (!poseMeets(blocked, p, yaw, blocking)) return std::nullopt;
+  auto hitAt = [&](const Eigen::Vector2d& p, double yaw, std::uint8_t blocking,
+                   bool with_disc = true) -> std::optional<Eigen::Vector2d> {
+    if (!poseMeets(blocked, p, yaw, blocking, with_disc)) return std::nullopt;
     return p;
   };
   auto turn = [&](const Eigen::Vector2d& p, double from, double to) -> std::optional<Eigen::Vector2d> {
@@ -337,7 +342,7 @@ std::optional<Eigen::Vector2d> LatticePlanner::sweepHits(const std::vector<Pose2
     if (std::abs(by) < min_turn_rad) return std::nullopt;
     const int m = std::max(1, static_cast<int>(std::ceil(std::abs(by) / kTurnSample)));
     for (int s = 0; s <= m; ++s)
-      if (auto hit = hitAt(p, from + by * s / m, kOwn)) return hit;
+      if (auto hit = hitAt(p, from + by * s / m, kOwn, false)) return hit;  // the box: the disc stays put
     return std::nullopt;
   };
   double yaw = start_yaw;

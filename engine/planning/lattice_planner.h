@@ -13,7 +13,9 @@
 /// Cells the box meets where the base stands at the start, or where it will park at the goal, do
 /// not block straight moves: a base parked beside furniture lies within a cell's blur of it, and
 /// must be able to leave and arrive. They block turns, which would swing the box deeper into them:
-/// such a base drives out straight before it turns, and arrives along its final heading.
+/// such a base drives out straight before it turns, and arrives along its final heading. Turns
+/// check the box alone: the footprint disc is centred on the axis the base turns about, so a turn
+/// does not move it.
 
 #include <cmath>
 #include <cstddef>
@@ -117,7 +119,7 @@ class LatticePlanner {
   /// only), 2 (any other obstacle).
   std::vector<std::uint8_t> blockedFor(const Pose2D& start, const Pose2D& goal) const;
   bool poseMeets(const std::vector<std::uint8_t>& blocked, const Eigen::Vector2d& at, double yaw,
-                 std::uint8_t blocking) const;
+                 std::uint8_t blocking, bool with_disc = true) const;
   bool movesClear(const std::vector<std::uint8_t>& blocked, int i, int j, const std::vector<Offset>& swept,
                   std::uint8_t blocking) const;
   int nearestHeading(double yaw) const;
@@ -149,7 +151,8 @@ class LatticePlanner {
   Eigen::Vector2d lo_, hi_;  ///< the grown box
   double disc_ = 0;          ///< the grown disc's radius (0: none)
   /// Whether the grown box or disc at (at, yaw) meets the cell whose lower corner is `cell_lo`.
-  bool meets(const Eigen::Vector2d& cell_lo, const Eigen::Vector2d& at, double yaw) const;
+  /// `with_disc` false: the box alone (a turn in place, which does not move the disc).
+  bool meets(const Eigen::Vector2d& cell_lo, const Eigen::Vector2d& at, double yaw, bool with_disc = true) const;
   int sub_ = 1;              ///< lattice cells per grid cell along an axis
   int width_ = 0, height_ = 0;
   double res_ = 0.1;         ///< lattice cell size (metres)

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <deque>
@@ -419,6 +420,8 @@ struct SimStretch::Impl {
     ++stats.hard_collisions;
     const std::string label = collider.objectLabel(c.object);
     stats.last_hard_collision = collider.linkNames()[c.link] + " / " + label + where();
+    if (std::getenv("OKROBOT_SIM_DEBUG"))  // developers: when in the task it happened
+      std::fprintf(stderr, "  [sim] hard collision: %s\n", stats.last_hard_collision.c_str());
     return label.empty() ? "object " + std::to_string(c.object) : label;
   }
 
@@ -900,6 +903,8 @@ struct SimStretch::Impl {
             ++stats.collisions;
             ++stats.hard_collisions;
             stats.last_hard_collision = "base footprint / " + footprintCulprit(nx, ny) + where();
+            if (std::getenv("OKROBOT_SIM_DEBUG"))
+              std::fprintf(stderr, "  [sim] hard collision: %s\n", stats.last_hard_collision.c_str());
           }
           blocked = true;
         }

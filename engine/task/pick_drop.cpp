@@ -79,6 +79,8 @@ constexpr double kReverseCost = 3.0;
 constexpr double kSameBlock = 0.25;
 /// An instance the head camera sees farther than this from where the object is expected is not it.
 constexpr double kSeenMaxDistance = 0.6;
+/// The object found once, seen again: this near where it was (a failed grasp may push it).
+constexpr double kRefindMaxDistance = 0.25;
 /// Choosing among instances of the object word seen round where it is expected, a full match of
 /// the colour the request names counts as this much nearer (metres): "the white bowl" is not the
 /// bowl beside it that the map's candidate centre happens to lie closer to.
@@ -613,8 +615,10 @@ class Job {
     // (what the disc path was held to); parked where no turn fits and nothing lies straight ahead,
     // backing out first (the follower drives forwards only, so a path that backs up later than at
     // its start is not taken).
-    std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0, r, 0}, {0.02, 0, 0}, {0.01, 0, 0}};
-    if (may_back_out_) tries.insert(tries.end(), {{0.02, r, kReverseCost}, {0.02, 0, kReverseCost}});
+    std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0, r, 0}};
+    if (may_back_out_) tries.push_back({0.02, r, kReverseCost});
+    tries.insert(tries.end(), {{0.02, 0, 0}, {0.01, 0, 0}});
+    if (may_back_out_) tries.push_back({0.02, 0, kReverseCost});
     for (const Try& t : tries) {
       planning::BasePath boxed = lattice(t).plan(start, goal, &stop_);
       if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
@@ -950,13 +954,39 @@ class Job {
       aimHeadAt(target_odom, offset.x());
       const RgbdImage image = grab();
       auto best = findInstance(image, text, threshold, target_odom);
-      if (best) return best;
+      if (!best) continue;
+      // Seen from an aim off to one side, or cut by the frame's edge: look straight at it once
+      // more, so that the grasp has the whole object (a mug half out of the frame gives grasps
+      // whose centres fall outside its mask).
+      if (offset.norm() > 0 || touchesEdge(best->image, best->mask)) {
+        aimHeadAt(best->center_odom);
+        if (auto centred = findInstance(grab(), text, threshold, best->center_odom, Refind::same_object)) return centred;
+      }
+      return best;
     }
     return std::nullopt;
   }
 
+  /// Whether a mask reaches the image's border.
+  static bool touchesEdge(const RgbdImage& image, const std::vector<std::uint8_t>& mask) {
+    const int w = image.depthWidth(), h = image.depthHeight();
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) {
+        if (v != 0 && v != h - 1 && u != 0 && u != w - 1) continue;
+        const std::size_t k = static_cast<std::size_t>(v) * w + u;
+        if (k < mask.size() && mask[k]) return true;
+      }
+    return false;
+  }
+
+  /// What findInstance looks for: the object the request names anywhere round the expected spot,
+  /// or the one already found there, seen again (after a failed grasp, or re-centred), which must
+  /// lie close to where it was but need not pass the colour test again: shading from another
+  /// angle turns a white mug grey (mean sRGB 157 against 205 at first sight).
+  enum class Refind { any, same_object };
+
   std::optional<Seen> findInstance(const RgbdImage& image, const std::vector<float>& text, float threshold,
-                                   const Eigen::Vector3d& near_odom) {
+                                   const Eigen::Vector3d& near_odom, Refind refind = Refind::any) {
     const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
     const std::string color = query::parseQuery(request_.pick).color;
     std::optional<Seen> best;
@@ -968,10 +998,14 @@ class Job {
       const auto center = maskCentroid(image, instance.mask);
       seen << (seen.tellp() > 0 ? ", " : "") << instance.label << " " << sim;
       if (center) seen << " at " << (center->head<2>() - near_odom.head<2>()).norm() << " m";
+      if (std::getenv("OKROBOT_TASK_DEBUG") && !color.empty())
+        if (const auto rgb = query::maskMeanRgb(image, instance.mask))
+          seen << " (rgb " << int((*rgb)[0]) << " " << int((*rgb)[1]) << " " << int((*rgb)[2]) << ")";
       if (sim < threshold || !center) continue;
       const double d = (center->head<2>() - near_odom.head<2>()).norm();
-      if (d >= kSeenMaxDistance) continue;
-      const auto cost = rankingCost(image, instance.mask, d, color);
+      if (d >= (refind == Refind::same_object ? kRefindMaxDistance : kSeenMaxDistance)) continue;
+      auto cost = rankingCost(image, instance.mask, d, color);
+      if (!cost && refind == Refind::same_object) cost = d;
       if (!cost || *cost >= best_cost) continue;
       best_cost = *cost;
       best = Seen{image, instance.mask, *center};
@@ -999,8 +1033,11 @@ class Job {
         retractArm();
         const std::vector<float> text = encoder.encode(query::parseQuery(request_.pick).object);
         aimHeadAt(seen.center_odom);
-        const RgbdImage image = grab();
-        auto again = findInstance(image, text, query::defaultMinSimilarity(ctx_.perception.info()), seen.center_odom);
+        // Two frames: a detector misses an object now and then (the labels backend's miss_rate).
+        std::optional<Seen> again;
+        for (int look = 0; look < 2 && !again; ++look)
+          again = findInstance(grab(), text, query::defaultMinSimilarity(ctx_.perception.info()), seen.center_odom,
+                               Refind::same_object);
         if (!again) {
           *reason = "lost sight of " + withArticle(request_.pick) + " after a failed grasp";
           return false;
@@ -1011,7 +1048,14 @@ class Job {
       const Eigen::Isometry3d T_base_odom = planarPose(base).inverse();
       manipulation::GraspOptions go;
       go.reach = [&](const manipulation::Grasp& g) {
-        return router_.solve(g, T_base_odom).has_value();
+        const bool ok = router_.solve(g, T_base_odom).has_value();
+        if (std::getenv("OKROBOT_TASK_DEBUG")) {
+          const Eigen::Vector3d c = T_base_odom * g.center, a = T_base_odom.linear() * g.approach;
+          std::fprintf(stderr, "[task] grasp %s at (%.3f, %.3f, %.3f) approach (%.2f, %.2f, %.2f) in the base: %s\n",
+                       manipulation::graspSourceName(g.source), c.x(), c.y(), c.z(), a.x(), a.y(), a.z(),
+                       ok ? "reached" : router_.lastIkFailure().c_str());
+        }
+        return ok;
       };
       const manipulation::GraspResult proposals = manipulation::proposeGrasp(seen.image, seen.mask, go);
       if (!proposals.found) {
@@ -1024,6 +1068,8 @@ class Job {
           unreached_beyond_ = router_.lastIkBeyond();
           return false;
         }
+        if (std::getenv("OKROBOT_TASK_DEBUG"))
+          std::fprintf(stderr, "[task] grasp attempt %d: %s\n", attempt, proposals.message.c_str());
         continue;
       }
       // Try the ranked grasps in order (attempt k starts at the k-th best), the first whose arm
@@ -1046,7 +1092,10 @@ class Job {
       const ChosenGrasp choice =
           router_.choose(ranked, static_cast<std::size_t>(attempt - 1), obstacles, T_base_odom, currentJoints(), stop_);
       if (!choice.chosen) {
-        if (choice.blocked.empty()) continue;
+        if (choice.blocked.empty()) {
+          if (std::getenv("OKROBOT_TASK_DEBUG")) std::fprintf(stderr, "[task] grasp attempt %d: no grasp chosen from %zu\n", attempt, ranked.size());
+          continue;
+        }
         *reason = "every grasp's arm motion is blocked (unreachable: " + choice.blocked + ")";
         unreached_grasp_ = true;
         return false;
@@ -1055,6 +1104,7 @@ class Job {
       recordGrasp(chosen.grasp);
       if (executeGrasp(chosen.plan)) return true;
       *reason = "the gripper closed on nothing (" + std::to_string(attempt) + " tries)";
+      if (std::getenv("OKROBOT_TASK_DEBUG")) std::fprintf(stderr, "[task] grasp attempt %d: %s\n", attempt, reason->c_str());
     }
     return false;
   }

@@ -185,7 +185,7 @@ std::vector<Eigen::Vector3d> slab(double length, const Eigen::Vector3d& along) {
   return points;
 }
 
-TEST(TopDown, ALongObjectAlongTheViewIsAlsoGraspedAQuarterOfItsLengthNearerTheCamera) {
+TEST(TopDown, ALongObjectAlongTheViewIsAlsoGraspedNearerTheCamera) {
   const Eigen::Vector3d view = Eigen::Vector3d::UnitX();  // camera -> object
   const std::vector<double> down = {std::numbers::pi / 2};
   auto centresClosingAcross = [&](const std::vector<Grasp>& grasps, const Eigen::Vector3d& across) {
@@ -194,18 +194,26 @@ TEST(TopDown, ALongObjectAlongTheViewIsAlsoGraspedAQuarterOfItsLengthNearerTheCa
       if (std::abs(g.closing.dot(across)) > 0.99) out.push_back(g.center);
     return out;
   };
-  // 17 cm along the view: the middle (0.8) and 4.25 cm nearer the camera (0.7575).
+  // 17 cm along the view: the middle (0.8), 4.25 cm nearer the camera (a quarter of the length)
+  // and 6 cm nearer (2.5 cm in from the near end).
   auto c = centresClosingAcross(topDownCandidates(slab(0.17, view), 0.02, 0.04, 0.1, 0.005, view, down),
                                 Eigen::Vector3d::UnitY());
-  ASSERT_EQ(c.size(), 2u);
+  ASSERT_EQ(c.size(), 3u);
   EXPECT_NEAR(c[0].x(), 0.8, 1e-6);
   EXPECT_NEAR(c[1].x(), 0.8 - 0.25 * 0.17, 1e-6);
   EXPECT_NEAR(c[1].y(), 0.0, 1e-6);
-  // Seen from the other side, the extra grasp is on the other half: still the camera's.
+  EXPECT_NEAR(c[2].x(), 0.8 - 0.06, 1e-6);
+  EXPECT_NEAR(c[2].y(), 0.0, 1e-6);
+  // Seen from the other side, the extra grasps are on the other half: still the camera's.
   c = centresClosingAcross(topDownCandidates(slab(0.17, view), 0.02, 0.04, 0.1, 0.005, -view, down),
                            Eigen::Vector3d::UnitY());
-  ASSERT_EQ(c.size(), 2u);
+  ASSERT_EQ(c.size(), 3u);
   EXPECT_NEAR(c[1].x(), 0.8 + 0.25 * 0.17, 1e-6);
+  EXPECT_NEAR(c[2].x(), 0.8 + 0.06, 1e-6);
+  // 13 cm: the quarter (3.25 cm) and 4 cm in from the end are within a centimetre: no third.
+  c = centresClosingAcross(topDownCandidates(slab(0.13, view), 0.02, 0.04, 0.1, 0.005, view, down),
+                           Eigen::Vector3d::UnitY());
+  EXPECT_EQ(c.size(), 2u);
   // Lying across the view, or short: only the middle.
   c = centresClosingAcross(topDownCandidates(slab(0.17, Eigen::Vector3d::UnitY()), 0.02, 0.04, 0.1, 0.005, view, down),
                            Eigen::Vector3d::UnitX());
