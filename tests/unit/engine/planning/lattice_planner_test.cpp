@@ -164,6 +164,30 @@ TEST(LatticePlanner, ABaseParkedAgainstFurnitureLeavesAndTheSweepIgnoresOnlyItsO
   EXPECT_TRUE(planner.sweepHits(turning, start.yaw));
 }
 
+TEST(LatticePlanner, ATurnInPlaceChecksTheBoxNotTheDiscWhichDoesNotMove) {
+  // A post (x 1.5-1.6, y 1.5-1.6) beside a base at (1.25, 1.5) facing +y, with a 0.25 m disc: grown
+  // 1 cm, it reaches into the post. A wall at y 2.0 leaves no room to drive ahead and turn there.
+  // Turning clockwise on the spot, the box's front corner comes no nearer the post than x 1.45 and
+  // its back corners (0.35 m out) stay below the wall; the disc, centred on the axis of the turn,
+  // does not move at all. So the base turns, then drives off downwards.
+  auto g = test::openGrid(30, 30);
+  test::setBlocked(g, 15, 15);
+  for (int i = 0; i < 30; ++i) test::setBlocked(g, i, 20);
+  LatticeOptions o;
+  o.margin_m = 0.01;
+  o.disc_radius_m = 0.25;
+  const LatticePlanner planner(g, kBox, o);
+  const Pose2D start{1.25, 1.50, M_PI / 2};
+  ASSERT_TRUE(planner.footprintMeets(start));  // the disc meets the post where the base stands
+  EXPECT_FALSE(planner.sweepHits({start, {1.25, 1.50, -M_PI / 2 + 0.01}}, start.yaw));
+  const Pose2D goal{1.25, 0.50, -M_PI / 2};
+  const BasePath p = planner.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason) << " after " << p.expanded << " states";
+  EXPECT_FALSE(planner.sweepHits(p.waypoints, start.yaw, 0.15, p.backwards));
+  EXPECT_EQ(firstOverlap(g, p.waypoints, start.yaw, 0.01), -1);
+  EXPECT_LT(p.length_m, 1.2);  // straight down, not round by the far side of the room
+}
+
 TEST(LatticePlanner, OutOfADeadEndTheBoxBacksOutOnlyWhenReversingIsAllowed) {
   // A dead end one box wide (0.5 m), the base in it facing its end; the goal lies behind it.
   const auto g = test::gridFromText({
