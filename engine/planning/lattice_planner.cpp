@@ -44,7 +44,8 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
                 "lattice planner: margin, turn and reverse costs must be >= 0, expansions > 0");
   if (options.subdivision < 1 || options.subdivision > 4)
     throw Error(Code::invalid_argument, "lattice planner: subdivision must be 1-4");
-  if (!(options.disc_radius_m >= 0)) throw Error(Code::invalid_argument, "lattice planner: disc radius must be >= 0");
+  if (!(options.disc_radius_m >= 0) || !(options.box_only_near_start_m >= 0))
+    throw Error(Code::invalid_argument, "lattice planner: the disc radius and the box-only distance must be >= 0");
   lo_ = footprint.min() - Eigen::Vector2d::Constant(options.margin_m);
   hi_ = footprint.max() + Eigen::Vector2d::Constant(options.margin_m);
   disc_ = options.disc_radius_m > 0 ? options.disc_radius_m + options.margin_m : 0.0;
@@ -99,8 +100,10 @@ LatticePlanner::LatticePlanner(const mapping::ObstacleGrid& grid, const Eigen::A
     const int n = std::max(1, static_cast<int>(std::ceil(step.norm() / kDriveSample)));
     for (int s = 0; s <= n; ++s) poses.push_back({step.x() * s / n, step.y() * s / n, angles_[h]});
     forward_.push_back(sweptCells(poses, true));
+    forward_box_.push_back(sweptCells(poses, false));
     for (Pose2D& p : poses) p.x = -p.x, p.y = -p.y;
     backward_.push_back(sweptCells(poses, true));
+    backward_box_.push_back(sweptCells(poses, false));
     for (const int dir : {1, -1}) {
       const double to = angles_[(h + dir + kHeadings) % kHeadings];
       const double turn = angleDiff(to, angles_[h]);
@@ -180,6 +183,9 @@ LatticePlanner::Search LatticePlanner::search(const std::vector<std::uint8_t>& b
   if (goal_s) goal_c = node(static_cast<int>((*goal_s / kHeadings) % w), static_cast<int>(*goal_s / kHeadings / w));
   // Straight-line distance to the goal (every move costs at least its length): none to flood.
   auto heuristic = [&](int i, int j) { return goal_s ? (node(i, j) - goal_c).norm() : 0.0; };
+  const double near_start = disc_ > 0 ? options_.box_only_near_start_m : 0.0;
+  const Eigen::Vector2d start_c =
+      node(static_cast<int>((start_s / kHeadings) % w), static_cast<int>(start_s / kHeadings / w));
   out.cost.assign(states, std::numeric_limits<float>::infinity());
   out.parent.assign(states, -1);
   out.closed.assign(states, 0);
@@ -216,12 +222,12 @@ LatticePlanner::Search LatticePlanner::search(const std::vector<std::uint8_t>& b
     };
     // A step along the heading (or back along it), onto a free cell.
     const double length = res * std::hypot(steps_[k].di, steps_[k].dj);
+    const bool box_only = near_start > 0 && (node(i, j) - start_c).norm() < near_start;
     for (const int dir : {1, -1}) {
       if (dir < 0 && options_.reverse_cost_factor <= 0) break;
       const int ni = i + dir * steps_[k].di, nj = j + dir * steps_[k].dj;
-      if (!inside(ni, nj) || !free(ni, nj) ||
-          !movesClear(blocked, i, j, dir > 0 ? forward_[k] : backward_[k], kObstacle))
-        continue;
+      const auto& swept = box_only ? (dir > 0 ? forward_box_[k] : backward_box_[k]) : (dir > 0 ? forward_[k] : backward_[k]);
+      if (!inside(ni, nj) || !free(ni, nj) || !movesClear(blocked, i, j, swept, kObstacle)) continue;
       const double factor = dir > 0 ? 1.0 : options_.reverse_cost_factor;
       const Eigen::Vector2i c = grid_.cellOf(node(ni, nj));
       relax(ni, nj, k, factor * length * (1.0 + proximity_.penalty(c.x(), c.y())));

@@ -49,6 +49,11 @@ struct LatticeOptions {
   /// A disc about base_link that is part of the footprint too (the Stretch's footprint radius,
   /// the mast and head column over it), grown by the same margin; 0 for none.
   double disc_radius_m = 0;
+  /// Within this distance of the start (metres) only the box blocks straight moves, not the disc:
+  /// a base that parked on the box's plan where the map's blur puts its disc into the furniture
+  /// beside it, and can neither turn nor drive on with it, leaves on the box; beyond, the disc
+  /// counts again. 0: the disc counts everywhere.
+  double box_only_near_start_m = 0;
   ProximityCostOptions proximity;     ///< PathPlanner's penalty, on the raw grid's distances
   std::size_t max_expansions = 3'000'000;
   std::size_t stop_check_interval = 4096;
@@ -162,6 +167,7 @@ class LatticePlanner {
   std::vector<Offset> steps_;                 ///< per heading: the lattice step
   std::vector<double> angles_;                ///< per heading
   std::vector<std::vector<Offset>> forward_;  ///< per heading: cells the box sweeps on its step
+  std::vector<std::vector<Offset>> forward_box_, backward_box_;  ///< ... the box alone, without the disc
   std::vector<std::vector<Offset>> backward_; ///< per heading: the same for the step backwards
   std::vector<std::vector<Offset>> left_;     ///< per heading: cells swept turning to heading + 1
   std::vector<std::vector<Offset>> right_;    ///< per heading: cells swept turning to heading - 1

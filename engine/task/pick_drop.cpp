@@ -74,6 +74,8 @@ constexpr double kDrivenTurn = 0.15;
 constexpr int kSubdivision = 2;
 /// A step backwards costs this many forward ones (the head camera looks ahead).
 constexpr double kReverseCost = 3.0;
+/// A base wedged by its disc leaves on its box alone within this of where it stands (metres).
+constexpr double kBoxOnlyNearStart = 0.4;
 /// A base stopped again within this distance (metres) of where it was stopped before on the same
 /// leg is not sent that way a third time.
 constexpr double kSameBlock = 0.25;
@@ -449,6 +451,11 @@ class Job {
         was_blocked_ = true;
         *reason = "no path (blocked: " + drive.reason + ")";
         const Pose2D at = robotInMap();
+        if (std::getenv("OKROBOT_TASK_DEBUG")) {  // developers: where on which path
+          std::fprintf(stderr, "[task] blocked at (%.2f, %.2f, %.2f) on the path", at.x, at.y, at.yaw);
+          for (const Pose2D& w : leg.path.waypoints) std::fprintf(stderr, " (%.2f, %.2f, %.2f)", w.x, w.y, w.yaw);
+          std::fprintf(stderr, "\n");
+        }
         const Eigen::Vector2d here(at.x, at.y);
         for (const Eigen::Vector2d& before : blocked_at)
           if ((before - here).norm() < kSameBlock) {
@@ -495,13 +502,14 @@ class Job {
     const auto ranked = planning::rankPlacements(planner.view(), point_map.head<2>(), start, po.placement, 48);
     // Ranks: clear and with arm to spare, clear, the rest (each in the placement score's order). The
     // spare: a grasp's approach and wrist orientation need more reach than the centre point does.
-    // Last of all, stands where the base's footprint (box and disc, no margin) meets the furniture
-    // it parks at: the grid's inflation keeps base_link 0.2 m from an obstacle cell, the disc
-    // reaches 0.22 m and the box's corners 0.37 m.
+    // Last of all, stands where the base's footprint (box and disc, grown by the turn margin)
+    // meets the furniture it parks at: the grid's inflation keeps base_link 0.2 m from an obstacle
+    // cell, the disc reaches 0.22 m and the box's corners 0.37 m (with no margin, seed 3's task 11
+    // parked 1 cm from a wall and hit it turning to the stand's yaw).
     std::vector<planning::BasePlacement> ranks[4];
     const ReachGeometry geometry = reachGeometry();
     const std::optional<planning::LatticePlanner> footprint =
-        router_.baseBox().isEmpty() ? std::nullopt : std::optional(lattice({0, options_.base_radius_m, 0}));
+        router_.baseBox().isEmpty() ? std::nullopt : std::optional(lattice({kTurnMargin, options_.base_radius_m, 0}));
     for (const auto& placement : ranked) {
       model::IkRequest request;
       request.position = planarPose(placement.pose).inverse() * point_map;  // same maths, map frame
@@ -552,9 +560,10 @@ class Job {
   }
 
   /// A lattice try: the box's margin, the footprint disc's radius (0: the box alone), the cost of a
-  /// step backwards (0: none).
+  /// step backwards (0: none), how far from the start the box alone blocks straight moves (0: the
+  /// disc everywhere).
   struct Try {
-    double margin, disc, reverse;
+    double margin, disc, reverse, box_only_near_start = 0;
   };
 
   /// The lattice planner for the box on the live grid, with the map's obstacle subcells.
@@ -568,6 +577,7 @@ class Job {
     lo.margin_m = t.margin;
     lo.disc_radius_m = t.disc;
     lo.reverse_cost_factor = t.reverse;
+    lo.box_only_near_start_m = t.box_only_near_start;
     return planning::LatticePlanner(grid, baseFootprint(), lo, subcells_);
   }
 
@@ -596,8 +606,8 @@ class Job {
   /// Where the disc path's turns or drives would still bring the base's box into an obstacle cell
   /// (a jog the inflation makes a staircase of turns in place, a corner turnSafe could not move),
   /// the lattice planner's path for the box instead, when it finds one. Else the disc path stands,
-  /// unless the box would meet an obstacle on it even with no margin at all (its first turn left to
-  /// backOutToTurn): false, no way for the box.
+  /// unless the box or the disc would meet an obstacle on it even with no margin at all (its first
+  /// turn left to backOutToTurn): false, no way for the base.
   /// Obstacles are where the map's voxels put them within each obstacle cell (5 cm subcells), and
   /// the lattice tries narrower margins (down to 1 cm over the 1 cm the box is grown) before giving
   /// up: a passage the box fits with 2.5 cm to spare each side is one it can drive, straight down
@@ -611,19 +621,22 @@ class Job {
     if (!hit) hit = lattice({0, r, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
     if (!hit) return true;
     // The box with the disc, each with less margin (down to none: the disc is REFERENCE's 0.22 m,
-    // the voxels' subcells already put walls up to 5 cm nearer than they are), then the box alone
-    // (what the disc path was held to); parked where no turn fits and nothing lies straight ahead,
-    // backing out first (the follower drives forwards only, so a path that backs up later than at
-    // its start is not taken).
+    // the voxels' subcells already put walls up to 5 cm nearer than they are); parked where no
+    // turn fits and nothing lies straight ahead, backing out first (the follower drives forwards
+    // only, so a path that backs up later than at its start is not taken). Never the box alone all
+    // the way: the robot is its disc too, and over seeds 1-10 such paths ran it into beds and sofas.
     std::vector<Try> tries = {{kTurnMargin, r, 0}, {0.02, r, 0}, {0.01, r, 0}, {0, r, 0}};
     if (may_back_out_) tries.push_back({0.02, r, kReverseCost});
-    tries.insert(tries.end(), {{0.02, 0, 0}, {0.01, 0, 0}});
-    if (may_back_out_) tries.push_back({0.02, 0, kReverseCost});
+    // Parked where the map's blur puts the disc into the furniture, so that with it the base can
+    // neither turn nor drive on: the box alone for the way out, the disc again beyond (a path on
+    // the box alone all the way ran the disc into a bed 4 m on, seed 2's task 9).
+    tries.insert(tries.end(), {{0.02, r, 0, kBoxOnlyNearStart}, {0.01, r, 0, kBoxOnlyNearStart}});
     for (const Try& t : tries) {
       planning::BasePath boxed = lattice(t).plan(start, goal, &stop_);
       if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
-        std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); lattice (margin %.0f cm, disc %.2f m%s): %s (%zu waypoints, %zu expanded)\n",
+        std::fprintf(stderr, "[task] disc path meets an obstacle at (%.2f, %.2f); lattice (margin %.0f cm, disc %.2f m%s%s): %s (%zu waypoints, %zu expanded)\n",
                      hit->x(), hit->y(), 100 * t.margin, t.disc, t.reverse > 0 ? ", backing out" : "",
+                     t.box_only_near_start > 0 ? ", box alone near the start" : "",
                      planning::toString(boxed.reason).c_str(), boxed.waypoints.size(), boxed.expanded);
       if (boxed.ok() && (t.reverse == 0 || backsOutOnlyFirst(boxed))) {
         path = std::move(boxed);
@@ -632,7 +645,7 @@ class Job {
     }
     const Pose2D& a = path.waypoints[0];
     const Pose2D& b = path.waypoints[1];
-    return !lattice({0, 0, 0}).sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
+    return !lattice({0, r, 0}).sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
   }
 
   /// The base turns in place where its heading changes by more than the controller drives
