@@ -188,6 +188,56 @@ TEST(LatticePlanner, ATurnInPlaceChecksTheBoxNotTheDiscWhichDoesNotMove) {
   EXPECT_LT(p.length_m, 1.2);  // straight down, not round by the far side of the room
 }
 
+TEST(LatticePlanner, AWedgedDiscLeavesOnTheBoxAloneNearTheStartAndCountsAgainBeyond) {
+  // A wall (x 1.5-1.6, up to y 1.8) beside a base at (1.25, 1.5) facing +y; its 0.25 m disc,
+  // grown 1 cm, reaches into the wall. With the disc, the base can neither drive along the wall
+  // (the disc meets wall cells it did not meet where it stands) nor turn away (the box's back
+  // corners swing into the wall). Within 0.4 m of the start the box alone blocks straight moves:
+  // it drives up past the wall's end, where the disc is clear again.
+  auto g = test::openGrid(30, 30);
+  for (int j = 0; j < 18; ++j) test::setBlocked(g, 15, j);
+  LatticeOptions o;
+  o.margin_m = 0.01;
+  o.disc_radius_m = 0.25;
+  const Pose2D start{1.25, 1.50, M_PI / 2}, goal{2.20, 2.40, 0.0};
+  EXPECT_EQ(LatticePlanner(g, kBox, o).plan(start, goal).reason, PlanReason::goal_unreachable);
+  o.box_only_near_start_m = 0.4;
+  const LatticePlanner planner(g, kBox, o);
+  const BasePath p = planner.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason) << " after " << p.expanded << " states";
+  EXPECT_EQ(firstOverlap(g, p.waypoints, start.yaw, 0.01), -1);  // the box: clear all the way
+  // The disc, 1 cm apart along the path: clear wherever base_link is over 0.45 m from the start
+  // (the last node within 0.4 m, plus its step).
+  auto discMeets = [&](const Eigen::Vector2d& c) {
+    for (int j = 0; j < g.height; ++j)
+      for (int i = 0; i < g.width; ++i) {
+        if (g.at(i, j) != mapping::CellState::obstacle) continue;
+        const Eigen::Vector2d lo = g.origin + g.resolution * Eigen::Vector2d(i, j);
+        if ((c.cwiseMax(lo).cwiseMin(lo + Eigen::Vector2d::Constant(g.resolution)) - c).norm() < 0.26) return true;
+      }
+    return false;
+  };
+  int beyond = 0, near_and_meeting = 0;
+  for (std::size_t k = 0; k + 1 < p.waypoints.size(); ++k) {
+    const Eigen::Vector2d a(p.waypoints[k].x, p.waypoints[k].y), b(p.waypoints[k + 1].x, p.waypoints[k + 1].y);
+    const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / 0.01)));
+    for (int s = 0; s <= n; ++s) {
+      const Eigen::Vector2d c = a + (b - a) * (static_cast<double>(s) / n);
+      const bool far = (c - Eigen::Vector2d(start.x, start.y)).norm() > 0.45;
+      if (far) {
+        ++beyond;
+        EXPECT_FALSE(discMeets(c)) << c.transpose();
+      }
+      if (!far && discMeets(c)) ++near_and_meeting;
+    }
+  }
+  EXPECT_GT(beyond, 50);
+  EXPECT_GT(near_and_meeting, 0);  // it did leave with the disc in the wall's blur
+  // The option needs a disc, and must not be negative.
+  o.box_only_near_start_m = -0.1;
+  EXPECT_THROW(LatticePlanner(g, kBox, o), Error);
+}
+
 TEST(LatticePlanner, OutOfADeadEndTheBoxBacksOutOnlyWhenReversingIsAllowed) {
   // A dead end one box wide (0.5 m), the base in it facing its end; the goal lies behind it.
   const auto g = test::gridFromText({
