@@ -960,8 +960,10 @@ class Job {
     }
     const std::vector<float> text = encoder.encode(query::parseQuery(request_.pick).object);
     const float threshold = query::defaultMinSimilarity(ctx_.perception.info());
-    // Look at where the map says, then around it (the object may have moved a little).
-    const std::vector<Eigen::Vector2d> offsets = {{0, 0}, {0.35, 0}, {-0.35, 0}};
+    // Look at where the map says, then around it (the object may have moved a little), then
+    // where the map says once more: a detector misses an object in a frame now and then (the
+    // labels backend's miss_rate; seed 5's orange mug was missed in the first three).
+    const std::vector<Eigen::Vector2d> offsets = {{0, 0}, {0.35, 0}, {-0.35, 0}, {0, 0}};
     for (const auto& offset : offsets) {
       checkTime(deadline, "looking for " + withArticle(request_.pick));
       aimHeadAt(target_odom, offset.x());
