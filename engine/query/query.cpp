@@ -385,6 +385,8 @@ std::string shortNumber(float x) { return std::to_string(x).substr(0, 5); }
 QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder& encoder, std::string_view text,
                      const QueryOptions& o) {
   if (o.k < 1 || o.k > 50) throw Error(Code::invalid_argument, "k must be within 1..50", "k");
+  if (!(o.max_on_distance >= 0) || !(o.max_near_distance >= 0))
+    throw Error(Code::invalid_argument, "the relation distances must be >= 0", "max_on_distance");
   if (!(o.min_relative_support >= 0 && o.min_relative_support <= 1))
     throw Error(Code::invalid_argument, "min_relative_support must be within 0..1", "min_relative_support");
   if (map.embedding_dim == 0 || map.embeddingRows() == 0)
@@ -471,6 +473,18 @@ QueryResult runQuery(const mapping::VoxelMap& map, const perception::TextEncoder
     result.anchor = anchors[nearest_anchor[order.front()]];
     cands = std::move(sorted);
     const Candidate& chosen = cands.front();
+    const bool support = result.parsed.relation == Relation::on || result.parsed.relation == Relation::in ||
+                         result.parsed.relation == Relation::from;
+    if (chosen.anchor_distance > (support ? o.max_on_distance : o.max_near_distance)) {
+      result.status = QueryStatus::not_found;
+      std::string words = relationName(result.parsed.relation);
+      std::replace(words.begin(), words.end(), '_', ' ');
+      result.reason = "no '" + result.parsed.object + "' in this map is " + words + " '" +
+                      result.parsed.anchor + "': the nearest is " + shortNumber(chosen.anchor_distance).substr(0, 4) +
+                      " m from it";
+      result.candidates.assign(cands.begin(), cands.begin() + std::min<std::size_t>(cands.size(), o.k));
+      return result;
+    }
     // Ambiguous when another object of some size stands about as well to the anchor (3 cm).
     int tied = 1;
     while (tied < static_cast<int>(cands.size()) && cands[tied].anchor_distance - chosen.anchor_distance < 0.03f &&

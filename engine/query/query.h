@@ -54,6 +54,12 @@ struct QueryOptions {
   float ambiguity_margin = 0.15f;
   int top_object = 10;             ///< relations: candidates of A considered (method: top-10)
   int top_anchor = 50;             ///< relations: voxels of B considered (method: top-50)
+  /// Relations: an A farther than this from every B (metres, relationDistance) is not "on", "in"
+  /// or "from" it, and not "near" or "next to" it: the query is then not found, not answered
+  /// with an A across the house (the apple in a bowl 4.7 m from the dresser, for "the apple on
+  /// the dresser" when the map holds too little of the one on it).
+  float max_on_distance = 0.5f;
+  float max_near_distance = 1.5f;
   double color_weight = 0.5;       ///< score bonus of a perfect colour match
   int min_points = 20;             ///< candidates with fewer observed points are dropped (noise)
   /// Detection support, relative to the map's typical: a voxel's detection rate is its detection

@@ -146,6 +146,11 @@ struct Target {
   /// It answers the query as well as the first candidate (answersAlike): where the first has
   /// nowhere to stand, this one is the object meant too.
   bool alike = false;
+  /// The camera takes an instance this far from center_map (metres) for it.
+  double look_radius = kSeenMaxDistance;
+  /// Not an object of the map but the top of the relation's anchor ("on the dresser"), where the
+  /// map holds none (too few of its points in the scan): the camera looks for it there.
+  bool on_anchor = false;
 };
 
 class Job {
@@ -217,6 +222,7 @@ class Job {
                    "): " + last_reason;
       }
       Target target = pick_targets[k];
+      never_seen_ = false;
       outcome_.plan.pick_target = target.center_map;
       // Another base pose when no grasp can be reached or every grasp's arm motion is blocked
       // from the first one.
@@ -259,6 +265,13 @@ class Job {
           last_reason = "the " + query::parseQuery(request_.pick).object + " is not where the map says (" +
                         fmt(target.center_map.x()) + ", " + fmt(target.center_map.y()) + "); the camera saw " +
                         last_seen_;
+          if (target.on_anchor) {
+            const query::ParsedQuery words = query::parseQuery(request_.pick);
+            last_reason = "the map has no " + words.object + " " + query::relationName(words.relation) + " the " +
+                          words.anchor + ", and the camera saw none there either (at (" + fmt(target.center_map.x()) +
+                          ", " + fmt(target.center_map.y()) + "): " + last_seen_ + ")";
+          }
+          never_seen_ = true;
           break;
         }
         // Where the head camera sees it is where a next stand aims: the map's candidate centre
@@ -274,7 +287,7 @@ class Job {
       }
     }
     if (!holding) {
-      const bool never_seen = last_reason.find("not where the map says") != std::string::npos;
+      const bool never_seen = never_seen_ || last_reason.find("not where the map says") != std::string::npos;
       const bool no_path = last_reason.find("no path") != std::string::npos;
       const bool unreachable = no_path || last_reason.find("unreachable") != std::string::npos;
       const FailCode code = never_seen    ? FailCode::object_not_found
@@ -330,6 +343,21 @@ class Job {
     query::QueryOptions q;
     q.k = std::max(1, options_.max_candidates);
     const query::QueryResult answer = query::runQuery(ctx_.map.voxels, encoder, text, q);
+    const query::Relation relation = answer.parsed.relation;
+    if (answer.status == query::QueryStatus::not_found && is_pick && answer.anchor &&
+        (relation == query::Relation::on || relation == query::Relation::in)) {
+      // The map has the anchor but no such object on or in it (a scan that passed it by holds a
+      // few voxels of it, too few for a candidate): look there with the head camera.
+      const query::Candidate& a = *answer.anchor;
+      Target t;
+      t.center_map = Eigen::Vector3d(a.center.x(), a.center.y(), a.max.z() + 0.05);
+      t.min_map = Eigen::Vector3d(a.min.x(), a.min.y(), a.max.z() - 0.05);
+      t.max_map = Eigen::Vector3d(a.max.x(), a.max.y(), a.max.z() + 0.15);
+      t.look_radius = std::max(kSeenMaxDistance, 0.5 * (a.max - a.min).head<2>().cast<double>().norm() + 0.1);
+      t.on_anchor = true;
+      targets.push_back(t);
+      return targets;
+    }
     if (answer.status == query::QueryStatus::not_found)
       throw Abort{FailCode::object_not_found, "no " + text + " in the map: " + answer.reason};
     if (answer.status == query::QueryStatus::ambiguous) {
@@ -968,7 +996,7 @@ class Job {
       checkTime(deadline, "looking for " + withArticle(request_.pick));
       aimHeadAt(target_odom, offset.x());
       const RgbdImage image = grab();
-      auto best = findInstance(image, text, threshold, target_odom);
+      auto best = findInstance(image, text, threshold, target_odom, Refind::any, target.look_radius);
       if (!best) continue;
       // Seen from an aim off to one side, or cut by the frame's edge: look straight at it once
       // more, so that the grasp has the whole object (a mug half out of the frame gives grasps
@@ -1001,7 +1029,8 @@ class Job {
   enum class Refind { any, same_object };
 
   std::optional<Seen> findInstance(const RgbdImage& image, const std::vector<float>& text, float threshold,
-                                   const Eigen::Vector3d& near_odom, Refind refind = Refind::any) {
+                                   const Eigen::Vector3d& near_odom, Refind refind = Refind::any,
+                                   double look_radius = kSeenMaxDistance) {
     const auto instances = ctx_.head_detector->detect(image, ++frame_key_, stop_);
     const std::string color = query::parseQuery(request_.pick).color;
     std::optional<Seen> best;
@@ -1018,7 +1047,7 @@ class Job {
           seen << " (rgb " << int((*rgb)[0]) << " " << int((*rgb)[1]) << " " << int((*rgb)[2]) << ")";
       if (sim < threshold || !center) continue;
       const double d = (center->head<2>() - near_odom.head<2>()).norm();
-      if (d >= (refind == Refind::same_object ? kRefindMaxDistance : kSeenMaxDistance)) continue;
+      if (d >= (refind == Refind::same_object ? kRefindMaxDistance : look_radius)) continue;
       auto cost = rankingCost(image, instance.mask, d, color);
       if (!cost && refind == Refind::same_object) cost = d;
       if (!cost || *cost >= best_cost) continue;
@@ -1810,6 +1839,7 @@ class Job {
   GraspBaseMoves grasp_base_moves_;
   std::optional<VoxelOccupancy> occupancy_;
   std::vector<std::uint8_t> subcells_;  ///< boxSafe: the voxels' obstacle subcells of the map, built once
+  bool never_seen_ = false;  ///< the last candidate's perception found nothing (object_not_found)
   bool may_back_out_ = true;            ///< boxSafe may plan a path that backs out first (once per leg)
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
   bool unreached_grasp_ = false;

@@ -284,8 +284,19 @@ TEST(RunQuery, RelationsPickTheObjectNearTheAnchor) {
   EXPECT_NEAR(r.candidates.front().center.x(), 0.15, 0.01);
   ASSERT_TRUE(r.anchor.has_value());
   EXPECT_NEAR(r.anchor->center.x(), 0.125, 0.02);
+  // The blue mug is the nearer to the sink, but 1.8 m from it: not "near" it by default (1.5 m),
+  // and no mug is "on" the sink; the reason says how far the nearest is, the candidates stay.
   r = runQuery(m, enc, "the mug near the sink");
-  ASSERT_EQ(r.status, QueryStatus::found);
+  EXPECT_EQ(r.status, QueryStatus::not_found);
+  EXPECT_NE(r.reason.find("is near 'sink': the nearest is 1.8"), std::string::npos) << r.reason;
+  ASSERT_FALSE(r.candidates.empty());
+  EXPECT_NEAR(r.candidates.front().center.x(), 3.05, 0.01);
+  r = runQuery(m, enc, "the mug on the sink");
+  EXPECT_EQ(r.status, QueryStatus::not_found);
+  QueryOptions wide;
+  wide.max_near_distance = 2.5f;
+  r = runQuery(m, enc, "the mug near the sink", wide);
+  ASSERT_EQ(r.status, QueryStatus::found) << r.reason;
   EXPECT_NEAR(r.candidates.front().center.x(), 3.05, 0.01);
   r = runQuery(m, enc, "the mug on the giraffe");
   EXPECT_EQ(r.status, QueryStatus::not_found);
