@@ -659,6 +659,10 @@ class Job {
     // neither turn nor drive on: the box alone for the way out, the disc again beyond (a path on
     // the box alone all the way ran the disc into a bed 4 m on, seed 2's task 9).
     tries.insert(tries.end(), {{0.02, r, 0, kBoxOnlyNearStart}, {0.01, r, 0, kBoxOnlyNearStart}});
+    // Then a disc 2-3 cm under REFERENCE's 0.22 m (the simulator's is 0.21 m): the subcells put a
+    // wall up to 5 cm nearer than it is, which closes seed 4's 0.5 m corridor to the full disc.
+    for (const double under : {0.02, 0.03})
+      tries.insert(tries.end(), {{0.01, r - under, 0}, {0, r - under, 0}, {0.01, r - under, 0, kBoxOnlyNearStart}});
     for (const Try& t : tries) {
       planning::BasePath boxed = lattice(t).plan(start, goal, &stop_);
       if (std::getenv("OKROBOT_TASK_DEBUG"))  // developers: which plan the leg drives
