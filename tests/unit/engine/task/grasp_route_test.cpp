@@ -175,6 +175,31 @@ TEST(GraspRoute, TheBaseSweepMeetsWhatIsBehindItOnlyWhenItBacksUp) {
   EXPECT_FALSE(router.baseSweepHits({Eigen::Vector3d(-0.1, 0.0, 0.1)}, Eigen::Isometry3d::Identity(), -0.1, 0.1));
 }
 
+TEST(GraspRoute, TheLineUpChecksTheArmItCarriesNotOnlyTheBase) {
+  // The side grasp's plan with a 0.2 m line-up forwards, the arm carried in at lift 0.8; a point
+  // 12 cm ahead of the left finger, at its height: out of the base's box and disc (it is 0.8 m up
+  // and beside the base), in the finger's way as the base drives.
+  const GraspRouter router(stretch());
+  const auto solved = router.solve(sideGrasp(), Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved);
+  model::JointValues carried = kStowed;
+  carried["joint_lift"] = 0.8;
+  model::JointValues open = carried;
+  open["gripper_aperture"] = solved->plan.aperture;
+  const Eigen::Vector3d finger = stretch().linkPose("link_gripper_finger_left", open).translation();
+  const std::vector<Eigen::Vector3d> ahead = {finger + Eigen::Vector3d(0.12, 0, 0)};
+  ASSERT_FALSE(router.baseSweepHits(ahead, Eigen::Isometry3d::Identity(), 0.0, 0.2));
+  GraspPlan forwards = solved->plan;
+  forwards.base_translation = 0.2;
+  const std::string why = router.route(forwards, ahead, Eigen::Isometry3d::Identity(), carried, StopToken());
+  EXPECT_EQ(why.rfind("line up the base: ", 0), 0u) << why;
+  // Lined up backwards the finger moves away from it: the line-up passes.
+  GraspPlan backwards = solved->plan;
+  backwards.base_translation = -0.2;
+  const std::string other = router.route(backwards, ahead, Eigen::Isometry3d::Identity(), carried, StopToken());
+  EXPECT_EQ(other.find("line up the base"), std::string::npos) << other;
+}
+
 // A top-down grasp at (x, y, z) of the base frame (the base at the world's origin), jaws along
 // `closing`.
 manipulation::Grasp topDownGrasp(const Eigen::Vector3d& center, const Eigen::Vector3d& closing) {
