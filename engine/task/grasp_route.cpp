@@ -225,34 +225,33 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
   };
   plan.to_pre = orders.front();
   if (obstacles_world.empty()) return {};
+  // The arm in and the gripper open, as the base's moves and then the arm's start; the obstacles
+  // seen from a base at T_base_world.
+  model::JointValues start = current;
+  start["joint_arm"] = 0.0;
+  start["gripper_aperture"] = plan.aperture;
+  const auto checkFrom = [&](const Eigen::Isometry3d& T_base_world_now) {
+    std::vector<Eigen::Vector3d> points;
+    points.reserve(obstacles_world.size());
+    for (const auto& p : obstacles_world) points.push_back(T_base_world_now * p);
+    return ArmMotionCheck(model_, std::move(points), start);
+  };
   if (std::abs(plan.base_translation) > 1e-3) {
     if (const auto hit = baseSweepHits(obstacles_world, T_base_world, std::min(0.0, plan.base_translation),
                                        std::max(0.0, plan.base_translation)))
       return "line up the base: the base would hit a point at " + fmtPoint(*hit);
-    // ...and the arm as the line-up carries it (in, the gripper open, at the lift's height: over
-    // the furniture it reaches onto, where a finger met a TV stand's edge on seed 5).
-    std::vector<Eigen::Vector3d> here;
-    here.reserve(obstacles_world.size());
-    for (const auto& p : obstacles_world) here.push_back(T_base_world * p);
-    model::JointValues carried = current;
-    carried["joint_arm"] = 0.0;
-    carried["gripper_aperture"] = plan.aperture;
-    const ArmMotionCheck before(model_, std::move(here), carried);
+    // ...and the arm as the line-up carries it (at the lift's height: over the furniture it
+    // reaches onto, where a finger met a TV stand's edge on seed 5), 1 cm apart.
+    const ArmMotionCheck before = checkFrom(T_base_world);
     const int steps = static_cast<int>(std::ceil(std::abs(plan.base_translation) / 0.01));
     for (int k = 1; k <= steps; ++k)
-      if (std::string hit = before.movedBase({plan.base_translation * k / steps, 0, 0}).checkSegment(carried, carried, true);
+      if (std::string hit = before.movedBase({plan.base_translation * k / steps, 0, 0}).checkSegment(start, start, true);
           !hit.empty())
         return "line up the base: " + hit;
   }
-  // The arm moves from the base pose after the line-up, arm in, gripper open.
+  // The arm moves from the base pose after the line-up.
   const Eigen::Isometry3d T_new_base_world = planarPose({plan.base_translation, 0, plan.base_rotation}).inverse() * T_base_world;
-  std::vector<Eigen::Vector3d> points;
-  points.reserve(obstacles_world.size());
-  for (const auto& p : obstacles_world) points.push_back(T_new_base_world * p);
-  model::JointValues start = current;
-  start["joint_arm"] = 0.0;
-  start["gripper_aperture"] = plan.aperture;
-  const ArmMotionCheck check(model_, std::move(points), start);
+  const ArmMotionCheck check = checkFrom(T_new_base_world);
   std::string why;
   bool routed = false;
   for (const auto& order : orders) {
