@@ -416,13 +416,18 @@ struct SimStretch::Impl {
 
   /// A motion stopped by a hard contact: counted once per stop.
   std::string hardCollision(const Contact& c) {
+    const std::string label = collider.objectLabel(c.object);
+    countHard(collider.linkNames()[c.link] + " / " + label);
+    return label.empty() ? "object " + std::to_string(c.object) : label;
+  }
+
+  /// Counts one hard collision ("<what> / <what it met>"), where the robot was.
+  void countHard(const std::string& what) {
     ++stats.collisions;
     ++stats.hard_collisions;
-    const std::string label = collider.objectLabel(c.object);
-    stats.last_hard_collision = collider.linkNames()[c.link] + " / " + label + where();
+    stats.last_hard_collision = what + where();
     if (std::getenv("OKROBOT_SIM_DEBUG"))  // developers: when in the task it happened
       std::fprintf(stderr, "  [sim] hard collision: %s\n", stats.last_hard_collision.c_str());
-    return label.empty() ? "object " + std::to_string(c.object) : label;
   }
 
   /// Where the robot was, for people reading a collision: " at (x, y) yaw a, v m/s w rad/s".
@@ -900,11 +905,7 @@ struct SimStretch::Impl {
           if (hit) {
             hardCollision(*hit);
           } else {
-            ++stats.collisions;
-            ++stats.hard_collisions;
-            stats.last_hard_collision = "base footprint / " + footprintCulprit(nx, ny) + where();
-            if (std::getenv("OKROBOT_SIM_DEBUG"))
-              std::fprintf(stderr, "  [sim] hard collision: %s\n", stats.last_hard_collision.c_str());
+            countHard("base footprint / " + footprintCulprit(nx, ny));
           }
           blocked = true;
         }

@@ -1017,12 +1017,15 @@ class Job {
   /// Whether a mask reaches the image's border.
   static bool touchesEdge(const RgbdImage& image, const std::vector<std::uint8_t>& mask) {
     const int w = image.depthWidth(), h = image.depthHeight();
+    if (w <= 0 || h <= 0) return false;
+    const auto at = [&](int u, int v) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      return k < mask.size() && mask[k];
+    };
+    for (int u = 0; u < w; ++u)
+      if (at(u, 0) || at(u, h - 1)) return true;
     for (int v = 0; v < h; ++v)
-      for (int u = 0; u < w; ++u) {
-        if (v != 0 && v != h - 1 && u != 0 && u != w - 1) continue;
-        const std::size_t k = static_cast<std::size_t>(v) * w + u;
-        if (k < mask.size() && mask[k]) return true;
-      }
+      if (at(0, v) || at(w - 1, v)) return true;
     return false;
   }
 
