@@ -74,11 +74,22 @@ GraspRouter::GraspRouter(const model::StretchModel& model, GraspRouteOptions opt
 namespace {
 /// Leans of an out-of-reach top-down grasp towards the robot, radians from vertical.
 constexpr double kLeans[] = {0.3, 0.5, 0.7, 0.9};
+/// The most lastIkBeyond() searches: a base that far nearer is another stand altogether.
+constexpr double kFarthestShortfall = 0.4;
+/// Tips of an out-of-reach top-down grasp straight outward, radians from vertical, while the jaw
+/// axis, which tips with the gripper, stays within kMaxJawTilt of level.
+constexpr double kTips[] = {0.1, 0.175, 0.25, 0.35, 0.5};
+/// At 0.25 rad (14 degrees) the pads closed on a 5 cm wide remote stand 1.2 cm apart in height,
+/// within its 2.2 cm sides, and well inside a rubber pad's friction cone.
+constexpr double kMaxJawTilt = 0.25;
 }  // namespace
 
 std::optional<SolvedGrasp> GraspRouter::solve(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
   if (auto plan = solveLevel(g, T_base_world)) return SolvedGrasp{g, std::move(*plan)};
-  if (g.approach.z() < -0.8) return solveLeaning(g, T_base_world, 0.0);
+  if (g.approach.z() < -0.8) {
+    if (auto leant = solveLeaning(g, T_base_world, 0.0)) return leant;
+    return solveTipped(g, T_base_world);
+  }
   if (std::abs(g.approach.z()) > 0.5 || g.center.z() < 0.9) return std::nullopt;
   // Tilted up about the jaw axis (the wrist pitched up, coming from a little below: the pitch's
   // 0.23 m lever gains up to ~10 cm).
@@ -104,8 +115,7 @@ std::optional<SolvedGrasp> GraspRouter::solveLeaning(const manipulation::Grasp& 
   Eigen::Vector2d out = (g.center - base_world).head<2>();
   if (out.norm() < 1e-6) return std::nullopt;
   out.normalize();
-  const std::string first_failure = last_ik_failure_;
-  const double first_beyond = last_ik_beyond_m_;
+  const IkFailure first_failure = last_failure_;
   for (const double lean : kLeans) {
     if (lean <= more_than + 1e-9) continue;
     manipulation::Grasp t = g;
@@ -116,9 +126,78 @@ std::optional<SolvedGrasp> GraspRouter::solveLeaning(const manipulation::Grasp& 
     manipulation::finishGrasp(t);
     if (auto plan = solveLevel(t, T_base_world)) return SolvedGrasp{t, std::move(*plan)};
   }
-  last_ik_failure_ = first_failure;  // the grasp as proposed: what a person reading it expects
-  last_ik_beyond_m_ = first_beyond;
+  last_failure_ = first_failure;  // the grasp as proposed: what a person reading it expects
   return std::nullopt;
+}
+
+std::optional<SolvedGrasp> GraspRouter::solveTipped(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
+  // A flat object lying across the arm's line, or at a slant to it (a remote along the bed's
+  // edge), is closed on along that line, so leaning about the jaw axis swings the gripper
+  // sideways. Tipped outward about the line across instead, the wrist comes back towards the
+  // robot by the 0.23 m lever's sine and the pre-grasp with it: 0.25 rad gains 9 cm. The jaw axis
+  // tips with the gripper, by as much as it lies along the arm's line.
+  const Eigen::Vector3d base_world = T_base_world.inverse().translation();
+  Eigen::Vector3d out(g.center.x() - base_world.x(), g.center.y() - base_world.y(), 0);
+  if (out.norm() < 1e-6) return std::nullopt;
+  out.normalize();
+  const Eigen::Vector3d across = Eigen::Vector3d::UnitZ().cross(out);
+  const double along = std::abs(g.closing.normalized().dot(out));
+  const IkFailure first_failure = last_failure_;
+  IkFailure farthest;  // the most tipped pre-grasp found too far: the least the base must come nearer
+  for (const double tip : kTips) {
+    if (std::asin(std::min(1.0, std::sin(tip) * along)) > kMaxJawTilt + 1e-9) break;
+    const Eigen::AngleAxisd plus(tip, across), minus(-tip, across);
+    const Eigen::AngleAxisd& turn = (plus * g.approach).dot(out) > (minus * g.approach).dot(out) ? plus : minus;
+    manipulation::Grasp t = g;
+    t.approach = turn * g.approach;
+    t.closing = turn * g.closing;
+    manipulation::finishGrasp(t);
+    if (auto plan = solveLevel(t, T_base_world)) return SolvedGrasp{t, std::move(*plan)};
+    if (last_failure_.far) {
+      farthest = last_failure_;
+      farthest.far_note = "tipped " + fmt(tip) + " rad";
+    }
+  }
+  last_failure_ = farthest.far ? farthest : first_failure;
+  far_shortfall_.reset();
+  return std::nullopt;
+}
+
+double GraspRouter::lastIkBeyond() const {
+  if (!last_failure_.far) return last_failure_.beyond_m;
+  if (far_shortfall_) return *far_shortfall_;
+  // Bisection, to 5 mm, on how far the grasp must come towards the base along the floor.
+  const IkFailure failure = last_failure_;
+  const auto& [g, T_base_world] = *failure.far;
+  const Eigen::Vector3d base_world = T_base_world.inverse().translation();
+  Eigen::Vector3d in(base_world.x() - g.center.x(), base_world.y() - g.center.y(), 0);
+  double shortfall = failure.beyond_m;
+  if (in.norm() > 1e-6) {
+    in.normalize();
+    const auto reaches = [&](double nearer) {
+      manipulation::Grasp t = g;
+      t.center += nearer * in;
+      manipulation::finishGrasp(t);
+      return solveLevel(t, T_base_world).has_value();
+    };
+    double lo = 0;
+    shortfall = kFarthestShortfall;
+    if (reaches(shortfall))
+      while (shortfall - lo > 0.005) {
+        const double mid = 0.5 * (lo + shortfall);
+        (reaches(mid) ? shortfall : lo) = mid;
+      }
+  }
+  last_failure_ = failure;  // the search's own solves leave their failures
+  far_shortfall_ = shortfall;
+  return shortfall;
+}
+
+std::string GraspRouter::lastIkFailure() const {
+  if (!last_failure_.far) return last_failure_.message;
+  const double beyond = lastIkBeyond();
+  return last_failure_.where + ": " + (beyond >= kFarthestShortfall ? "over " : "") + fmt(beyond) +
+         " m beyond the fully extended arm" + (last_failure_.far_note.empty() ? "" : ", " + last_failure_.far_note);
 }
 
 std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
@@ -143,8 +222,9 @@ std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, c
     pre = ik_.solve(first);
     if (pre.ok()) break;
     if (standoff == 0.20) {
-      last_ik_failure_ = "pre-grasp: " + pre.message;
-      last_ik_beyond_m_ = pre.beyond_m;
+      last_failure_ = {"pre-grasp: " + pre.message, pre.beyond_m, std::nullopt, "pre-grasp", ""};
+      if (pre.status == model::IkStatus::too_far) last_failure_.far = std::pair(g, T_base_world);
+      far_shortfall_.reset();
     }
   }
   if (!pre.ok()) return std::nullopt;
@@ -169,11 +249,17 @@ std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, c
       request.wrist_seed = {before.at("joint_wrist_yaw"), before.at("joint_wrist_pitch"), before.at("joint_wrist_roll")};
       const model::IkSolution s = (sliding ? sliding_ik_ : locked_ik_).solve(request);
       if (!s.ok()) {
-        last_ik_failure_ = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " + fmt(a.y()) +
+        last_failure_ = {};
+        far_shortfall_.reset();
+        last_failure_.message = "approach waypoint " + std::to_string(k) + " (approach " + fmt(a.x()) + ", " + fmt(a.y()) +
                            ", " + fmt(a.z()) + " in the base frame; base moved " + fmt(pre.base_translation_m) +
                            " m, " + fmt(pre.base_rotation_rad) + " rad" + (sliding ? ", sliding" : "") +
                            "): " + s.message;
-        last_ik_beyond_m_ = s.beyond_m;
+        last_failure_.beyond_m = s.beyond_m;
+        if (s.status == model::IkStatus::too_far) {
+          last_failure_.far = std::pair(g, T_base_world);
+          last_failure_.where = "approach waypoint " + std::to_string(k);
+        }
         break;
       }
       approach.push_back(s.joints);

@@ -110,9 +110,12 @@ class GraspRouter {
                                                const Eigen::Isometry3d& T_base_world, double lo, double hi) const;
 
   /// Why the last solve() found no IK solution (empty before any failure).
-  const std::string& lastIkFailure() const noexcept { return last_ik_failure_; }
-  /// How far beyond the arm's reach that failure's target lay (0: it was not too far).
-  double lastIkBeyond() const noexcept { return last_ik_beyond_m_; }
+  std::string lastIkFailure() const;
+  /// How far beyond the arm's reach that failure's target lay (0: it was not too far). For a
+  /// grasp too far away, how much nearer the base must bring it for IK to reach all its waypoints
+  /// in the grasp's orientation (IK's own residual trades position for orientation and says 3 cm
+  /// where the gripper pointing down falls 17 cm short); searched on the first call after a failure.
+  double lastIkBeyond() const;
   /// base_link's collision box, grown 1 cm, in base_link's frame (empty: none in the model).
   const Eigen::AlignedBox3d& baseBox() const noexcept { return base_box_; }
 
@@ -121,6 +124,9 @@ class GraspRouter {
   /// radians that IK reaches.
   std::optional<SolvedGrasp> solveLeaning(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world,
                                           double more_than) const;
+  /// The top-down grasp `g` tipped straight outward, about the horizontal line across the line
+  /// from the robot to it, by the least of kTips that IK reaches with the jaw axis near level.
+  std::optional<SolvedGrasp> solveTipped(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;
   std::optional<GraspPlan> solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;
 
   const model::StretchModel& model_;
@@ -130,8 +136,17 @@ class GraspRouter {
   model::StretchIk sliding_ik_;  ///< the base may translate along its x, not turn
   Eigen::Matrix3d body_to_grasp_center_;
   Eigen::AlignedBox3d base_box_;  ///< base_link's collision box, grown 1 cm (empty: none in the model)
-  mutable std::string last_ik_failure_;
-  mutable double last_ik_beyond_m_ = 0;
+  /// Why the last IK request failed: IK's message, its residual beyond the arm, and where a
+  /// waypoint was too far, the grasp and base pose (and, once searched, how much nearer it must be).
+  struct IkFailure {
+    std::string message;
+    double beyond_m = 0;
+    std::optional<std::pair<manipulation::Grasp, Eigen::Isometry3d>> far;
+    std::string where;     ///< the waypoint too far ("pre-grasp", "approach waypoint 2")
+    std::string far_note;  ///< which variant `far` is ("", "tipped 0.25 rad")
+  };
+  mutable IkFailure last_failure_;
+  mutable std::optional<double> far_shortfall_;  ///< the search's answer for last_failure_.far
 };
 
 /// Obstacle points (world frame) round an object for checking the arm's motions: the head

@@ -1,7 +1,7 @@
 // The grasp router: IK of a grasp's waypoints (the joints put the grasp centre where the grasp
 // says), the route's refusal when something stands in the approach, the choice of the first ranked
 // grasp whose route is clear, IK's reason for a grasp out of reach, the base's sweep, a top-down
-// grasp leant to reach, and the obstacle points' map voxels the camera sees through.
+// grasp leant or tipped to reach with the honest shortfall where it cannot, and the obstacle points' map voxels the camera sees through.
 #include "engine/task/grasp_route.h"
 
 #include <gtest/gtest.h>
@@ -242,6 +242,43 @@ TEST(GraspRoute, ATopDownGraspAboveWhatTheWristReachesPointingDownLeansTowardsTh
   // Jaws along the arm: leaning about them tilts the gripper sideways, which reaches no farther.
   EXPECT_FALSE(router.solve(topDownGrasp(on_counter, Eigen::Vector3d::UnitY()), Eigen::Isometry3d::Identity()));
   EXPECT_EQ(router.lastIkFailure().rfind("pre-grasp: ", 0), 0u) << router.lastIkFailure();
+}
+
+TEST(GraspRoute, AFlatObjectAcrossTheArmsLineIsReachedTippedOutwardAndTheShortfallIsHonest) {
+  const GraspRouter router(stretch());
+  // A remote on a bed (0.55 m high) lying along the base's x, so the jaws close along the arm's
+  // line (-y). Pointing straight down the grasp centre reaches 0.69 m out; 0.715 m is beyond it.
+  const Eigen::Vector3d on_bed(-0.02, -0.715, 0.55);
+  const manipulation::Grasp g = topDownGrasp(on_bed, Eigen::Vector3d::UnitY());
+  model::IkRequest down;
+  down.position = g.waypoints.front();
+  down.orientation = stretch().relativePose("base_link", "link_grasp_center",
+                                            model::JointValues{{"joint_wrist_pitch", -1.57}, {"joint_wrist_roll", 1.57}}).linear();
+  EXPECT_FALSE(model::StretchIk(stretch()).solve(down).ok()) << "the pre-grasp should be out of reach pointing down";
+  const auto solved = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved) << router.lastIkFailure();
+  const Eigen::Vector3d a = solved->grasp.approach, c = solved->grasp.closing;
+  EXPECT_LT(a.y(), -0.05);  // tipped outward, away from the robot...
+  EXPECT_LT(std::abs(a.x() * on_bed.y() - a.y() * on_bed.x()), 1e-6);  // ...straight out, not sideways
+  EXPECT_GT(std::acos(-a.z()), 0.05);
+  EXPECT_LE(std::asin(std::abs(c.z())), 0.25 + 1e-6);  // the jaws within 14 degrees of level
+  EXPECT_LT((solved->grasp.center - on_bed).norm(), 1e-9);
+
+  // Mid-bed, 0.95 m out: out of reach however tipped. The shortfall is how much nearer the base
+  // must bring it, not IK's residual (which trades position for orientation): nearer by that
+  // (and 1 cm) reaches, 2 cm less does not.
+  const Eigen::Vector3d mid_bed(-0.02, -0.95, 0.55);
+  EXPECT_FALSE(router.solve(topDownGrasp(mid_bed, Eigen::Vector3d::UnitY()), Eigen::Isometry3d::Identity()));
+  const double beyond = router.lastIkBeyond();
+  EXPECT_GT(beyond, 0.1) << router.lastIkFailure();
+  EXPECT_NE(router.lastIkFailure().find(" m beyond the fully extended arm"), std::string::npos) << router.lastIkFailure();
+  const Eigen::Vector3d in = Eigen::Vector3d(0.02, 0.95, 0).normalized();
+  EXPECT_TRUE(router.solve(topDownGrasp(mid_bed + (beyond + 0.01) * in, Eigen::Vector3d::UnitY()),
+                           Eigen::Isometry3d::Identity()))
+      << beyond;
+  EXPECT_FALSE(router.solve(topDownGrasp(mid_bed + (beyond - 0.02) * in, Eigen::Vector3d::UnitY()),
+                            Eigen::Isometry3d::Identity()))
+      << beyond;
 }
 
 TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
