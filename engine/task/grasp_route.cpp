@@ -279,6 +279,10 @@ std::optional<Eigen::Vector3d> GraspRouter::baseSweepHits(const std::vector<Eige
   if (base_box_.isEmpty()) return std::nullopt;
   const Eigen::AlignedBox3d& box = base_box_;
   const double r = options_.footprint_radius_m + 0.01;
+  // The side that leads keeps sweep_margin_m more: seed 8's base backed into a table leg whose
+  // voxels lay 4 mm beyond the sweep.
+  if (lo < 0) lo -= options_.sweep_margin_m;
+  if (hi > 0) hi += options_.sweep_margin_m;
   for (const auto& p : obstacles_world) {
     const Eigen::Vector3d q = T_base_world * p;
     if (q.z() < 0.02) continue;

@@ -40,6 +40,9 @@ struct GraspRouteOptions {
   /// the head's height when the base moves for a grasp: it cannot pass under a table.
   double footprint_radius_m = 0.21;
   double footprint_top_m = 1.5;
+  /// More room ahead of the base when it moves for a grasp (line-up, slides): a map voxel's mean
+  /// lies up to half its 5 cm from the surface, and localisation is a few centimetres off.
+  double sweep_margin_m = 0.05;
 };
 
 /// Joint targets of one grasp: the base motion, then lift/arm/wrist per approach waypoint.
@@ -104,7 +107,8 @@ class GraspRouter {
 
   /// The first obstacle point (world) that the base's box (the model's base_link box, grown
   /// 1 cm) or its footprint disc (+1 cm, up to footprint_top_m) meets when the base moves along
-  /// its x from `lo` to `hi` metres of the frame T_base_world; points inside the box or the disc
+  /// its x from `lo` to `hi` metres of the frame T_base_world (and sweep_margin_m further on the
+  /// side it moves to); points inside the box or the disc
   /// where it stands are not counted (noise, the robot itself).
   std::optional<Eigen::Vector3d> baseSweepHits(const std::vector<Eigen::Vector3d>& obstacles_world,
                                                const Eigen::Isometry3d& T_base_world, double lo, double hi) const;

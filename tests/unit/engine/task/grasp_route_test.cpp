@@ -173,6 +173,10 @@ TEST(GraspRoute, TheBaseSweepMeetsWhatIsBehindItOnlyWhenItBacksUp) {
   EXPECT_EQ(*hit, behind.front());
   // Under the box where it stands: the robot itself (or noise), never a hit.
   EXPECT_FALSE(router.baseSweepHits({Eigen::Vector3d(-0.1, 0.0, 0.1)}, Eigen::Isometry3d::Identity(), -0.1, 0.1));
+  // 3 cm beyond where the box's back gets to (-0.29 - 0.1): within the leading side's 5 cm margin
+  // (a table leg's voxels 4 mm beyond the sweep, seed 8); 7 cm beyond it is not.
+  EXPECT_TRUE(router.baseSweepHits({Eigen::Vector3d(-0.42, 0.05, 0.1)}, Eigen::Isometry3d::Identity(), -0.1, 0.0));
+  EXPECT_FALSE(router.baseSweepHits({Eigen::Vector3d(-0.46, 0.05, 0.1)}, Eigen::Isometry3d::Identity(), -0.1, 0.0));
 }
 
 TEST(GraspRoute, TheLineUpChecksTheArmItCarriesNotOnlyTheBase) {
