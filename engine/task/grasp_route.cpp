@@ -134,8 +134,9 @@ std::optional<SolvedGrasp> GraspRouter::solveTipped(const manipulation::Grasp& g
   // A flat object lying across the arm's line, or at a slant to it (a remote along the bed's
   // edge), is closed on along that line, so leaning about the jaw axis swings the gripper
   // sideways. Tipped outward about the line across instead, the wrist comes back towards the
-  // robot by the 0.23 m lever's sine and the pre-grasp with it: 0.25 rad gains 9 cm. The jaw axis
-  // tips with the gripper, by as much as it lies along the arm's line.
+  // robot by the 0.23 m lever's sine and the pre-grasp with it: at 0.25 rad the grasp as a whole
+  // reaches 0.72 m out, against 0.69 m pointing down. The jaw axis tips with the gripper, by as
+  // much as it lies along the arm's line.
   const Eigen::Vector3d base_world = T_base_world.inverse().translation();
   Eigen::Vector3d out(g.center.x() - base_world.x(), g.center.y() - base_world.y(), 0);
   if (out.norm() < 1e-6) return std::nullopt;

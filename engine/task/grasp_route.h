@@ -84,7 +84,8 @@ class GraspRouter {
   /// in, the task's odom); for a side grasp above what the level gripper reaches (a high shelf),
   /// the same grasp tilted up about its jaw axis, in 0.15 rad steps; for a top-down grasp out of
   /// reach (too far, or its pre-grasp above the lift's top), the same grasp leaning towards the
-  /// robot about its jaw axis, 0.3 to 0.9 rad. nullopt when IK cannot
+  /// robot about its jaw axis, 0.3 to 0.9 rad, else tipped straight outward with its jaw axis
+  /// within 0.25 rad of level (a remote lying across the arm's line). nullopt when IK cannot
   /// reach it; lastIkFailure() says why.
   std::optional<SolvedGrasp> solve(const manipulation::Grasp& grasp, const Eigen::Isometry3d& T_base_world) const;
 

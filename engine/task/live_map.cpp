@@ -9,7 +9,8 @@ namespace okrobot::task {
 LiveGrid::LiveGrid(const mapping::ObstacleGrid& map_grid, const LiveGridOptions& options)
     : grid_(map_grid), options_(options) {}
 
-LiveGridChange LiveGrid::update(const std::vector<Eigen::Vector3d>& points_map, const Eigen::Vector3d& camera_map) {
+LiveGridChange LiveGrid::update(const std::vector<Eigen::Vector3d>& points_map, const Eigen::Vector3d& camera_map,
+                               const BlindDisc& blind) {
   LiveGridChange change;
   if (grid_.width <= 0 || grid_.height <= 0) return change;
   // Rays from a camera cannot see through a column above the camera's own height: the
@@ -44,14 +45,21 @@ LiveGridChange LiveGrid::update(const std::vector<Eigen::Vector3d>& points_map, 
       if (slice < 32) seen[grid_.index(qc.x(), qc.y())] |= 1u << slice;
     }
   }
+  // A cell reaches into the blind disc when its centre is within the radius and half a diagonal.
+  const double blind_reach = blind.radius_m > 0 ? blind.radius_m + grid_.resolution * M_SQRT1_2 : -1.0;
   for (std::size_t k = 0; k < cells; ++k) {
     auto& state = grid_.cells[k];
+    const bool in_blind =
+        blind_reach > 0 &&
+        (grid_.center(static_cast<int>(k % grid_.width), static_cast<int>(k / grid_.width)) - blind.center).norm() <
+            blind_reach;
     if (hits[k] >= options_.min_hits) {
       if (state != mapping::CellState::obstacle) {
         state = mapping::CellState::obstacle;
         ++change.added;
       }
-    } else if (hits[k] == 0 && state == mapping::CellState::obstacle && (seen[k] & all_slices) == all_slices) {
+    } else if (hits[k] == 0 && !in_blind && state == mapping::CellState::obstacle &&
+               (seen[k] & all_slices) == all_slices) {
       state = mapping::CellState::free;
       ++change.cleared;
     } else if (hits[k] == 0 && state == mapping::CellState::unexplored && floor_hits[k] >= options_.min_hits) {

@@ -33,14 +33,23 @@ struct LiveGridChange {
   bool changed() const noexcept { return added + cleared + explored > 0; }
 };
 
+/// A disc (map frame) whose points the caller left out (the robot itself and what it carries).
+struct BlindDisc {
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();
+  double radius_m = 0;  ///< 0: none
+};
+
 /// A job's grid. Not thread-safe (one job owns it).
 class LiveGrid {
  public:
   LiveGrid(const mapping::ObstacleGrid& map_grid, const LiveGridOptions& options = {});
 
   /// Folds one frame's points (map frame, z up from the floor) seen from `camera_map` into the
-  /// grid, re-inflating when something changed.
-  LiveGridChange update(const std::vector<Eigen::Vector3d>& points_map, const Eigen::Vector3d& camera_map);
+  /// grid, re-inflating when something changed. No cell reaching into `blind` is cleared: its
+  /// points were left out, so rays crossing it to the floor beyond would clear the furniture
+  /// beside the robot (seed 2's chair, 0.3 m from base_link, which the base then turned into).
+  LiveGridChange update(const std::vector<Eigen::Vector3d>& points_map, const Eigen::Vector3d& camera_map,
+                        const BlindDisc& blind = {});
 
   const mapping::ObstacleGrid& grid() const noexcept { return grid_; }
   /// Bumped by every update that changed a cell (planners rebuild when it moves).

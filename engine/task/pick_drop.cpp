@@ -69,6 +69,9 @@ constexpr int kNarrowLevel = 3;
 /// within 5 cm of it), for turns of at least kDrivenTurn (BaseController's
 /// drive_heading_window_rad: smaller turns are driven through).
 constexpr double kTurnMargin = 0.03;
+/// Head-camera points this near base_link are the robot itself or what it carries: left out of
+/// the live grid, which then clears nothing there.
+constexpr double kSelfRadius = 0.45;
 constexpr double kDrivenTurn = 0.15;
 /// The box lattice's positions per 10 cm cell along each axis (5 cm apart).
 constexpr int kSubdivision = 2;
@@ -578,6 +581,12 @@ class Job {
     leg.path = planner.plan(start, chosen.pose, &stop_);
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
     if (leg.path.ok()) {
+      // The grid path starts at the centre of the robot's cell, up to 7 cm from where it stands;
+      // the follower skips that waypoint and turns towards the next one from where it is. The
+      // checks below must turn it there too: seed 2's base, 9 cm west of its cell's centre, swung
+      // its back into a chair that the turn at the centre cleared.
+      leg.path.waypoints.front().x = start.x;
+      leg.path.waypoints.front().y = start.y;
       turnSafe(planner.view(), leg.path, start.yaw, chosen.pose.yaw);
       if (!boxSafe(leg.path, start, chosen.pose)) {
         leg.path.reason = planning::PlanReason::goal_unreachable;
@@ -818,6 +827,12 @@ class Job {
   robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline,
                             double waypoint_tolerance_m = 0.05) {
     turnTheClearWay(waypoints_map);
+    if (std::getenv("OKROBOT_TASK_DEBUG")) {  // developers: where each leg starts and goes
+      const Pose2D at = robotInMap();
+      std::fprintf(stderr, "[task] follow from (%.2f, %.2f, %.2f):", at.x, at.y, at.yaw);
+      for (const auto& w : waypoints_map) std::fprintf(stderr, " (%.2f, %.2f, %.2f)", w.x, w.y, w.yaw);
+      std::fprintf(stderr, "\n");
+    }
     std::vector<Pose2D> waypoints_odom;
     const Transform2D odom_from_map = map_from_odom_.inverse();
     for (const auto& w : waypoints_map) waypoints_odom.push_back(odom_from_map.apply(w));
@@ -862,7 +877,11 @@ class Job {
     const Eigen::AlignedBox2d box = baseFootprint();
     if (!turnSweepHitsBy(grid, here, at.yaw, short_turn, box, kTurnMargin)) return;
     const double long_turn = short_turn > 0 ? short_turn - 2 * M_PI : short_turn + 2 * M_PI;
-    if (turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kTurnMargin)) return;
+    const bool long_hits = turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kTurnMargin).has_value();
+    if (std::getenv("OKROBOT_TASK_DEBUG"))
+      std::fprintf(stderr, "[task] the turn by %.2f at (%.2f, %.2f) meets the grid; the long way (%.2f) %s\n", short_turn,
+                   here.x(), here.y(), long_turn, long_hits ? "too" : "is clear");
+    if (long_hits) return;
     ctx_.robot.setMode("position");
     tryBaseMove("rotate_mobile_base", long_turn);
   }
@@ -1287,6 +1306,10 @@ class Job {
   /// where it ended: the callers' moves are optional.
   void tryBaseMove(const std::string& joint, double value) {
     const double speed = joint == "rotate_mobile_base" ? 0.5 : 0.1;
+    if (std::getenv("OKROBOT_TASK_DEBUG")) {
+      const Pose2D at = robotInMap();
+      std::fprintf(stderr, "[task] %s by %.3f from (%.2f, %.2f, %.2f)\n", joint.c_str(), value, at.x, at.y, at.yaw);
+    }
     const robot::TrajectoryResult r =
         ctx_.robot.runTrajectory(robot::JointTrajectory::to({{joint, value}}, std::abs(value) / speed + 0.3), {}, stop_);
     if (!r.succeeded() && stop_.stopRequested()) throw Abort{FailCode::canceled, "canceled while moving the base"};
@@ -1702,10 +1725,11 @@ class Job {
     std::vector<Eigen::Vector3d> points_map;
     points_map.reserve(points_odom.size());
     for (const auto& p : points_odom) {
-      if (std::hypot(p.x() - base.x, p.y() - base.y) < 0.45) continue;  // the robot itself, what it carries
+      if (std::hypot(p.x() - base.x, p.y() - base.y) < kSelfRadius) continue;  // the robot itself, what it carries
       points_map.push_back(mapFromOdom3(p));
     }
-    live_.update(points_map, mapFromOdom3(image.T_world_camera.translation()));
+    const Eigen::Vector3d base_map = mapFromOdom3(Eigen::Vector3d(base.x, base.y, 0));
+    live_.update(points_map, mapFromOdom3(image.T_world_camera.translation()), {base_map.head<2>(), kSelfRadius});
   }
 
   // ------------------------------------------------------------------ planning helpers

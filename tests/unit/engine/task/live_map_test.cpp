@@ -69,6 +69,28 @@ TEST(LiveGrid, AnObstacleSeenThroughAtEveryHeightIsCleared) {
   EXPECT_EQ(live.grid().at(42, 30), mapping::CellState::obstacle) << "the wall itself";
 }
 
+TEST(LiveGrid, AnObstacleBesideTheRobotWhosePointsWereLeftOutIsNotCleared) {
+  // As above, but the robot stands 0.3 m from the cell and its own disc (0.45 m, where the caller
+  // drops the points: itself and what it carries) covers the cell: the rays cross it, its own
+  // points are missing, so nothing says it is empty.
+  auto map = emptyGrid();
+  map.cells[map.index(30, 30)] = mapping::CellState::obstacle;
+  std::vector<Eigen::Vector3d> points;
+  for (double z = 0.0; z <= 1.6; z += 0.02)
+    for (double y = 2.9; y <= 3.2; y += 0.02) points.emplace_back(4.2, y, z);
+  for (double x = 3.2; x <= 4.2; x += 0.02)
+    for (double y = 2.9; y <= 3.2; y += 0.02) points.emplace_back(x, y, 0.0);
+  const Eigen::Vector3d camera(1.5, 3.05, 1.3);
+  LiveGrid beside(map);
+  const auto change = beside.update(points, camera, {Eigen::Vector2d(2.75, 3.05), 0.45});
+  EXPECT_EQ(beside.grid().at(30, 30), mapping::CellState::obstacle);
+  EXPECT_EQ(change.cleared, 0);
+  // The same disc 1 m away leaves the cell to the rays.
+  LiveGrid away(map);
+  away.update(points, camera, {Eigen::Vector2d(1.75, 3.05), 0.45});
+  EXPECT_EQ(away.grid().at(30, 30), mapping::CellState::free);
+}
+
 TEST(LiveGrid, UnexploredFloorSeenBecomesFree) {
   LiveGrid live(emptyGrid(mapping::CellState::unexplored));
   std::vector<Eigen::Vector3d> floor;
