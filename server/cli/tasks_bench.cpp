@@ -292,21 +292,29 @@ int runTasksBench(const std::vector<std::string>& args) {
             return o;
           };
           outcome = run();
-          // What a person does in the web app: confirm the candidate that is one of the objects
-          // meant (at most once for the pick and once for the place).
+          // What a person does in the web app: confirm the candidate that is the object they
+          // have in mind, the task's own (at most once for the pick and once for the place);
+          // where no candidate is within kConfirmRadius of it, the one nearest any object the
+          // words fit. (Nearest any: seed 5's "apple" was confirmed as the apple on a 1.29 m
+          // shelf, which the generator had left out as above the lift, not the one on the counter.)
+          constexpr double kConfirmRadius = 0.3;
           for (int round = 0; round < 2 && outcome.code == task::FailCode::ambiguous_query &&
                               !outcome.plan.candidates.empty();
                ++round) {
             const bool pick = outcome.plan.ambiguous != "place";
-            std::vector<std::uint16_t> meant = pick ? t.pick.matches : t.place.matches;
+            const std::vector<std::uint16_t> own = {pick ? t.pick_id : t.place_id};
+            const std::vector<std::uint16_t>& fitting = pick ? t.pick.matches : t.place.matches;
             double best = 1e9;
             Eigen::Vector3d chosen = outcome.plan.candidates.front();
-            for (const auto& c : outcome.plan.candidates)
-              for (const auto& o : home.scene.objects)
-                if (std::find(meant.begin(), meant.end(), o.id) != meant.end()) {
-                  const double d = ((T_world_map * c) - o.T_world_object.translation()).head<2>().norm();
-                  if (d < best) best = d, chosen = c;
-                }
+            for (const std::vector<std::uint16_t>* meant : {&own, &fitting}) {
+              for (const auto& c : outcome.plan.candidates)
+                for (const auto& o : home.scene.objects)
+                  if (std::find(meant->begin(), meant->end(), o.id) != meant->end()) {
+                    const double d = ((T_world_map * c) - o.T_world_object.translation()).head<2>().norm();
+                    if (d < best) best = d, chosen = c;
+                  }
+              if (best <= kConfirmRadius) break;
+            }
             (pick ? request.confirm_pick : request.confirm_place) = task::ConfirmedTarget{chosen, Eigen::Vector3d::Zero()};
             row[pick ? "confirmed_pick" : "confirmed_place"] = true;
             outcome = run();
