@@ -581,12 +581,6 @@ class Job {
     leg.path = planner.plan(start, chosen.pose, &stop_);
     leg.reason = leg.path.ok() ? "ok" : planning::toString(leg.path.reason);
     if (leg.path.ok()) {
-      // The grid path starts at the centre of the robot's cell, up to 7 cm from where it stands;
-      // the follower skips that waypoint and turns towards the next one from where it is. The
-      // checks below must turn it there too: seed 2's base, 9 cm west of its cell's centre, swung
-      // its back into a chair that the turn at the centre cleared.
-      leg.path.waypoints.front().x = start.x;
-      leg.path.waypoints.front().y = start.y;
       turnSafe(planner.view(), leg.path, start.yaw, chosen.pose.yaw);
       if (!boxSafe(leg.path, start, chosen.pose)) {
         leg.path.reason = planning::PlanReason::goal_unreachable;
@@ -656,6 +650,7 @@ class Job {
     // meet nothing.
     auto hit = lattice({kTurnMargin, 0, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
     if (!hit) hit = lattice({0, r, 0}).sweepHits(path.waypoints, start.yaw, kDrivenTurn);
+    if (!hit) hit = firstTurnHits(path.waypoints, start);
     if (!hit) return true;
     // The box with the disc, each with less margin (down to none: the disc is REFERENCE's 0.22 m,
     // the voxels' subcells already put walls up to 5 cm nearer than they are); parked where no
@@ -687,6 +682,26 @@ class Job {
     const Pose2D& a = path.waypoints[0];
     const Pose2D& b = path.waypoints[1];
     return !lattice({0, r, 0}).sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
+  }
+
+  /// Where the follower's first turn meets the live grid both ways round (turnTheClearWay takes
+  /// the long way when only the short one does): it skips the path's first waypoint, the centre
+  /// of the robot's cell, up to 7 cm from where it stands, and turns towards the next from there.
+  /// The sweeps above turn it at the cell's centre: seed 2's base, 9 cm west of it, swung its back
+  /// into a chair that the turn at the centre cleared (2-4 contacts in every run).
+  std::optional<Eigen::Vector2d> firstTurnHits(const std::vector<Pose2D>& waypoints_map, const Pose2D& start) const {
+    if (waypoints_map.size() < 2) return std::nullopt;
+    const Eigen::Vector2d here(start.x, start.y), to(waypoints_map[1].x, waypoints_map[1].y);
+    if ((to - here).norm() < 0.05) return std::nullopt;
+    const double turn = angleDiff(std::atan2(to.y() - here.y(), to.x() - here.x()), start.yaw);
+    if (std::abs(turn) < kDrivenTurn) return std::nullopt;
+    const double other = turn > 0 ? turn - 2 * M_PI : turn + 2 * M_PI;
+    const mapping::ObstacleGrid& grid = live_.grid();
+    const Eigen::AlignedBox2d box = baseFootprint();
+    if (!turnSweepHitsBy(grid, here, start.yaw, turn, box, kTurnMargin) ||
+        !turnSweepHitsBy(grid, here, start.yaw, other, box, kTurnMargin))
+      return std::nullopt;
+    return here;
   }
 
   /// The base turns in place where its heading changes by more than the controller drives
