@@ -230,6 +230,7 @@ class Job {
       // Another base pose when no grasp can be reached or every grasp's arm motion is blocked
       // from the first one.
       int pose = 0;
+      double any_nearer_arm = -1;  // the arm a stand must need to be nearer at all (the second try)
       for (int stand = 0; stand < 2 && !holding; ++stand) {
         if (stand > 0) {
           if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
@@ -245,6 +246,7 @@ class Job {
             const model::IkSolution here = ik_.solve(request);
             const double arm_here = here.ok() && here.joints.count("joint_arm") ? here.joints.at("joint_arm") : kArmMaxExtension;
             near_stand_ = NearStand{Eigen::Vector2d(stood.x, stood.y), arm_here - unreached_beyond_ - kReachMargin};
+            any_nearer_arm = arm_here - kReachMargin;
             pose = 0;
           } else {
             ++pose;
@@ -252,8 +254,18 @@ class Job {
         }
         enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
         const std::string grasp_reason = last_reason;
-        const bool there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
-                                           target.max_map.z() + 0.1, &pose);
+        bool there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
+                                     target.max_map.z() + 0.1, &pose);
+        // No stand that much nearer: one nearer at all. The shortfall is that of the grasp proposed
+        // from where it stood; from another angle another grasp may reach (seed 7's sponge: 8 cm
+        // short tipped, grasped leant from a stand 5 cm nearer in an earlier run).
+        if (!there && near_stand_ && near_stand_->max_arm < any_nearer_arm &&
+            last_reason.find("unreachable (target_out_of_reach") != std::string::npos) {
+          near_stand_->max_arm = any_nearer_arm;
+          pose = 0;
+          there = navigateToReach(target.center_map, target.box(), Phase::navigating_to_object, &last_reason,
+                                  target.max_map.z() + 0.1, &pose);
+        }
         const bool nearer = near_stand_.has_value();
         near_stand_.reset();
         if (!there) {
