@@ -169,7 +169,8 @@ double GraspRouter::lastIkBeyond() const {
   if (far_shortfall_) return *far_shortfall_;
   // Bisection, to 5 mm, on how far the grasp must come towards the base along the floor.
   const IkFailure failure = last_failure_;
-  const auto& [g, T_base_world] = *failure.far;
+  const manipulation::Grasp& g = failure.far->first;  // (not a structured binding: clang's lambdas cannot capture one)
+  const Eigen::Isometry3d& T_base_world = failure.far->second;
   const Eigen::Vector3d base_world = T_base_world.inverse().translation();
   Eigen::Vector3d in(base_world.x() - g.center.x(), base_world.y() - g.center.y(), 0);
   double shortfall = failure.beyond_m;
