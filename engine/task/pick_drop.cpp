@@ -696,24 +696,35 @@ class Job {
     return !lattice({0, r, 0}).sweepHits(path.waypoints, std::atan2(b.y - a.y, b.x - a.x), kDrivenTurn);
   }
 
-  /// Where the follower's first turn meets the live grid both ways round (turnTheClearWay takes
-  /// the long way when only the short one does): it skips the path's first waypoint, the centre
-  /// of the robot's cell, up to 7 cm from where it stands, and turns towards the next from there.
-  /// The sweeps above turn it at the cell's centre: seed 2's base, 9 cm west of it, swung its back
-  /// into a chair that the turn at the centre cleared (2-4 contacts in every run).
-  std::optional<Eigen::Vector2d> firstTurnHits(const std::vector<Pose2D>& waypoints_map, const Pose2D& start) const {
+  /// The follower's first turn: it skips the path's first waypoint (the centre of the robot's
+  /// cell, up to 7 cm from where it stands) and turns in place towards the next from `at`. When
+  /// that turn's short way round meets the live grid (the box grown by the turn margin): both
+  /// ways round, and whether the long way meets it too. nullopt: no turn, or the short way clear.
+  struct BlockedTurn {
+    double short_turn, long_turn;
+    bool long_hits;
+  };
+  std::optional<BlockedTurn> blockedFirstTurn(const std::vector<Pose2D>& waypoints_map, const Pose2D& at) const {
     if (waypoints_map.size() < 2) return std::nullopt;
-    const Eigen::Vector2d here(start.x, start.y), to(waypoints_map[1].x, waypoints_map[1].y);
+    const Eigen::Vector2d here(at.x, at.y), to(waypoints_map[1].x, waypoints_map[1].y);
     if ((to - here).norm() < 0.05) return std::nullopt;
-    const double turn = angleDiff(std::atan2(to.y() - here.y(), to.x() - here.x()), start.yaw);
-    if (std::abs(turn) < kDrivenTurn) return std::nullopt;
-    const double other = turn > 0 ? turn - 2 * M_PI : turn + 2 * M_PI;
+    const double short_turn = angleDiff(std::atan2(to.y() - here.y(), to.x() - here.x()), at.yaw);
+    if (std::abs(short_turn) < kDrivenTurn) return std::nullopt;
     const mapping::ObstacleGrid& grid = live_.grid();
     const Eigen::AlignedBox2d box = baseFootprint();
-    if (!turnSweepHitsBy(grid, here, start.yaw, turn, box, kTurnMargin) ||
-        !turnSweepHitsBy(grid, here, start.yaw, other, box, kTurnMargin))
-      return std::nullopt;
-    return here;
+    if (!turnSweepHitsBy(grid, here, at.yaw, short_turn, box, kTurnMargin)) return std::nullopt;
+    const double long_turn = short_turn > 0 ? short_turn - 2 * M_PI : short_turn + 2 * M_PI;
+    return BlockedTurn{short_turn, long_turn, turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kTurnMargin).has_value()};
+  }
+
+  /// Where the follower's first turn meets the live grid both ways round (turnTheClearWay takes
+  /// the long way when only the short one does). The sweeps above turn it at the cell's centre:
+  /// seed 2's base, 9 cm west of it, swung its back into a chair that the turn at the centre
+  /// cleared (2-4 contacts in every run).
+  std::optional<Eigen::Vector2d> firstTurnHits(const std::vector<Pose2D>& waypoints_map, const Pose2D& start) const {
+    const auto turn = blockedFirstTurn(waypoints_map, start);
+    if (!turn || !turn->long_hits) return std::nullopt;
+    return Eigen::Vector2d(start.x, start.y);
   }
 
   /// The base turns in place where its heading changes by more than the controller drives
@@ -894,23 +905,16 @@ class Job {
   /// rotation), and the follower finds itself facing the waypoint already. A rotation the robot
   /// refuses leaves the turn to the follower.
   void turnTheClearWay(const std::vector<Pose2D>& waypoints_map) {
-    if (waypoints_map.size() < 2 || router_.baseBox().isEmpty()) return;
+    if (router_.baseBox().isEmpty()) return;
     const Pose2D at = robotInMap();
-    const Eigen::Vector2d here(at.x, at.y), to(waypoints_map[1].x, waypoints_map[1].y);
-    if ((to - here).norm() < 0.05) return;
-    const double short_turn = angleDiff(std::atan2(to.y() - here.y(), to.x() - here.x()), at.yaw);
-    if (std::abs(short_turn) < kDrivenTurn) return;
-    const mapping::ObstacleGrid& grid = live_.grid();
-    const Eigen::AlignedBox2d box = baseFootprint();
-    if (!turnSweepHitsBy(grid, here, at.yaw, short_turn, box, kTurnMargin)) return;
-    const double long_turn = short_turn > 0 ? short_turn - 2 * M_PI : short_turn + 2 * M_PI;
-    const bool long_hits = turnSweepHitsBy(grid, here, at.yaw, long_turn, box, kTurnMargin).has_value();
+    const auto turn = blockedFirstTurn(waypoints_map, at);
+    if (!turn) return;
     if (std::getenv("OKROBOT_TASK_DEBUG"))
-      std::fprintf(stderr, "[task] the turn by %.2f at (%.2f, %.2f) meets the grid; the long way (%.2f) %s\n", short_turn,
-                   here.x(), here.y(), long_turn, long_hits ? "too" : "is clear");
-    if (long_hits) return;
+      std::fprintf(stderr, "[task] the turn by %.2f at (%.2f, %.2f) meets the grid; the long way (%.2f) %s\n",
+                   turn->short_turn, at.x, at.y, turn->long_turn, turn->long_hits ? "too" : "is clear");
+    if (turn->long_hits) return;
     ctx_.robot.setMode("position");
-    tryBaseMove("rotate_mobile_base", long_turn);
+    tryBaseMove("rotate_mobile_base", turn->long_turn);
   }
 
   /// backOutForTurn towards where the path goes (its first waypoint over 0.4 m away; none on a
