@@ -73,6 +73,10 @@ constexpr double kTurnMargin = 0.03;
 /// the live grid, which then clears nothing there.
 constexpr double kSelfRadius = 0.45;
 constexpr double kDrivenTurn = 0.15;
+// retraceArrival: the path's poses kept each this far or this much turned, and how far back.
+constexpr double kArrivalStep = 0.05;
+constexpr double kArrivalTurn = 0.15;
+constexpr double kRetraceMax = 0.6;
 /// The box lattice's positions per 10 cm cell along each axis (5 cm apart).
 constexpr int kSubdivision = 2;
 /// A step backwards costs this many forward ones (the head camera looks ahead).
@@ -448,6 +452,13 @@ class Job {
         const Pose2D start = robotInMap();
         const PlanLeg leg = planTo(point_map, object, start, pose_try);
         if (!leg.ok()) {
+          // Every plan refused from where the base is boxed in: out the way it came, once.
+          if (!backed_out && leg.path.waypoints.size() >= 2 && leaveTightSpot(leg.path, start, false)) {
+            backed_out = true;
+            may_back_out_ = false;
+            --replan;
+            continue;
+          }
           *reason = leg.reason == "goal_unreachable" || leg.reason == "start_blocked" ? "no path (" + leg.reason + ")"
                                                                                      : "unreachable (" + leg.reason + ")";
           const bool nowhere = nowhereToStand(leg.reason);
@@ -473,8 +484,8 @@ class Job {
           break;  // next placement
         }
         // Parked deep beside furniture, the path's first turn may not fit where the base stands:
-        // back out, once (as the box's path does, else to where the turn fits), and plan from there.
-        if (!backed_out && (backOutAlong(leg.path) || backOutToTurn(leg.path.waypoints))) {
+        // out first, once, and plan from there.
+        if (!backed_out && leaveTightSpot(leg.path, start)) {
           backed_out = true;
           may_back_out_ = false;
           --replan;
@@ -881,7 +892,13 @@ class Job {
     drive.yaw_tolerance_rad = 0.03;
     drive.waypoint_tolerance_m = waypoint_tolerance_m;
     double total = -1;
+    arrival_odom_.assign(1, ctx_.robot.state().odom_pose);
+    const auto keep = [&](const Pose2D& p) {
+      if (distance(p, arrival_odom_.back()) >= kArrivalStep || std::abs(angleDiff(p.yaw, arrival_odom_.back().yaw)) >= kArrivalTurn)
+        arrival_odom_.push_back(p);
+    };
     const auto on_progress = [&](const robot::FollowProgress& p) {
+      keep(p.pose);
       if (total < 0) total = std::max(p.remaining_m, 1e-3);
       const double share = std::clamp(1.0 - p.remaining_m / total, 0.0, 1.0);
       const double progress = phaseStart(phase) + share * (phaseEnd(phase) - phaseStart(phase));
@@ -891,6 +908,7 @@ class Job {
     };
     robot::DriveResult result = ctx_.robot.followPath(waypoints_odom, drive, stop_, on_progress);
     ctx_.robot.setBaseVelocity(0, 0);
+    keep(result.final_pose);
     return result;
   }
 
@@ -938,6 +956,57 @@ class Job {
     return true;
   }
 
+  /// Where `path`'s first turn may not fit where the base stands (parked deep beside furniture):
+  /// backs out as the box's path does, else straight back to where the turn fits, else the way it
+  /// came in. True when the base moved (the caller plans again from there).
+  /// A path the box cannot take from here (boxSafe refused it) leaves only the last.
+  bool leaveTightSpot(const planning::BasePath& path, const Pose2D& start, bool box_safe = true) {
+    if (box_safe && (backOutAlong(path) || backOutToTurn(path.waypoints))) return true;
+    return firstTurnHits(path.waypoints, start) && retraceArrival();
+  }
+
+  /// Parked so deep beside furniture that the next path's first turn meets it both ways round and
+  /// no straight move back frees it, the base leaves the way it came in: it undoes its last path's
+  /// moves in reverse (its turns in place turned back, its drives driven backwards), up to
+  /// kRetraceMax, over floor it has just swept. Seed 2's base, parked between a chair and a shelf,
+  /// swung into the chair turning out (all lattice plans blocked at the start). Only where the
+  /// base still stands where that path ended (grasp moves undone); position mode. True when it moved.
+  bool retraceArrival() {
+    const Pose2D now = ctx_.robot.state().odom_pose;
+    if (std::getenv("OKROBOT_TASK_DEBUG"))
+      std::fprintf(stderr, "[task] boxed in at (%.2f, %.2f) odom; the last path kept %zu poses, ending %.2f m away\n", now.x,
+                   now.y, arrival_odom_.size(), arrival_odom_.empty() ? -1.0 : distance(now, arrival_odom_.back()));
+    if (arrival_odom_.size() < 2 || distance(now, arrival_odom_.back()) > 0.15) return false;
+    // The moves, last first: turns (radians) and drives back (metres, merged where no turn parts them).
+    std::vector<std::pair<bool, double>> moves;  // (a turn, its value)
+    // From where the path ended: the few centimetres to `now` (grasp moves undone) may point any
+    // way, and turning to drive them is what a boxed-in base cannot do.
+    double yaw = now.yaw, backed = 0;
+    Eigen::Vector2d at(arrival_odom_.back().x, arrival_odom_.back().y);
+    for (std::size_t k = arrival_odom_.size() - 1; k-- > 0 && backed < kRetraceMax;) {
+      const Pose2D& to = arrival_odom_[k];
+      const Eigen::Vector2d v = Eigen::Vector2d(to.x, to.y) - at;
+      // A turn in place turned back, or: it drove here from `to` facing along -v, so face that way.
+      const bool in_place = v.norm() < 0.02;
+      const double heading = in_place ? to.yaw : std::atan2(-v.y(), -v.x());
+      if (const double turn = angleDiff(heading, yaw); std::abs(turn) > 0.02) moves.emplace_back(true, turn);
+      yaw = heading;
+      if (in_place) continue;
+      if (!moves.empty() && !moves.back().first)
+        moves.back().second -= v.norm();
+      else
+        moves.emplace_back(false, -v.norm());
+      at = Eigen::Vector2d(to.x, to.y);
+      backed += v.norm();
+    }
+    if (std::getenv("OKROBOT_TASK_DEBUG"))
+      std::fprintf(stderr, "[task] boxed in: back the way the base came, %.2f m in %zu moves\n", backed, moves.size());
+    ctx_.robot.setMode("position");
+    for (const auto& [turn, value] : moves) tryBaseMove(turn ? "rotate_mobile_base" : "translate_mobile_base", value);
+    arrival_odom_.clear();  // once
+    return backed > 0;
+  }
+
   void refineAfterLeg() {
     if (!options_.refine_localization) return;
     // The start's three looks again: one look ahead fixed position but not yaw (seed 5 task 5's
@@ -970,8 +1039,10 @@ class Job {
 
   /// Drives to the reachable free cell nearest `point_map` (when that is 0.5 m nearer than the robot
   /// is), facing the target: a doorway the scan left unexplored is then in the head camera's view.
+  /// The path is made safe for the base's box and the base leaves a tight spot first, as on a leg
+  /// (seed 2's base, boxed in beside a chair, drove nearer to a basket and swung into the chair).
   /// True when there.
-  bool driveNearer(const Eigen::Vector3d& point_map, Phase phase, double deadline) {
+  bool driveNearer(const Eigen::Vector3d& point_map, Phase phase, double deadline, bool left_tight_spot = false) {
     const planning::PathPlanner& planner = *livePlanner(0).planner;
     const planning::GridView& view = planner.view();
     const Pose2D start = robotInMap();
@@ -990,8 +1061,13 @@ class Job {
       }
     if (!goal) return false;
     const Eigen::Vector2d v = target - *goal;
-    const planning::BasePath path = planner.plan(start, {goal->x(), goal->y(), std::atan2(v.y(), v.x())}, &stop_);
+    const Pose2D goal_pose{goal->x(), goal->y(), std::atan2(v.y(), v.x())};
+    planning::BasePath path = planner.plan(start, goal_pose, &stop_);
     if (!path.ok()) return false;
+    turnSafe(planner.view(), path, start.yaw, goal_pose.yaw);
+    const bool box_safe = boxSafe(path, start, goal_pose);
+    if (!left_tight_spot && leaveTightSpot(path, start, box_safe)) return driveNearer(point_map, phase, deadline, true);
+    if (!box_safe) return false;
     outcome_.plan.path = path.waypoints;
     return follow(path.waypoints, phase, deadline).reached;
   }
@@ -1899,6 +1975,9 @@ class Job {
     double slid = 0;     ///< metres along x, along the approach
   };
   GraspBaseMoves grasp_base_moves_;
+  /// Where the base went on its last path (odom poses, one each 5 cm or 0.15 rad), for
+  /// retraceArrival.
+  std::vector<Pose2D> arrival_odom_;
   std::optional<VoxelOccupancy> occupancy_;
   std::vector<std::uint8_t> subcells_;  ///< boxSafe: the voxels' obstacle subcells of the map, built once
   bool never_seen_ = false;  ///< the last candidate's perception found nothing (object_not_found)
