@@ -473,26 +473,46 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
                                             const Eigen::Vector2d& base_xy) {
   std::vector<Eigen::Vector3d> out;
   const int w = image.depthWidth(), h = image.depthHeight();
-  // The object's pixels, grown 2 px (mask edges), and its box from them (grown 3 cm).
+  // The object's pixels, grown 2 px (mask edges), and its box (grown 3 cm) from the mask shrunk
+  // 2 px: a mask's edge pixels may see past the object (a detector's masks run over by a pixel or
+  // two), and one that reads the inside of the bowl an apple lies in would put the box over the
+  // bowl's rim and leave the rim out of the obstacles (seed 2's fingers met it).
   std::vector<std::uint8_t> object(mask.size(), 0);
-  Eigen::AlignedBox3d box;
+  const auto inMask = [&](int u, int v) {
+    const std::size_t k = static_cast<std::size_t>(v) * w + u;
+    return u >= 0 && v >= 0 && u < w && v < h && k < mask.size() && mask[k];
+  };
+  const auto core = [&](int u, int v) {
+    for (int dv = -2; dv <= 2; ++dv)
+      for (int du = -2; du <= 2; ++du)
+        if (!inMask(u + du, v + dv)) return false;
+    return true;
+  };
+  Eigen::AlignedBox3d box, core_box;
   std::vector<double> object_z;
   for (int v = 0; v < h; ++v)
     for (int u = 0; u < w; ++u) {
-      const std::size_t k = static_cast<std::size_t>(v) * w + u;
-      if (k >= mask.size() || !mask[k]) continue;
+      if (!inMask(u, v)) continue;
       for (int dv = -2; dv <= 2; ++dv)
         for (int du = -2; du <= 2; ++du) {
           const int uu = u + du, vv = v + dv;
           if (uu >= 0 && vv >= 0 && uu < w && vv < h) object[static_cast<std::size_t>(vv) * w + uu] = 1;
         }
-      const float z = image.depth[k];
+      const float z = image.depth[static_cast<std::size_t>(v) * w + u];
       if (z > 0.1f && z < 4.0f) {
         const Eigen::Vector3d p = image.T_world_camera * image.intrinsics.unproject(u, v, z);
         box.extend(p);
+        if (core(u, v)) core_box.extend(p);
         object_z.push_back(p.z());
       }
     }
+  // A mask too thin to have a core (a pen seen end on, a far object) keeps its own box.
+  const Eigen::AlignedBox3d whole = box;
+  if (!core_box.isEmpty() && (core_box.max() - core_box.min()).head<2>().minCoeff() > 0.01) box = core_box;
+  if (std::getenv("OKROBOT_TASK_DEBUG") && !box.isEmpty())  // developers: what is left out as the object
+    std::fprintf(stderr, "[task] the object's box %.3f x %.3f x %.3f m (the whole mask's %.3f x %.3f x %.3f)\n",
+                 box.sizes().x(), box.sizes().y(), box.sizes().z(), whole.sizes().x(), whole.sizes().y(),
+                 whole.sizes().z());
   if (!box.isEmpty()) {
     // Grown sideways and up, not down: what the object stands on (a shelf board, a nightstand
     // top) stays an obstacle for the fingers. Its lowest pixels may be the support's own edge

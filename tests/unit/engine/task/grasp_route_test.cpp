@@ -319,5 +319,33 @@ TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
                     in_front));
 }
 
+TEST(GraspObstacles, AMaskRunningOverTheObjectsEdgeDoesNotHideWhatIsBesideIt) {
+  // The camera at the origin looking along the world's z at a wall 2 m off (so "up" is away from
+  // the camera here); an object 0.2 m wide 1 m off (pixels 26-37), a rim beside it 6 px beyond its
+  // edge and 5 cm higher (pixels 44-45: x 0.21-0.23 m), and the detector's mask 2 px wider than the
+  // object all round, its edge reading the wall. Boxed from the whole mask, the object would reach
+  // over the rim.
+  RgbdImage image;
+  image.intrinsics = {60, 60, 32, 24, 64, 48};
+  image.depth.assign(image.depthPixels(), 2.0f);
+  std::vector<std::uint8_t> mask(image.depthPixels(), 0);
+  const auto at = [&](int u, int v) { return static_cast<std::size_t>(v) * 64 + u; };
+  for (int v = 18; v <= 29; ++v) {
+    for (int u = 26; u <= 37; ++u) image.depth[at(u, v)] = 1.0f;
+    for (int u = 44; u <= 45; ++u) image.depth[at(u, v)] = 1.05f;
+  }
+  for (int v = 16; v <= 31; ++v)
+    for (int u = 24; u <= 39; ++u) mask[at(u, v)] = 1;
+  const std::vector<Eigen::Vector3d> points =
+      graspObstacles(image, mask, mapping::VoxelMap{}, Eigen::Isometry3d::Identity(), Eigen::Vector2d::Zero());
+  const auto count = [&](double z, double x_lo, double x_hi) {
+    return std::count_if(points.begin(), points.end(), [&](const Eigen::Vector3d& p) {
+      return std::abs(p.z() - z) < 0.002 && p.x() >= x_lo && p.x() <= x_hi;
+    });
+  };
+  EXPECT_GE(count(1.05, 0.19, 0.25), 5) << "the rim beside the object is an obstacle";
+  EXPECT_EQ(count(1.0, -0.11, 0.09), 0) << "the object itself is not";
+}
+
 }  // namespace
 }  // namespace okrobot::task
