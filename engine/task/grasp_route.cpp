@@ -466,6 +466,8 @@ namespace {
 /// How far beyond a map voxel the camera's depth must read for the voxel to count as seen
 /// through: a 5 cm voxel's half-diagonal and the head camera's noise at arm's length.
 constexpr double kSeenThroughMargin = 0.08;
+/// How much farther round the object's box its map voxels are left out than the camera's points.
+constexpr double kVoxelSlack = 0.03;
 }  // namespace
 
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
@@ -521,6 +523,17 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
     box.max() += Eigen::Vector3d::Constant(0.03);
   }
   const auto keep = [&](const Eigen::Vector3d& p) { return p.z() > 0.03 && (box.isEmpty() || !box.contains(p)); };
+  // The map's voxels come through the localisation, a few centimetres off where the camera puts
+  // things: the object's own voxels are left out over 3 cm more (the camera's points of what is
+  // round it stand for what is there).
+  Eigen::AlignedBox3d voxel_box = box;
+  if (!box.isEmpty()) {
+    voxel_box.min().head<2>() -= Eigen::Vector2d::Constant(kVoxelSlack);
+    voxel_box.max() += Eigen::Vector3d::Constant(kVoxelSlack);
+  }
+  const auto keepVoxel = [&](const Eigen::Vector3d& p) {
+    return p.z() > 0.03 && (voxel_box.isEmpty() || !voxel_box.contains(p));
+  };
   for (int v = 0; v < h; v += 2)
     for (int u = 0; u < w; u += 2) {
       const std::size_t k = static_cast<std::size_t>(v) * w + u;
@@ -563,7 +576,7 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
   for (const auto& voxel : voxels.voxels) {
     if (voxel.points == 0) continue;
     const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
-    if ((p.head<2>() - base_xy).norm() < 1.5 && keep(p) && !seenThrough(p)) out.push_back(p);
+    if ((p.head<2>() - base_xy).norm() < 1.5 && keepVoxel(p) && !seenThrough(p)) out.push_back(p);
   }
   return out;
 }
