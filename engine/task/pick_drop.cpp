@@ -1121,17 +1121,33 @@ class Job {
     // Look at where the map says, then around it (the object may have moved a little), then
     // where the map says once more: a detector misses an object in a frame now and then (the
     // labels backend's miss_rate; seed 5's orange mug was missed in the first three).
-    const std::vector<Eigen::Vector2d> offsets = {{0, 0}, {0.35, 0}, {-0.35, 0}, {0, 0}};
-    for (const auto& offset : offsets) {
+    // On an anchor the map holds no such object on (a scan that passed it by): its whole top,
+    // aimed at in turn from one end to the other along its longer side (seed 10's apple lay 0.45 m
+    // from the middle of a 1.2 m dresser, out of the views round the middle).
+    struct Look {
+      Eigen::Vector3d at_odom;
+      double offset_m;
+    };
+    std::vector<Look> looks = {{target_odom, 0}, {target_odom, 0.35}, {target_odom, -0.35}, {target_odom, 0}};
+    if (target.on_anchor) {
+      const Eigen::Vector3d size = target.max_map - target.min_map;
+      const int along = size.x() >= size.y() ? 0 : 1;
+      const double reach = std::max(0.0, 0.5 * size[along] - 0.15);
+      Eigen::Vector3d step = Eigen::Vector3d::Zero();
+      step[along] = reach;
+      looks = {{target_odom, 0}, {mapToOdom(target.center_map + step), 0}, {mapToOdom(target.center_map - step), 0},
+               {target_odom, 0}};
+    }
+    for (const Look& look : looks) {
       checkTime(deadline, "looking for " + withArticle(request_.pick));
-      aimHeadAt(target_odom, offset.x());
+      aimHeadAt(look.at_odom, look.offset_m);
       const RgbdImage image = grab();
       auto best = findInstance(image, text, threshold, target_odom, Refind::any, target.look_radius);
       if (!best) continue;
       // Seen from an aim off to one side, or cut by the frame's edge: look straight at it once
       // more, so that the grasp has the whole object (a mug half out of the frame gives grasps
       // whose centres fall outside its mask).
-      if (offset.norm() > 0 || touchesEdge(best->image, best->mask)) {
+      if (look.offset_m != 0 || look.at_odom != target_odom || touchesEdge(best->image, best->mask)) {
         aimHeadAt(best->center_odom);
         if (auto centred = findInstance(grab(), text, threshold, best->center_odom, Refind::same_object)) return centred;
       }
