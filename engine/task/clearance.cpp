@@ -170,4 +170,28 @@ std::optional<BackOut> backOutForTurn(const mapping::ObstacleGrid& grid, const P
   return std::nullopt;
 }
 
+std::vector<BaseMove> retraceMoves(const std::vector<Pose2D>& poses, double yaw_now, double max_back_m) {
+  std::vector<BaseMove> moves;
+  if (poses.size() < 2) return moves;
+  double yaw = yaw_now, backed = 0;
+  Eigen::Vector2d at(poses.back().x, poses.back().y);
+  for (std::size_t k = poses.size() - 1; k-- > 0 && backed < max_back_m - 1e-6;) {
+    const Eigen::Vector2d to(poses[k].x, poses[k].y);
+    const Eigen::Vector2d v = to - at;
+    // A turn in place turned back; or it drove here from `to` facing along -v: face that way.
+    const bool in_place = v.norm() < 0.02;
+    const double heading = in_place ? poses[k].yaw : std::atan2(-v.y(), -v.x());
+    if (const double turn = angleDiff(heading, yaw); std::abs(turn) > 0.02) moves.push_back({true, turn});
+    yaw = heading;
+    if (in_place) continue;
+    if (!moves.empty() && !moves.back().turn)
+      moves.back().value -= v.norm();
+    else
+      moves.push_back({false, -v.norm()});
+    at = to;
+    backed += v.norm();
+  }
+  return moves;
+}
+
 }  // namespace okrobot::task

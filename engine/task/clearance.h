@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <vector>
 #include <unordered_set>
 
 #include <Eigen/Core>
@@ -93,5 +94,20 @@ struct BackOut {
 std::optional<BackOut> backOutForTurn(const mapping::ObstacleGrid& grid, const Pose2D& pose,
                                       const Eigen::Vector2d& toward, const Eigen::AlignedBox2d& footprint,
                                       double margin, double min_turn_rad, double max_back_m = 1.0);
+
+/// A position-mode base move: a turn in place (radians, signed) or a straight drive (metres,
+/// negative backwards).
+struct BaseMove {
+  bool turn = false;
+  double value = 0;
+};
+
+/// The moves that take the base back the way it came along `poses` (the poses it passed, oldest
+/// first, each a few centimetres or a few degrees on from the last), up to `max_back_m` of
+/// driving: each turn in place turned back, each drive driven backwards facing the way it was
+/// driven, drives with no turn between them merged. Starts from the last pose's position with
+/// the heading `yaw_now` (the base may have been turned a little since). Empty when there is
+/// nothing to undo.
+std::vector<BaseMove> retraceMoves(const std::vector<Pose2D>& poses, double yaw_now, double max_back_m);
 
 }  // namespace okrobot::task

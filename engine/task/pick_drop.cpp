@@ -977,32 +977,15 @@ class Job {
       std::fprintf(stderr, "[task] boxed in at (%.2f, %.2f) odom; the last path kept %zu poses, ending %.2f m away\n", now.x,
                    now.y, arrival_odom_.size(), arrival_odom_.empty() ? -1.0 : distance(now, arrival_odom_.back()));
     if (arrival_odom_.size() < 2 || distance(now, arrival_odom_.back()) > 0.15) return false;
-    // The moves, last first: turns (radians) and drives back (metres, merged where no turn parts them).
-    std::vector<std::pair<bool, double>> moves;  // (a turn, its value)
     // From where the path ended: the few centimetres to `now` (grasp moves undone) may point any
     // way, and turning to drive them is what a boxed-in base cannot do.
-    double yaw = now.yaw, backed = 0;
-    Eigen::Vector2d at(arrival_odom_.back().x, arrival_odom_.back().y);
-    for (std::size_t k = arrival_odom_.size() - 1; k-- > 0 && backed < kRetraceMax;) {
-      const Pose2D& to = arrival_odom_[k];
-      const Eigen::Vector2d v = Eigen::Vector2d(to.x, to.y) - at;
-      // A turn in place turned back, or: it drove here from `to` facing along -v, so face that way.
-      const bool in_place = v.norm() < 0.02;
-      const double heading = in_place ? to.yaw : std::atan2(-v.y(), -v.x());
-      if (const double turn = angleDiff(heading, yaw); std::abs(turn) > 0.02) moves.emplace_back(true, turn);
-      yaw = heading;
-      if (in_place) continue;
-      if (!moves.empty() && !moves.back().first)
-        moves.back().second -= v.norm();
-      else
-        moves.emplace_back(false, -v.norm());
-      at = Eigen::Vector2d(to.x, to.y);
-      backed += v.norm();
-    }
+    const std::vector<BaseMove> moves = retraceMoves(arrival_odom_, now.yaw, kRetraceMax);
+    double backed = 0;
+    for (const BaseMove& m : moves) backed -= m.turn ? 0.0 : m.value;
     if (std::getenv("OKROBOT_TASK_DEBUG"))
       std::fprintf(stderr, "[task] boxed in: back the way the base came, %.2f m in %zu moves\n", backed, moves.size());
     ctx_.robot.setMode("position");
-    for (const auto& [turn, value] : moves) tryBaseMove(turn ? "rotate_mobile_base" : "translate_mobile_base", value);
+    for (const BaseMove& m : moves) tryBaseMove(m.turn ? "rotate_mobile_base" : "translate_mobile_base", m.value);
     arrival_odom_.clear();  // once
     return backed > 0;
   }

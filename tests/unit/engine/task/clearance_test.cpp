@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "engine/task/clearance.h"
 
@@ -208,6 +209,56 @@ TEST(BackOut, NoneWhereTheTurnIsClearOrEverythingIsBlocked) {
   for (double x = 1.75; x < 2.5; x += 0.1) boxed.push_back({x, 2.45});
   for (double y = 1.65; y < 2.5; y += 0.1) boxed.push_back({2.45, y});
   EXPECT_FALSE(backOutForTurn(gridWith(boxed), parked, c.toward, kBaseBox, 0.03, 0.15));
+}
+
+/// The poses a base passes driving east from the origin for `drive_m` (5 cm apart), then turning
+/// in place there by `turn_rad` (0.15 rad apart).
+std::vector<Pose2D> driveThenTurn(double drive_m, double turn_rad) {
+  std::vector<Pose2D> poses;
+  for (double x = 0; x <= drive_m + 1e-9; x += 0.05) poses.push_back({x, 0, 0});
+  const int steps = static_cast<int>(std::ceil(std::abs(turn_rad) / 0.15));
+  for (int k = 1; k <= steps; ++k) poses.push_back({poses.back().x, 0, wrapAngle(turn_rad * k / steps)});
+  return poses;
+}
+
+TEST(Retrace, TheTurnIsTurnedBackTheWayItWasTurnedThenTheDriveDrivenBackwards) {
+  // Turned 3.5 rad anticlockwise at the end (the long way round, where the short one was
+  // blocked), and 0.04 rad more since: back is 3.54 rad clockwise (the short way, 2.74 rad the
+  // other way round, would swing the box where it never went), then 0.3 m backwards facing east.
+  const std::vector<Pose2D> poses = driveThenTurn(0.5, 3.5);
+  const std::vector<BaseMove> moves = retraceMoves(poses, wrapAngle(3.5 + 0.04), 0.3);
+  ASSERT_GE(moves.size(), 2u);
+  double turned = 0;
+  std::size_t k = 0;
+  for (; k < moves.size() && moves[k].turn; ++k) {
+    EXPECT_LT(moves[k].value, 0) << k;
+    turned += moves[k].value;
+  }
+  EXPECT_NEAR(turned, -3.54, 1e-6);
+  ASSERT_EQ(k + 1, moves.size()) << "one drive, merged";
+  EXPECT_FALSE(moves[k].turn);
+  EXPECT_NEAR(moves[k].value, -0.3, 1e-6);
+}
+
+TEST(Retrace, DrivesRoundACornerAreUndoneCornerByCornerAndNothingIsLeftToUndoAtTheStart) {
+  // East 0.2 m, then north 0.2 m (a corner turned in place): back south facing north, turn back
+  // to east, back west.
+  std::vector<Pose2D> poses = driveThenTurn(0.2, M_PI / 2);
+  for (double y = 0.05; y <= 0.2 + 1e-9; y += 0.05) poses.push_back({0.2, y, M_PI / 2});
+  const std::vector<BaseMove> moves = retraceMoves(poses, M_PI / 2, 1.0);
+  ASSERT_GE(moves.size(), 3u);
+  EXPECT_FALSE(moves.front().turn);
+  EXPECT_NEAR(moves.front().value, -0.2, 1e-6);
+  double turned = 0, driven = 0;
+  for (std::size_t k = 1; k + 1 < moves.size(); ++k) {
+    EXPECT_TRUE(moves[k].turn) << k;
+    turned += moves[k].value;
+  }
+  EXPECT_NEAR(turned, -M_PI / 2, 1e-6);
+  EXPECT_NEAR(moves.back().value, -0.2, 1e-6);
+  for (const BaseMove& m : moves) driven += m.turn ? 0 : -m.value;
+  EXPECT_NEAR(driven, 0.4, 1e-6) << "stops at the first pose";
+  EXPECT_TRUE(retraceMoves({poses.front()}, 0, 1.0).empty());
 }
 
 }  // namespace
