@@ -101,6 +101,8 @@ constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most thi
 constexpr double kArmMaxExtension = 0.52;    ///< the arm's full extension
 /// A stand taken because a grasp lay beyond the arm needs the arm out by this much less again.
 constexpr double kReachMargin = 0.03;
+/// How far beyond half the grasp's width from its centre the held object's points may lie.
+constexpr double kHeldSlack = 0.015;
 /// A drop is made this far over the receptacle's top (REFERENCE step 9), lower where the arm
 /// cannot get that high (dropHeight).
 constexpr double kDropClearance = 0.2;
@@ -1342,6 +1344,7 @@ class Job {
   }
 
   void recordGrasp(const manipulation::Grasp& g) {
+    held_ = {g.center, 0.5 * g.width + kHeldSlack};
     TaskPlan::GraspRecord record;
     record.center = mapFromOdom3(g.center);
     const Eigen::Vector2d a2 = rotateToMap(g.approach.head<2>());
@@ -1364,7 +1367,11 @@ class Job {
     const Eigen::Isometry3d T_base_odom = planarPose(ctx_.robot.state().odom_pose).inverse();
     std::vector<Eigen::Vector3d> points;
     points.reserve(grasp_obstacles_.size());
-    for (const auto& p : grasp_obstacles_) points.push_back(T_base_odom * p);
+    // Nor the object's own points that its mask and box left (an apple's seen only from above):
+    // it comes up with the fingers closed round it, which would seem to sweep through them, and
+    // with no lift the fingers then drag through the bowl's rim (seed 6).
+    for (const auto& p : grasp_obstacles_)
+      if ((p - held_.center_odom).norm() > held_.radius) points.push_back(T_base_odom * p);
     // The robot's own points were dropped where the camera saw them (grasp); only those inside the
     // links now (the object in the fingers) go. The near margin for the gripper, which starts
     // round the object on its support.
@@ -1391,6 +1398,13 @@ class Job {
     if (const ArmMove little{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object", true};
         !up && clear(little))
       up = little;
+    // Nothing clear either way (the fingers closed round an apple within millimetres of the
+    // camera's points of the bowl's rim): straight up is the way the gripper came down, and the
+    // arm dragged back through the rim is what met the bowl (seed 6).
+    if (const ArmMove out{{{"joint_lift", std::min(1.05, lift + 0.10)}}, "lift the object", true}; !up && !clear(back)) {
+      if (std::getenv("OKROBOT_TASK_DEBUG")) std::fprintf(stderr, "[task] no lift clear, nor the retract: straight up\n");
+      up = out;
+    }
     if (up) moveJoints(up->targets, up->what);
     moveJoints(back.targets, back.what);
     // Carry height, unless something overhead is in the way: then drive at this height.
@@ -1982,6 +1996,12 @@ class Job {
   bool never_seen_ = false;  ///< the last candidate's perception found nothing (object_not_found)
   bool may_back_out_ = true;            ///< boxSafe may plan a path that backs out first (once per leg)
   std::vector<Eigen::Vector3d> grasp_obstacles_;  ///< odom points round the object at the last grasp (graspObstacles)
+  /// Where the last grasp held the object (odom) and how far round its centre the object reaches.
+  struct Held {
+    Eigen::Vector3d center_odom = Eigen::Vector3d::Zero();
+    double radius = 0;
+  };
+  Held held_;
   bool unreached_grasp_ = false;
   /// ... and how far beyond the arm's reach its IK found the grasp (0: not too far).
   double unreached_beyond_ = 0;  ///< the last grasp() failed for reach or blocked motions, not a miss
