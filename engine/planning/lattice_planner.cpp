@@ -280,14 +280,16 @@ BasePath LatticePlanner::plan(const Pose2D& start, const Pose2D& goal, const Sto
   std::reverse(chain.begin(), chain.end());
   out.cost = found.cost[goal_s];
   // Waypoints: the start, each cell where the base turns or changes direction between two
-  // straight steps, the goal. A turn of more than half a turn in one place would be driven the
-  // other way round by BaseController; the search never needs one (its cost), but say so if it
-  // happens.
+  // straight steps, the goal; per waypoint, the turn the search made there. A turn of more than
+  // half a turn in one place would be driven the other way round by BaseController; the search
+  // never needs one (its cost), but say so if it happens. Half a turn exactly it may make either
+  // way round: `turns` says which.
   auto cellOfState = [&](std::size_t st) {
     return GridCell{static_cast<int>((st / kHeadings) % w), static_cast<int>(st / kHeadings / w)};
   };
   out.waypoints.push_back(start);
   out.backwards.push_back(0);
+  out.turns.push_back(0);
   double turned = 0;
   int direction = 0;  // of the straight steps since the last waypoint: 1 forwards, -1 backwards, 0 none yet
   for (std::size_t n = 1; n < chain.size(); ++n) {
@@ -300,15 +302,18 @@ BasePath LatticePlanner::plan(const Pose2D& start, const Pose2D& goal, const Sto
     }
     const int k = static_cast<int>(chain[n] % kHeadings);
     const int step_dir = (b.i - a.i) * steps_[k].di + (b.j - a.j) * steps_[k].dj > 0 ? 1 : -1;
-    if (direction != 0 && (std::abs(turned) > 1e-9 || step_dir != direction)) {
-      if (std::abs(turned) > M_PI + 1e-6) {
-        BasePath none;
-        none.reason = PlanReason::goal_unreachable;
-        return none;
-      }
+    if (std::abs(turned) > M_PI + 1e-6) {
+      BasePath none;
+      none.reason = PlanReason::goal_unreachable;
+      return none;
+    }
+    if (direction == 0) {
+      out.turns[0] = turned;  // at the start, before the first step
+    } else if (std::abs(turned) > 1e-9 || step_dir != direction) {
       const Eigen::Vector2d c = node(a.i, a.j);
       out.waypoints.push_back({c.x(), c.y(), 0.0});
       out.backwards.push_back(direction < 0);
+      out.turns.push_back(turned);
     }
     turned = 0;
     direction = step_dir;
@@ -319,6 +324,7 @@ BasePath LatticePlanner::plan(const Pose2D& start, const Pose2D& goal, const Sto
   out.cells.erase(std::unique(out.cells.begin(), out.cells.end()), out.cells.end());
   out.waypoints.push_back(goal);
   out.backwards.push_back(direction < 0);
+  out.turns.push_back(turned);
   out.smoothed = out.cells;
   for (std::size_t k = 0; k + 1 < out.waypoints.size(); ++k) {
     const Pose2D &a = out.waypoints[k], &b = out.waypoints[k + 1];

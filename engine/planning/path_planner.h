@@ -34,6 +34,11 @@ struct BasePath {
   /// Per waypoint: 1 when the base drives backwards to it from the one before (then the earlier
   /// waypoint's yaw faces away from it). Only lattice paths have any; empty means all forwards.
   std::vector<std::uint8_t> backwards;
+  /// Per waypoint: the turn in place (radians, counter-clockwise positive) the lattice search
+  /// checked there, at the start before its first step, at the goal to its yaw. BaseController
+  /// turns the short way round; a half turn the search may have checked the other way. Only
+  /// lattice paths have it; empty: the short way everywhere.
+  std::vector<double> turns;
   double length_m = 0;             ///< length of the waypoint polyline
   /// How near the base must pass each intermediate waypoint for the plan to hold: the lattice
   /// checks its turns at the corners themselves.

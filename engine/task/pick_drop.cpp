@@ -77,6 +77,11 @@ constexpr double kDrivenTurn = 0.15;
 constexpr double kArrivalStep = 0.05;
 constexpr double kArrivalTurn = 0.15;
 constexpr double kRetraceMax = 0.6;
+/// A lattice path's turn in place of more than this (radians) is turned the way the search checked
+/// it, in position mode, not left to the follower: BaseController turns the short way round, and
+/// from a pose a few degrees off the planned one a half turn goes the other way (seed 4's base
+/// swung its box into a refrigerator that the search's way round cleared).
+constexpr double kPlannedTurn = 2.6;
 /// The box lattice's positions per 10 cm cell along each axis (5 cm apart).
 constexpr int kSubdivision = 2;
 /// A step backwards costs this many forward ones (the head camera looks ahead).
@@ -495,7 +500,7 @@ class Job {
         }
         outcome_.plan.path = leg.path.waypoints;
         outcome_.plan.base_goals.push_back(leg.placement.placement.pose);
-        const robot::DriveResult drive = follow(leg.path.waypoints, phase, deadline, leg.path.waypoint_tolerance_m);
+        const robot::DriveResult drive = follow(leg.path, phase, deadline);
         if (drive.reached) {
           if (first_pose) *first_pose = pose_try;
           refineAfterLeg();
@@ -875,15 +880,53 @@ class Job {
     return g;
   }
 
-  robot::DriveResult follow(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline,
-                            double waypoint_tolerance_m = 0.05) {
-    turnTheClearWay(waypoints_map);
+  /// Drives `path` (map frame) with the robot's path follower, reporting progress. A lattice path's
+  /// turns of more than kPlannedTurn are made where it plans them, the way its search checked
+  /// them: the follower drives to such a corner and stops, the base turns there in position mode,
+  /// and the follower goes on from it.
+  robot::DriveResult follow(const planning::BasePath& path, Phase phase, double deadline) {
+    const std::vector<Pose2D>& w = path.waypoints;
     if (std::getenv("OKROBOT_TASK_DEBUG")) {  // developers: where each leg starts and goes
       const Pose2D at = robotInMap();
       std::fprintf(stderr, "[task] follow from (%.2f, %.2f, %.2f):", at.x, at.y, at.yaw);
-      for (const auto& w : waypoints_map) std::fprintf(stderr, " (%.2f, %.2f, %.2f)", w.x, w.y, w.yaw);
+      for (const auto& p : w) std::fprintf(stderr, " (%.2f, %.2f, %.2f)", p.x, p.y, p.yaw);
       std::fprintf(stderr, "\n");
     }
+    arrival_odom_.assign(1, ctx_.robot.state().odom_pose);
+    const bool planned = w.size() >= 2 && path.turns.size() == w.size() && path.backwards.empty();
+    auto plannedTurn = [&](std::size_t k) { return planned && std::abs(path.turns[k]) > kPlannedTurn; };
+    auto heading = [&](std::size_t a, std::size_t b) { return std::atan2(w[b].y - w[a].y, w[b].x - w[a].x); };
+    if (plannedTurn(0))
+      turnPlannedWay(heading(0, 1), path.turns[0]);
+    else
+      turnTheClearWay(w);
+    std::vector<double> tail_m(w.size(), 0.0);  // path length from each waypoint to the end
+    for (std::size_t k = w.size(); k-- > 1;) tail_m[k - 1] = tail_m[k] + distance(w[k - 1], w[k]);
+    double total = -1;
+    if (w.size() < 2) return drivePiece(w, phase, deadline, path.waypoint_tolerance_m, 0.0, total);
+    for (std::size_t from = 0;;) {
+      std::size_t to = from + 1;
+      while (to + 1 < w.size() && !plannedTurn(to)) ++to;
+      std::vector<Pose2D> piece(w.begin() + static_cast<long>(from), w.begin() + static_cast<long>(to) + 1);
+      // Before a planned turn (at a corner or at the goal) the follower stops facing the way it came.
+      const bool turn_after = plannedTurn(to);
+      if (turn_after) piece.back().yaw = heading(to - 1, to);
+      const robot::DriveResult result = drivePiece(piece, phase, deadline, path.waypoint_tolerance_m, tail_m[to], total);
+      if (!result.reached) return result;
+      if (turn_after) {
+        const Pose2D at = robotInMap();
+        const double yaw = to + 1 < w.size() ? std::atan2(w[to + 1].y - at.y, w[to + 1].x - at.x) : w[to].yaw;
+        turnPlannedWay(yaw, path.turns[to]);
+      }
+      if (to + 1 == w.size()) return result;
+      from = to;
+    }
+  }
+
+  /// One followPath call over `waypoints_map`, with `tail_m` of the path still after them (for the
+  /// progress, whose total the first call fixes). Keeps the poses the base passes for retraceArrival.
+  robot::DriveResult drivePiece(const std::vector<Pose2D>& waypoints_map, Phase phase, double deadline,
+                                double waypoint_tolerance_m, double tail_m, double& total) {
     std::vector<Pose2D> waypoints_odom;
     const Transform2D odom_from_map = map_from_odom_.inverse();
     for (const auto& w : waypoints_map) waypoints_odom.push_back(odom_from_map.apply(w));
@@ -893,25 +936,43 @@ class Job {
     drive.position_tolerance_m = 0.03;
     drive.yaw_tolerance_rad = 0.03;
     drive.waypoint_tolerance_m = waypoint_tolerance_m;
-    double total = -1;
-    arrival_odom_.assign(1, ctx_.robot.state().odom_pose);
-    const auto keep = [&](const Pose2D& p) {
-      if (distance(p, arrival_odom_.back()) >= kArrivalStep || std::abs(angleDiff(p.yaw, arrival_odom_.back().yaw)) >= kArrivalTurn)
-        arrival_odom_.push_back(p);
-    };
     const auto on_progress = [&](const robot::FollowProgress& p) {
-      keep(p.pose);
-      if (total < 0) total = std::max(p.remaining_m, 1e-3);
-      const double share = std::clamp(1.0 - p.remaining_m / total, 0.0, 1.0);
+      keepArrival(p.pose);
+      const double remaining = p.remaining_m + tail_m;
+      if (total < 0) total = std::max(remaining, 1e-3);
+      const double share = std::clamp(1.0 - remaining / total, 0.0, 1.0);
       const double progress = phaseStart(phase) + share * (phaseEnd(phase) - phaseStart(phase));
-      report(phase, progress, p.remaining_m,
+      report(phase, progress, remaining,
              "driving to " + withArticle(phase == Phase::navigating_to_object ? request_.pick : request_.place) +
-                 " (" + fmt(p.remaining_m, 1) + " m left)");
+                 " (" + fmt(remaining, 1) + " m left)");
     };
     robot::DriveResult result = ctx_.robot.followPath(waypoints_odom, drive, stop_, on_progress);
     ctx_.robot.setBaseVelocity(0, 0);
-    keep(result.final_pose);
+    keepArrival(result.final_pose);
     return result;
+  }
+
+  /// Keeps an odom pose the base passes, each kArrivalStep or kArrivalTurn from the last kept.
+  void keepArrival(const Pose2D& p) {
+    if (arrival_odom_.empty() || distance(p, arrival_odom_.back()) >= kArrivalStep ||
+        std::abs(angleDiff(p.yaw, arrival_odom_.back().yaw)) >= kArrivalTurn)
+      arrival_odom_.push_back(p);
+  }
+
+  /// Turns in place (position mode) to `yaw` (map frame) the way round `planned` turns: a half turn
+  /// the way the lattice search checked it, whichever way is shorter from where the base stands.
+  void turnPlannedWay(double yaw, double planned) {
+    const Pose2D at = ctx_.robot.state().odom_pose;
+    double turn = angleDiff(yaw, robotInMap().yaw);
+    if (turn * planned < 0) turn += planned > 0 ? 2 * M_PI : -2 * M_PI;
+    if (std::getenv("OKROBOT_TASK_DEBUG"))
+      std::fprintf(stderr, "[task] the planned turn by %.2f is turned by %.2f\n", planned, turn);
+    ctx_.robot.setMode("position");
+    tryBaseMove("rotate_mobile_base", turn);
+    // The turn's poses for retraceArrival, which undoes turns the way they were turned.
+    for (double t = kArrivalTurn; t < std::abs(turn); t += kArrivalTurn)
+      keepArrival({at.x, at.y, at.yaw + std::copysign(t, turn)});
+    keepArrival(ctx_.robot.state().odom_pose);
   }
 
   /// base_link's collision box (grown 1 cm) seen from above, base frame.
@@ -1054,7 +1115,7 @@ class Job {
     if (!left_tight_spot && leaveTightSpot(path, start, box_safe)) return driveNearer(point_map, phase, deadline, true);
     if (!box_safe) return false;
     outcome_.plan.path = path.waypoints;
-    return follow(path.waypoints, phase, deadline).reached;
+    return follow(path, phase, deadline).reached;
   }
 
   /// A head sweep from where the robot stands: towards `point_map`, then round the pan range, each

@@ -188,6 +188,68 @@ TEST(LatticePlanner, ATurnInPlaceChecksTheBoxNotTheDiscWhichDoesNotMove) {
   EXPECT_LT(p.length_m, 1.2);  // straight down, not round by the far side of the room
 }
 
+// Whether the box grown by `margin`, turning in place at `p` from `from` by `by` radians (1 degree
+// steps), overlaps an obstacle cell.
+bool turnOverlaps(const mapping::ObstacleGrid& g, const Eigen::Vector2d& p, double from, double by, double margin) {
+  const Eigen::Vector2d lo = kBox.min() - Eigen::Vector2d::Constant(margin);
+  const Eigen::Vector2d hi = kBox.max() + Eigen::Vector2d::Constant(margin);
+  const int n = std::max(1, static_cast<int>(std::ceil(std::abs(by) / (M_PI / 180))));
+  for (int s = 0; s <= n; ++s)
+    for (int j = 0; j < g.height; ++j)
+      for (int i = 0; i < g.width; ++i)
+        if (g.at(i, j) == mapping::CellState::obstacle &&
+            boxOverlapsCell(p, from + by * s / n, lo, hi, g.origin + g.resolution * Eigen::Vector2d(i, j), g.resolution))
+          return true;
+  return false;
+}
+
+TEST(LatticePlanner, AHalfTurnInPlaceSaysWhichWayRoundTheSearchCheckedIt) {
+  // A base at (1.5, 1.5) facing +x turns to face -x where it stands, a wall 0.3 m to one side. The
+  // box's back corners (0.34 m out) swing through the side the base turns away from: turning
+  // counter-clockwise they pass below it, so with the wall above only that way round is clear.
+  // A half turn either way is the same angle to BaseController, so `turns` must say which.
+  for (const int side : {1, -1}) {
+    auto g = test::openGrid(30, 30);
+    for (int i = 0; i < 30; ++i) test::setBlocked(g, i, side > 0 ? 18 : 11);  // y 1.8-1.9 or 1.1-1.2
+    LatticeOptions o;
+    o.margin_m = 0.02;
+    const LatticePlanner planner(g, kBox, o);
+    const Pose2D start{1.5, 1.5, 0.0};
+    const BasePath p = planner.plan(start, {1.5, 1.5, M_PI});
+    ASSERT_TRUE(p.ok()) << toString(p.reason) << " after " << p.expanded << " states";
+    ASSERT_EQ(p.turns.size(), p.waypoints.size());
+    double turned = 0;
+    for (const double t : p.turns) turned += t;
+    EXPECT_NEAR(turned, side * M_PI, 1e-6) << "side " << side;
+    EXPECT_FALSE(turnOverlaps(g, {1.5, 1.5}, 0.0, side * M_PI, 0.02));
+    EXPECT_TRUE(turnOverlaps(g, {1.5, 1.5}, 0.0, -side * M_PI, 0.02));  // the other way round meets the wall
+  }
+}
+
+TEST(LatticePlanner, TurnsAreRecordedAtTheWaypointsWhereTheyAreMade) {
+  // Round the jog: every corner of the path turns by the change of heading between its legs, and
+  // the start and the goal by what their yaws ask.
+  const auto g = chicane();
+  const LatticePlanner planner(g, kBox, LatticeOptions{});
+  const Pose2D start{0.55, 0.45, 0.0}, goal{2.45, 0.65, 0.0};
+  const BasePath p = planner.plan(start, goal);
+  ASSERT_TRUE(p.ok()) << toString(p.reason);
+  ASSERT_EQ(p.turns.size(), p.waypoints.size());
+  ASSERT_GE(p.waypoints.size(), 3u);
+  for (std::size_t k = 1; k + 1 < p.waypoints.size(); ++k) {
+    const auto& a = p.waypoints[k - 1];
+    const auto& b = p.waypoints[k];
+    const auto& c = p.waypoints[k + 1];
+    const double in = std::atan2(b.y - a.y, b.x - a.x), out = std::atan2(c.y - b.y, c.x - b.x);
+    // The lattice's headings are its steps' (18-27 degrees apart), the waypoints' legs the same.
+    EXPECT_NEAR(p.turns[k], angleDiff(out, in), 1e-6) << "corner " << k;
+  }
+  const auto& w = p.waypoints;
+  const std::size_t last = w.size() - 1;
+  EXPECT_NEAR(p.turns[0], angleDiff(std::atan2(w[1].y - w[0].y, w[1].x - w[0].x), start.yaw), 1e-6);
+  EXPECT_NEAR(p.turns[last], angleDiff(goal.yaw, std::atan2(w[last].y - w[last - 1].y, w[last].x - w[last - 1].x)), 1e-6);
+}
+
 TEST(LatticePlanner, AWedgedDiscLeavesOnTheBoxAloneNearTheStartAndCountsAgainBeyond) {
   // A wall (x 1.5-1.6, up to y 1.8) beside a base at (1.25, 1.5) facing +y; its 0.25 m disc,
   // grown 1 cm, reaches into the wall. With the disc, the base can neither drive along the wall
