@@ -194,4 +194,10 @@ std::vector<BaseMove> retraceMoves(const std::vector<Pose2D>& poses, double yaw_
   return moves;
 }
 
+double turnTheWayRound(double yaw_now, double yaw_to, double planned) {
+  const double turn = angleDiff(yaw_to, yaw_now);
+  if (turn * planned >= 0) return turn;
+  return turn + (planned > 0 ? 2 * M_PI : -2 * M_PI);
+}
+
 }  // namespace okrobot::task

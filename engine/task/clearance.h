@@ -110,4 +110,10 @@ struct BaseMove {
 /// nothing to undo.
 std::vector<BaseMove> retraceMoves(const std::vector<Pose2D>& poses, double yaw_now, double max_back_m);
 
+/// The turn in place from `yaw_now` to `yaw_to` (radians, signed) the same way round as `planned`
+/// (a planner's turn there, checked that way round): the short way when that is the way, else the
+/// long way. A half turn planned anticlockwise stays anticlockwise from a heading a few degrees
+/// past it, where the short way would be clockwise.
+double turnTheWayRound(double yaw_now, double yaw_to, double planned);
+
 }  // namespace okrobot::task

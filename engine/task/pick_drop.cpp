@@ -963,8 +963,7 @@ class Job {
   /// the way the lattice search checked it, whichever way is shorter from where the base stands.
   void turnPlannedWay(double yaw, double planned) {
     const Pose2D at = ctx_.robot.state().odom_pose;
-    double turn = angleDiff(yaw, robotInMap().yaw);
-    if (turn * planned < 0) turn += planned > 0 ? 2 * M_PI : -2 * M_PI;
+    const double turn = turnTheWayRound(robotInMap().yaw, yaw, planned);
     if (std::getenv("OKROBOT_TASK_DEBUG"))
       std::fprintf(stderr, "[task] the planned turn by %.2f is turned by %.2f\n", planned, turn);
     ctx_.robot.setMode("position");

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -168,6 +169,19 @@ Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::Occupa
       weight += vox.detectionRate();
     }
     const double err = weight > 0 ? (sum / weight - centres[k].cast<double>()).norm() : 99.0;
+    if (const char* debug = std::getenv("OKROBOT_BENCH_DEBUG"); debug && weight > 0) {
+      // Developers: which way each centre is off (scan drift shows as a turn about the first
+      // camera); OKROBOT_BENCH_DEBUG=2 lists the object's voxels too.
+      const Eigen::Vector3d off = sum / weight - centres[k].cast<double>();
+      std::fprintf(stderr, "[map] %s#%d at (%.2f, %.2f, %.2f): centre off by (%.3f, %.3f, %.3f)\n", scored[k]->label.c_str(),
+                   scored[k]->id, centres[k].x(), centres[k].y(), centres[k].z(), off.x(), off.y(), off.z());
+      for (std::size_t v = 0; v < m.voxels.voxels.size() && debug[0] == '2'; ++v)
+        if (owner[v] == scored[k]) {
+          const auto& vox = m.voxels.voxels[v];
+          std::fprintf(stderr, "[map]   voxel (%.3f, %.3f, %.3f) rate %.2f points %u\n", vox.position.x(), vox.position.y(),
+                       vox.position.z(), vox.detectionRate(), static_cast<unsigned>(vox.points));
+        }
+    }
     q.object_errors.emplace_back(scored[k]->label + "#" + std::to_string(scored[k]->id), err);
     q.object_center_error_m = std::max(q.object_center_error_m, err);
     ++q.objects_scored;

@@ -261,5 +261,17 @@ TEST(Retrace, DrivesRoundACornerAreUndoneCornerByCornerAndNothingIsLeftToUndoAtT
   EXPECT_TRUE(retraceMoves({poses.front()}, 0, 1.0).empty());
 }
 
+TEST(PlannedTurn, AHalfTurnGoesTheWayItWasPlannedFromAHeadingEitherSideOfIt) {
+  // Planned anticlockwise from -2.03 to 1.11 (pi): from 0.05 rad clockwise of the start the short
+  // way is clockwise (-3.09), so the turn is the long way (+3.19); from 0.05 rad the other side of
+  // it, the short way (+3.09).
+  EXPECT_NEAR(turnTheWayRound(-2.03 - 0.05, 1.11, M_PI), M_PI + 0.05, 1e-2);
+  EXPECT_NEAR(turnTheWayRound(-2.03 + 0.05, 1.11, M_PI), M_PI - 0.05, 1e-2);
+  // Clockwise plans stay clockwise; small turns are the short way either way.
+  EXPECT_NEAR(turnTheWayRound(-2.03 + 0.05, 1.11, -M_PI), -(M_PI + 0.05), 1e-2);
+  EXPECT_NEAR(turnTheWayRound(0.0, 0.3, 0.3), 0.3, 1e-12);
+  EXPECT_NEAR(turnTheWayRound(0.0, -2.9, -2.9), -2.9, 1e-12);
+}
+
 }  // namespace
 }  // namespace okrobot::task
