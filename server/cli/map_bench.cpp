@@ -168,11 +168,11 @@ Quality score(const BenchHome& h, const mapping::MapResult& m, const sim::Occupa
       sum += vox.detectionRate() * vox.position.cast<double>();  // as a query's candidate centre
       weight += vox.detectionRate();
     }
-    const double err = weight > 0 ? (sum / weight - centres[k].cast<double>()).norm() : 99.0;
+    const Eigen::Vector3d off = weight > 0 ? Eigen::Vector3d(sum / weight - centres[k].cast<double>()) : Eigen::Vector3d::Zero();
+    const double err = weight > 0 ? off.norm() : 99.0;
     if (const char* debug = std::getenv("OKROBOT_BENCH_DEBUG"); debug && weight > 0) {
       // Developers: which way each centre is off (scan drift shows as a turn about the first
       // camera); OKROBOT_BENCH_DEBUG=2 lists the object's voxels too.
-      const Eigen::Vector3d off = sum / weight - centres[k].cast<double>();
       std::fprintf(stderr, "[map] %s#%d at (%.2f, %.2f, %.2f): centre off by (%.3f, %.3f, %.3f)\n", scored[k]->label.c_str(),
                    scored[k]->id, centres[k].x(), centres[k].y(), centres[k].z(), off.x(), off.y(), off.z());
       for (std::size_t v = 0; v < m.voxels.voxels.size() && debug[0] == '2'; ++v)
