@@ -356,12 +356,19 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
     if (why.empty()) why = r.why;
   }
   if (!routed) {
-    const auto planner = planning::armPlannerRegistry().create(options_.arm_planner, model_, check.checker());
+    // Round an obstacle with room to spare where the way allows it, else with the usual margin.
+    // A way round passes close to what the camera saw only in part (seed 2's TV screen, shiny,
+    // its depth 30 % missing, 6 cm over a cup: the wrist met it).
+    const ArmMotionCheck roomy(model_, check.obstaclePoints(), start, ArmMotionOptions{.margin_m = options_.route_margin_m});
     planning::ArmPlanRequest request;
     request.start = start;
     request.goal = applyTargets(start, jointTargets(pre));
     request.time_budget_s = options_.arm_plan_budget_s;
-    const planning::ArmPlan path = planner->plan(request, stop);
+    planning::ArmPlan path;
+    for (const ArmMotionCheck* with : {&roomy, &check}) {
+      path = planning::armPlannerRegistry().create(options_.arm_planner, model_, with->checker())->plan(request, stop);
+      if (path.ok() || stop.stopRequested()) break;
+    }
     if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
     plan.planned = path.waypoints;
   }

@@ -31,6 +31,9 @@ inline constexpr double kGripperOpen = 0.5;
 struct GraspRouteOptions {
   std::string arm_planner = "rrtconnect";  ///< planning::armPlannerRegistry() name, for routes round obstacles
   double arm_plan_budget_s = 1.0;          ///< per OMPL plan
+  /// A plan round an obstacle keeps the arm this far from every point where it can (the moves
+  /// themselves keep ArmMotionOptions::margin_m, 2 cm); where it cannot, the usual margin.
+  double route_margin_m = 0.04;
   /// Room between each fingertip and the object on the approach (grasp centre and control error).
   double finger_clearance_m = 0.025;
   /// The same room when a finger meets something beside the object on the wider approach (an

@@ -3,6 +3,7 @@
 #include "engine/task/pick_drop.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -1340,7 +1341,10 @@ class Job {
       }
       const SolvedGrasp& chosen = *choice.chosen;
       recordGrasp(chosen.grasp);
-      if (executeGrasp(chosen.plan)) return true;
+      if (executeGrasp(chosen.plan)) {
+        recordHold(seen.center_odom);
+        return true;
+      }
       *reason = "the gripper closed on nothing (" + std::to_string(attempt) + " tries)";
       if (std::getenv("OKROBOT_TASK_DEBUG")) std::fprintf(stderr, "[task] grasp attempt %d: %s\n", attempt, reason->c_str());
     }
@@ -1403,8 +1407,17 @@ class Job {
     return false;
   }
 
+  /// The wrist and the object's centre in the gripper's frame, as the fingers hold it (Held).
+  void recordHold(const Eigen::Vector3d& object_center_odom) {
+    const model::JointValues q = currentJoints();
+    const Eigen::Isometry3d T_odom_grip =
+        planarPose(ctx_.robot.state().odom_pose) * ctx_.model.linkPose("link_grasp_center", q);
+    held_.wrist = std::array<double, 3>{q.at("joint_wrist_yaw"), q.at("joint_wrist_pitch"), q.at("joint_wrist_roll")};
+    held_.object_in_grip = T_odom_grip.inverse() * object_center_odom;
+  }
+
   void recordGrasp(const manipulation::Grasp& g) {
-    held_ = {g.center, 0.5 * g.width + kHeldSlack};
+    held_ = Held{g.center, 0.5 * g.width + kHeldSlack, std::nullopt, Eigen::Vector3d::Zero()};
     TaskPlan::GraspRecord record;
     record.center = mapFromOdom3(g.center);
     const Eigen::Vector2d a2 = rotateToMap(g.approach.head<2>());
@@ -1569,14 +1582,11 @@ class Job {
     const double deadline = ctx_.robot.clockNow() + options_.drop_timeout_s;
     ctx_.robot.setMode("position");
     const Pose2D base = ctx_.robot.state().odom_pose;
-    model::IkRequest request;
-    request.position = planarPose(base).inverse() * mapToOdom(drop_map);
-    model::IkSolution s = ik_.solve(request);
+    model::IkSolution s = solveDrop(planarPose(base).inverse() * mapToOdom(drop_map));
     outcome_.plan.drop_point = drop_map;
     if (!s.ok()) {
       const std::string first = s.message;
-      request.position = planarPose(base).inverse() * mapToOdom(aim_map);
-      s = ik_.solve(request);
+      s = solveDrop(planarPose(base).inverse() * mapToOdom(aim_map));
       if (!s.ok()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
       outcome_.plan.drop_point = aim_map;
     }
@@ -1598,6 +1608,47 @@ class Job {
     ctx_.robot.sleepFor(0.5, stop_);
     moveJoints({{"joint_arm", 0.0}}, "retract the arm");
     moveJoints({{"joint_wrist_yaw", kStowYaw}, {"gripper_aperture", 0.0}}, "stow the wrist");
+  }
+
+  /// The arm's solution for a drop over `point_base` (base frame, the grasp centre's height):
+  /// first with the wrist pitched and rolled as it picked the object, so the object hangs as it
+  /// stood (the wrist's yaw as picked, then pointing along the arm); else any wrist. Either way
+  /// aimed so the centre the camera saw of the object, not the fingers, comes over the point.
+  model::IkSolution solveDrop(const Eigen::Vector3d& point_base) const {
+    const auto aimed = [&](model::IkRequest request) {
+      Eigen::Vector3d aim = point_base;
+      model::IkSolution s;
+      for (int pass = 0; pass < 3; ++pass) {
+        request.position = aim;
+        s = ik_.solve(request);
+        if (!s.ok() || !held_.wrist) return s;
+        model::JointValues q = currentJoints();
+        for (const auto& [name, value] : s.joints) q[name] = value;
+        const Eigen::Isometry3d T_base_grip = planarPose({s.base_translation_m, 0, s.base_rotation_rad}) *
+                                              ctx_.model.linkPose("link_grasp_center", q);
+        const Eigen::Vector3d hang = T_base_grip.linear() * held_.object_in_grip;
+        const Eigen::Vector3d next = point_base - Eigen::Vector3d(hang.x(), hang.y(), 0);
+        if ((next - aim).norm() < 2e-3) break;
+        aim = next;
+      }
+      return s;
+    };
+    if (held_.wrist) {
+      const auto [yaw, pitch, roll] = *held_.wrist;
+      for (const double wrist_yaw : {yaw, 0.0}) {
+        model::JointValues q = currentJoints();
+        q["joint_wrist_yaw"] = wrist_yaw;
+        q["joint_wrist_pitch"] = pitch;
+        q["joint_wrist_roll"] = roll;
+        model::IkRequest request;
+        request.orientation = ctx_.model.linkPose("link_grasp_center", q).linear();
+        request.wrist_seed = std::array<double, 3>{wrist_yaw, pitch, roll};
+        const model::IkSolution s = aimed(request);
+        if (s.ok()) return s;
+      }
+    }
+    const model::IkSolution s = aimed(model::IkRequest{});
+    return s.ok() ? s : ik_.solve({point_base, std::nullopt});
   }
 
   /// The lift for the drop `s`: its own (never lower than the lift is now), or (where the arm's moves there would hit what the head
@@ -2060,6 +2111,12 @@ class Job {
   struct Held {
     Eigen::Vector3d center_odom = Eigen::Vector3d::Zero();
     double radius = 0;
+    /// Once the fingers closed: the wrist (yaw, pitch, roll) that holds it, and the centre the
+    /// camera saw of it in link_grasp_center's frame. The object hangs from the fingers as it was
+    /// picked; a drop with the wrist turned otherwise swings it (a bottle picked from above
+    /// and let go with the gripper level lands a bottle's length off).
+    std::optional<std::array<double, 3>> wrist;
+    Eigen::Vector3d object_in_grip = Eigen::Vector3d::Zero();
   };
   Held held_;
   bool unreached_grasp_ = false;

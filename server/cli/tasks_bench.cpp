@@ -45,6 +45,13 @@ constexpr char kUsage[] =
 
 /// Is object `id` in or on `place` in `scene`? (On its surface, or inside its bounds in x, y and
 /// above its bottom.)
+/// Median and largest of the tasks' drop misses (null when no task let go of anything).
+json dropMissSummary(std::vector<double> misses) {
+  if (misses.empty()) return nullptr;
+  std::sort(misses.begin(), misses.end());
+  return {{"tasks", misses.size()}, {"median", misses[misses.size() / 2]}, {"max", misses.back()}};
+}
+
 bool placedIn(const sim::Scene& scene, std::uint16_t id, std::uint16_t place) {
   const sim::Object* object = nullptr;
   const sim::Object* receptacle = nullptr;
@@ -175,6 +182,7 @@ int runTasksBench(const std::vector<std::string>& args) {
     int tasks_run = 0, succeeded = 0, collisions = 0, hard_collisions = 0;
     double wall_total = 0;
     double worst_localization_m = 0, worst_localization_deg = 0;  // of any refinement, by the truth
+    std::vector<double> drop_misses;  // drop_miss_m of every task that let go of the object
     std::map<std::string, int> failures, phase_failures;
     json rows = json::array();
     json skipped = json::array();  // generated tasks the base cannot get to
@@ -373,6 +381,19 @@ int runTasksBench(const std::vector<std::string>& args) {
           ++failures[code];
           ++phase_failures[task::phaseName(outcome.phase)];
         }
+        // How far from the drop point (across the floor) the object came to rest, wherever it landed.
+        if (outcome.plan.drop_point) {
+          const Eigen::Vector2d aimed = (T_world_map * *outcome.plan.drop_point).head<2>();
+          for (std::uint16_t id : t.pick.matches)
+            for (std::size_t i = 0; i < after.objects.size() && i < home.scene.objects.size(); ++i) {
+              const Eigen::Vector3d now = after.objects[i].T_world_object.translation();
+              if (after.objects[i].id != id || (now - home.scene.objects[i].T_world_object.translation()).norm() < 0.05)
+                continue;
+              const double miss = (now.head<2>() - aimed).norm();
+              row["drop_miss_m"] = miss;
+              drop_misses.push_back(miss);
+            }
+        }
         // How far the job's target was from the object meant (the paper's "wrong object" failures).
         if (outcome.plan.pick_target) {
           double best = 1e9;
@@ -417,6 +438,7 @@ int runTasksBench(const std::vector<std::string>& args) {
                 {"wall_s", wall_total},
                 {"max_localization_error_m", worst_localization_m},
                 {"max_localization_error_deg", worst_localization_deg},
+                {"drop_miss_m", dropMissSummary(drop_misses)},
                 {"speed", speed},
                 {"click_error_m", click_m},
                 {"click_error_deg", click_deg},
