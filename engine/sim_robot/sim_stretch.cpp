@@ -1007,10 +1007,17 @@ struct SimStretch::Impl {
     if (qd[kGrip] > 0) closing_attempt = false;
   }
 
+  /// Let go: the object falls with its middle straight down (a bottle held level lands round
+  /// where its middle hung, not where its base happened to point) and comes to rest upright.
   void releaseHeld(Object& obj) {
-    const Eigen::Vector3d p = obj.T_world_object.translation();
     const Eigen::Matrix3d R = obj.T_world_object.linear();
     const double obj_yaw = std::atan2(R(1, 0), R(0, 0));
+    const Aabb hanging = objectBounds(obj);
+    Object upright = obj;
+    upright.T_world_object = yawPose(Eigen::Vector3d::Zero(), obj_yaw);
+    const Aabb standing = objectBounds(upright);  // round its own origin
+    const Eigen::Vector3d middle = 0.5 * (hanging.min + hanging.max) - 0.5 * (standing.min + standing.max);
+    const Eigen::Vector3d p(middle.x(), middle.y(), hanging.min.z());  // onto what is under its lowest point
     const auto hit = surfaceBelow(scene, p + Eigen::Vector3d(0, 0, 0.01), obj.id);
     const double z = hit ? hit->z : 0.0;
     obj.T_world_object = yawPose(Eigen::Vector3d(p.x(), p.y(), z), obj_yaw);

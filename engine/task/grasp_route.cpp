@@ -588,4 +588,50 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
   return out;
 }
 
+std::vector<model::IkSolution> dropSolutions(const model::StretchModel& model, const model::StretchIk& ik,
+                                             const Eigen::Vector3d& point_base,
+                                             const std::optional<HeldObject>& held,
+                                             const model::JointValues& current) {
+  std::vector<model::IkSolution> ways;
+  const auto keep = [&](model::IkSolution s) {
+    if (s.ok()) ways.push_back(std::move(s));
+  };
+  if (held) {
+    // Aim, see where the object's centre hangs in the solution (the base's line-up included), aim
+    // again by what is left; the hang changes little with the aim, so two or three passes settle.
+    const auto aimed = [&](model::IkRequest request) {
+      Eigen::Vector3d aim = point_base;
+      model::IkSolution s;
+      for (int pass = 0; pass < 4; ++pass) {
+        request.position = aim;
+        s = ik.solve(request);
+        if (!s.ok()) return s;
+        model::JointValues q = current;
+        for (const auto& [name, value] : s.joints) q[name] = value;
+        const Eigen::Isometry3d T_base_grip =
+            planarPose({s.base_translation_m, 0, s.base_rotation_rad}) * model.linkPose("link_grasp_center", q);
+        const Eigen::Vector3d hang = T_base_grip.linear() * held->center_in_grip;
+        const Eigen::Vector3d next = point_base - Eigen::Vector3d(hang.x(), hang.y(), 0);
+        if ((next - aim).norm() < 1e-3) break;
+        aim = next;
+      }
+      return s;
+    };
+    const auto [yaw, pitch, roll] = held->wrist;
+    for (const double wrist_yaw : {yaw, 0.0}) {
+      model::JointValues q = current;
+      q["joint_wrist_yaw"] = wrist_yaw;
+      q["joint_wrist_pitch"] = pitch;
+      q["joint_wrist_roll"] = roll;
+      model::IkRequest request;
+      request.orientation = model.linkPose("link_grasp_center", q).linear();
+      request.wrist_seed = std::array<double, 3>{wrist_yaw, pitch, roll};
+      keep(aimed(request));
+    }
+    keep(aimed(model::IkRequest{}));
+  }
+  keep(ik.solve({point_base, std::nullopt}));
+  return ways;
+}
+
 }  // namespace okrobot::task

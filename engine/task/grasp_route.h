@@ -7,6 +7,7 @@
 /// The task runs it on the robot; `okrobot bench plan` runs the same on rendered views, so the
 /// benchmark measures what the robot would do.
 
+#include <array>
 #include <optional>
 #include <string>
 #include <vector>
@@ -168,6 +169,26 @@ class GraspRouter {
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
                                             const mapping::VoxelMap& voxels, const Eigen::Isometry3d& T_world_map,
                                             const Eigen::Vector2d& base_xy);
+
+/// How the fingers hold an object once they closed on it: the wrist (yaw, pitch, roll) and the
+/// centre the camera saw of the object, in link_grasp_center's frame. The object hangs from the
+/// fingers as it was picked and moves with them.
+struct HeldObject {
+  std::array<double, 3> wrist{};
+  Eigen::Vector3d center_in_grip = Eigen::Vector3d::Zero();
+};
+
+/// IK for letting go over `point_base` (base_link; the height is the grasp centre's), the ways
+/// that reach in the order to try them. Holding something: first with the wrist pitched and rolled
+/// as it picked it, so the object hangs as it stood (a bottle picked from above and let go with
+/// the gripper level swings a bottle's length), the wrist's yaw as picked, then pointing along the
+/// arm; then any wrist. Each is aimed so the object's centre, not the fingers, comes over the point
+/// (across the floor). Last, and alone when holding nothing known, position-only IK at the point.
+/// Empty when none reaches. `current`: the joints now (those IK does not set).
+std::vector<model::IkSolution> dropSolutions(const model::StretchModel& model, const model::StretchIk& ik,
+                                             const Eigen::Vector3d& point_base,
+                                             const std::optional<HeldObject>& held,
+                                             const model::JointValues& current);
 
 /// The frame of a pose on the floor (x, y, yaw) as a 3-D transform: a turn about z, then the
 /// shift (a base on the floor in odom, the base after a line-up in the base before it).

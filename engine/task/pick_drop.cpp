@@ -3,7 +3,6 @@
 #include "engine/task/pick_drop.h"
 
 #include <algorithm>
-#include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -1412,12 +1411,12 @@ class Job {
     const model::JointValues q = currentJoints();
     const Eigen::Isometry3d T_odom_grip =
         planarPose(ctx_.robot.state().odom_pose) * ctx_.model.linkPose("link_grasp_center", q);
-    held_.wrist = std::array<double, 3>{q.at("joint_wrist_yaw"), q.at("joint_wrist_pitch"), q.at("joint_wrist_roll")};
-    held_.object_in_grip = T_odom_grip.inverse() * object_center_odom;
+    held_.hold = HeldObject{{q.at("joint_wrist_yaw"), q.at("joint_wrist_pitch"), q.at("joint_wrist_roll")},
+                            T_odom_grip.inverse() * object_center_odom};
   }
 
   void recordGrasp(const manipulation::Grasp& g) {
-    held_ = Held{g.center, 0.5 * g.width + kHeldSlack, std::nullopt, Eigen::Vector3d::Zero()};
+    held_ = Held{g.center, 0.5 * g.width + kHeldSlack, std::nullopt};
     TaskPlan::GraspRecord record;
     record.center = mapFromOdom3(g.center);
     const Eigen::Vector2d a2 = rotateToMap(g.approach.head<2>());
@@ -1582,16 +1581,32 @@ class Job {
     const double deadline = ctx_.robot.clockNow() + options_.drop_timeout_s;
     ctx_.robot.setMode("position");
     const Pose2D base = ctx_.robot.state().odom_pose;
-    model::IkSolution s = solveDrop(planarPose(base).inverse() * mapToOdom(drop_map));
+    const model::JointValues now = currentJoints();
+    std::vector<model::IkSolution> ways =
+        dropSolutions(ctx_.model, ik_, planarPose(base).inverse() * mapToOdom(drop_map), held_.hold, now);
     outcome_.plan.drop_point = drop_map;
-    if (!s.ok()) {
-      const std::string first = s.message;
-      s = solveDrop(planarPose(base).inverse() * mapToOdom(aim_map));
-      if (!s.ok()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
+    if (ways.empty()) {
+      const std::string first = ik_.solve({planarPose(base).inverse() * mapToOdom(drop_map), std::nullopt}).message;
+      ways = dropSolutions(ctx_.model, ik_, planarPose(base).inverse() * mapToOdom(aim_map), held_.hold, now);
+      if (ways.empty()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
       outcome_.plan.drop_point = aim_map;
     }
     checkTime(deadline, "dropping");
-    const double lift = clearDropLift(s);
+    // The first way whose lift and reach are clear (a wrist pitched down as it picked the object
+    // reaches lower into a box than a level one).
+    std::optional<std::pair<model::IkSolution, double>> chosen;
+    std::string first_hit;
+    for (const model::IkSolution& way : ways) {
+      std::string hit;
+      if (const std::optional<double> lift = clearDropLift(way, &hit)) {
+        chosen.emplace(way, *lift);
+        break;
+      }
+      if (first_hit.empty()) first_hit = hit;
+    }
+    if (!chosen)
+      throw Abort{FailCode::drop_failed, "every way to reach over " + withArticle(request_.place) + " hits something: " + first_hit};
+    const auto& [s, lift] = *chosen;
     // Lift first (over the rim), then base, then reach out, open, retract.
     moveJoints({{"joint_lift", lift}}, "lift over the receptacle");
     if (std::abs(s.base_translation_m) > 1e-3)
@@ -1610,52 +1625,11 @@ class Job {
     moveJoints({{"joint_wrist_yaw", kStowYaw}, {"gripper_aperture", 0.0}}, "stow the wrist");
   }
 
-  /// The arm's solution for a drop over `point_base` (base frame, the grasp centre's height):
-  /// first with the wrist pitched and rolled as it picked the object, so the object hangs as it
-  /// stood (the wrist's yaw as picked, then pointing along the arm); else any wrist. Either way
-  /// aimed so the centre the camera saw of the object, not the fingers, comes over the point.
-  model::IkSolution solveDrop(const Eigen::Vector3d& point_base) const {
-    const auto aimed = [&](model::IkRequest request) {
-      Eigen::Vector3d aim = point_base;
-      model::IkSolution s;
-      for (int pass = 0; pass < 3; ++pass) {
-        request.position = aim;
-        s = ik_.solve(request);
-        if (!s.ok() || !held_.wrist) return s;
-        model::JointValues q = currentJoints();
-        for (const auto& [name, value] : s.joints) q[name] = value;
-        const Eigen::Isometry3d T_base_grip = planarPose({s.base_translation_m, 0, s.base_rotation_rad}) *
-                                              ctx_.model.linkPose("link_grasp_center", q);
-        const Eigen::Vector3d hang = T_base_grip.linear() * held_.object_in_grip;
-        const Eigen::Vector3d next = point_base - Eigen::Vector3d(hang.x(), hang.y(), 0);
-        if ((next - aim).norm() < 2e-3) break;
-        aim = next;
-      }
-      return s;
-    };
-    if (held_.wrist) {
-      const auto [yaw, pitch, roll] = *held_.wrist;
-      for (const double wrist_yaw : {yaw, 0.0}) {
-        model::JointValues q = currentJoints();
-        q["joint_wrist_yaw"] = wrist_yaw;
-        q["joint_wrist_pitch"] = pitch;
-        q["joint_wrist_roll"] = roll;
-        model::IkRequest request;
-        request.orientation = ctx_.model.linkPose("link_grasp_center", q).linear();
-        request.wrist_seed = std::array<double, 3>{wrist_yaw, pitch, roll};
-        const model::IkSolution s = aimed(request);
-        if (s.ok()) return s;
-      }
-    }
-    const model::IkSolution s = aimed(model::IkRequest{});
-    return s.ok() ? s : ik_.solve({point_base, std::nullopt});
-  }
-
   /// The lift for the drop `s`: its own (never lower than the lift is now), or (where the arm's moves there would hit what the head
   /// camera saw of the receptacle and round it: a cupboard over a sink, a shelf above a box) up to
-  /// 0.3 m higher in 5 cm steps, the same check as a grasp's moves. None clear: drop_failed naming
-  /// what the arm would hit.
-  double clearDropLift(const model::IkSolution& s) {
+  /// 0.3 m higher in 5 cm steps, the same check as a grasp's moves. None clear: nullopt, and
+  /// `why` names what the arm would hit.
+  std::optional<double> clearDropLift(const model::IkSolution& s, std::string* why) {
     if (!receptacle_frame_) return std::max(jointNow("joint_lift"), s.joints.at("joint_lift"));
     // The frame's points in the base frame after the drop's small line-up; none within 12 cm of
     // the grasp centre (the held object hangs there, and moves with the gripper).
@@ -1674,7 +1648,6 @@ class Job {
     }
     const ArmMotionCheck check(ctx_.model, std::move(points), start);
     const auto top = ctx_.model.limits("joint_lift");
-    std::string first;
     for (double raise = 0; raise <= 0.3 + 1e-9; raise += 0.05) {
       const double lift = std::max(start.at("joint_lift"), s.joints.at("joint_lift") + raise);
       if (top && lift > top->second) break;
@@ -1683,9 +1656,9 @@ class Job {
       const ArmMotionResult r =
           check.check({{{{"joint_lift", lift}}, "lift over the receptacle"}, {jointTargets(reach), "reach over the receptacle"}});
       if (r.clear) return lift;
-      if (first.empty()) first = r.why;
+      if (why->empty()) *why = r.why;
     }
-    throw Abort{FailCode::drop_failed, "every way to reach over " + withArticle(request_.place) + " hits something: " + first};
+    return std::nullopt;
   }
 
   // ------------------------------------------------------------------ robot helpers
@@ -2111,12 +2084,7 @@ class Job {
   struct Held {
     Eigen::Vector3d center_odom = Eigen::Vector3d::Zero();
     double radius = 0;
-    /// Once the fingers closed: the wrist (yaw, pitch, roll) that holds it, and the centre the
-    /// camera saw of it in link_grasp_center's frame. The object hangs from the fingers as it was
-    /// picked; a drop with the wrist turned otherwise swings it (a bottle picked from above
-    /// and let go with the gripper level lands a bottle's length off).
-    std::optional<std::array<double, 3>> wrist;
-    Eigen::Vector3d object_in_grip = Eigen::Vector3d::Zero();
+    std::optional<HeldObject> hold;  ///< once the fingers closed on it (dropSolutions)
   };
   Held held_;
   bool unreached_grasp_ = false;

@@ -387,7 +387,8 @@ int runTasksBench(const std::vector<std::string>& args) {
           for (std::uint16_t id : t.pick.matches)
             for (std::size_t i = 0; i < after.objects.size() && i < home.scene.objects.size(); ++i) {
               const Eigen::Vector3d now = after.objects[i].T_world_object.translation();
-              if (after.objects[i].id != id || (now - home.scene.objects[i].T_world_object.translation()).norm() < 0.05)
+              if (after.objects[i].id != id || stats.held_object == static_cast<int>(id) ||
+                  (now - home.scene.objects[i].T_world_object.translation()).norm() < 0.05)
                 continue;
               const double miss = (now.head<2>() - aimed).norm();
               row["drop_miss_m"] = miss;

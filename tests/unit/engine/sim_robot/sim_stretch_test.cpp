@@ -262,6 +262,31 @@ TEST_F(SimGrasp, CloseAttachesLiftCarriesOpenDrops) {
   EXPECT_NEAR(objectZ(), object_z0_, 0.01) << "released object should fall back onto its surface";
 }
 
+TEST_F(SimGrasp, AnObjectLetGoTiltedComesToRestUprightUnderWhereItsMiddleHung) {
+  startSim(false, 24);
+  if (!sim_) return;
+  ASSERT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
+                    {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
+                  .succeeded());
+  ASSERT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
+  ASSERT_TRUE(move({{"gripper_aperture", -0.3}}, 2).succeeded());
+  ASSERT_EQ(sim_->stats().held_object, object_id_) << setup_.object->label;
+  ASSERT_TRUE(move({{"joint_lift", setup_.lift + 0.15}}, 2).succeeded());
+  ASSERT_TRUE(move({{"joint_wrist_pitch", -1.0}}, 2).succeeded());
+  const Scene hanging = sim_->sceneNow();
+  const Object& held = *hanging.find(object_id_);
+  const Aabb hung = objectBounds(held);
+  const Eigen::Vector2d middle = (0.5 * (hung.min + hung.max)).head<2>();
+  if ((held.T_world_object.translation().head<2>() - middle).norm() < 0.02)
+    GTEST_SKIP() << held.label << " is too flat for its origin and its middle to hang apart";
+  ASSERT_TRUE(move({{"gripper_aperture", 0.6}}, 1.5).succeeded());
+  ASSERT_EQ(sim_->stats().held_object, -1);
+  const Object& landed = *sim_->sceneNow().find(object_id_);
+  const Aabb rest = objectBounds(landed);
+  EXPECT_LT(((0.5 * (rest.min + rest.max)).head<2>() - middle).norm(), 0.01);
+  EXPECT_NEAR(landed.T_world_object.linear()(2, 2), 1.0, 1e-9);  // upright
+}
+
 TEST_F(SimGrasp, FailNextGraspFaultAttachesNothing) {
   startSim(true, 23);
   if (!sim_) return;

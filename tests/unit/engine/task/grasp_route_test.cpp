@@ -1,7 +1,9 @@
 // The grasp router: IK of a grasp's waypoints (the joints put the grasp centre where the grasp
 // says), the route's refusal when something stands in the approach, the choice of the first ranked
 // grasp whose route is clear, IK's reason for a grasp out of reach, the base's sweep, a top-down
-// grasp leant or tipped to reach with the honest shortfall where it cannot, and the obstacle points' map voxels the camera sees through.
+// grasp leant or tipped to reach with the honest shortfall where it cannot, the obstacle points'
+// map voxels the camera sees through, and the drop's IK (the wrist as picked, the object's centre
+// over the point).
 #include "engine/task/grasp_route.h"
 
 #include <gtest/gtest.h>
@@ -345,6 +347,83 @@ TEST(GraspObstacles, AMaskRunningOverTheObjectsEdgeDoesNotHideWhatIsBesideIt) {
   };
   EXPECT_GE(count(1.05, 0.19, 0.25), 5) << "the rim beside the object is an obstacle";
   EXPECT_EQ(count(1.0, -0.11, 0.09), 0) << "the object itself is not";
+}
+
+}  // namespace
+}  // namespace okrobot::task
+
+namespace okrobot::task {
+namespace {
+
+// A hold where `q` put the fingers, with the centre the camera saw of the object at `center_base`.
+HeldObject holdAt(const model::JointValues& q, const Eigen::Vector3d& center_base) {
+  const Eigen::Isometry3d T_base_grip = stretch().linkPose("link_grasp_center", q);
+  return {{q.at("joint_wrist_yaw"), q.at("joint_wrist_pitch"), q.at("joint_wrist_roll")},
+          T_base_grip.inverse() * center_base};
+}
+
+// Where the held object's centre hangs in the drop solution `s` (base frame before the drop).
+Eigen::Vector3d hangingCenter(const model::IkSolution& s, const HeldObject& held) {
+  model::JointValues q = kStowed;
+  for (const auto& [name, value] : s.joints) q[name] = value;
+  return planarPose({s.base_translation_m, 0, s.base_rotation_rad}) * stretch().linkPose("link_grasp_center", q) *
+         held.center_in_grip;
+}
+
+TEST(DropSolve, AnObjectPickedFromAboveIsLetGoPointingDownWithItsCentreOverThePoint) {
+  // Picked pointing down; the object's centre 8 cm under the fingers (a bottle held at its neck).
+  const model::JointValues picked{{"joint_lift", 0.9}, {"joint_arm", 0.3}, {"joint_wrist_yaw", 0.0},
+                                  {"joint_wrist_pitch", -1.5}, {"joint_wrist_roll", 0.0}};
+  const Eigen::Vector3d fingers = stretch().linkPose("link_grasp_center", picked).translation();
+  const HeldObject held = holdAt(picked, fingers - Eigen::Vector3d(0, 0, 0.08));
+  const Eigen::Vector3d point(0.05, -0.55, 0.8);
+  const model::StretchIk ik(stretch());
+  // Position-only IK alone lets go with another wrist: the test would not tell the two apart otherwise.
+  const model::IkSolution plain = ik.solve({point, std::nullopt});
+  ASSERT_TRUE(plain.ok()) << plain.message;
+  ASSERT_GT(std::abs(plain.joints.at("joint_wrist_pitch") + 1.5), 0.2);
+
+  const std::vector<model::IkSolution> ways = dropSolutions(stretch(), ik, point, held, kStowed);
+  ASSERT_GE(ways.size(), 2u);
+  const model::IkSolution& s = ways.front();
+  EXPECT_NEAR(s.joints.at("joint_wrist_pitch"), -1.5, 0.05);
+  const Eigen::Vector3d c = hangingCenter(s, held);
+  EXPECT_LT((c - point).head<2>().norm(), 0.005) << c.transpose();
+  EXPECT_NEAR(c.z(), point.z() - 0.08, 0.01);  // under the fingers, as it stood
+  // The last way, where the others' moves would hit something, is position-only IK at the point.
+  EXPECT_EQ(ways.back().joints, plain.joints);
+}
+
+TEST(DropSolve, TheObjectsCentreNotTheFingersComesOverThePoint) {
+  // Picked level from the side; the centre the camera saw lies 4 cm beyond the fingers along the
+  // approach and 2 cm across it.
+  const model::JointValues picked{{"joint_lift", 0.8}, {"joint_arm", 0.3}, {"joint_wrist_yaw", 0.0},
+                                  {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}};
+  const Eigen::Vector3d fingers = stretch().linkPose("link_grasp_center", picked).translation();
+  const HeldObject held = holdAt(picked, fingers + Eigen::Vector3d(0.02, -0.04, 0));
+  const Eigen::Vector3d point(0.0, -0.6, 0.9);
+  const std::vector<model::IkSolution> ways = dropSolutions(stretch(), model::StretchIk(stretch()), point, held, kStowed);
+  ASSERT_FALSE(ways.empty());
+  const model::IkSolution& s = ways.front();
+  const Eigen::Vector3d c = hangingCenter(s, held);
+  EXPECT_LT((c - point).head<2>().norm(), 0.005) << c.transpose();
+  model::JointValues q = kStowed;
+  for (const auto& [name, value] : s.joints) q[name] = value;
+  const Eigen::Vector3d grip =
+      planarPose({s.base_translation_m, 0, s.base_rotation_rad}) * stretch().linkPose("link_grasp_center", q).translation();
+  EXPECT_GT((grip - point).head<2>().norm(), 0.03);  // the fingers aimed off by the hang
+  EXPECT_NEAR(grip.z(), point.z(), 0.01);            // at the height asked for
+}
+
+TEST(DropSolve, HoldingNothingKnownIsPositionOnlyIkAtThePoint) {
+  const model::StretchIk ik(stretch());
+  const Eigen::Vector3d point(0.0, -0.6, 0.9);
+  const std::vector<model::IkSolution> ways = dropSolutions(stretch(), ik, point, std::nullopt, kStowed);
+  const model::IkSolution plain = ik.solve({point, std::nullopt});
+  ASSERT_TRUE(plain.ok());
+  ASSERT_EQ(ways.size(), 1u);
+  EXPECT_EQ(ways.front().joints, plain.joints);
+  EXPECT_TRUE(dropSolutions(stretch(), ik, Eigen::Vector3d(0, -2.0, 0.9), std::nullopt, kStowed).empty());  // out of reach
 }
 
 }  // namespace
