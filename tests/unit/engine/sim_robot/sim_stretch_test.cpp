@@ -234,6 +234,14 @@ class SimGrasp : public ::testing::Test {
   robot::TrajectoryResult move(const std::vector<std::pair<std::string, double>>& targets, double seconds) {
     return link_->runTrajectory(JointTrajectory::to(targets, seconds), {}, StopToken{}, 10);
   }
+  /// Lift and wrist to the object with the gripper open, the arm out to it; the close's result.
+  robot::TrajectoryResult reachAndClose() {
+    EXPECT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
+                      {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
+                    .succeeded());
+    EXPECT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
+    return move({{"gripper_aperture", -0.3}}, 2);
+  }
   double objectZ() const {
     const Scene s = sim_->sceneNow();
     return s.find(object_id_)->T_world_object.translation().z();
@@ -249,11 +257,7 @@ class SimGrasp : public ::testing::Test {
 TEST_F(SimGrasp, CloseAttachesLiftCarriesOpenDrops) {
   startSim(false, 22);
   if (!sim_) return;
-  ASSERT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
-                    {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
-                  .succeeded());
-  ASSERT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
-  ASSERT_TRUE(move({{"gripper_aperture", -0.3}}, 2).succeeded());
+  ASSERT_TRUE(reachAndClose().succeeded());
   EXPECT_EQ(sim_->stats().held_object, object_id_) << setup_.object->label;
   ASSERT_TRUE(move({{"joint_lift", setup_.lift + 0.1}}, 1.5).succeeded());
   EXPECT_NEAR(objectZ() - object_z0_, 0.1, 0.01);
@@ -265,11 +269,7 @@ TEST_F(SimGrasp, CloseAttachesLiftCarriesOpenDrops) {
 TEST_F(SimGrasp, AnObjectLetGoTiltedComesToRestUprightUnderWhereItsMiddleHung) {
   startSim(false, 24);
   if (!sim_) return;
-  ASSERT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
-                    {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
-                  .succeeded());
-  ASSERT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
-  ASSERT_TRUE(move({{"gripper_aperture", -0.3}}, 2).succeeded());
+  ASSERT_TRUE(reachAndClose().succeeded());
   ASSERT_EQ(sim_->stats().held_object, object_id_) << setup_.object->label;
   ASSERT_TRUE(move({{"joint_lift", setup_.lift + 0.15}}, 2).succeeded());
   ASSERT_TRUE(move({{"joint_wrist_pitch", -1.0}}, 2).succeeded());
@@ -290,11 +290,7 @@ TEST_F(SimGrasp, AnObjectLetGoTiltedComesToRestUprightUnderWhereItsMiddleHung) {
 TEST_F(SimGrasp, FailNextGraspFaultAttachesNothing) {
   startSim(true, 23);
   if (!sim_) return;
-  ASSERT_TRUE(move({{"joint_lift", setup_.lift}, {"joint_arm", 0.0}, {"joint_wrist_yaw", 0.0},
-                    {"joint_wrist_pitch", 0.0}, {"joint_wrist_roll", 0.0}, {"gripper_aperture", 0.6}}, 4)
-                  .succeeded());
-  ASSERT_TRUE(move({{"joint_arm", kArm}}, 2).succeeded());
-  move({{"gripper_aperture", -0.3}}, 2);
+  reachAndClose();
   EXPECT_EQ(sim_->stats().held_object, -1);
   EXPECT_GE(sim_->stats().grasp_failures, 1u);
 }
