@@ -43,8 +43,6 @@ constexpr char kUsage[] =
     "The alignment is given as a user would click it: off by up to M metres and DEG degrees\n"
     "(default 0.2:8), seeded per task.\n";
 
-/// Is object `id` in or on `place` in `scene`? (On its surface, or inside its bounds in x, y and
-/// above its bottom.)
 /// Median and largest of the tasks' drop misses (null when no task let go of anything).
 json dropMissSummary(std::vector<double> misses) {
   if (misses.empty()) return nullptr;
@@ -52,6 +50,8 @@ json dropMissSummary(std::vector<double> misses) {
   return {{"tasks", misses.size()}, {"median", misses[misses.size() / 2]}, {"max", misses.back()}};
 }
 
+/// Is object `id` in or on `place` in `scene`? (On its surface, or inside its bounds in x, y and
+/// above its bottom.)
 bool placedIn(const sim::Scene& scene, std::uint16_t id, std::uint16_t place) {
   const sim::Object* object = nullptr;
   const sim::Object* receptacle = nullptr;
