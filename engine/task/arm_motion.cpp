@@ -71,6 +71,12 @@ ArmMotionCheck ArmMotionCheck::movedBase(const Eigen::Vector3d& offset) const {
   return ArmMotionCheck(*model_, std::move(moved), start_, options_, true);
 }
 
+ArmMotionCheck ArmMotionCheck::withMargin(double margin_m) const {
+  ArmMotionOptions options = options_;
+  options.margin_m = margin_m;
+  return ArmMotionCheck(*model_, kept_, start_, options, true);
+}
+
 std::string ArmMotionCheck::checkSegment(const model::JointValues& from, const model::JointValues& to,
                                          bool near_object) const {
   const planning::ArmCollisionChecker& checker = near_object ? *near_ : *wide_;

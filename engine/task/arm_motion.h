@@ -60,6 +60,8 @@ class ArmMotionCheck {
   /// The same check after the base moved by `offset` (metres, in this base_link: a slide along
   /// x): the obstacle points move by -offset; the robot's own points stay dropped.
   ArmMotionCheck movedBase(const Eigen::Vector3d& offset) const;
+  /// The same points (the robot's own already dropped) checked with the shapes grown by `margin_m`.
+  ArmMotionCheck withMargin(double margin_m) const;
 
   const model::JointValues& start() const noexcept { return start_; }
   /// The checker with the full margin (for OMPL plans round what a move would hit).

@@ -359,7 +359,7 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
     // Round an obstacle with room to spare where the way allows it, else with the usual margin.
     // A way round passes close to what the camera saw only in part (seed 2's TV screen, shiny,
     // its depth 30 % missing, 6 cm over a cup: the wrist met it).
-    const ArmMotionCheck roomy(model_, check.obstaclePoints(), start, ArmMotionOptions{.margin_m = options_.route_margin_m});
+    const ArmMotionCheck roomy = check.withMargin(options_.route_margin_m);
     planning::ArmPlanRequest request;
     request.start = start;
     request.goal = applyTargets(start, jointTargets(pre));

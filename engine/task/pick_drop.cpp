@@ -1582,11 +1582,11 @@ class Job {
     ctx_.robot.setMode("position");
     const Pose2D base = ctx_.robot.state().odom_pose;
     const model::JointValues now = currentJoints();
-    std::vector<model::IkSolution> ways =
-        dropSolutions(ctx_.model, ik_, planarPose(base).inverse() * mapToOdom(drop_map), held_.hold, now);
+    const Eigen::Vector3d drop_base = planarPose(base).inverse() * mapToOdom(drop_map);
+    std::vector<model::IkSolution> ways = dropSolutions(ctx_.model, ik_, drop_base, held_.hold, now);
     outcome_.plan.drop_point = drop_map;
     if (ways.empty()) {
-      const std::string first = ik_.solve({planarPose(base).inverse() * mapToOdom(drop_map), std::nullopt}).message;
+      const std::string first = ik_.solve({drop_base, std::nullopt}).message;
       ways = dropSolutions(ctx_.model, ik_, planarPose(base).inverse() * mapToOdom(aim_map), held_.hold, now);
       if (ways.empty()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
       outcome_.plan.drop_point = aim_map;

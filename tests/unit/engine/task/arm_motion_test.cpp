@@ -1,6 +1,6 @@
 // The arm-motion check: the robot's own points dropped, the order of moves deciding whether the
 // gripper comes up under a table top, the near margin along the approach, and the fingers posed
-// at the gripper's aperture.
+// at the gripper's aperture; the same check with a wider margin.
 #include "engine/task/arm_motion.h"
 
 #include <gtest/gtest.h>
@@ -124,6 +124,27 @@ TEST(ArmMotion, FingersArePosedAtTheAperture) {
   const model::JointValues narrow = applyTargets(kStart, {{"gripper_aperture", apertureForWidth(stretch(), 0.04, 0.5)}});
   const ArmMotionCheck narrow_check(stretch(), {point}, narrow);
   EXPECT_EQ(narrow_check.check({{{{"joint_arm", 0.3}}, "reach out"}}).why, "");
+}
+
+}  // namespace
+}  // namespace okrobot::task
+
+namespace okrobot::task {
+namespace {
+
+TEST(ArmMotion, AWiderMarginKeepsTheSamePointsAndMeetsThePlateTwoCentimetresSooner) {
+  const ArmMotionCheck check(stretch(), plateOverTheReach(), kStart);
+  const ArmMotionCheck wide = check.withMargin(0.04);
+  EXPECT_EQ(wide.pointCount(), check.pointCount());
+  // Reach out under the plate from ever higher lifts: the first lift at which each check hits.
+  const auto firstHit = [](const ArmMotionCheck& c) {
+    for (double lift = 0.5; lift <= 0.7; lift += 0.002)
+      if (!c.check({{{{"joint_lift", lift}}, "lift"}, {{{"joint_arm", 0.4}}, "reach out"}}).clear) return lift;
+    return 1.0;
+  };
+  const double usual = firstHit(check), wider = firstHit(wide);
+  ASSERT_LT(usual, 0.7) << "the plate should stop the reach at some lift";
+  EXPECT_NEAR(usual - wider, 0.02, 0.005);
 }
 
 }  // namespace
