@@ -20,6 +20,8 @@ std::string fmt(double value) {
 
 /// How many of the ranked side grasps are tried again tilted down when none is clear level.
 constexpr std::size_t kTiltedDownGrasps = 3;
+/// How many of the ranked grasps choose() tries first for a direct route (no OMPL plan).
+constexpr std::size_t kDirectFirst = 8;
 /// How route() says the approach is blocked, and blocked by a finger.
 constexpr char kApproachBlocked[] = "approach the object: ";
 constexpr char kFingerOnApproach[] = "approach the object: link_gripper_finger";
@@ -79,6 +81,12 @@ constexpr double kFarthestShortfall = 0.4;
 /// Tips of an out-of-reach top-down grasp straight outward, radians from vertical, while the jaw
 /// axis, which tips with the gripper, stays within kMaxJawTilt of level.
 constexpr double kTips[] = {0.1, 0.175, 0.25, 0.35, 0.5};
+/// Where the pre-grasp stands back along the approach: 0.20 m as the method does, nearer where IK
+/// cannot reach that (a top-down grasp on a high counter puts it above the lift's top).
+constexpr double kStandoffs[] = {0.20, 0.16, 0.12};
+/// Nearer still where the pre-grasp itself meets something (the board over a shelf's object, a
+/// TV screen over the stand's): still behind the approach's 0.08 m waypoint.
+constexpr double kNearStandoffs[] = {0.12, 0.10};
 /// At 0.25 rad (14 degrees) the pads closed on a 5 cm wide remote stand 1.2 cm apart in height,
 /// within its 2.2 cm sides, and well inside a rubber pad's friction cone.
 constexpr double kMaxJawTilt = 0.25;
@@ -203,6 +211,11 @@ std::string GraspRouter::lastIkFailure() const {
 }
 
 std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const {
+  return solveLevel(g, T_base_world, kStandoffs);
+}
+
+std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world,
+                                                 std::span<const double> standoffs) const {
   const Eigen::Vector3d a = (T_base_world.linear() * g.approach).normalized();
   Eigen::Vector3d c = T_base_world.linear() * g.closing;
   c = (c - c.dot(a) * a).normalized();
@@ -213,17 +226,17 @@ std::optional<GraspPlan> GraspRouter::solveLevel(const manipulation::Grasp& g, c
   const Eigen::Matrix3d R_base_gc = R_base_body * body_to_grasp_center_;
   GraspPlan plan;
   plan.aperture = apertureForWidth(model_, g.width + 2 * options_.finger_clearance_m, kGripperOpen);
-  // The pre-grasp 0.20 m back along the approach, as the method does; where that is out of reach
-  // (a top-down grasp on a high counter puts it above the lift's top), nearer, down to 0.12 m
-  // (still behind the 0.08 m waypoint; the gripper's swept volume was checked over 0.20 m).
+  // The pre-grasp the first of `standoffs` back along the approach that IK reaches (the
+  // gripper's swept volume was checked over 0.20 m).
   model::IkRequest first;
   first.orientation = R_base_gc;
   model::IkSolution pre;
-  for (const double standoff : {0.20, 0.16, 0.12}) {
+  for (const double standoff : standoffs) {
     first.position = T_base_world * (g.waypoints.back() - standoff * g.approach.normalized());
     pre = ik_.solve(first);
+    plan.standoff = standoff;
     if (pre.ok()) break;
-    if (standoff == 0.20) {
+    if (standoff == standoffs.front()) {
       last_failure_ = {"pre-grasp: " + pre.message, pre.beyond_m, std::nullopt, "pre-grasp", ""};
       if (pre.status == model::IkStatus::too_far) last_failure_.far = std::pair(g, T_base_world);
       far_shortfall_.reset();
@@ -305,7 +318,7 @@ std::optional<Eigen::Vector3d> GraspRouter::baseSweepHits(const std::vector<Eige
 
 std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3d>& obstacles_world,
                                const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
-                               const StopToken& stop) const {
+                               const StopToken& stop, bool plan_round) const {
   const model::JointValues& pre = plan.waypoints.front();
   const std::vector<std::pair<std::string, double>> lift = {{"joint_lift", pre.at("joint_lift")}};
   const std::vector<std::pair<std::string, double>> wrist = {{"joint_wrist_yaw", pre.at("joint_wrist_yaw")},
@@ -316,6 +329,7 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
       {{wrist, "unfold the wrist"}, {lift, "raise the lift"}, {jointTargets(pre), "move to the pre-grasp"}},
   };
   plan.to_pre = orders.front();
+  plan.pre_grasp_blocked = false;
   if (obstacles_world.empty()) return {};
   // The arm in and the gripper open, as the base's moves and then the arm's start; the obstacles
   // seen from a base at T_base_world.
@@ -355,6 +369,7 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
     }
     if (why.empty()) why = r.why;
   }
+  if (!routed && !plan_round) return why;
   if (!routed) {
     // Round an obstacle with room to spare where the way allows it, else with the usual margin.
     // A way round passes close to what the camera saw only in part (seed 2's TV screen, shiny,
@@ -369,7 +384,10 @@ std::string GraspRouter::route(GraspPlan& plan, const std::vector<Eigen::Vector3
       path = planning::armPlannerRegistry().create(options_.arm_planner, model_, with->checker())->plan(request, stop);
       if (path.ok() || stop.stopRequested()) break;
     }
-    if (!path.ok()) return why + " (and no planned way round: " + planning::toString(path.status) + ")";
+    if (!path.ok()) {
+      plan.pre_grasp_blocked = path.status == planning::ArmPlanStatus::goal_invalid;
+      return why + " (and no planned way round: " + planning::toString(path.status) + ")";
+    }
     plan.planned = path.waypoints;
   }
   model::JointValues q = applyTargets(start, jointTargets(pre));
@@ -412,17 +430,31 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
                                 const StopToken& stop) const {
   ChosenGrasp out;
   if (ranked.empty()) return out;
+  bool plan_round = true;  // false in the first pass: direct routes only
   const auto tryGrasp = [&](std::optional<SolvedGrasp> solved) {
     if (!solved) return false;
-    std::string why = route(solved->plan, obstacles_world, T_base_world, current, stop);
+    std::string why = route(solved->plan, obstacles_world, T_base_world, current, stop, plan_round);
     // A finger meeting something beside the object on the approach (an apple in a bowl, the
     // bowl's rim): the jaws opened only just wider than the object.
     if (why.starts_with(kFingerOnApproach) && options_.narrow_clearance_m < options_.finger_clearance_m) {
       SolvedGrasp narrow = *solved;
       narrow.plan.aperture =
           apertureForWidth(model_, narrow.grasp.width + 2 * options_.narrow_clearance_m, kGripperOpen);
-      if (route(narrow.plan, obstacles_world, T_base_world, current, stop).empty()) {
+      if (route(narrow.plan, obstacles_world, T_base_world, current, stop, plan_round).empty()) {
         solved = std::move(narrow);
+        why.clear();
+      }
+    }
+    // The pre-grasp itself meets something: nearer along the approach (the same grasp).
+    for (const double standoff : kNearStandoffs) {
+      if (why.empty() || !solved->plan.pre_grasp_blocked || standoff >= solved->plan.standoff - 1e-9) continue;
+      const IkFailure failure = last_failure_;
+      std::optional<GraspPlan> nearer = solveLevel(solved->grasp, T_base_world, std::span(&standoff, 1));
+      last_failure_ = failure;
+      if (!nearer) continue;
+      nearer->aperture = solved->plan.aperture;
+      if (route(*nearer, obstacles_world, T_base_world, current, stop, plan_round).empty()) {
+        solved->plan = std::move(*nearer);
         why.clear();
       }
     }
@@ -436,6 +468,14 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
     return false;
   };
   const std::size_t start = std::min(first, ranked.size() - 1);
+  // The best few whose moves reach the pre-grasp directly before any whose way there must be
+  // planned round an obstacle: a planned way slips past what the camera saw close by (the wrist
+  // met seed 2's TV screen, 6 cm over a cup, where a level grasp from the side went straight in).
+  plan_round = false;
+  for (std::size_t k = start; k < std::min(ranked.size(), start + kDirectFirst); ++k)
+    if (tryGrasp(solve(ranked[k], T_base_world))) return out;
+  out.blocked.clear();
+  plan_round = true;
   for (std::size_t k = start; k < ranked.size(); ++k) {
     std::optional<SolvedGrasp> solved = solve(ranked[k], T_base_world);
     const bool leaning = solved && ranked[k].approach.z() < -0.8 && solved->grasp.approach.z() > -0.8;

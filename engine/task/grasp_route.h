@@ -9,6 +9,7 @@
 
 #include <array>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -53,7 +54,7 @@ struct GraspRouteOptions {
 struct GraspPlan {
   double base_translation = 0;
   double base_rotation = 0;
-  std::vector<model::JointValues> waypoints;  ///< p - 0.20a (or nearer), p - 0.08a, p - 0.04a, p
+  std::vector<model::JointValues> waypoints;  ///< p - standoff a, p - 0.08a, p - 0.04a, p
   /// Base x (from the pre-grasp base) at each approach waypoint after the first, when the
   /// approach is not along the arm and the base slides with it; empty: the base is held still.
   std::vector<double> slide;
@@ -64,6 +65,10 @@ struct GraspPlan {
   /// The gripper opens this far for the approach: the object's width and a margin each side,
   /// not wide open (open fingers sweep 11 cm each side, into the board the object stands on).
   double aperture = kGripperOpen;
+  /// How far back along the approach the pre-grasp stands (metres).
+  double standoff = 0.20;
+  /// Set by GraspRouter::route when the pre-grasp itself is in collision (no way round can end there).
+  bool pre_grasp_blocked = false;
 };
 
 /// A grasp (possibly tilted from the proposal) and its joint plan.
@@ -96,14 +101,18 @@ class GraspRouter {
   /// Orders the arm's moves from `current` (the arm is first drawn in, the gripper set to the
   /// plan's aperture) to the plan's pre-grasp so that none hits `obstacles_world`, then checks
   /// the base's line-up and slides and the approach. Fills plan.to_pre (or plan.planned);
-  /// returns empty when clear, else why not, in words.
+  /// returns empty when clear, else why not, in words. `plan_round` false: no OMPL plan where
+  /// the ordered moves are blocked (refused instead).
   std::string route(GraspPlan& plan, const std::vector<Eigen::Vector3d>& obstacles_world,
                     const Eigen::Isometry3d& T_base_world, const model::JointValues& current,
-                    const StopToken& stop) const;
+                    const StopToken& stop, bool plan_round = true) const;
 
-  /// The first of `ranked`, from index `first` on, that IK reaches and whose route is clear (a
-  /// leant top-down grasp whose route is blocked leant further first; one whose approach meets a
-  /// finger with the jaws opened narrow_clearance_m wider than the object each side); when
+  /// The first of the eight ranked from index `first` whose moves reach the pre-grasp directly
+  /// (in turn, no OMPL plan); else the first of `ranked`, from `first` on, that IK reaches and
+  /// whose route is clear (a leant top-down grasp whose route is blocked leant further first; one
+  /// whose approach meets a finger with the jaws opened narrow_clearance_m wider than the object
+  /// each side; one whose pre-grasp itself meets something with the pre-grasp 0.12, then 0.10 m
+  /// back instead of 0.20); when
   /// none is, the first three side grasps from `first` tilted down about their jaw axis by 0.3,
   /// then 0.5 rad (the wrist passes over the board the object stands on).
   ChosenGrasp choose(const std::vector<manipulation::Grasp>& ranked, std::size_t first,
@@ -136,6 +145,10 @@ class GraspRouter {
   /// The top-down grasp `g` tipped straight outward, about the horizontal line across the line
   /// from the robot to it, by the least of kTips that IK reaches with the jaw axis near level.
   std::optional<SolvedGrasp> solveTipped(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;
+  /// The plan of `g` as it is, its pre-grasp the first of `standoffs` (metres back along the
+  /// approach) that IK reaches.
+  std::optional<GraspPlan> solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world,
+                                      std::span<const double> standoffs) const;
   std::optional<GraspPlan> solveLevel(const manipulation::Grasp& g, const Eigen::Isometry3d& T_base_world) const;
 
   const model::StretchModel& model_;

@@ -104,6 +104,9 @@ constexpr double kColorMetres = 0.5;
 constexpr double kMinColorMatch = 0.25;
 constexpr double kArmSpareExtension = 0.40;  ///< placements needing at most this arm (of 0.52 m) come first
 constexpr double kArmMaxExtension = 0.52;    ///< the arm's full extension
+/// A stand tried after every grasp was blocked from another lies at least this far from it
+/// (metres): the next placement in the score's order is the next cell over, blocked alike.
+constexpr double kOtherStandDistance = 0.25;
 /// A stand taken because a grasp lay beyond the arm needs the arm out by this much less again.
 constexpr double kReachMargin = 0.03;
 /// How far beyond half the grasp's width from its centre the held object's points may lie.
@@ -241,6 +244,7 @@ class Job {
       // Another base pose when no grasp can be reached or every grasp's arm motion is blocked
       // from the first one.
       int pose = 0;
+      blocked_stands_.clear();
       double any_nearer_arm = -1;  // the arm a stand must need to be nearer at all (the second try)
       for (int stand = 0; stand < 2 && !holding; ++stand) {
         if (stand > 0) {
@@ -260,7 +264,11 @@ class Job {
             any_nearer_arm = arm_here - kReachMargin;
             pose = 0;
           } else {
-            ++pose;
+            // Blocked from here (a shelf's side panel between the arm and the object): a stand
+            // well away from this one, not the next cell over.
+            const Pose2D stood = robotInMap();
+            blocked_stands_.emplace_back(stood.x, stood.y);
+            pose = 0;
           }
         }
         enter(Phase::navigating_to_object, static_cast<int>(k) + 1);
@@ -283,6 +291,8 @@ class Job {
           // No stand brings it nearer: why the grasp failed from where the base stood tells more.
           if (nearer && last_reason.find("unreachable (target_out_of_reach") != std::string::npos)
             last_reason = grasp_reason + "; no free stand brings it within the arm's reach";
+          if (!blocked_stands_.empty() && last_reason.find("unreachable (target_out_of_reach") != std::string::npos)
+            last_reason = grasp_reason + "; no other free stand within the arm's reach";
           break;
         }
         enter(Phase::perceiving_object, static_cast<int>(k) + 1);
@@ -324,6 +334,7 @@ class Job {
       throw Abort{code, message};
     }
 
+    blocked_stands_.clear();  // the pick's; the receptacle's stands are another matter
     enter(Phase::lifting);
     liftAndStow();
     requireHolding("after lifting");
@@ -596,6 +607,12 @@ class Job {
         });
       }
     }
+    for (auto& rank : ranks)
+      std::erase_if(rank, [&](const planning::BasePlacement& b) {
+        return std::any_of(blocked_stands_.begin(), blocked_stands_.end(), [&](const Eigen::Vector2d& was) {
+          return (Eigen::Vector2d(b.pose.x, b.pose.y) - was).norm() < kOtherStandDistance;
+        });
+      });
     std::vector<planning::BasePlacement> clear = ranks[0];
     for (int r = 1; r < 4; ++r) clear.insert(clear.end(), ranks[r].begin(), ranks[r].end());
     if (clear.empty()) {
@@ -1397,6 +1414,7 @@ class Job {
     const double aperture = jointNow("gripper_aperture");
     if (aperture > kGripperHolding) {
       grasp_base_moves_ = {plan.base_translation, plan.base_rotation, slid};
+      grasp_approach_ = {plan.waypoints, plan.slide};
       return true;
     }
     // Missed: open and back off along the approach.
@@ -1467,6 +1485,13 @@ class Job {
         break;
       }
     }
+    // None clear (the gripper came in at a slant past a shelf's side panel, which the arm drawn
+    // straight back would sweep through): back out the way the gripper came in, lifted as the
+    // object is, to the pre-grasp, and in from there.
+    if (!up && backOutAlongApproach(check, std::min(1.05, lift + 0.03) - lift)) {
+      carryAndUndoBaseMoves(check, lift);
+      return;
+    }
     if (const ArmMove little{{{"joint_lift", std::min(1.05, lift + 0.03)}}, "lift the object", true};
         !up && clear(little))
       up = little;
@@ -1479,6 +1504,67 @@ class Job {
     }
     if (up) moveJoints(up->targets, up->what);
     moveJoints(back.targets, back.what);
+    carryAndUndoBaseMoves(check, lift);
+  }
+
+  /// Backs the object out the way the gripper came in: up by `raised` (off its support), then the
+  /// last grasp's approach in reverse at that height (arm moves and base slides in turns, as the
+  /// approach made them) to the pre-grasp, then the arm in; each checked with `check` (from the
+  /// grasp pose) first. False, with nothing moved, when any of it would hit.
+  bool backOutAlongApproach(const ArmMotionCheck& check, double raised) {
+    const GraspApproach& a = grasp_approach_;
+    if (a.waypoints.size() < 2) return false;
+    const bool slides = !a.slide.empty();
+    if (slides && a.slide.size() + 1 != a.waypoints.size()) return false;
+    // Base x along the approach at waypoint k (0 at the pre-grasp), relative to where it is now.
+    const auto slidAt = [&](std::size_t k) { return slides && k > 0 ? a.slide[k - 1] : 0.0; };
+    const double now = slidAt(a.waypoints.size() - 1);
+    struct Step {
+      model::JointValues arm;  // arm targets (lift raised)
+      double base_to = 0;      // then the base slides to here (relative to now)
+    };
+    std::vector<Step> steps;
+    model::JointValues q = check.start();
+    q["joint_lift"] += raised;
+    std::string why = check.checkSegment(check.start(), q, true);
+    for (std::size_t k = a.waypoints.size() - 1; k-- > 0 && why.empty();) {
+      const double at = slidAt(k + 1) - now;
+      model::JointValues next = applyTargets(q, jointTargets(a.waypoints[k]));
+      next["joint_lift"] += raised;
+      why = check.movedBase({at, 0, 0}).checkSegment(q, next, true);
+      const double to = slidAt(k) - now;
+      const int n = static_cast<int>(std::ceil(std::abs(to - at) / 0.01));
+      for (int i = 1; i <= n && why.empty(); ++i)
+        why = check.movedBase({at + (to - at) * i / n, 0, 0}).checkSegment(next, next, true);
+      steps.push_back({next, to});
+      q = next;
+    }
+    if (why.empty()) {
+      const double to = steps.empty() ? 0.0 : steps.back().base_to;
+      model::JointValues in = q;
+      in["joint_arm"] = 0.0;
+      why = check.movedBase({to, 0, 0}).checkSegment(q, in, true);
+    }
+    if (std::getenv("OKROBOT_TASK_DEBUG"))
+      std::fprintf(stderr, "[task] back out along the approach, then retract: %s\n", why.empty() ? "clear" : why.c_str());
+    if (!why.empty()) return false;
+    moveJoints({{"joint_lift", check.start().at("joint_lift") + raised}}, "lift the object");
+    double base_at = 0;
+    for (const Step& step : steps) {
+      moveJoints(jointTargets(step.arm), "back out along the approach");
+      if (std::abs(step.base_to - base_at) > 1e-3)
+        moveJoints({{"translate_mobile_base", step.base_to - base_at}}, "slide the base back along the approach");
+      base_at = step.base_to;
+    }
+    moveJoints({{"joint_arm", 0.0}}, "retract the arm");
+    // The slides are undone: what carryAndUndoBaseMoves then undoes is the turn and line-up.
+    grasp_base_moves_.slid += base_at;
+    return true;
+  }
+
+  /// After the arm came in with the object: up to carry height where clear, and the grasp's base
+  /// moves undone.
+  void carryAndUndoBaseMoves(const ArmMotionCheck& check, double lift) {
     // Carry height, unless something overhead is in the way: then drive at this height.
     const double carry = std::max(kCarryLift, std::min(1.05, lift + 0.08));
     const ArmMove raise{{{"joint_lift", carry}}, "carry height", true};
@@ -1587,9 +1673,19 @@ class Job {
     outcome_.plan.drop_point = drop_map;
     if (ways.empty()) {
       const std::string first = ik_.solve({drop_base, std::nullopt}).message;
-      ways = dropSolutions(ctx_.model, ik_, planarPose(base).inverse() * mapToOdom(aim_map), held_.hold, now);
+      // Over the aim, or a few centimetres nearer the robot when the arm falls just short of it
+      // (0.7 cm at seed 7's sink): within a receptacle the base was placed to reach.
+      const Eigen::Vector3d aim_base = planarPose(base).inverse() * mapToOdom(aim_map);
+      Eigen::Vector3d towards(-aim_base.x(), -aim_base.y(), 0);
+      towards = towards.norm() > 1e-6 ? towards.normalized() : Eigen::Vector3d::Zero();
+      for (const double nearer : {0.0, 0.01, 0.02, 0.03, 0.05}) {
+        ways = dropSolutions(ctx_.model, ik_, aim_base + nearer * towards, held_.hold, now);
+        if (!ways.empty()) {
+          outcome_.plan.drop_point = mapFromOdom3(planarPose(base) * (aim_base + nearer * towards));
+          break;
+        }
+      }
       if (ways.empty()) throw Abort{FailCode::drop_failed, "the drop point is out of reach: " + first};
-      outcome_.plan.drop_point = aim_map;
     }
     checkTime(deadline, "dropping");
     // The first way whose lift and reach are clear (a wrist pitched down as it picked the object
@@ -2065,6 +2161,8 @@ class Job {
     double max_arm = kArmMaxExtension;  ///< the arm's extension to the target from the stand, at most
   };
   std::optional<NearStand> near_stand_;
+  /// Stands (map x, y) from which every grasp's arm motion was blocked, for this target.
+  std::vector<Eigen::Vector2d> blocked_stands_;
   /// The base's moves of the grasp that held, undone after the lift.
   struct GraspBaseMoves {
     double line_up = 0;  ///< metres along x, before the arm moved
@@ -2072,6 +2170,13 @@ class Job {
     double slid = 0;     ///< metres along x, along the approach
   };
   GraspBaseMoves grasp_base_moves_;
+  /// The last grasp's approach (GraspPlan's waypoints, pre-grasp first, and slides), for the way
+  /// back out (liftAndStow).
+  struct GraspApproach {
+    std::vector<model::JointValues> waypoints;
+    std::vector<double> slide;
+  };
+  GraspApproach grasp_approach_;
   /// Where the base went on its last path (odom poses, one each 5 cm or 0.15 rad), for
   /// retraceArrival.
   std::vector<Pose2D> arrival_odom_;

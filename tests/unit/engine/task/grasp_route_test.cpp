@@ -100,6 +100,33 @@ TEST(GraspRoute, TheFirstRankedGraspWithAClearRouteIsChosen) {
   EXPECT_TRUE(second.blocked.empty());
 }
 
+TEST(GraspRoute, AGraspReachedDirectlyComesBeforeABetterOneWhoseWayMustBePlannedRound) {
+  // A post where the gripper swings out as the wrist unfolds (lift 0.5 to 0.8 m): both orders of
+  // the best grasp's moves meet it, and OMPL plans round it. A second grasp 0.3 m along the
+  // base's x (away from the post; the base lines up to it) goes straight out, and is chosen.
+  const GraspRouter router(stretch());
+  model::JointValues sideways = kStowed;
+  sideways["joint_wrist_yaw"] = 1.5;
+  const Eigen::Vector3d swing = stretch().linkPose("link_grasp_center", sideways).translation();
+  std::vector<Eigen::Vector3d> post;
+  for (double z = 0.40; z <= 1.0; z += 0.01) post.push_back(Eigen::Vector3d(swing.x(), swing.y(), z));
+  const manipulation::Grasp best = sideGrasp(0.0), other = sideGrasp(swing.x() > 0 ? -0.3 : 0.3);
+  const auto solved = router.solve(best, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved);
+  GraspPlan plan = solved->plan;
+  EXPECT_NE(router.route(plan, post, Eigen::Isometry3d::Identity(), kStowed, StopToken(), false), "");
+  ASSERT_EQ(router.route(plan, post, Eigen::Isometry3d::Identity(), kStowed, StopToken()), "");
+  ASSERT_FALSE(plan.planned.empty()) << "the post should block the moves in turn";
+  const ChosenGrasp alone = router.choose({best}, 0, post, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  ASSERT_TRUE(alone.chosen) << alone.blocked;
+  EXPECT_FALSE(alone.chosen->plan.planned.empty());
+  const ChosenGrasp both = router.choose({best, other}, 0, post, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+  ASSERT_TRUE(both.chosen) << both.blocked;
+  EXPECT_LT((both.chosen->grasp.center - other.center).norm(), 1e-9);
+  EXPECT_TRUE(both.chosen->plan.planned.empty());
+  EXPECT_NE(both.blocked.find("unfold the wrist"), std::string::npos) << both.blocked;  // why the best was passed over
+}
+
 TEST(GraspRoute, AFingerMeetingSomethingBesideTheObjectOpensOnlyJustWiderThanIt) {
   // A post beside the object (a bowl's rim round an apple), 2 cm before the grasp centre, moved
   // out from the object in 5 mm steps: where the fingers opened for 2.5 cm each side meet it, the
@@ -128,6 +155,42 @@ TEST(GraspRoute, AFingerMeetingSomethingBesideTheObjectOpensOnlyJustWiderThanIt)
     EXPECT_FALSE(GraspRouter(stretch(), o).choose({g}, 0, post, Eigen::Isometry3d::Identity(), kStowed, StopToken()).chosen);
   }
   EXPECT_TRUE(narrowed) << "no post position that only the wider opening meets";
+}
+
+TEST(GraspRoute, APreGraspThatMeetsSomethingStandsNearerAlongTheSameApproach) {
+  // A post beside where the fingers are at the 0.20 m pre-grasp (a shelf's board edge, a TV
+  // screen's corner over the stand), moved out from the approach line in 5 mm steps: where it
+  // refuses the pre-grasp itself (no way round can end there), the same grasp's pre-grasp stands
+  // nearer (0.12, then 0.10 m back) and the route is clear.
+  const GraspRouter router(stretch());
+  const manipulation::Grasp g = sideGrasp();
+  const auto solved = router.solve(g, Eigen::Isometry3d::Identity());
+  ASSERT_TRUE(solved);
+  ASSERT_NEAR(solved->plan.standoff, 0.20, 1e-9);
+  bool nearer = false;
+  for (double out = 0.03; out <= 0.15 && !nearer; out += 0.005) {
+    std::vector<Eigen::Vector3d> post;
+    for (double dz = -0.02; dz <= 0.02; dz += 0.005)
+      post.push_back(g.center - 0.20 * g.approach + out * g.closing + Eigen::Vector3d(0, 0, dz));
+    GraspPlan plan = solved->plan;
+    const std::string why = router.route(plan, post, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+    if (why.empty() || !plan.pre_grasp_blocked) continue;
+    const ChosenGrasp c = router.choose({g}, 0, post, Eigen::Isometry3d::Identity(), kStowed, StopToken());
+    // The nearer pre-grasps meet it too (the grasp tilted down may pass it instead).
+    if (!c.chosen || (c.chosen->grasp.approach - g.approach).norm() > 1e-9) continue;
+    nearer = true;
+    EXPECT_LT(c.chosen->plan.standoff, 0.20 - 1e-9) << out;
+    EXPECT_GT(c.chosen->plan.standoff, 0.08) << "behind the approach's first waypoint";
+    EXPECT_LT((c.chosen->grasp.center - g.center).norm(), 1e-9);  // the same grasp
+    // Its pre-grasp's joints put the grasp centre that far back along the approach.
+    const GraspPlan& p = c.chosen->plan;
+    Eigen::Isometry3d T_world_moved = Eigen::Isometry3d::Identity();
+    T_world_moved.translate(Eigen::Vector3d(p.base_translation, 0, 0));
+    T_world_moved.rotate(Eigen::AngleAxisd(p.base_rotation, Eigen::Vector3d::UnitZ()));
+    const Eigen::Vector3d pre = T_world_moved * stretch().linkPose("link_grasp_center", p.waypoints.front()).translation();
+    EXPECT_LT((pre - (g.center - p.standoff * g.approach)).norm(), 0.01);
+  }
+  EXPECT_TRUE(nearer) << "no post position that only the 0.20 m pre-grasp meets";
 }
 
 TEST(GraspRoute, ABoardJustUnderALevelApproachIsPassedOverTiltedDown) {
