@@ -84,6 +84,18 @@ std::optional<Eigen::Vector2d> turnSweepHits(const mapping::ObstacleGrid& grid, 
   return turnSweepHitsBy(grid, pivot, yaw_from, angleDiff(yaw_to, yaw_from), footprint, margin);
 }
 
+std::optional<Eigen::Vector2d> baseMovesHit(const mapping::ObstacleGrid& grid, const Pose2D& at, double translation,
+                                            double turn_rad, const Eigen::AlignedBox2d& footprint, double margin) {
+  const Eigen::Vector2d here(at.x, at.y), ahead(std::cos(at.yaw), std::sin(at.yaw));
+  if (turnSweepHitsBy(grid, here, at.yaw, 0.0, footprint, margin)) return std::nullopt;
+  const int steps = static_cast<int>(std::ceil(std::abs(translation) / 0.02));
+  for (int k = 1; k <= steps; ++k)
+    if (auto hit = turnSweepHitsBy(grid, here + ahead * (translation * k / steps), at.yaw, 0.0, footprint, margin))
+      return hit;
+  if (std::abs(turn_rad) < 1e-3) return std::nullopt;
+  return turnSweepHitsBy(grid, here + ahead * translation, at.yaw, turn_rad, footprint, margin);
+}
+
 std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid, const Eigen::Vector2d& pivot,
                                                double yaw_from, double turn, const Eigen::AlignedBox2d& footprint,
                                                double margin) {

@@ -69,6 +69,14 @@ std::optional<Eigen::Vector2d> turnSweepHitsBy(const mapping::ObstacleGrid& grid
                                                double yaw_from, double turn_rad, const Eigen::AlignedBox2d& footprint,
                                                double margin);
 
+/// Where the footprint box (grown by `margin`) of a base at `at` (the grid's frame) meets an
+/// obstacle cell as the base moves `translation` metres along its heading (forwards or back, in
+/// 2 cm steps), then turns in place by `turn_rad`: the centre of a cell it meets, or nullopt when
+/// clear, or when the box meets one where it stands already (parked close: the grid cannot tell
+/// which moves would make it worse). For the small base moves of a grasp's or a drop's IK.
+std::optional<Eigen::Vector2d> baseMovesHit(const mapping::ObstacleGrid& grid, const Pose2D& at, double translation,
+                                            double turn_rad, const Eigen::AlignedBox2d& footprint, double margin);
+
 /// Whether the footprint box (grown by `margin`), heading from `from` to `to`, meets an obstacle
 /// cell of `grid` while the base drives straight between them. Returns the centre of a cell it
 /// meets, if any.

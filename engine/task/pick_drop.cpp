@@ -1694,6 +1694,13 @@ class Job {
     std::string first_hit;
     for (const model::IkSolution& way : ways) {
       std::string hit;
+      // Its base moves first (seed 8's base turned into a wall for a drop into a box).
+      if (const auto at = baseMovesHit(live_.grid(), robotInMap(), way.base_translation_m, way.base_rotation_rad,
+                                       baseFootprint(), kTurnMargin)) {
+        if (first_hit.empty())
+          first_hit = "the base's line-up and turn would meet the obstacle at (" + fmt(at->x()) + ", " + fmt(at->y()) + ")";
+        continue;
+      }
       if (const std::optional<double> lift = clearDropLift(way, &hit)) {
         chosen.emplace(way, *lift);
         break;

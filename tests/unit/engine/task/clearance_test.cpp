@@ -137,6 +137,28 @@ TEST(TurnSweep, CellsBeyondTheBoxsReachNeverCountAndNeitherDoUnexploredOnes) {
   EXPECT_FALSE(turnSweepHits(grid, pivot, 0, M_PI, kBaseBox, 0.02));
 }
 
+TEST(BaseMoves, ALineUpThenATurnMeetsWhatTheBoxSweepsAndNotWhatItLeavesAlone) {
+  // The cell of the turn tests, 0.3 m to the base's left (+y at yaw 0).
+  const Pose2D at{2.05, 2.05, 0.0};
+  const auto grid = gridWith({Eigen::Vector2d(2.05, 2.35)});
+  EXPECT_FALSE(baseMovesHit(grid, at, 0.0, 0.0, kBaseBox, 0.02)) << "no move";
+  EXPECT_FALSE(baseMovesHit(grid, at, 0.1, M_PI / 2, kBaseBox, 0.02)) << "forwards, then the back swings to -y";
+  // A quarter turn clockwise swings the back through the cell, after a line-up either way.
+  const auto hit = baseMovesHit(grid, at, 0.02, -M_PI / 2, kBaseBox, 0.02);
+  ASSERT_TRUE(hit);
+  EXPECT_NEAR(hit->y(), 2.35, 1e-9);
+  EXPECT_TRUE(baseMovesHit(grid, at, -0.04, -M_PI / 2, kBaseBox, 0.02));
+  // Forwards 0.5 m first, the same turn swings the back clear of it.
+  EXPECT_FALSE(baseMovesHit(grid, at, 0.5, -M_PI / 2, kBaseBox, 0.02));
+  // A line-up alone towards two cells (x 2.1-2.3, y 2.1-2.2) within the side's 0.195 m (with the
+  // margin) to the left: short of them it passes, on past x = 2.1 the box's side meets them.
+  const auto row = gridWith({Eigen::Vector2d(2.1, 2.19), Eigen::Vector2d(2.2, 2.19)});
+  EXPECT_FALSE(baseMovesHit(row, {1.3, 2.0, 0.0}, 0.1, 0.0, kBaseBox, 0.02));
+  EXPECT_TRUE(baseMovesHit(row, {1.3, 2.0, 0.0}, 0.8, 0.0, kBaseBox, 0.02));
+  // Where the box meets a cell already, nothing can be told.
+  EXPECT_FALSE(baseMovesHit(row, {2.15, 2.0, 0.0}, 0.1, -M_PI / 2, kBaseBox, 0.02));
+}
+
 TEST(DriveSweep, ADiagonalThroughAPassageClearsWallsTheBoxPassesAndMeetsOnesItSweeps) {
   // Walls along x at y = 1.6-1.7 and y = 2.2-2.3 (a 0.5 m passage, centre y = 1.95), from x = 1.0
   // to 3.0. The box is 0.37 m wide with a 2 cm margin: 6.5 cm to spare each side at the centre.
