@@ -471,13 +471,18 @@ ChosenGrasp GraspRouter::choose(const std::vector<manipulation::Grasp>& ranked, 
   // The best few whose moves reach the pre-grasp directly before any whose way there must be
   // planned round an obstacle: a planned way slips past what the camera saw close by (the wrist
   // met seed 2's TV screen, 6 cm over a cup, where a level grasp from the side went straight in).
+  // Their IK is kept for the second pass (solve() is deterministic).
   plan_round = false;
-  for (std::size_t k = start; k < std::min(ranked.size(), start + kDirectFirst); ++k)
-    if (tryGrasp(solve(ranked[k], T_base_world))) return out;
+  std::vector<std::optional<SolvedGrasp>> solved_first;
+  for (std::size_t k = start; k < std::min(ranked.size(), start + kDirectFirst); ++k) {
+    solved_first.push_back(solve(ranked[k], T_base_world));
+    if (tryGrasp(solved_first.back())) return out;
+  }
   out.blocked.clear();
   plan_round = true;
   for (std::size_t k = start; k < ranked.size(); ++k) {
-    std::optional<SolvedGrasp> solved = solve(ranked[k], T_base_world);
+    std::optional<SolvedGrasp> solved =
+        k - start < solved_first.size() ? solved_first[k - start] : solve(ranked[k], T_base_world);
     const bool leaning = solved && ranked[k].approach.z() < -0.8 && solved->grasp.approach.z() > -0.8;
     if (tryGrasp(solved)) return out;
     // A top-down grasp leant to reach whose route was blocked (the lower fingertip in the board

@@ -289,10 +289,10 @@ class Job {
         near_stand_.reset();
         if (!there) {
           // No stand brings it nearer: why the grasp failed from where the base stood tells more.
-          if (nearer && last_reason.find("unreachable (target_out_of_reach") != std::string::npos)
-            last_reason = grasp_reason + "; no free stand brings it within the arm's reach";
-          if (!blocked_stands_.empty() && last_reason.find("unreachable (target_out_of_reach") != std::string::npos)
-            last_reason = grasp_reason + "; no other free stand within the arm's reach";
+          if ((nearer || !blocked_stands_.empty()) &&
+              last_reason.find("unreachable (target_out_of_reach") != std::string::npos)
+            last_reason = grasp_reason + (nearer ? "; no free stand brings it within the arm's reach"
+                                                 : "; no other free stand within the arm's reach");
           break;
         }
         enter(Phase::perceiving_object, static_cast<int>(k) + 1);
