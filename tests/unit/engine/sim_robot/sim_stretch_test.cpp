@@ -281,7 +281,8 @@ TEST_F(SimGrasp, AnObjectLetGoTiltedComesToRestUprightUnderWhereItsMiddleHung) {
     GTEST_SKIP() << held.label << " is too flat for its origin and its middle to hang apart";
   ASSERT_TRUE(move({{"gripper_aperture", 0.6}}, 1.5).succeeded());
   ASSERT_EQ(sim_->stats().held_object, -1);
-  const Object& landed = *sim_->sceneNow().find(object_id_);
+  const Scene after = sim_->sceneNow();  // kept: find() points into it
+  const Object& landed = *after.find(object_id_);
   const Aabb rest = objectBounds(landed);
   EXPECT_LT(((0.5 * (rest.min + rest.max)).head<2>() - middle).norm(), 0.01);
   EXPECT_NEAR(landed.T_world_object.linear()(2, 2), 1.0, 1e-9);  // upright
