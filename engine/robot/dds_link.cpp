@@ -21,6 +21,7 @@
 #include "engine/planning/base_controller.h"
 #include "engine/planning/path_follower.h"
 #include "engine/robot/dds_wire.h"
+#include "engine/robot/state_history.h"
 #include "engine/robot/stretch_names.h"
 
 namespace okrobot::robot {
@@ -105,6 +106,7 @@ struct DdsLink::Impl {
   // state
   mutable std::mutex state_mutex;
   RobotState state;
+  StateHistory history;  // joints and odometry by stamp, for posing camera frames
   Clock::time_point last_joint_states{};
   std::atomic<bool> connected{false};
   std::atomic<std::uint64_t> link_epoch{0};  // +1 on every disconnect
@@ -219,6 +221,9 @@ struct DdsLink::Impl {
         state.joints.push_back(std::move(s));
       }
       state.stamp_s = dds::fromRosTime(js.header.stamp.sec, js.header.stamp.nanosec);
+      std::map<std::string, double> positions;
+      for (const JointSample& j : state.joints) positions[j.name] = j.position;
+      history.addJoints(state.stamp_s, std::move(positions));
       ++state.updates;
       last_joint_states = Clock::now();
       changed = true;
@@ -227,6 +232,7 @@ struct DdsLink::Impl {
       state.odom_pose = Pose2D{o.pose.pose.position.x, o.pose.pose.position.y, yawOf(o.pose.pose.orientation)};
       state.linear_velocity = o.twist.twist.linear.x;
       state.angular_velocity = o.twist.twist.angular.z;
+      history.addOdom(dds::fromRosTime(o.header.stamp.sec, o.header.stamp.nanosec), state.odom_pose);
       changed = true;
     });
     mode.takeEach([&](const std_msgs_msg_dds__String_& m, const dds_sample_info_t&) {
@@ -742,7 +748,16 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
   impl_->requireConnected("read the camera");
   auto& impl = *impl_;
   const auto epoch = impl.link_epoch.load();
-  // Discard what is cached: the frame must be taken after this call.
+  // The frame must be taken after this call: what is cached is discarded, and a frame stamped
+  // before the newest joint state now (one taken while the head still turned, delivered late)
+  // is passed over while there is time for the next.
+  const std::optional<double> not_before = [&] {
+    std::lock_guard lock(impl.state_mutex);
+    return impl.history.newestJoints();
+  }();
+  // Stamps more than this from the joint states' are on another clock: then no stamp is compared.
+  constexpr double kSameClock = 5.0;
+  const auto sameClock = [&](double stamp) { return not_before && std::abs(stamp - *not_before) < kSameClock; };
   for (auto* r : {&impl.color, &impl.depth, &impl.color_rel, &impl.depth_rel}) r->takeEach([](const auto&, const auto&) {});
   for (auto* r : {&impl.instances, &impl.instances_rel}) r->takeEach([](const auto&, const auto&) {});
   const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
@@ -775,6 +790,12 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
     });
     if (color && depth && K && std::abs(color->stamp - depth->stamp) < 0.05 && color->width == depth->width &&
         color->height == depth->height) {
+      if (sameClock(color->stamp) && color->stamp < *not_before - 1e-6 &&
+          Clock::now() + std::chrono::milliseconds(400) < deadline) {
+        color.reset();
+        depth.reset();
+        continue;
+      }
       // The simulator publishes the instance image with the colour stamp; give it a moment.
       const bool sim_instances = impl.instances.matched() + impl.instances_rel.matched() > 0;
       const auto matched = [&] { return inst && std::abs(inst->stamp - color->stamp) <= 1e-3; };
@@ -832,14 +853,33 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
   frame.fy = (*K)[1];
   frame.cx = (*K)[2];
   frame.cy = (*K)[3];
-  const RobotState s = state();
+  // Posed where the robot was at the frame's stamp: wait a little for the joint state and the
+  // odometry of that moment (they come at the state rate, the frame may be ahead of them).
   JointValues q;
-  for (const auto& j : s.joints) q[j.name] = j.position;
+  std::optional<Pose2D> odom;
+  if (sameClock(frame.stamp_s)) {
+    const auto give_up = Clock::now() + std::chrono::milliseconds(100);
+    for (;;) {
+      {
+        std::lock_guard lock(impl.state_mutex);
+        const auto joints = impl.history.newestJoints(), base = impl.history.newestOdom();
+        if ((joints && base && *joints >= frame.stamp_s && *base >= frame.stamp_s) || Clock::now() > give_up) {
+          q = impl.history.jointsAt(frame.stamp_s);
+          odom = impl.history.odomAt(frame.stamp_s);
+          break;
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  }
+  const RobotState s = state();
+  if (q.empty())
+    for (const auto& j : s.joints) q[j.name] = j.position;
   // joint_states carries both the arm segments and wrist_extension; FK needs the segments only.
   q.erase("wrist_extension");
   q.erase("joint_arm");
   frame.T_base_camera = impl.model.linkPose(names::kHeadCameraFrame, q);
-  frame.odom_pose = s.odom_pose;
+  frame.odom_pose = odom.value_or(s.odom_pose);
   return frame;
 }
 

@@ -1032,7 +1032,9 @@ struct SimStretch::Impl {
     h.frame_id = frame;
   }
 
-  void publishJointStates(double) {
+  // Stamped with the tick the values are from, not the (later) moment the outbox sends them: a
+  // link poses camera frames from joint states by stamp.
+  void publishJointStates(double t) {
     static const std::vector<std::string> names_list = {
         "joint_lift",       "joint_arm_l3",    "joint_arm_l2",   "joint_arm_l1",      "joint_arm_l0",
         "wrist_extension",  "joint_wrist_yaw", "joint_wrist_pitch", "joint_wrist_roll", "joint_head_pan",
@@ -1048,10 +1050,10 @@ struct SimStretch::Impl {
                                qd[kGrip], qd[kGrip],    (v - w * kWheelSeparation / 2) / kWheelRadius,
                                (v + w * kWheelSeparation / 2) / kWheelRadius};
     ++stats.joint_state_msgs;
-    send([this, pos = std::move(pos), vel = std::move(vel)]() mutable {
+    send([this, pos = std::move(pos), vel = std::move(vel), at = clock_origin + t]() mutable {
       std::vector<double> eff(pos.size(), 0.0);
       sensor_msgs_msg_dds__JointState_ js{};
-      stamp(js.header, stampNow(), kEmpty);
+      stamp(js.header, at, kEmpty);
       auto& ptrs = const_cast<std::vector<char*>&>(name_ptrs.pointers);
       dds::viewSequence(js.name, ptrs);
       dds::viewSequence(js.position, pos);
@@ -1061,7 +1063,7 @@ struct SimStretch::Impl {
     });
   }
 
-  void publishOdom(double) {
+  void publishOdom(double t) {
     static char odom_frame[] = "odom";
     static char base_frame[] = "base_link";
     // odom = pose relative to the start pose
@@ -1069,9 +1071,9 @@ struct SimStretch::Impl {
     const double ox = c * (x - start_x) + s * (y - start_y);
     const double oy = -s * (x - start_x) + c * (y - start_y);
     const double oyaw = wrapAngle(yaw - start_yaw);
-    send([this, ox, oy, oyaw, lin = v, ang = w] {
+    send([this, ox, oy, oyaw, lin = v, ang = w, at = clock_origin + t] {
       nav_msgs_msg_dds__Odometry_ o{};
-      stamp(o.header, stampNow(), odom_frame);
+      stamp(o.header, at, odom_frame);
       o.child_frame_id = base_frame;
       o.pose.pose.position.x = ox;
       o.pose.pose.position.y = oy;

@@ -535,6 +535,10 @@ class Job {
             return false;
           }
         blocked_at.push_back(here);
+        // Stopped where the map showed free floor: the alignment may be what is wrong (a start
+        // localisation a few degrees round puts a doorway 0.2 m aside 4 m on). Localise again
+        // from here, then look ahead with that.
+        refineAfterLeg();
         lookAhead();
       }
     }

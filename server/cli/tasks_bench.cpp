@@ -239,6 +239,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         json row = {{"seed", seed}, {"task", k}, {"pick", t.pick.text}, {"place", t.place.text}};
         task::TaskOutcome outcome;
         double localization_off_m = 0, localization_off_deg = 0;  // the worst, after any refinement
+        json start_localization;  // the start's: what ICP corrected and how far that left the base
         if (!waitConnected(*link, 10)) {
           outcome.code = task::FailCode::robot_link_lost;
           outcome.message = "the simulated robot did not connect";
@@ -289,6 +290,13 @@ int runTasksBench(const std::vector<std::string>& args) {
               const double off_deg = std::abs(angleDiff(l.map.yaw, truth.yaw)) * 180 / M_PI;
               localization_off_m = std::max(localization_off_m, off_m);
               localization_off_deg = std::max(localization_off_deg, off_deg);
+              if (&l == &o.plan.localizations.front())
+                start_localization = {{"correction_m", std::hypot(l.dx, l.dy)},
+                                      {"correction_deg", l.dyaw * 180 / M_PI},
+                                      {"fitness_m", l.fitness_m},
+                                      {"accepted", l.accepted},
+                                      {"error_m", off_m},
+                                      {"error_deg", off_deg}};
               if (debug)
                 std::fprintf(stderr, "  localisation: correction (%.3f, %.3f, %.3f), fitness %.3f m, %s; then off by %.3f m, %.2f deg\n",
                              l.dx, l.dy, l.dyaw, l.fitness_m, l.accepted ? "accepted" : "refused", off_m, off_deg);
@@ -415,6 +423,7 @@ int runTasksBench(const std::vector<std::string>& args) {
         row["wall_s"] = wall;
         row["localization_error_m"] = localization_off_m;
         row["localization_error_deg"] = localization_off_deg;
+        if (!start_localization.is_null()) row["start_localization"] = start_localization;
         worst_localization_m = std::max(worst_localization_m, localization_off_m);
         worst_localization_deg = std::max(worst_localization_deg, localization_off_deg);
         rows.push_back(row);

@@ -248,12 +248,16 @@ class PickAndDrop(unittest.TestCase):
         oid = self.task["pick_id"]
         obj = next(o for o in self.scene["objects"] if o["id"] == oid)
         x, y = obj["pose_world"]["t"][0], obj["pose_world"]["t"][1]
-        # Moved far away (into the first room's opposite side): the map no longer shows it there.
+        # Moved 0.25 m: the map no longer shows it where it was. The simulator sets a moved object on
+        # the topmost surface there; in seed 1 that is the top of the can's own shelf, 1.39 m up, above
+        # what the lift reaches, so a robot that finds it there must say `unreachable`.
         done, truth = self.run_until_phase(["move_object=%d:%.3f,%.3f" % (oid, x + 0.25, y)],
                                            ("perceiving_object", "grasping"))
         self.assertIn(done["state"], ("succeeded", "failed"), done)
         if done["state"] == "failed":
-            self.assertIn(done["error_code"], ("object_not_found", "grasp_failed"), done)
+            self.assertIn(done["error_code"], ("object_not_found", "grasp_failed", "unreachable"), done)
+            if done["error_code"] == "unreachable":
+                self.assertIn(self.task["pick"]["text"], done["error_msg"], done)
         else:
             self.assert_placed(truth, self.task)
 
