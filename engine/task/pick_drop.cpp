@@ -248,13 +248,14 @@ class Job {
       double any_nearer_arm = -1;  // the arm a stand must need to be nearer at all (the second try)
       for (int stand = 0; stand < 2 && !holding; ++stand) {
         if (stand > 0) {
-          if (last_reason.find("unreachable") == std::string::npos || !unreached_grasp_) break;
+          const bool unreached = last_reason.find("unreachable") != std::string::npos && unreached_grasp_;
+          if (!unreached && !cloud_blocked_) break;
           ++outcome_.attempts;
           // Beyond the arm from where it stood: the nearest other stand (the placement score
           // trades distance for clearance, by 10 cm at a cell beside the bed) from which the
           // target needs the arm out by the shortfall (and kReachMargin) less; blocked motions:
           // the next placement in the score's order.
-          if (unreached_beyond_ > 0) {
+          if (unreached && unreached_beyond_ > 0) {
             const Pose2D stood = robotInMap();
             model::IkRequest request;
             request.position = planarPose(stood).inverse() * target.center_map;
@@ -264,8 +265,9 @@ class Job {
             any_nearer_arm = arm_here - kReachMargin;
             pose = 0;
           } else {
-            // Blocked from here (a shelf's side panel between the arm and the object): a stand
-            // well away from this one, not the next cell over.
+            // Blocked from here (a shelf's side panel between the arm and the object), or every
+            // grasp the camera's view gives meets the points round the object (a remote between
+            // sofa cushions): a stand well away from this one, not the next cell over.
             const Pose2D stood = robotInMap();
             blocked_stands_.emplace_back(stood.x, stood.y);
             pose = 0;
@@ -319,6 +321,7 @@ class Job {
         enter(Phase::grasping, static_cast<int>(k) + 1);
         unreached_grasp_ = false;
         unreached_beyond_ = 0;
+        cloud_blocked_ = false;
         holding = grasp(*seen, *encoder, &last_reason);
       }
     }
@@ -1329,6 +1332,7 @@ class Job {
         }
         if (std::getenv("OKROBOT_TASK_DEBUG"))
           std::fprintf(stderr, "[task] grasp attempt %d: %s\n", attempt, proposals.message.c_str());
+        cloud_blocked_ = proposals.reason == manipulation::GraspFailure::all_colliding;
         continue;
       }
       // Try the ranked grasps in order (attempt k starts at the k-th best), the first whose arm
@@ -1360,6 +1364,7 @@ class Job {
         return false;
       }
       const SolvedGrasp& chosen = *choice.chosen;
+      cloud_blocked_ = false;
       recordGrasp(chosen.grasp);
       if (executeGrasp(chosen.plan)) {
         recordHold(seen.center_odom);
@@ -2206,6 +2211,9 @@ class Job {
   bool unreached_grasp_ = false;
   /// ... and how far beyond the arm's reach its IK found the grasp (0: not too far).
   double unreached_beyond_ = 0;  ///< the last grasp() failed for reach or blocked motions, not a miss
+  /// The last grasp() ended with every proposal meeting the cloud round the object: another
+  /// stand's view may give one that does not.
+  bool cloud_blocked_ = false;
   std::string last_seen_;  ///< what the last detection saw (label, similarity, distance), for messages
   Phase phase_ = Phase::localizing;
   double phase_started_ = -1;
