@@ -96,6 +96,34 @@ class GroundTruth {
   dds::Reader<okrobot_sim_msg_dds__GroundTruth_> reader_;
 };
 
+/// Floor pixels of `f` (every 4th row and column) back-projected with the frame's own pose on a
+/// base at `base_world`: how many there are, and how many land within 2 cm of z = 0.
+struct FloorFit {
+  int floor_pixels = 0, on_plane = 0, valid = 0;
+};
+FloorFit floorFit(const CameraFrame& f, const Pose2D& base_world) {
+  std::vector<std::uint16_t> floor_ids;
+  for (const auto& [id, label] : f.instance_labels)
+    if (label == "floor") floor_ids.push_back(id);
+  const Eigen::Isometry3d T_world_base =
+      Eigen::Translation3d(base_world.x, base_world.y, 0) * Eigen::AngleAxisd(base_world.yaw, Eigen::Vector3d::UnitZ());
+  const Eigen::Isometry3d T_world_camera = T_world_base * f.T_base_camera;
+  FloorFit fit;
+  for (int v = 0; v < f.height; v += 4) {
+    for (int u = 0; u < f.width; u += 4) {
+      const std::size_t i = static_cast<std::size_t>(v) * f.width + u;
+      if (f.depth_mm[i] > 0) ++fit.valid;
+      if (std::find(floor_ids.begin(), floor_ids.end(), f.instance_ids[i]) == floor_ids.end() || f.depth_mm[i] == 0)
+        continue;
+      const double z = f.depth_mm[i] / 1000.0;
+      const Eigen::Vector3d pc((u - f.cx) / f.fx * z, (v - f.cy) / f.fy * z, z);
+      ++fit.floor_pixels;
+      if (std::abs((T_world_camera * pc).z()) < 0.02) ++fit.on_plane;
+    }
+  }
+  return fit;
+}
+
 class SimLink : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -181,32 +209,12 @@ TEST_F(SimLink, DrivesMovesJointsSeesAndNoticesLoss) {
   ASSERT_EQ(f.height, 480);
   ASSERT_EQ(f.depth_mm.size(), 640u * 480u);
   ASSERT_EQ(f.instance_ids.size(), 640u * 480u);
-  std::vector<std::uint16_t> floor_ids;
-  for (const auto& [id, label] : f.instance_labels)
-    if (label == "floor") floor_ids.push_back(id);
-  ASSERT_FALSE(floor_ids.empty());
   const auto w2 = truth.base();
   ASSERT_TRUE(w2);
-  const Eigen::Isometry3d T_world_base =
-      Eigen::Translation3d(w2->x, w2->y, 0) * Eigen::AngleAxisd(w2->yaw, Eigen::Vector3d::UnitZ());
-  const Eigen::Isometry3d T_world_camera = T_world_base * f.T_base_camera;
-  int floor_pixels = 0, on_plane = 0, valid = 0;
-  for (int v = 0; v < f.height; v += 4) {
-    for (int u = 0; u < f.width; u += 4) {
-      const std::size_t i = static_cast<std::size_t>(v) * f.width + u;
-      if (f.depth_mm[i] > 0) ++valid;
-      if (std::find(floor_ids.begin(), floor_ids.end(), f.instance_ids[i]) == floor_ids.end() || f.depth_mm[i] == 0)
-        continue;
-      const double z = f.depth_mm[i] / 1000.0;
-      const Eigen::Vector3d pc((u - f.cx) / f.fx * z, (v - f.cy) / f.fy * z, z);
-      const Eigen::Vector3d pw = T_world_camera * pc;
-      ++floor_pixels;
-      if (std::abs(pw.z()) < 0.02) ++on_plane;
-    }
-  }
-  EXPECT_GT(valid, 1000);
-  ASSERT_GT(floor_pixels, 200) << "the head camera should see the floor";
-  EXPECT_GT(on_plane, 0.95 * floor_pixels) << on_plane << " of " << floor_pixels << " floor pixels on z=0";
+  const FloorFit fit = floorFit(f, *w2);
+  EXPECT_GT(fit.valid, 1000);
+  ASSERT_GT(fit.floor_pixels, 200) << "the head camera should see the floor";
+  EXPECT_GT(fit.on_plane, 0.95 * fit.floor_pixels) << fit.on_plane << " of " << fit.floor_pixels << " floor pixels on z=0";
 
   // Kill the sim during a trajectory: the command fails with robot_link_lost and connected goes
   // false within 1.5 s.
@@ -234,6 +242,42 @@ TEST_F(SimLink, DrivesMovesJointsSeesAndNoticesLoss) {
   ASSERT_TRUE(waitFor([&] { return link_->state().connected; }, 20)) << "no reconnection";
   link_->setMode("position");
   EXPECT_TRUE(waitFor([&] { return link_->state().mode == "position"; }, 2));
+}
+
+// A frame taken while the head tilts is posed with the joints of its stamp, not of when it
+// arrived (rendering and transport take tens of milliseconds, in which the head tilts on): its
+// floor pixels still land on the floor.
+TEST_F(SimLink, AFrameTakenWhileTheHeadTiltsIsPosedWhereTheHeadWasThen) {
+  SimProcess sim(domain_);
+  ASSERT_TRUE(sim.ok());
+  GroundTruth truth(domain_);
+  ASSERT_TRUE(waitFor([&] { return link_->state().connected && link_->state().homed; }, 20)) << "sim never connected";
+  link_->setMode("position");
+  ASSERT_EQ(link_->runTrajectory(JointTrajectory::to({{"joint_head_pan", 0.0}, {"joint_head_tilt", -0.3}}, 1.0), {},
+                                 StopToken{}, 10).status,
+            GoalStatus::succeeded);
+  const auto base = truth.base();
+  ASSERT_TRUE(base);
+  // Tilting down at 0.5 rad/s: 50 ms of lag would put the floor 5 cm off at 2 m.
+  auto tilting = std::async(std::launch::async, [&] {
+    return link_->runTrajectory(JointTrajectory::to({{"joint_head_tilt", -1.3}}, 2.0), {}, StopToken{}, 10).status;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  int frames = 0, floor_pixels = 0, on_plane = 0;
+  while (tilting.wait_for(std::chrono::milliseconds(0)) != std::future_status::ready && frames < 8) {
+    const CameraFrame f = link_->cameraFrame(5);
+    const FloorFit fit = floorFit(f, *base);
+    if (tilting.wait_for(std::chrono::milliseconds(0)) == std::future_status::ready) break;  // taken after the tilt
+    ++frames;
+    floor_pixels += fit.floor_pixels;
+    on_plane += fit.on_plane;
+  }
+  EXPECT_EQ(tilting.get(), GoalStatus::succeeded);
+  ASSERT_GE(frames, 2) << "too few frames while the head moved";
+  ASSERT_GT(floor_pixels, 200);
+  std::printf("[ measured ] %d frames while tilting: %d of %d floor pixels within 2 cm of the floor\n", frames,
+              on_plane, floor_pixels);
+  EXPECT_GT(on_plane, 0.95 * floor_pixels);
 }
 
 TEST_F(SimLink, NoRobotLinkRefusesCommands) {
