@@ -232,7 +232,6 @@ struct SimStretch::Impl {
   double start_x = 0, start_y = 0, start_yaw = 0;
   double v = 0, w = 0;                   // actual base velocity
   double cmd_v = 0, cmd_w = 0, last_cmd = -1e9;
-  double cmd_since = -1e9;               // when cmd_v/cmd_w took their current values
   double wheel_left = 0, wheel_right = 0;
   std::array<double, kJointCount> q{};   // joint positions
   std::array<double, kJointCount> qd{};  // joint velocities
@@ -609,14 +608,10 @@ struct SimStretch::Impl {
     cmd_vel.takeEach([&](const geometry_msgs_msg_dds__Twist_& tw, const dds_sample_info_t&) {
       // stretch_driver honours cmd_vel only in navigation mode.
       if (mode != "navigation" || runstopped || !homed) return;
-      const double new_v = std::clamp(tw.linear.x, -kMaxLinear, kMaxLinear);
-      const double new_w = std::clamp(tw.angular.z, -kMaxAngular, kMaxAngular);
-      const bool moving = (cmd_v != 0 || cmd_w != 0) && t - last_cmd <= kCmdVelTimeout;
-      if (moving) stats.max_cmd_vel_gap_s = std::max(stats.max_cmd_vel_gap_s, t - last_cmd);
-      if (!moving || new_v != cmd_v || new_w != cmd_w) cmd_since = t;
-      else stats.max_cmd_vel_hold_s = std::max(stats.max_cmd_vel_hold_s, t - cmd_since);
-      cmd_v = new_v;
-      cmd_w = new_w;
+      if ((cmd_v != 0 || cmd_w != 0) && t - last_cmd <= kCmdVelTimeout)
+        stats.max_cmd_vel_gap_s = std::max(stats.max_cmd_vel_gap_s, t - last_cmd);
+      cmd_v = std::clamp(tw.linear.x, -kMaxLinear, kMaxLinear);
+      cmd_w = std::clamp(tw.angular.z, -kMaxAngular, kMaxAngular);
       last_cmd = t;
     });
     auto switcher = [&](TriggerServer& srv, const char* new_mode) {

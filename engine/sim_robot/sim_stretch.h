@@ -91,9 +91,6 @@ struct SimStats {
   /// The longest the base drove on one cmd_vel (simulated seconds between two commands while the
   /// last one moved it): a controller that falls behind the clock shows here first.
   double max_cmd_vel_gap_s = 0;
-  /// The longest one moving cmd_vel value was kept, re-sent unchanged (simulated seconds): a
-  /// driver re-sends the last command, so a path follower that stops stepping shows here.
-  double max_cmd_vel_hold_s = 0;
 };
 
 class SimStretch {

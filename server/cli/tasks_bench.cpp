@@ -422,7 +422,6 @@ int runTasksBench(const std::vector<std::string>& args) {
         if (stats.hard_collisions > 0) row["last_hard_collision"] = stats.last_hard_collision;
         row["wall_s"] = wall;
         row["max_cmd_vel_gap_s"] = stats.max_cmd_vel_gap_s;
-        row["max_cmd_vel_hold_s"] = stats.max_cmd_vel_hold_s;
         row["localization_error_m"] = localization_off_m;
         row["localization_error_deg"] = localization_off_deg;
         if (!start_localization.is_null()) row["start_localization"] = start_localization;
