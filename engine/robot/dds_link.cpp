@@ -854,7 +854,8 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
   frame.cx = (*K)[2];
   frame.cy = (*K)[3];
   // Posed where the robot was at the frame's stamp: wait a little for the joint state and the
-  // odometry of that moment (they come at the state rate, the frame may be ahead of them).
+  // odometry of that moment (they come at the state rate, the frame may be ahead of them; a link
+  // that has had no odometry at all does not wait for it).
   JointValues q;
   std::optional<Pose2D> odom;
   if (sameClock(frame.stamp_s)) {
@@ -863,7 +864,7 @@ CameraFrame DdsLink::cameraFrame(double timeout_s) {
       {
         std::lock_guard lock(impl.state_mutex);
         const auto joints = impl.history.newestJoints(), base = impl.history.newestOdom();
-        if ((joints && base && *joints >= frame.stamp_s && *base >= frame.stamp_s) || Clock::now() > give_up) {
+        if ((joints && *joints >= frame.stamp_s && (!base || *base >= frame.stamp_s)) || Clock::now() > give_up) {
           q = impl.history.jointsAt(frame.stamp_s);
           odom = impl.history.odomAt(frame.stamp_s);
           break;
