@@ -271,6 +271,8 @@ components:
         max_frames: {type: integer, minimum: 0, default: 0, description: "at most this many frames, evenly spread (0 = all)"}
         max_speed_mps: {type: number, default: 1.5, description: skip frames whose camera moves faster (motion blur)}
         max_turn_dps: {type: number, default: 120, description: "... or turns faster, degrees/s"}
+        refine_poses: {type: boolean, default: true, description: "register keyframes against the map so far, taking out the scan's pose drift where it sees surfaces again"}
+        refine_interval_s: {type: number, minimum: 0.05, maximum: 10, default: 0.33, description: scan time between keyframes of the pose refinement}
         confidence: {type: string, enum: [high, medium, low], default: high, description: "depth pixels kept by confidence (scans without confidence use a depth-edge filter)"}
         grid_confidence: {type: string, enum: [high, medium, low], default: medium, description: the confidence the obstacle grid accepts}
         min_depth: {type: number, default: 0.1}
@@ -320,7 +322,8 @@ components:
           description: |
             The map's summary (ready and invalid maps): voxels, memory, bounds, floor fit,
             `T_scan_map` (the map frame in the scan's own frame: p_scan = T_scan_map * p_map, 4x4
-            row-major), grid size, per-phase timings, frames used.
+            row-major), grid size, per-phase timings, frames used, `pose_refinement` (enabled,
+            keyframes, accepted, max_correction_m, max_correction_deg, time_s).
           additionalProperties: true
         created: {type: number}
         updated: {type: number}

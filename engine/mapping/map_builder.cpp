@@ -9,7 +9,9 @@
 #include <mutex>
 
 #include "engine/core/error.h"
+#include "engine/mapping/depth_mask.h"
 #include "engine/mapping/floor.h"
+#include "engine/mapping/pose_refine.h"
 #include "engine/mapping/map_builder.h"
 #include "engine/mapping/voxel_accumulator.h"
 #include "engine/scan/scan.h"
@@ -69,55 +71,10 @@ std::vector<std::size_t> selectFrames(const scan::ScanInfo& info, const MapOptio
   return out;
 }
 
-std::uint8_t minConfidence(ConfidenceFilter c) {
-  switch (c) {
-    case ConfidenceFilter::high: return 2;
-    case ConfidenceFilter::medium: return 1;
-    case ConfidenceFilter::low: return 0;
-  }
-  return 2;
-}
-
-// Which depth pixels pass: range, confidence (or, without confidence, no depth edge nearby:
-// flying pixels between a foreground edge and the background are the usual artefact).
-// ok[k]: 0 = dropped, 1 = obstacle grid only (passes grid_confidence), 2 = map and grid.
-void validMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8_t>& ok) {
-  const int w = f.depth_width, h = f.depth_height;
-  ok.assign(static_cast<std::size_t>(w) * h, 0);
-  const float lo = static_cast<float>(o.min_depth), hi = static_cast<float>(o.max_depth);
-  const bool use_conf = !f.confidence.empty();
-  const std::uint8_t need = minConfidence(o.confidence);
-  const std::uint8_t need_grid = std::min(need, minConfidence(o.grid_confidence));
-  const float edge = static_cast<float>(o.edge_threshold);
-  for (int v = 0; v < h; ++v) {
-    for (int u = 0; u < w; ++u) {
-      const std::size_t k = static_cast<std::size_t>(v) * w + u;
-      const float d = f.depth[k];
-      if (!(d >= lo && d <= hi)) continue;
-      if (use_conf) {
-        const std::uint8_t c = f.confidence[k];
-        if (c < need_grid) continue;
-        ok[k] = c >= need ? 2 : 1;
-        continue;
-      } else {
-        bool edge_px = false;
-        const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
-        for (const auto& q : nb) {
-          if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
-          const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
-          if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
-        }
-        if (edge_px) continue;
-      }
-      ok[k] = 2;
-    }
-  }
-}
-
 // Floor samples of one frame: points on a coarse pixel lattice with normals from neighbours.
 void floorSamples(const scan::Frame& f, const MapOptions& o, FloorSamples& out) {
   std::vector<std::uint8_t> ok;
-  validMask(f, o, ok);
+  depthMask(f, o, ok);
   const int w = f.depth_width, h = f.depth_height;
   const double fx = f.K(0, 0), fy = f.K(1, 1), cx = f.K(0, 2), cy = f.K(1, 2);
   auto point = [&](int u, int v) {
@@ -199,7 +156,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
   result.frames_used = static_cast<int>(frames.size());
   const int dim = (detector && backend.semantic) ? backend.embedding_dim : 0;
 
-  // 1. Floor and gravity, from up to 48 frames spread over the scan (depth only: cheap).
+  // 1. Floor and gravity, from up to 48 frames spread over the scan (depth only: cheap), posed as
+  // the scan reports them (drift hardly turns the floor plane; the refinement comes in step 3).
   progress(0.0, "floor");
   const auto t_floor = Clock::now();
   Eigen::Vector3d up_guess = Eigen::Vector3d::Zero();
@@ -264,7 +222,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
                 "options.cell_size");
   const std::size_t cells = static_cast<std::size_t>(grid.width) * grid.height;
 
-  // 3. The frame pass.
+  // 3. The frame pass, with pose refinement (pose_refine.h) inside it.
+  PoseRefiner refiner(info, frames, options, up_guess);
   std::vector<std::unique_ptr<WorkerState>> workers;
   for (std::size_t w = 0; w < pool.workerSlots(); ++w) workers.push_back(std::make_unique<WorkerState>(dim));
   const scan::FrameParts parts = mapFrameParts(info, detector);
@@ -293,6 +252,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     }
     const auto t0 = Clock::now();
     scan::Frame f = scan.frame(frames[k], parts);
+    const std::optional<Eigen::Isometry3d> T_scan_camera = refiner.pose(f, stop);
+    if (!T_scan_camera) return;  // stopped, or a keyframe failed (its error ends the build)
     const auto t1 = Clock::now();
     ws.decode += t1 - t0;
     const int w = f.depth_width, h = f.depth_height;
@@ -352,8 +313,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     ws.perception += t2 - t1;
 
     // Back-project and fuse.
-    validMask(f, options, ws.ok);
-    const Eigen::Isometry3d T_map_camera = T_map_scan * f.T_world_camera;
+    depthMask(f, options, ws.ok);
+    const Eigen::Isometry3d T_map_camera = T_map_scan * *T_scan_camera;
     const Eigen::Matrix3f R = T_map_camera.linear().cast<float>();
     const Eigen::Vector3f t = T_map_camera.translation().cast<float>();
     const float fx = static_cast<float>(f.K(0, 0)), fy = static_cast<float>(f.K(1, 1));
@@ -477,6 +438,8 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
   grid.inflated = inflateObstacles(grid, options.inflation_radius);
   grid.largest_free_region_cells = largestFreeRegion(grid.inflated, grid.width, grid.height);
   result.timing.grid_s = seconds(Clock::now() - t_merge);
+  result.pose_refinement = refiner.stats();
+  result.T_scan_camera = refiner.allPoses();
   result.timing.total_s = seconds(Clock::now() - t_start);
   progress(1.0, "done");
   return result;

@@ -33,6 +33,9 @@ struct MapOptions {
   int max_frames = 0;               ///< at most this many frames (evenly spread); 0 = no limit
   double max_speed_mps = 1.5;       ///< skip frames whose camera moves faster (motion blur), m/s
   double max_turn_dps = 120;        ///< ... or turns faster, degrees/s
+  // Pose refinement (see pose_refine.h).
+  bool refine_poses = true;         ///< register keyframes against the map so far: takes out pose drift
+  double refine_interval_s = 0.33;  ///< scan time between keyframes, 0.05..10 s
   // Depth filters.
   ConfidenceFilter confidence = ConfidenceFilter::high;  ///< scans without confidence: depth-edge filter
   /// The confidence the obstacle grid accepts (it may take more than the VoxelMap: walls seen at
@@ -82,6 +85,16 @@ struct FloorFit {
   double wall_yaw_deg = 0;
 };
 
+/// What pose refinement did (pose_refine.h).
+struct PoseRefinement {
+  bool enabled = false;
+  int keyframes = 0;              ///< keyframes registered
+  int accepted = 0;               ///< whose registration moved the correction
+  double max_correction_m = 0;    ///< the largest correction at any keyframe's camera
+  double max_correction_deg = 0;  ///< ... and the largest turn about up
+  double time_s = 0;
+};
+
 /// Wall time per phase (seconds, summed over threads for the per-frame phases' CPU share is not
 /// reported: these are elapsed times of each phase).
 struct MapTimings {
@@ -98,6 +111,10 @@ struct MapResult {
   VoxelMap voxels;
   ObstacleGrid grid;
   FloorFit floor;
+  PoseRefinement pose_refinement;
+  /// The camera poses the build used, per scan frame, in the scan's frame (refined when
+  /// options.refine_poses). Held in memory only: not in the map file.
+  std::vector<Eigen::Isometry3d> T_scan_camera;
   /// The map frame in the scan's own frame: p_scan = T_scan_map * p_map (z up, floor z = 0).
   Eigen::Isometry3d T_scan_map = Eigen::Isometry3d::Identity();
   perception::BackendInfo perception;

@@ -74,6 +74,11 @@ json summary(const MapResult& m) {
       {"floor", {{"plane_scan", {m.floor.plane_scan[0], m.floor.plane_scan[1], m.floor.plane_scan[2], m.floor.plane_scan[3]}},
                  {"residual_m", m.floor.residual_m}, {"tilt_deg", m.floor.tilt_deg}, {"inliers", m.floor.inliers},
                  {"overridden", m.floor.overridden}, {"wall_yaw_deg", m.floor.wall_yaw_deg}}},
+      {"pose_refinement", {{"enabled", m.pose_refinement.enabled}, {"keyframes", m.pose_refinement.keyframes},
+                           {"accepted", m.pose_refinement.accepted},
+                           {"max_correction_m", m.pose_refinement.max_correction_m},
+                           {"max_correction_deg", m.pose_refinement.max_correction_deg},
+                           {"time_s", m.pose_refinement.time_s}}},
       {"T_scan_map", matrixJson(m.T_scan_map.matrix())},
       {"grid", {{"resolution", g.resolution}, {"origin", {g.origin.x(), g.origin.y()}}, {"width", g.width},
                 {"height", g.height}, {"inflation_radius", g.inflation_radius},
@@ -196,6 +201,12 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     m.floor.inliers = f.at("inliers").get<std::int64_t>();
     m.floor.overridden = f.at("overridden").get<bool>();
     m.floor.wall_yaw_deg = f.at("wall_yaw_deg").get<double>();
+    if (meta.contains("pose_refinement")) {
+      const auto& r = meta.at("pose_refinement");
+      m.pose_refinement = {r.at("enabled").get<bool>(),          r.at("keyframes").get<int>(),
+                           r.at("accepted").get<int>(),          r.at("max_correction_m").get<double>(),
+                           r.at("max_correction_deg").get<double>(), r.at("time_s").get<double>()};
+    }
     m.T_scan_map.matrix() = matrixFrom(meta.at("T_scan_map"));
     const auto& g = meta.at("grid");
     m.grid.resolution = g.at("resolution").get<double>();
@@ -212,6 +223,7 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     m.frames_used = meta.at("frames").at("used").get<int>();
     m.points_used = meta.at("points_used").get<std::int64_t>();
     m.options = mapOptionsFromJson(meta.at("options").dump());
+    if (!meta.contains("pose_refinement")) m.options.refine_poses = false;  // a map from before refinement
   } catch (const json::exception& e) {
     corrupt("META", std::string("bad metadata: ") + e.what());
   } catch (const Error& e) {

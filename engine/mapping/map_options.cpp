@@ -80,6 +80,13 @@ const std::vector<Key>& keys() {
       numberKey("max_frames", &MapOptions::max_frames, 0, 1000000),
       numberKey("max_speed_mps", &MapOptions::max_speed_mps, 0.01, 100),
       numberKey("max_turn_dps", &MapOptions::max_turn_dps, 1, 10000),
+      {"refine_poses",
+       [](MapOptions& o, const json& v, const std::string& k) {
+         if (!v.is_boolean()) bad(k, "expected true or false");
+         o.refine_poses = v.get<bool>();
+       },
+       [](const MapOptions& o) { return json(o.refine_poses); }},
+      numberKey("refine_interval_s", &MapOptions::refine_interval_s, 0.05, 10),
       confidenceKey("confidence", &MapOptions::confidence),
       confidenceKey("grid_confidence", &MapOptions::grid_confidence),
       numberKey("min_depth", &MapOptions::min_depth, 0.01, 20),

@@ -104,7 +104,10 @@ mapping::MapResult cachedMap(const BenchHome& home, const perception::Backend& b
   const fs::path dir = cache / (home.scan_path.stem().string() + "." + backend.info().backend + ".map");
   try {
     mapping::MapResult m = mapping::readMapFile(dir);
-    if (m.perception.model_id == backend.info().model_id) return m;
+    // A map built with other options (or by a build from before an option existed) is rebuilt.
+    if (m.perception.model_id == backend.info().model_id &&
+        mapping::toJson(m.options) == mapping::toJson(mapping::MapOptions{}))
+      return m;
   } catch (const Error&) {
     // not cached yet (or from another build): build it
   }

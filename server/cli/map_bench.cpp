@@ -261,6 +261,7 @@ int runMapBench(const std::vector<std::string>& args) {
     const mapping::MapOptions options = mapping::mapOptionsFromJson(options_json);
     json per_seed = json::array();
     double sum_p = 0, sum_r = 0, sum_f = 0, sum_iou = 0, max_floor = 0, max_tilt = 0, max_obj = -1;
+    double max_pose = 0, max_reported = 0;
     double build_s = 0;
     int homes = 0;
     ThreadPool pool(0);
@@ -279,6 +280,23 @@ int runMapBench(const std::vector<std::string>& args) {
       const Quality q = score(h, m, truth, vis, *backend);
       json objects = json::object();
       for (const auto& [name, err] : q.object_errors) objects[name] = err;
+      // Camera positions against the true walk, in the file frame: as the scan reports them and
+      // as the build used them (refined).
+      double pose_max = 0, pose_sum = 0, reported_max = 0, reported_sum = 0;
+      const Eigen::Isometry3d T_file_world = h.T_world_file.inverse();
+      const std::size_t n_poses = std::min(h.trajectory.T_world_camera.size(), m.T_scan_camera.size());
+      for (std::size_t k = 0; k < n_poses; ++k) {
+        const Eigen::Vector3d truth_c = T_file_world * h.trajectory.T_world_camera[k].translation();
+        const double e = (m.T_scan_camera[k].translation() - truth_c).norm();
+        const double r = (scan->info().T_world_camera[k].translation() - truth_c).norm();
+        pose_max = std::max(pose_max, e);
+        pose_sum += e;
+        reported_max = std::max(reported_max, r);
+        reported_sum += r;
+      }
+      const double pose_n = std::max<std::size_t>(1, n_poses);
+      max_pose = std::max(max_pose, pose_max);
+      max_reported = std::max(max_reported, reported_max);
       per_seed.push_back({{"seed", seed}, {"obstacle_precision", q.precision}, {"obstacle_recall", q.recall},
                           {"free_false_rate", q.free_false_rate}, {"obstacle_iou", q.iou},
                           {"floor_error_m", q.floor_error_m}, {"tilt_error_deg", q.tilt_error_deg},
@@ -286,12 +304,20 @@ int runMapBench(const std::vector<std::string>& args) {
                           {"objects_scored", q.objects_scored}, {"object_errors_m", objects},
                           {"build_s", seconds}, {"voxels", m.voxels.voxels.size()},
                           {"memory_bytes", m.voxels.memoryBytes()}, {"frames_used", m.frames_used},
-                          {"wall_yaw_deg", m.floor.wall_yaw_deg}, {"min_obstacle_points", m.min_obstacle_points}});
+                          {"wall_yaw_deg", m.floor.wall_yaw_deg}, {"min_obstacle_points", m.min_obstacle_points},
+                          {"pose_error_m", {{"max", pose_max}, {"mean", pose_sum / pose_n}}},
+                          {"reported_pose_error_m", {{"max", reported_max}, {"mean", reported_sum / pose_n}}},
+                          {"pose_refinement", {{"enabled", m.pose_refinement.enabled},
+                                               {"keyframes", m.pose_refinement.keyframes},
+                                               {"accepted", m.pose_refinement.accepted},
+                                               {"max_correction_m", m.pose_refinement.max_correction_m},
+                                               {"max_correction_deg", m.pose_refinement.max_correction_deg},
+                                               {"time_s", m.pose_refinement.time_s}}}});
       if (!quiet && !as_json)
         std::printf("seed %llu: precision %.3f recall %.3f free-false %.4f IoU %.3f floor %.3f m tilt %.2f deg "
-                    "objects %d max-centre-error %.3f m, build %.1f s\n",
+                    "objects %d max-centre-error %.3f m, camera error max %.3f m (reported %.3f m), build %.1f s\n",
                     static_cast<unsigned long long>(seed), q.precision, q.recall, q.free_false_rate, q.iou,
-                    q.floor_error_m, q.tilt_error_deg, q.objects_scored, q.object_center_error_m, seconds);
+                    q.floor_error_m, q.tilt_error_deg, q.objects_scored, q.object_center_error_m, pose_max, reported_max, seconds);
       sum_p += q.precision;
       sum_r += q.recall;
       sum_f += q.free_false_rate;
@@ -354,6 +380,8 @@ int runMapBench(const std::vector<std::string>& args) {
         {"free_false_rate", sum_f / homes},    {"obstacle_iou", sum_iou / homes},
         {"floor_error_m", max_floor},          {"tilt_error_deg", max_tilt},
         {"object_center_error_m", max_obj < 0 ? json(nullptr) : json(max_obj)},
+        {"pose_error_m", max_pose},
+        {"reported_pose_error_m", max_reported},
         {"build_s", last.build_s},             {"decode_only_s", last.decode_only_s},
         {"threads", last.threads},             {"frames", frames},
         {"backend", backend->info().backend},  {"seeds", {seed_lo, seed_hi}},

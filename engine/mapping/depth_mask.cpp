@@ -1,0 +1,58 @@
+// depthMask: the depth pixels a map build uses.
+#include <algorithm>
+#include <cmath>
+
+#include "engine/mapping/depth_mask.h"
+
+namespace okrobot::mapping {
+
+namespace {
+
+std::uint8_t minConfidence(ConfidenceFilter c) {
+  switch (c) {
+    case ConfidenceFilter::high: return 2;
+    case ConfidenceFilter::medium: return 1;
+    case ConfidenceFilter::low: return 0;
+  }
+  return 2;
+}
+
+}  // namespace
+
+// Which depth pixels pass: range, confidence (or, without confidence, no depth edge nearby:
+// flying pixels between a foreground edge and the background are the usual artefact).
+void depthMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8_t>& ok) {
+  const int w = f.depth_width, h = f.depth_height;
+  ok.assign(static_cast<std::size_t>(w) * h, 0);
+  const float lo = static_cast<float>(o.min_depth), hi = static_cast<float>(o.max_depth);
+  const bool use_conf = !f.confidence.empty();
+  const std::uint8_t need = minConfidence(o.confidence);
+  const std::uint8_t need_grid = std::min(need, minConfidence(o.grid_confidence));
+  const float edge = static_cast<float>(o.edge_threshold);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      const float d = f.depth[k];
+      if (!(d >= lo && d <= hi)) continue;
+      if (use_conf) {
+        const std::uint8_t c = f.confidence[k];
+        if (c < need_grid) continue;
+        ok[k] = c >= need ? 2 : 1;
+        continue;
+      } else {
+        bool edge_px = false;
+        const int nb[4][2] = {{u - 1, v}, {u + 1, v}, {u, v - 1}, {u, v + 1}};
+        for (const auto& q : nb) {
+          if (q[0] < 0 || q[1] < 0 || q[0] >= w || q[1] >= h) continue;
+          const float e = f.depth[static_cast<std::size_t>(q[1]) * w + q[0]];
+          if (!(e > 0) || std::abs(e - d) > edge * d) edge_px = true;
+        }
+        if (edge_px) continue;
+      }
+      ok[k] = 2;
+    }
+  }
+}
+
+
+}  // namespace okrobot::mapping
