@@ -42,10 +42,19 @@ class MapQuality(unittest.TestCase):
         self.assertIsNotNone(self.result["object_center_error_m"])
         for row in self.result["per_seed"]:
             self.assertGreater(row["objects_scored"], 0, row)
-        # The issue's target is 0.10 m for every object; measured max 0.102 m (one remote of seed 3:
-        # its few voxels lie outside its true box). This guards against regressions; README and
-        # the issue note report the miss.
-        self.assertLess(self.result["object_center_error_m"], 0.15)
+        # The issue's target: every object within 0.10 m (measured max 0.090 m with pose refinement;
+        # 0.102 m without it, a remote of seed 3 seen only where the scan's poses had drifted 7 cm).
+        self.assertLess(self.result["object_center_error_m"], 0.10)
+
+    def test_pose_refinement_brings_cameras_closer_to_the_true_walk(self):
+        for row in self.result["per_seed"]:
+            self.assertTrue(row["pose_refinement"]["enabled"], row)
+            self.assertGreater(row["pose_refinement"]["accepted"], 0, row)
+        # Over the five walks: the largest camera error and the mean of each walk's mean error.
+        self.assertLess(self.result["pose_error_m"], self.result["reported_pose_error_m"])
+        refined = sum(r["pose_error_m"]["mean"] for r in self.result["per_seed"])
+        reported = sum(r["reported_pose_error_m"]["mean"] for r in self.result["per_seed"])
+        self.assertLess(refined, 0.95 * reported)
 
     def test_bad_arguments_are_refused(self):
         out = subprocess.run([harness.BINARY, "bench", "map", "--seeds", "5-1"], capture_output=True, text=True)
