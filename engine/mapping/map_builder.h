@@ -34,7 +34,9 @@ struct MapOptions {
   double max_speed_mps = 1.5;       ///< skip frames whose camera moves faster (motion blur), m/s
   double max_turn_dps = 120;        ///< ... or turns faster, degrees/s
   // Pose refinement (see pose_refine.h).
-  bool refine_poses = true;         ///< register keyframes against the map so far: takes out pose drift
+  /// Register keyframes against the map so far, taking out pose drift. Off by default: it moves
+  /// the map by the centimetres of drift it takes out, which flips marginal plans (README, Maps).
+  bool refine_poses = false;
   double refine_interval_s = 0.33;  ///< scan time between keyframes, 0.05..10 s
   // Depth filters.
   ConfidenceFilter confidence = ConfidenceFilter::high;  ///< scans without confidence: depth-edge filter

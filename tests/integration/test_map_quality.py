@@ -18,7 +18,8 @@ class MapQuality(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        cls.result = harness.bench("map", "--seeds", "1-5", "--threads", "2")
+        # With pose refinement (off by default; the object target needs it, see README Maps).
+        cls.result = harness.bench("map", "--seeds", "1-5", "--threads", "2", "--options", '{"refine_poses": true}')
         print(json.dumps({k: cls.result[k] for k in KEYS}), file=sys.stderr)
 
     def test_same_keys_every_time(self):
@@ -43,7 +44,8 @@ class MapQuality(unittest.TestCase):
         for row in self.result["per_seed"]:
             self.assertGreater(row["objects_scored"], 0, row)
         # The target: every object within 0.10 m (measured max 0.090 m with pose refinement;
-        # 0.102 m without it, a remote of seed 3 seen only where the scan's poses had drifted 7 cm).
+        # 0.102 m without it, the default, a remote of seed 3 seen only where the scan's poses had
+        # drifted 7 cm).
         self.assertLess(self.result["object_center_error_m"], 0.10)
 
     def test_pose_refinement_brings_cameras_closer_to_the_true_walk(self):

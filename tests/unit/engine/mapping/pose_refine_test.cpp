@@ -77,7 +77,9 @@ double maxOf(const std::vector<double>& v) { return v.empty() ? 0 : *std::max_el
 TEST(PoseRefine, ReducesTheDriftOfAWalkThroughOneRoom) {
   const auto scan = scan::openScan(drifting().path);
   ThreadPool pool(0);
-  const MapResult m = buildMap(*scan, {}, kGeometry, nullptr, pool);
+  MapOptions o;
+  o.refine_poses = true;
+  const MapResult m = buildMap(*scan, o, kGeometry, nullptr, pool);
   ASSERT_EQ(m.T_scan_camera.size(), scan->info().frame_count);
   const std::vector<double> reported = positionErrors(*scan, scan->info().T_world_camera);
   const std::vector<double> refined = positionErrors(*scan, m.T_scan_camera);
@@ -103,7 +105,8 @@ TEST(PoseRefine, OffLeavesTheReportedPoses) {
 }
 
 TEST(PoseRefine, OptionsAreCheckedByName) {
-  EXPECT_FALSE(mapOptionsFromJson(R"({"refine_poses": false})").refine_poses);
+  EXPECT_FALSE(MapOptions{}.refine_poses);
+  EXPECT_TRUE(mapOptionsFromJson(R"({"refine_poses": true})").refine_poses);
   EXPECT_DOUBLE_EQ(mapOptionsFromJson(R"({"refine_interval_s": 1})").refine_interval_s, 1.0);
   for (const char* bad : {R"({"refine_poses": 1})", R"({"refine_interval_s": 0.01})", R"({"refine_interval_s": 11})"}) {
     try {
