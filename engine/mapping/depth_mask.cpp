@@ -55,4 +55,33 @@ void depthMask(const scan::Frame& f, const MapOptions& o, std::vector<std::uint8
 }
 
 
+std::vector<SurfacePoint> surfacePoints(const scan::Frame& f, const std::vector<std::uint8_t>& ok, int step, int r,
+                                        double min_cos, double max_step) {
+  std::vector<SurfacePoint> out;
+  const int w = f.depth_width, h = f.depth_height;
+  const double fx = f.K(0, 0), fy = f.K(1, 1), cx = f.K(0, 2), cy = f.K(1, 2);
+  auto valid = [&](int u, int v) { return u >= 0 && v >= 0 && u < w && v < h && ok[static_cast<std::size_t>(v) * w + u] == 2; };
+  auto point = [&](int u, int v) {
+    const double d = f.depth[static_cast<std::size_t>(v) * w + u];
+    return Eigen::Vector3d((u - cx) / fx * d, (v - cy) / fy * d, d);
+  };
+  for (int v = r; v < h - r; v += step) {
+    for (int u = r; u < w - r; u += step) {
+      if (!valid(u, v) || !valid(u - r, v) || !valid(u + r, v) || !valid(u, v - r) || !valid(u, v + r)) continue;
+      const Eigen::Vector3d p = point(u, v);
+      const Eigen::Vector3d du = point(u + r, v) - point(u - r, v);
+      const Eigen::Vector3d dv = point(u, v + r) - point(u, v - r);
+      if (max_step > 0 && (du.norm() > max_step * p.z() || dv.norm() > max_step * p.z())) continue;
+      Eigen::Vector3d n = du.cross(dv);
+      const double len = n.norm();
+      if (len < 1e-12) continue;
+      n /= len;
+      if (n.dot(p) > 0) n = -n;  // face the camera
+      if (-n.dot(p.normalized()) < min_cos) continue;
+      out.push_back({p, n});
+    }
+  }
+  return out;
+}
+
 }  // namespace okrobot::mapping

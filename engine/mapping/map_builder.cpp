@@ -75,33 +75,12 @@ std::vector<std::size_t> selectFrames(const scan::ScanInfo& info, const MapOptio
 void floorSamples(const scan::Frame& f, const MapOptions& o, FloorSamples& out) {
   std::vector<std::uint8_t> ok;
   depthMask(f, o, ok);
-  const int w = f.depth_width, h = f.depth_height;
-  const double fx = f.K(0, 0), fy = f.K(1, 1), cx = f.K(0, 2), cy = f.K(1, 2);
-  auto point = [&](int u, int v) {
-    const double d = f.depth[static_cast<std::size_t>(v) * w + u];
-    return Eigen::Vector3d((u - cx) / fx * d, (v - cy) / fy * d, d);
-  };
-  auto valid = [&](int u, int v) { return u >= 0 && v >= 0 && u < w && v < h && ok[static_cast<std::size_t>(v) * w + u] == 2; };
   // Normals from neighbours 6 px apart (about 13 cm at 2 m): closer ones drown in depth noise.
-  const int step = 3, r = 6;
   const Eigen::Matrix3d R = f.T_world_camera.linear();
   const Eigen::Vector3d t = f.T_world_camera.translation();
-  for (int v = r; v < h - r; v += step) {
-    for (int u = r; u < w - r; u += step) {
-      if (!valid(u, v) || !valid(u - r, v) || !valid(u + r, v) || !valid(u, v - r) || !valid(u, v + r)) continue;
-      const Eigen::Vector3d p = point(u, v);
-      const Eigen::Vector3d du = point(u + r, v) - point(u - r, v);
-      const Eigen::Vector3d dv = point(u, v + r) - point(u, v - r);
-      Eigen::Vector3d n = du.cross(dv);
-      const double len = n.norm();
-      if (len < 1e-12) continue;
-      n /= len;
-      if (n.dot(p) > 0) n = -n;  // face the camera
-      // Skip normals at grazing angles to the ray: they come from depth discontinuities.
-      if (-n.dot(p.normalized()) < 0.15) continue;
-      out.points.push_back((R * p + t).cast<float>());
-      out.normals.push_back((R * n).cast<float>());
-    }
+  for (const SurfacePoint& s : surfacePoints(f, ok, 3, 6, 0.15, 0)) {
+    out.points.push_back((R * s.p + t).cast<float>());
+    out.normals.push_back((R * s.n).cast<float>());
   }
 }
 

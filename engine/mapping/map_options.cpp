@@ -61,6 +61,15 @@ Key numberKey(const char* name, T MapOptions::*field, double lo, double hi) {
           [=](const MapOptions& o) { return json(o.*field); }};
 }
 
+Key boolKey(const char* name, bool MapOptions::*field) {
+  return {name,
+          [=](MapOptions& o, const json& v, const std::string& k) {
+            if (!v.is_boolean()) bad(k, "expected true or false");
+            o.*field = v.get<bool>();
+          },
+          [=](const MapOptions& o) { return json(o.*field); }};
+}
+
 Key confidenceKey(const char* name, ConfidenceFilter MapOptions::*field) {
   return {name,
           [=](MapOptions& o, const json& v, const std::string& k) {
@@ -80,12 +89,7 @@ const std::vector<Key>& keys() {
       numberKey("max_frames", &MapOptions::max_frames, 0, 1000000),
       numberKey("max_speed_mps", &MapOptions::max_speed_mps, 0.01, 100),
       numberKey("max_turn_dps", &MapOptions::max_turn_dps, 1, 10000),
-      {"refine_poses",
-       [](MapOptions& o, const json& v, const std::string& k) {
-         if (!v.is_boolean()) bad(k, "expected true or false");
-         o.refine_poses = v.get<bool>();
-       },
-       [](const MapOptions& o) { return json(o.refine_poses); }},
+      boolKey("refine_poses", &MapOptions::refine_poses),
       numberKey("refine_interval_s", &MapOptions::refine_interval_s, 0.05, 10),
       confidenceKey("confidence", &MapOptions::confidence),
       confidenceKey("grid_confidence", &MapOptions::grid_confidence),
@@ -93,12 +97,7 @@ const std::vector<Key>& keys() {
       numberKey("max_depth", &MapOptions::max_depth, 0.1, 20),
       numberKey("edge_threshold", &MapOptions::edge_threshold, 0.001, 1),
       numberKey("voxel_size", &MapOptions::voxel_size, 0.01, 0.5),
-      {"float16",
-       [](MapOptions& o, const json& v, const std::string& k) {
-         if (!v.is_boolean()) bad(k, "expected true or false");
-         o.float16 = v.get<bool>();
-       },
-       [](const MapOptions& o) { return json(o.float16); }},
+      boolKey("float16", &MapOptions::float16),
       numberKey("cell_size", &MapOptions::cell_size, 0.02, 1),
       numberKey("obstacle_min_z", &MapOptions::obstacle_min_z, 0.0, 3),
       numberKey("obstacle_max_z", &MapOptions::obstacle_max_z, 0.05, 5),
@@ -122,12 +121,7 @@ const std::vector<Key>& keys() {
          const auto& p = *o.floor_plane;
          return json::array({p[0], p[1], p[2], p[3]});
        }},
-      {"align_walls",
-       [](MapOptions& o, const json& v, const std::string& k) {
-         if (!v.is_boolean()) bad(k, "expected true or false");
-         o.align_walls = v.get<bool>();
-       },
-       [](const MapOptions& o) { return json(o.align_walls); }},
+      boolKey("align_walls", &MapOptions::align_walls),
       {"labels",
        [](MapOptions& o, const json& v, const std::string& k) {
          if (!v.is_array()) bad(k, "expected a list of strings");

@@ -32,38 +32,17 @@ struct KeyframeSamples {
   std::vector<Eigen::Vector3d> normals;  // unit, facing the camera
 };
 
-// Points on a pixel lattice with normals from neighbours `r` pixels away.
+// About 48 x 64 points with normals on a 192 x 256 depth image (whatever its size), not across
+// depth steps, not at grazing angles (noisy depth, unreliable normals).
 KeyframeSamples sampleKeyframe(const scan::Frame& f, const MapOptions& o) {
   KeyframeSamples out;
   out.frame = f.index;
   std::vector<std::uint8_t> ok;
   depthMask(f, o, ok);
-  const int w = f.depth_width, h = f.depth_height;
-  const double fx = f.K(0, 0), fy = f.K(1, 1), cx = f.K(0, 2), cy = f.K(1, 2);
-  // A lattice of about 48 x 64 points on a 192 x 256 depth image, whatever its size.
-  const int step = std::max(1, std::min(w, h) / 48), r = std::max(1, step);
-  auto valid = [&](int u, int v) { return u >= 0 && v >= 0 && u < w && v < h && ok[static_cast<std::size_t>(v) * w + u] == 2; };
-  auto point = [&](int u, int v) {
-    const double d = f.depth[static_cast<std::size_t>(v) * w + u];
-    return Eigen::Vector3d((u - cx) / fx * d, (v - cy) / fy * d, d);
-  };
-  for (int v = r; v < h - r; v += step) {
-    for (int u = r; u < w - r; u += step) {
-      if (!valid(u, v) || !valid(u - r, v) || !valid(u + r, v) || !valid(u, v - r) || !valid(u, v + r)) continue;
-      const Eigen::Vector3d p = point(u, v);
-      const Eigen::Vector3d du = point(u + r, v) - point(u - r, v);
-      const Eigen::Vector3d dv = point(u, v + r) - point(u, v - r);
-      // Neighbours across a depth step are not one surface.
-      if (du.norm() > 0.2 * p.z() || dv.norm() > 0.2 * p.z()) continue;
-      Eigen::Vector3d n = du.cross(dv);
-      const double len = n.norm();
-      if (len < 1e-12) continue;
-      n /= len;
-      if (n.dot(p) > 0) n = -n;
-      if (-n.dot(p.normalized()) < 0.3) continue;  // grazing: noisy depth, unreliable normal
-      out.points.push_back(p);
-      out.normals.push_back(n);
-    }
+  const int step = std::max(1, std::min(f.depth_width, f.depth_height) / 48);
+  for (const SurfacePoint& s : surfacePoints(f, ok, step, step, 0.3, 0.2)) {
+    out.points.push_back(s.p);
+    out.normals.push_back(s.n);
   }
   return out;
 }
