@@ -371,7 +371,17 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
                    std::to_string(static_cast<int>(std::ceil(eta))) + " s");
     }
   };
-  pool.parallelFor(frames.size(), processFrame, stop);
+  pool.parallelFor(
+      frames.size(),
+      [&](std::size_t k, std::size_t worker) {
+        try {
+          processFrame(k, worker);
+        } catch (...) {
+          refiner.abandon();  // else frames waiting for a keyframe this one was would wait forever
+          throw;
+        }
+      },
+      stop);
 
   // 4. Merge (integer sums: the order does not matter) and finish the voxels.
   progress(0.9, "grid");

@@ -1,4 +1,4 @@
-// refinePoses: keyframe-to-model point-to-plane ICP in four degrees of freedom.
+// PoseRefiner: keyframe-to-model point-to-plane ICP in four degrees of freedom, and a filter.
 //
 // The model is two sparse grids of surface cells (30 cm for the first iterations, which pull in
 // drift of several centimetres, 15 cm for the rest); each cell keeps the sums of its points (and
@@ -164,7 +164,7 @@ IcpResult registerKeyframe(const KeyframeSamples& s, const Eigen::Isometry3d& T,
   constexpr double kSigma = 0.01;                 // depth noise on a surface, metres
   constexpr double kHuber = 0.02;
   // A weak pull toward no increment, for directions the surfaces leave open (a keyframe facing
-  // one flat wall); the filter in refinePoses decides how much of the increment to take.
+  // one flat wall); the filter (PoseRefiner::State) decides how much of the increment to take.
   const double prior_t = 1.0 / (0.05 * 0.05), prior_yaw = 1.0 / (0.05 * 0.05);
   Eigen::Vector4d x = Eigen::Vector4d::Zero();  // dt, theta
   const std::size_t stride = std::max<std::size_t>(1, s.points.size() / kMaxRegistrationPoints);
@@ -371,6 +371,12 @@ std::vector<Eigen::Isometry3d> PoseRefiner::allPoses() const {
     if (k >= 0) out[i] = st.corrections[static_cast<std::size_t>(k)].iso(st.up) * out[i];
   }
   return out;
+}
+
+void PoseRefiner::abandon() {
+  std::lock_guard lock(state_->mutex);
+  state_->failed = true;
+  state_->cv.notify_all();
 }
 
 PoseRefinement PoseRefiner::stats() const {

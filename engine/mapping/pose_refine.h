@@ -51,6 +51,9 @@ class PoseRefiner {
   /// After the frame pass: every frame's pose (index = frame number), as pose() gives it (frames
   /// the pass skipped take the correction they would have).
   std::vector<Eigen::Isometry3d> allPoses() const;
+  /// A frame failed before it reached pose() (its decode threw): frames waiting for keyframes
+  /// wake and get nullopt, as when a registration fails, so that the pass ends with that error.
+  void abandon();
   PoseRefinement stats() const;
 
  private:

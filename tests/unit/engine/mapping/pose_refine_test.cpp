@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -102,6 +104,49 @@ TEST(PoseRefine, OffLeavesTheReportedPoses) {
   ASSERT_EQ(m.T_scan_camera.size(), scan->info().frame_count);
   for (std::size_t i = 0; i < m.T_scan_camera.size(); ++i)
     ASSERT_EQ(m.T_scan_camera[i].matrix(), scan->info().T_world_camera[i].matrix()) << i;
+}
+
+// A real scan whose frame `bad` fails to decode, as a damaged entry does.
+class FailingFrame final : public scan::Scan {
+ public:
+  FailingFrame(std::unique_ptr<scan::Scan> inner, std::size_t bad) : inner_(std::move(inner)), bad_(bad) {}
+  const scan::ScanInfo& info() const override { return inner_->info(); }
+  scan::Frame frame(std::size_t n, const scan::FrameParts& parts) const override {
+    if (n == bad_) {
+      // Slow to fail, so that other workers reach the frames that wait for this keyframe.
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      throw Error(Code::corrupt_input, "frame " + std::to_string(n) + " is damaged");
+    }
+    return inner_->frame(n, parts);
+  }
+  std::vector<std::uint8_t> rgbJpeg(std::size_t n) const override { return inner_->rgbJpeg(n); }
+  std::vector<std::uint8_t> iconJpeg() const override { return inner_->iconJpeg(); }
+  std::vector<std::string> extraEntries() const override { return inner_->extraEntries(); }
+  std::vector<std::uint8_t> readExtraEntry(const std::string& name) const override { return inner_->readExtraEntry(name); }
+  std::size_t memoryBytes() const override { return inner_->memoryBytes(); }
+
+ private:
+  std::unique_ptr<scan::Scan> inner_;
+  std::size_t bad_;
+};
+
+TEST(PoseRefine, AKeyframeThatFailsToDecodeEndsTheBuildWithItsError) {
+  // Frame 110 is a keyframe (0.33 s apart at 30 fps: 0, 10, ..., 110) that the frames after it
+  // wait for, and not one of the floor fit's frames (0, 12, 25, ...); the build must fail with
+  // the frame's error, not hang.
+  const FailingFrame failing(scan::openScan(drifting().path), 110);
+  MapOptions o;
+  o.refine_poses = true;
+  for (std::size_t threads : {0u, 1u, 3u}) {
+    ThreadPool pool(threads);
+    try {
+      buildMap(failing, o, kGeometry, nullptr, pool);
+      ADD_FAILURE() << "a damaged frame was accepted (" << threads << " threads)";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), Code::corrupt_input) << e.what();
+      EXPECT_NE(std::string(e.what()).find("frame 110"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(PoseRefine, OptionsAreCheckedByName) {
