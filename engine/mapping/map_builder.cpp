@@ -231,10 +231,11 @@ MapResult buildMap(const scan::Scan& scan, const MapOptions& options, const perc
     }
     const auto t0 = Clock::now();
     scan::Frame f = scan.frame(frames[k], parts);
+    ws.decode += Clock::now() - t0;
+    // Not timed as decode: the registration's own time is in pose_refinement.time_s.
     const std::optional<Eigen::Isometry3d> T_scan_camera = refiner.pose(f, stop);
     if (!T_scan_camera) return;  // stopped, or a keyframe failed (its error ends the build)
     const auto t1 = Clock::now();
-    ws.decode += t1 - t0;
     const int w = f.depth_width, h = f.depth_height;
     const std::size_t n = static_cast<std::size_t>(w) * h;
 

@@ -223,7 +223,6 @@ MapResult readMapFile(const std::filesystem::path& dir) {
     m.frames_used = meta.at("frames").at("used").get<int>();
     m.points_used = meta.at("points_used").get<std::int64_t>();
     m.options = mapOptionsFromJson(meta.at("options").dump());
-    if (!meta.contains("pose_refinement")) m.options.refine_poses = false;  // a map from before refinement
   } catch (const json::exception& e) {
     corrupt("META", std::string("bad metadata: ") + e.what());
   } catch (const Error& e) {

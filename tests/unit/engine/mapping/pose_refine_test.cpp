@@ -71,6 +71,13 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0 : s / static_cast<double>(v.size());
 }
 
+MapResult buildGeometry(const scan::Scan& scan, bool refine, std::size_t threads) {
+  ThreadPool pool(threads);
+  MapOptions o;
+  o.refine_poses = refine;
+  return buildMap(scan, o, kGeometry, nullptr, pool);
+}
+
 double maxOf(const std::vector<double>& v) { return v.empty() ? 0 : *std::max_element(v.begin(), v.end()); }
 
 // Only part of the drift can come out here: a wall first seen late in the walk is mapped with the
@@ -78,10 +85,7 @@ double maxOf(const std::vector<double>& v) { return v.empty() ? 0 : *std::max_el
 // Measured when written: mean 1.68 cm against 2.02 reported, max 3.62 against 4.42.
 TEST(PoseRefine, ReducesTheDriftOfAWalkThroughOneRoom) {
   const auto scan = scan::openScan(drifting().path);
-  ThreadPool pool(0);
-  MapOptions o;
-  o.refine_poses = true;
-  const MapResult m = buildMap(*scan, o, kGeometry, nullptr, pool);
+  const MapResult m = buildGeometry(*scan, true, 0);
   ASSERT_EQ(m.T_scan_camera.size(), scan->info().frame_count);
   const std::vector<double> reported = positionErrors(*scan, scan->info().T_world_camera);
   const std::vector<double> refined = positionErrors(*scan, m.T_scan_camera);
@@ -95,10 +99,7 @@ TEST(PoseRefine, ReducesTheDriftOfAWalkThroughOneRoom) {
 
 TEST(PoseRefine, OffLeavesTheReportedPoses) {
   const auto scan = scan::openScan(drifting().path);
-  ThreadPool pool(1);
-  MapOptions o;
-  o.refine_poses = false;
-  const MapResult m = buildMap(*scan, o, kGeometry, nullptr, pool);
+  const MapResult m = buildGeometry(*scan, false, 1);
   EXPECT_FALSE(m.pose_refinement.enabled);
   EXPECT_EQ(m.pose_refinement.keyframes, 0);
   ASSERT_EQ(m.T_scan_camera.size(), scan->info().frame_count);
