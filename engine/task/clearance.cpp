@@ -26,9 +26,9 @@ VoxelOccupancy::VoxelOccupancy(const mapping::VoxelMap& map) : size_(map.voxel_s
     if (v.points > 0) keys_.insert(keyOf(v.position.cast<double>()));
 }
 
-std::int64_t VoxelOccupancy::keyOf(const Eigen::Vector3d& p) const {
-  return pack(static_cast<std::int64_t>(std::floor(p.x() / size_)), static_cast<std::int64_t>(std::floor(p.y() / size_)),
-              static_cast<std::int64_t>(std::floor(p.z() / size_)));
+std::int64_t voxelKey(const Eigen::Vector3d& p, double size) {
+  return pack(static_cast<std::int64_t>(std::floor(p.x() / size)), static_cast<std::int64_t>(std::floor(p.y() / size)),
+              static_cast<std::int64_t>(std::floor(p.z() / size)));
 }
 
 bool VoxelOccupancy::occupied(const Eigen::Vector3d& p) const { return keys_.count(keyOf(p)) > 0; }

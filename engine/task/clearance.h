@@ -19,6 +19,10 @@
 
 namespace okrobot::task {
 
+/// The integer key of the voxel, `size` metres a side, that holds `p` (map frame): unique for
+/// +-52 km at 5 cm.
+std::int64_t voxelKey(const Eigen::Vector3d& p, double size);
+
 /// Occupied voxels of a map (any voxel with a point), looked up by their integer key.
 class VoxelOccupancy {
  public:
@@ -31,7 +35,7 @@ class VoxelOccupancy {
   int blockedAlong(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::AlignedBox3d& ignore) const;
 
  private:
-  std::int64_t keyOf(const Eigen::Vector3d& p) const;
+  std::int64_t keyOf(const Eigen::Vector3d& p) const { return voxelKey(p, size_); }
 
   double size_;
   std::unordered_set<std::int64_t> keys_;

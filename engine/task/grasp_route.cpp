@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <unordered_map>
 
 #include "engine/planning/arm_planner.h"
+#include "engine/task/clearance.h"
 
 namespace okrobot::task {
 
@@ -520,6 +522,8 @@ namespace {
 constexpr double kSeenThroughMargin = 0.08;
 /// How much farther round the object's box its map voxels are left out than the camera's points.
 constexpr double kVoxelSlack = 0.03;
+/// A voxel over one with this many times its points holds the depth noise of that surface.
+constexpr std::uint32_t kNoiseTailRatio = 100;
 }  // namespace
 
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
@@ -625,10 +629,24 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
       }
     return true;
   };
+  // A voxel of a few stray points right over a surface's voxel with a hundred times more is that
+  // surface's depth noise, not something on it (seed 3: two points 5 cm over the kitchen floor,
+  // a thousand in the floor's voxel under them, stopped the base's line-up by a fridge).
+  const double size = voxels.voxel_size > 0 ? voxels.voxel_size : 0.05;
+  std::unordered_map<std::int64_t, std::uint32_t> points_near;
+  for (const auto& voxel : voxels.voxels) {
+    const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
+    if ((p.head<2>() - base_xy).norm() < 1.5 + size) points_near.emplace(voxelKey(voxel.position.cast<double>(), size), voxel.points);
+  }
+  const auto noiseOverSurface = [&](const mapping::Voxel& voxel) {
+    const auto below = points_near.find(voxelKey(voxel.position.cast<double>() - Eigen::Vector3d(0, 0, size), size));
+    return below != points_near.end() && below->second >= kNoiseTailRatio * voxel.points;
+  };
   for (const auto& voxel : voxels.voxels) {
     if (voxel.points == 0) continue;
     const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
-    if ((p.head<2>() - base_xy).norm() < 1.5 && keepVoxel(p) && !seenThrough(p)) out.push_back(p);
+    if ((p.head<2>() - base_xy).norm() < 1.5 && keepVoxel(p) && !seenThrough(p) && !noiseOverSurface(voxel))
+      out.push_back(p);
   }
   return out;
 }

@@ -384,6 +384,42 @@ TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
                     in_front));
 }
 
+TEST(GraspObstacles, AFewStrayPointsOverADenseSurfaceAreThatSurfacesNoise) {
+  // No depth readings: the map's voxels stand as they are. Floor voxels (under 3 cm: never
+  // obstacles) and voxels over them, 5 cm up.
+  RgbdImage image;
+  image.intrinsics = {60, 60, 32, 24, 64, 48};
+  image.depth.assign(image.depthPixels(), 0.0f);
+  const std::vector<std::uint8_t> no_mask(image.depthPixels(), 0);
+  mapping::VoxelMap voxels;
+  const auto voxelAt = [&](const Eigen::Vector3f& p, std::uint32_t points) {
+    mapping::Voxel v;
+    v.position = p;
+    v.points = points;
+    voxels.voxels.push_back(v);
+    return p;
+  };
+  voxelAt({0.62f, 0.52f, 0.015f}, 1000);
+  const Eigen::Vector3f stray = voxelAt({0.63f, 0.51f, 0.055f}, 2);     // the floor's depth noise
+  voxelAt({0.82f, 0.52f, 0.015f}, 1000);
+  const Eigen::Vector3f seen = voxelAt({0.83f, 0.53f, 0.06f}, 40);       // something seen often: stands
+  voxelAt({1.02f, 0.52f, 0.015f}, 150);
+  const Eigen::Vector3f sparse = voxelAt({1.03f, 0.53f, 0.06f}, 2);      // over a sparse floor: stands
+  const Eigen::Vector3f alone = voxelAt({0.42f, 0.52f, 0.06f}, 1);       // over nothing: stands
+  const Eigen::Vector3f beside = voxelAt({0.68f, 0.52f, 0.06f}, 2);      // beside, not over, the floor voxel
+  const std::vector<Eigen::Vector3d> points =
+      graspObstacles(image, no_mask, voxels, Eigen::Isometry3d::Identity(), Eigen::Vector2d::Zero());
+  const auto holds = [&](const Eigen::Vector3f& p) {
+    return std::any_of(points.begin(), points.end(), [&](const Eigen::Vector3d& q) { return (q - p.cast<double>()).norm() < 1e-6; });
+  };
+  EXPECT_FALSE(holds(stray));
+  EXPECT_TRUE(holds(seen));
+  EXPECT_TRUE(holds(sparse));
+  EXPECT_TRUE(holds(alone));
+  EXPECT_TRUE(holds(beside));
+  EXPECT_EQ(points.size(), 4u) << "the floor's own voxels are not obstacles";
+}
+
 TEST(GraspObstacles, AMaskRunningOverTheObjectsEdgeDoesNotHideWhatIsBesideIt) {
   // The camera at the origin looking along the world's z at a wall 2 m off (so "up" is away from
   // the camera here); an object 0.2 m wide 1 m off (pixels 26-37), a rim beside it 6 px beyond its
