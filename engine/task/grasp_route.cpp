@@ -523,7 +523,7 @@ constexpr double kSeenThroughMargin = 0.08;
 /// How much farther round the object's box its map voxels are left out than the camera's points.
 constexpr double kVoxelSlack = 0.03;
 /// A voxel over one with this many times its points holds the depth noise of that surface.
-constexpr std::uint32_t kNoiseTailRatio = 100;
+constexpr std::uint32_t kNoiseTailRatio = 20;
 }  // namespace
 
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,
@@ -629,9 +629,10 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
       }
     return true;
   };
-  // A voxel of a few stray points right over a surface's voxel with a hundred times more is that
+  // A voxel of a few stray points right over a surface's voxel with twenty times more is that
   // surface's depth noise, not something on it (seed 3: two points 5 cm over the kitchen floor,
-  // a thousand in the floor's voxel under them, stopped the base's line-up by a fridge).
+  // a thousand in the floor's voxel under them, stopped the base's line-up by a fridge; in the task
+  // one over 97).
   const double size = voxels.voxel_size > 0 ? voxels.voxel_size : 0.05;
   std::unordered_map<std::int64_t, std::uint32_t> points_near;
   for (const auto& voxel : voxels.voxels) {

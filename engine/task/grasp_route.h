@@ -178,7 +178,7 @@ class GraspRouter {
 /// beyond them: the object's own voxels where the map put it a few centimetres off, something
 /// moved since the scan); nothing in the object's box (from its mask shrunk 2 px, grown 3 cm
 /// sideways and up; 6 cm for the map's voxels, which come through the localisation) or on the floor,
-/// and no map voxel that is a surface's depth noise (a few points over a voxel with a hundred
+/// and no map voxel that is a surface's depth noise (a few points over a voxel with twenty
 /// times more).
 /// `T_world_map` places the map's voxels in the image's world frame.
 std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::vector<std::uint8_t>& mask,

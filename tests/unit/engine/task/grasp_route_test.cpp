@@ -402,8 +402,8 @@ TEST(GraspObstacles, AFewStrayPointsOverADenseSurfaceAreThatSurfacesNoise) {
   voxelAt({0.62f, 0.52f, 0.015f}, 1000);
   const Eigen::Vector3f stray = voxelAt({0.63f, 0.51f, 0.055f}, 2);     // the floor's depth noise
   voxelAt({0.82f, 0.52f, 0.015f}, 1000);
-  const Eigen::Vector3f seen = voxelAt({0.83f, 0.53f, 0.06f}, 40);       // something seen often: stands
-  voxelAt({1.02f, 0.52f, 0.015f}, 150);
+  const Eigen::Vector3f seen = voxelAt({0.83f, 0.53f, 0.06f}, 100);       // something seen often: stands
+  voxelAt({1.02f, 0.52f, 0.015f}, 30);
   const Eigen::Vector3f sparse = voxelAt({1.03f, 0.53f, 0.06f}, 2);      // over a sparse floor: stands
   const Eigen::Vector3f alone = voxelAt({0.42f, 0.52f, 0.06f}, 1);       // over nothing: stands
   const Eigen::Vector3f beside = voxelAt({0.68f, 0.52f, 0.06f}, 2);      // beside, not over, the floor voxel
