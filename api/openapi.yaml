@@ -271,7 +271,7 @@ components:
         max_frames: {type: integer, minimum: 0, default: 0, description: "at most this many frames, evenly spread (0 = all)"}
         max_speed_mps: {type: number, default: 1.5, description: skip frames whose camera moves faster (motion blur)}
         max_turn_dps: {type: number, default: 120, description: "... or turns faster, degrees/s"}
-        refine_poses: {type: boolean, default: false, description: "register keyframes against the map so far, taking out the scan's pose drift where it sees surfaces again"}
+        refine_poses: {type: boolean, default: true, description: "register keyframes against the map so far, taking out the scan's pose drift where it sees surfaces again"}
         refine_interval_s: {type: number, minimum: 0.05, maximum: 10, default: 0.33, description: scan time between keyframes of the pose refinement}
         confidence: {type: string, enum: [high, medium, low], default: high, description: "depth pixels kept by confidence (scans without confidence use a depth-edge filter)"}
         grid_confidence: {type: string, enum: [high, medium, low], default: medium, description: the confidence the obstacle grid accepts}

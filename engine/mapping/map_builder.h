@@ -34,9 +34,9 @@ struct MapOptions {
   double max_speed_mps = 1.5;       ///< skip frames whose camera moves faster (motion blur), m/s
   double max_turn_dps = 120;        ///< ... or turns faster, degrees/s
   // Pose refinement (see pose_refine.h).
-  /// Register keyframes against the map so far, taking out pose drift. Off by default: it moves
-  /// the map by the centimetres of drift it takes out, which flips marginal plans (README, Maps).
-  bool refine_poses = false;
+  /// Register keyframes against the map so far, taking out pose drift (README, Maps step 4). Off:
+  /// every frame at the pose the scan reports.
+  bool refine_poses = true;
   double refine_interval_s = 0.33;  ///< scan time between keyframes, 0.05..10 s
   // Depth filters.
   ConfidenceFilter confidence = ConfidenceFilter::high;  ///< scans without confidence: depth-edge filter

@@ -18,8 +18,8 @@ class MapQuality(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         harness.require_binary(cls)
-        # With pose refinement (off by default; the object target needs it, see README Maps).
-        cls.result = harness.bench("map", "--seeds", "1-5", "--threads", "2", "--options", '{"refine_poses": true}')
+        # The defaults: pose refinement on (the object target needs it, see README Maps).
+        cls.result = harness.bench("map", "--seeds", "1-5", "--threads", "2")
         print(json.dumps({k: cls.result[k] for k in KEYS}), file=sys.stderr)
 
     def test_same_keys_every_time(self):
@@ -43,8 +43,8 @@ class MapQuality(unittest.TestCase):
         self.assertIsNotNone(self.result["object_center_error_m"])
         for row in self.result["per_seed"]:
             self.assertGreater(row["objects_scored"], 0, row)
-        # The target: every object within 0.10 m (measured max 0.090 m with pose refinement;
-        # 0.102 m without it, the default, a remote of seed 3 seen only where the scan's poses had
+        # The target: every object within 0.10 m (measured max 0.090 m with pose refinement,
+        # the default; 0.102 m without it, a remote of seed 3 seen only where the scan's poses had
         # drifted 7 cm).
         self.assertLess(self.result["object_center_error_m"], 0.10)
 

@@ -151,8 +151,8 @@ TEST(PoseRefine, AKeyframeThatFailsToDecodeEndsTheBuildWithItsError) {
 }
 
 TEST(PoseRefine, OptionsAreCheckedByName) {
-  EXPECT_FALSE(MapOptions{}.refine_poses);
-  EXPECT_TRUE(mapOptionsFromJson(R"({"refine_poses": true})").refine_poses);
+  EXPECT_TRUE(MapOptions{}.refine_poses);
+  EXPECT_FALSE(mapOptionsFromJson(R"({"refine_poses": false})").refine_poses);
   EXPECT_DOUBLE_EQ(mapOptionsFromJson(R"({"refine_interval_s": 1})").refine_interval_s, 1.0);
   for (const char* bad : {R"({"refine_poses": 1})", R"({"refine_interval_s": 0.01})", R"({"refine_interval_s": 11})"}) {
     try {
