@@ -635,20 +635,19 @@ std::vector<Eigen::Vector3d> graspObstacles(const RgbdImage& image, const std::v
   // one over 97).
   const double size = voxels.voxel_size > 0 ? voxels.voxel_size : 0.05;
   std::unordered_map<std::int64_t, std::uint32_t> points_near;
+  std::vector<std::pair<const mapping::Voxel*, Eigen::Vector3d>> near;  // within 1.5 m, world frame
   for (const auto& voxel : voxels.voxels) {
     const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
-    if ((p.head<2>() - base_xy).norm() < 1.5 + size) points_near.emplace(voxelKey(voxel.position.cast<double>(), size), voxel.points);
+    const double d = (p.head<2>() - base_xy).norm();
+    if (d < 1.5 + size) points_near.emplace(voxelKey(voxel.position.cast<double>(), size), voxel.points);
+    if (d < 1.5 && voxel.points > 0) near.emplace_back(&voxel, p);
   }
   const auto noiseOverSurface = [&](const mapping::Voxel& voxel) {
     const auto below = points_near.find(voxelKey(voxel.position.cast<double>() - Eigen::Vector3d(0, 0, size), size));
     return below != points_near.end() && below->second >= kNoiseTailRatio * voxel.points;
   };
-  for (const auto& voxel : voxels.voxels) {
-    if (voxel.points == 0) continue;
-    const Eigen::Vector3d p = T_world_map * voxel.position.cast<double>();
-    if ((p.head<2>() - base_xy).norm() < 1.5 && keepVoxel(p) && !seenThrough(p) && !noiseOverSurface(voxel))
-      out.push_back(p);
-  }
+  for (const auto& [voxel, p] : near)
+    if (keepVoxel(p) && !seenThrough(p) && !noiseOverSurface(*voxel)) out.push_back(p);
   return out;
 }
 

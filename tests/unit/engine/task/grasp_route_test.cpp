@@ -350,29 +350,39 @@ TEST(GraspRoute, AFlatObjectAcrossTheArmsLineIsReachedTippedOutwardAndTheShortfa
       << beyond;
 }
 
-TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
-  // A camera at the origin looking along the world's z (OpenCV axes = world axes) at a wall 2 m off.
+// A 64 x 48 depth camera at the origin looking along the world's z (OpenCV axes = world axes),
+// every pixel reading `depth` (0: no reading).
+RgbdImage cameraReading(float depth) {
   RgbdImage image;
   image.intrinsics = {60, 60, 32, 24, 64, 48};
-  image.depth.assign(image.depthPixels(), 2.0f);
+  image.depth.assign(image.depthPixels(), depth);
+  return image;
+}
+
+// A map voxel at `p` that `points` points fell in; returns `p`.
+Eigen::Vector3f addVoxel(mapping::VoxelMap& map, const Eigen::Vector3f& p, std::uint32_t points) {
+  mapping::Voxel v;
+  v.position = p;
+  v.points = points;
+  map.voxels.push_back(v);
+  return p;
+}
+
+bool holds(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3f& p) {
+  return std::any_of(points.begin(), points.end(),
+                     [&](const Eigen::Vector3d& q) { return (q - p.cast<double>()).norm() < 1e-6; });
+}
+
+TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
+  // The camera looking at a wall 2 m off.
+  RgbdImage image = cameraReading(2.0f);
   const std::vector<std::uint8_t> no_mask(image.depthPixels(), 0);
   mapping::VoxelMap voxels;
-  const auto voxelAt = [&](const Eigen::Vector3f& p) {
-    mapping::Voxel v;
-    v.position = p;
-    v.points = 5;
-    voxels.voxels.push_back(v);
-  };
-  const Eigen::Vector3f in_front(0.013f, 0.017f, 1.0f);   // the wall behind it is seen: gone since the scan
-  const Eigen::Vector3f on_wall(0.023f, -0.031f, 1.97f);  // what the camera sees
-  const Eigen::Vector3f out_of_view(0.0f, 1.2f, 0.5f);   // below the image: the map stands
-  voxelAt(in_front);
-  voxelAt(on_wall);
-  voxelAt(out_of_view);
-  const auto holds = [](const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3f& p) {
-    return std::any_of(points.begin(), points.end(),
-                       [&](const Eigen::Vector3d& q) { return (q - p.cast<double>()).norm() < 1e-6; });
-  };
+  // The wall behind the first is seen: gone since the scan; the second is what the camera sees;
+  // the third is below the image: the map stands.
+  const Eigen::Vector3f in_front = addVoxel(voxels, {0.013f, 0.017f, 1.0f}, 5);
+  const Eigen::Vector3f on_wall = addVoxel(voxels, {0.023f, -0.031f, 1.97f}, 5);
+  const Eigen::Vector3f out_of_view = addVoxel(voxels, {0.0f, 1.2f, 0.5f}, 5);
   const std::vector<Eigen::Vector3d> points =
       graspObstacles(image, no_mask, voxels, Eigen::Isometry3d::Identity(), Eigen::Vector2d::Zero());
   EXPECT_FALSE(holds(points, in_front));
@@ -387,18 +397,10 @@ TEST(GraspObstacles, MapVoxelsTheCameraSeesThroughAreLeftOut) {
 TEST(GraspObstacles, AFewStrayPointsOverADenseSurfaceAreThatSurfacesNoise) {
   // No depth readings: the map's voxels stand as they are. Floor voxels (under 3 cm: never
   // obstacles) and voxels over them, 5 cm up.
-  RgbdImage image;
-  image.intrinsics = {60, 60, 32, 24, 64, 48};
-  image.depth.assign(image.depthPixels(), 0.0f);
+  const RgbdImage image = cameraReading(0.0f);
   const std::vector<std::uint8_t> no_mask(image.depthPixels(), 0);
   mapping::VoxelMap voxels;
-  const auto voxelAt = [&](const Eigen::Vector3f& p, std::uint32_t points) {
-    mapping::Voxel v;
-    v.position = p;
-    v.points = points;
-    voxels.voxels.push_back(v);
-    return p;
-  };
+  const auto voxelAt = [&](const Eigen::Vector3f& p, std::uint32_t points) { return addVoxel(voxels, p, points); };
   voxelAt({0.62f, 0.52f, 0.015f}, 1000);
   const Eigen::Vector3f stray = voxelAt({0.63f, 0.51f, 0.055f}, 2);     // the floor's depth noise
   voxelAt({0.82f, 0.52f, 0.015f}, 1000);
@@ -409,14 +411,11 @@ TEST(GraspObstacles, AFewStrayPointsOverADenseSurfaceAreThatSurfacesNoise) {
   const Eigen::Vector3f beside = voxelAt({0.68f, 0.52f, 0.06f}, 2);      // beside, not over, the floor voxel
   const std::vector<Eigen::Vector3d> points =
       graspObstacles(image, no_mask, voxels, Eigen::Isometry3d::Identity(), Eigen::Vector2d::Zero());
-  const auto holds = [&](const Eigen::Vector3f& p) {
-    return std::any_of(points.begin(), points.end(), [&](const Eigen::Vector3d& q) { return (q - p.cast<double>()).norm() < 1e-6; });
-  };
-  EXPECT_FALSE(holds(stray));
-  EXPECT_TRUE(holds(seen));
-  EXPECT_TRUE(holds(sparse));
-  EXPECT_TRUE(holds(alone));
-  EXPECT_TRUE(holds(beside));
+  EXPECT_FALSE(holds(points, stray));
+  EXPECT_TRUE(holds(points, seen));
+  EXPECT_TRUE(holds(points, sparse));
+  EXPECT_TRUE(holds(points, alone));
+  EXPECT_TRUE(holds(points, beside));
   EXPECT_EQ(points.size(), 4u) << "the floor's own voxels are not obstacles";
 }
 
@@ -426,9 +425,7 @@ TEST(GraspObstacles, AMaskRunningOverTheObjectsEdgeDoesNotHideWhatIsBesideIt) {
   // edge and 5 cm higher (pixels 44-45: x 0.21-0.23 m), and the detector's mask 2 px wider than the
   // object all round, its edge reading the wall. Boxed from the whole mask, the object would reach
   // over the rim.
-  RgbdImage image;
-  image.intrinsics = {60, 60, 32, 24, 64, 48};
-  image.depth.assign(image.depthPixels(), 2.0f);
+  RgbdImage image = cameraReading(2.0f);
   std::vector<std::uint8_t> mask(image.depthPixels(), 0);
   const auto at = [&](int u, int v) { return static_cast<std::size_t>(v) * 64 + u; };
   for (int v = 18; v <= 29; ++v) {
